@@ -1,0 +1,32 @@
+"""The planner package's errors, rooted in :class:`scenarios.errors.CairnError`.
+
+A planning failure (exit code 3) names the stage that failed and why.
+"""
+
+from __future__ import annotations
+
+from scenarios.errors import CairnError, InputError
+
+
+class PlannerError(CairnError):
+    """Base class of the planner package's errors."""
+
+
+class PlannerSettingsError(InputError, PlannerError):
+    """A planner setting (from the command line or a scenario's ``[planner]`` table) is invalid (exit 2)."""
+
+
+class PlanningFailed(PlannerError):
+    """No plan was found (exit code 3).
+
+    Attributes:
+        stage: The stage that failed: ``pose_path``, ``stances``, ``refinement`` or ``validation``.
+        reason: Why, in words.
+    """
+
+    exit_code = 3
+
+    def __init__(self, stage: str, reason: str) -> None:
+        self.stage = stage
+        self.reason = reason
+        super().__init__(f"planning failed in stage {stage!r}: {reason}")

@@ -1,0 +1,195 @@
+"""Torso-pose sampling: an OMPL planner over ``(x, y, z, yaw)`` with coal collision and reach checks.
+
+A pose is valid when the torso's collision shapes keep ``torso_clearance`` from every box and the
+ground (coal, ``library.collision``) and each of the four legs reaches a steppable point from it
+(``planner.workspace``). The planner (RRT-Connect by default) must find an *exact* solution within the
+time limit; the path is then simplified (seeded, so deterministic) and densified.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from library.collision import TorsoTerrainDistance
+from library.robot import LEG_NAMES, RobotModel
+from planner.errors import PlanningFailed
+from planner.settings import PlannerSettings
+from planner.workspace import LegWorkspace, SteppableRegions
+from scenarios.model import Scenario
+
+_PLANNERS = {"rrtconnect": og.RRTConnect, "rrt": og.RRT, "rrtstar": og.RRTstar}
+
+
+@dataclass(frozen=True)
+class PosePath:
+    """A collision-free, reachable torso-pose path.
+
+    Attributes:
+        poses: Torso poses ``(x, y, z, yaw)`` [m, rad], world frame, shape (N, 4), spaced at most the
+            path resolution apart.
+        planner: The OMPL planner's name.
+        solve_time_s: Time OMPL took to find it [s].
+        validity_checks: How many poses were checked.
+    """
+
+    poses: np.ndarray
+    planner: str
+    solve_time_s: float
+    validity_checks: int
+
+    def __post_init__(self) -> None:
+        if self.poses.ndim != 2 or self.poses.shape[1] != 4 or self.poses.shape[0] < 2:
+            raise ValueError("PosePath expects poses of shape (N >= 2, 4)")
+
+    def arc_length(self) -> np.ndarray:
+        """Cumulative length along the path [m] (yaw counted as 0.3 m per radian), shape (N,)."""
+        steps = np.diff(self.poses, axis=0) * np.array([1.0, 1.0, 1.0, YAW_LENGTH])
+        return np.concatenate([[0.0], np.cumsum(np.linalg.norm(steps, axis=1))])
+
+
+YAW_LENGTH = 0.3  # [m per rad]: how a change of heading counts in path lengths
+
+
+def _rotation_z(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class PoseValidity:
+    """The validity test of a torso pose, with the reason a pose is invalid for diagnostics."""
+
+    def __init__(self, robot: RobotModel, scenario: Scenario, settings: PlannerSettings) -> None:
+        self.distance = TorsoTerrainDistance(robot, scenario.terrain)
+        self.workspace = LegWorkspace.from_settings(robot, settings)
+        self.regions = SteppableRegions.from_terrain(scenario.terrain, settings.edge_margin)
+        self.clearance = settings.torso_clearance
+        self.checks = 0
+
+    def reason_invalid(self, pose: np.ndarray) -> str | None:
+        """Why a pose ``(x, y, z, yaw)`` is invalid, or ``None`` when it is valid."""
+        self.checks += 1
+        for leg in range(4):
+            if not self.workspace.leg_can_reach(pose, self.regions, leg):
+                return f"leg {LEG_NAMES[leg]} reaches no steppable surface"
+        d = self.distance.min_distance(pose[:3], _rotation_z(pose[3]), stop_below=self.clearance)
+        if d < self.clearance:
+            return f"the torso is {d:.3f} m from the terrain (clearance {self.clearance} m)"
+        return None
+
+    def __call__(self, pose: np.ndarray) -> bool:
+        return self.reason_invalid(pose) is None
+
+
+def pose_bounds(scenario: Scenario, settings: PlannerSettings) -> np.ndarray:
+    """The sampling bounds of ``(x, y, z, yaw)``, shape (4, 2): from the terrain, start and goal.
+
+    x and y span the steppable boxes (and start and goal) grown by 0.5 m; z spans the steppable heights
+    plus the legs' height range; yaw spans start and goal yaw +/- pi.
+    """
+    start, goal = scenario.start, scenario.goal.base
+    xs, ys = [start.x, goal.x], [start.y, goal.y]
+    tops = []
+    for _, box in scenario.terrain.steppable_boxes():
+        corners = box.corners_xy()
+        xs += list(corners[:, 0])
+        ys += list(corners[:, 1])
+        tops.append(box.top_z)
+    if scenario.terrain.ground_steppable or not tops:
+        tops.append(scenario.terrain.ground_height)
+    grow = 0.5
+    z_low = min(tops) + settings.leg_height_min
+    z_high = max(tops) + settings.leg_height_max
+    z_low, z_high = min(z_low, start.z, goal.z), max(z_high, start.z, goal.z)
+    return np.array(
+        [
+            [min(xs) - grow, max(xs) + grow],
+            [min(ys) - grow, max(ys) + grow],
+            [z_low, z_high],
+            [min(start.yaw, goal.yaw) - math.pi, max(start.yaw, goal.yaw) + math.pi],
+        ]
+    )
+
+
+def plan_pose_path(robot: RobotModel, scenario: Scenario, settings: PlannerSettings) -> PosePath:
+    """Finds a torso-pose path from the scenario's start to its goal.
+
+    Args:
+        robot: The robot model.
+        scenario: The scenario.
+        settings: Planner settings (planner, seed, time limit, clearances, reach).
+
+    Returns:
+        The simplified, densified path.
+
+    Raises:
+        PlanningFailed: Stage ``pose_path``: invalid start or goal pose (with the reason), or no exact
+            solution within the time limit.
+    """
+    validity = PoseValidity(robot, scenario, settings)
+    start = np.array([scenario.start.x, scenario.start.y, scenario.start.z, scenario.start.yaw])
+    goal_base = scenario.goal.base
+    goal = np.array([goal_base.x, goal_base.y, goal_base.z, goal_base.yaw])
+    for label, pose in (("start", start), ("goal", goal)):
+        reason = validity.reason_invalid(pose)
+        if reason is not None:
+            raise PlanningFailed("pose_path", f"the {label} pose {pose.round(3).tolist()} is not valid: {reason}")
+    try:
+        poses, solve_time = _solve(validity, start, goal, pose_bounds(scenario, settings), settings)
+    finally:
+        gc.collect()  # frees the OMPL objects' reference cycles through the Python validity callback
+    return PosePath(poses=poses, planner=settings.planner, solve_time_s=solve_time, validity_checks=validity.checks)
+
+
+def _solve(validity: PoseValidity, start: np.ndarray, goal: np.ndarray, bounds: np.ndarray,
+           settings: PlannerSettings) -> tuple[np.ndarray, float]:
+    previous_level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    try:
+        ou.RNG.setSeed(settings.seed)
+        space = ob.RealVectorStateSpace(4)
+        ompl_bounds = ob.RealVectorBounds(4)
+        for i, (low, high) in enumerate(bounds):
+            ompl_bounds.setLow(i, float(low))
+            ompl_bounds.setHigh(i, float(high))
+        space.setBounds(ompl_bounds)
+        info = ob.SpaceInformation(space)
+        info.setStateValidityChecker(lambda state: validity(np.array([state[0], state[1], state[2], state[3]])))
+        info.setStateValidityCheckingResolution(settings.path_resolution / space.getMaximumExtent())
+        info.setup()
+        setup = og.SimpleSetup(info)
+        start_state, goal_state = space.allocState(), space.allocState()
+        for i in range(4):
+            start_state[i] = float(start[i])
+            goal_state[i] = float(goal[i])
+        setup.setStartAndGoalStates(start_state, goal_state, 1e-3)
+        setup.setPlanner(_PLANNERS[settings.planner](info))
+        began = time.perf_counter()
+        try:
+            status = setup.solve(settings.time_limit)
+        except RuntimeError as error:
+            raise PlanningFailed("pose_path", f"OMPL failed: {error}") from error
+        solve_time = time.perf_counter() - began
+        # A PlannerStatus is truthy for approximate solutions too: only an exact one will do.
+        if status.getStatus() != ob.PlannerStatus.EXACT_SOLUTION or not setup.haveExactSolutionPath():
+            raise PlanningFailed(
+                "pose_path",
+                f"no collision-free torso-pose path within the time limit of {settings.time_limit} s "
+                f"({status.asString().lower()}, {validity.checks} poses checked)",
+            )
+        path = setup.getSolutionPath()
+        og.PathSimplifier(info).simplifyMax(path)
+        count = max(2, math.ceil(path.length() / settings.path_resolution) + 1)
+        path.interpolate(count)
+        poses = np.array([[path.getState(i)[j] for j in range(4)] for i in range(path.getStateCount())])
+    finally:
+        ou.setLogLevel(previous_level)
+    poses[0], poses[-1] = start, goal
+    return poses, solve_time

@@ -1,0 +1,217 @@
+"""Where a leg can put its foot: a reachability model derived from the leg's kinematics, and footholds.
+
+**The model.** For a torso pose ``(x, y, z, yaw)`` with roll and pitch zero, a leg reaches a foothold
+``f`` (a foot-frame position, world frame) when
+
+* its horizontal offset from the leg's standing foot position (``RobotModel.standing_foot_positions_base``
+  turned by ``yaw`` and moved to ``(x, y)``) lies inside an ellipse with semi-axes ``reach_forward``
+  along the heading and ``reach_lateral`` across it, and
+* the base is ``leg_height_min`` to ``leg_height_max`` above it (``z - f_z``).
+
+The defaults (0.26 m, 0.13 m, 0.35 m to 0.55 m) were derived from ANYmal C's leg kinematics: every point
+of that region is reached by inverse kinematics within the planner's joint ranges
+(``planner.limits``), which ``tests/test_workspace.py`` checks on a grid. The region is narrower across
+the heading because the hip abduction joints allow little inward reach when the base is low.
+
+**Footholds.** The steppable regions are the top faces of steppable boxes shrunk by the edge margin
+(and the ground, when it is steppable). A foothold is a point of a region; its height is the top's
+height plus the foot frame's height over the sole contact (``FOOT_FRAME_HEIGHT``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from library.robot import RobotModel
+from planner.settings import PlannerSettings
+from scenarios.terrain import Terrain
+
+# The foot frame's height over the contact point on a flat top when the shank is upright [m]:
+# the contact sphere (radius 0.03 m) is centred 0.0225 m above the frame.
+FOOT_FRAME_HEIGHT = 0.0075
+
+
+def yaw_rotation(yaw: float) -> np.ndarray:
+    """The 2-D rotation by ``yaw`` [rad], shape (2, 2)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+@dataclass(frozen=True)
+class SteppableRegions:
+    """The steppable top faces of a terrain, shrunk by the edge margin.
+
+    Attributes:
+        polygons_xy: Counter-clockwise corners of each region, world frame [m], shape (B, 4, 2).
+        heights: Height of each region's top face [m], shape (B,).
+        box_indices: Index into ``terrain.boxes`` of each region, shape (B,).
+        ground_height: Height of the ground [m], or ``None`` when the ground is not steppable.
+    """
+
+    polygons_xy: np.ndarray
+    heights: np.ndarray
+    box_indices: np.ndarray
+    ground_height: float | None
+
+    def __post_init__(self) -> None:
+        n = self.polygons_xy.shape[0]
+        if self.polygons_xy.shape != (n, 4, 2) or self.heights.shape != (n,) or self.box_indices.shape != (n,):
+            raise ValueError("SteppableRegions expects polygons (B, 4, 2), heights (B,) and indices (B,)")
+
+    @classmethod
+    def from_terrain(cls, terrain: Terrain, edge_margin: float) -> SteppableRegions:
+        """Collects the steppable top faces of a terrain.
+
+        Args:
+            terrain: The terrain.
+            edge_margin: How far footholds keep from the edges of a top face [m].
+
+        Returns:
+            The regions; a face too small for the margin is left out.
+        """
+        polygons, heights, indices = [], [], []
+        for index, box in terrain.steppable_boxes():
+            polygon = box.top_polygon_xy(edge_margin)
+            if polygon is None:
+                continue
+            # A face covered by another box above it is not steppable there; keep it (rare) but
+            # drop faces entirely buried under a taller box.
+            polygons.append(polygon)
+            heights.append(box.top_z)
+            indices.append(index)
+        return cls(
+            polygons_xy=np.array(polygons, dtype=float).reshape(-1, 4, 2),
+            heights=np.array(heights, dtype=float),
+            box_indices=np.array(indices, dtype=int),
+            ground_height=terrain.ground_height if terrain.ground_steppable else None,
+        )
+
+    def closest_points(
+        self, target_xy: np.ndarray, yaw: float, scale_xy: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The point of each region closest to a target in a scaled metric.
+
+        The metric measures a horizontal offset ``d`` (in the frame turned by ``yaw``) as
+        ``|d / scale_xy|``: with the reach semi-axes as the scale, a distance at most 1 is inside the
+        reachable ellipse around the target.
+
+        Args:
+            target_xy: The target, world frame [m], shape (2,).
+            yaw: The heading the metric's axes follow [rad].
+            scale_xy: The metric's scale along and across the heading [m], shape (2,).
+
+        Returns:
+            ``(points_xy (R, 2) [m], heights (R,) [m], scaled_distances (R,))`` over the R regions,
+            the ground (when steppable) last with the target itself as its point.
+        """
+        rot = yaw_rotation(yaw)
+        local = (self.polygons_xy - target_xy) @ rot / scale_xy  # (B, 4, 2) in the scaled heading frame
+        points_local, distances = _closest_polygon_points_to_origin(local)
+        points = (points_local * scale_xy) @ rot.T + target_xy
+        heights = self.heights
+        if self.ground_height is not None:
+            points = np.vstack([points, target_xy[None, :]])
+            heights = np.append(heights, self.ground_height)
+            distances = np.append(distances, 0.0)
+        return points, heights, distances
+
+
+def _closest_polygon_points_to_origin(polygons: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For convex counter-clockwise polygons (B, K, 2), the points closest to the origin and distances."""
+    if polygons.shape[0] == 0:
+        return np.zeros((0, 2)), np.zeros(0)
+    a = polygons
+    b = np.roll(polygons, -1, axis=1)
+    edge = b - a
+    # Inside when the origin is left of (or on) every edge.
+    cross = edge[..., 0] * (-a[..., 1]) - edge[..., 1] * (-a[..., 0])
+    inside = np.all(cross >= 0.0, axis=1)
+    t = np.clip(np.einsum("bkj,bkj->bk", -a, edge) / np.maximum(np.einsum("bkj,bkj->bk", edge, edge), 1e-18), 0, 1)
+    candidates = a + t[..., None] * edge  # (B, K, 2)
+    norms = np.linalg.norm(candidates, axis=2)
+    best = np.argmin(norms, axis=1)
+    rows = np.arange(polygons.shape[0])
+    points = candidates[rows, best]
+    distances = norms[rows, best]
+    points[inside] = 0.0
+    distances[inside] = 0.0
+    return points, distances
+
+
+@dataclass(frozen=True)
+class LegWorkspace:
+    """The reachability model of the four legs (see the module docstring).
+
+    Attributes:
+        standing_feet_base_xy: Standing foot positions in the base frame [m], shape (4, 2), feet order.
+        reach_xy: The ellipse's semi-axes along and across the heading [m], shape (2,).
+        height_min: Smallest base-to-foothold height [m].
+        height_max: Largest base-to-foothold height [m].
+    """
+
+    standing_feet_base_xy: np.ndarray
+    reach_xy: np.ndarray
+    height_min: float
+    height_max: float
+
+    def __post_init__(self) -> None:
+        if self.standing_feet_base_xy.shape != (4, 2) or self.reach_xy.shape != (2,):
+            raise ValueError("LegWorkspace expects standing feet (4, 2) and reach (2,)")
+        if not 0.0 < self.height_min < self.height_max:
+            raise ValueError("LegWorkspace expects 0 < height_min < height_max")
+
+    @classmethod
+    def from_settings(cls, robot: RobotModel, settings: PlannerSettings) -> LegWorkspace:
+        """The workspace of a robot's legs with the reach given by the planner settings."""
+        return cls(
+            standing_feet_base_xy=robot.standing_foot_positions_base[:, :2].copy(),
+            reach_xy=np.array([settings.reach_forward, settings.reach_lateral]),
+            height_min=settings.leg_height_min,
+            height_max=settings.leg_height_max,
+        )
+
+    def nominal_feet_xy(self, pose: np.ndarray) -> np.ndarray:
+        """Standing foot positions of a torso pose ``(x, y, z, yaw)``, world frame [m], shape (4, 2)."""
+        return pose[:2] + self.standing_feet_base_xy @ yaw_rotation(pose[3]).T
+
+    def scaled_offsets(self, pose: np.ndarray, footholds: np.ndarray) -> np.ndarray:
+        """Each foothold's offset from its leg's standing position, in units of the reach ellipse.
+
+        Args:
+            pose: Torso pose ``(x, y, z, yaw)`` [m, rad].
+            footholds: One foothold per leg, world frame [m], shape (4, 3).
+
+        Returns:
+            Shape (4,); at most 1 is inside the ellipse.
+        """
+        offsets = (footholds[:, :2] - self.nominal_feet_xy(pose)) @ yaw_rotation(pose[3])
+        return np.linalg.norm(offsets / self.reach_xy, axis=1)
+
+    def reaches(self, pose: np.ndarray, footholds: np.ndarray, legs: tuple[int, ...] = (0, 1, 2, 3),
+                slack: float = 1.0) -> bool:
+        """Whether a torso pose reaches the given footholds of the given legs.
+
+        Args:
+            pose: Torso pose ``(x, y, z, yaw)`` [m, rad].
+            footholds: One foothold per leg, world frame [m], shape (4, 3).
+            legs: The legs to check.
+            slack: Scale of the ellipse (1: the model's; below 1: stricter).
+
+        Returns:
+            True when every chosen leg reaches its foothold.
+        """
+        idx = list(legs)
+        heights = pose[2] - footholds[idx, 2]
+        if np.any(heights < self.height_min) or np.any(heights > self.height_max):
+            return False
+        return bool(np.all(self.scaled_offsets(pose, footholds)[idx] <= slack))
+
+    def leg_can_reach(self, pose: np.ndarray, regions: SteppableRegions, leg: int) -> bool:
+        """Whether one leg reaches some steppable point from a torso pose."""
+        target = self.nominal_feet_xy(pose)[leg]
+        _, heights, distances = regions.closest_points(target, pose[3], self.reach_xy)
+        foot_heights = pose[2] - (heights + FOOT_FRAME_HEIGHT)
+        ok = (distances <= 1.0) & (foot_heights >= self.height_min) & (foot_heights <= self.height_max)
+        return bool(np.any(ok))
