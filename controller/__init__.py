@@ -1,0 +1,1 @@
+"""The controller: executes library motions in MuJoCo (a later issue)."""

@@ -35,8 +35,12 @@ class TorsoTerrainDistance:
             rotation = box.rotation
             geometry = coal.Box(*box.size)
             self._boxes.append(
-                (geometry, coal.Transform3s(rotation, np.array(box.center, dtype=float)),
-                 np.array(box.center, dtype=float), 0.5 * float(np.linalg.norm(box.size)))
+                (
+                    geometry,
+                    coal.Transform3s(rotation, np.array(box.center, dtype=float)),
+                    np.array(box.center, dtype=float),
+                    0.5 * float(np.linalg.norm(box.size)),
+                )
             )
         self._ground_height = terrain.ground_height
         self._ground = coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0)
@@ -51,8 +55,13 @@ class TorsoTerrainDistance:
             out.append((geometry, coal.Transform3s(world.rotation, world.translation)))
         return out
 
-    def min_distance(self, base_position: np.ndarray, base_rotation: np.ndarray, stop_below: float = -np.inf,
-                     horizon: float = 0.3) -> float:
+    def min_distance(
+        self,
+        base_position: np.ndarray,
+        base_rotation: np.ndarray,
+        stop_below: float = -np.inf,
+        horizon: float = 0.3,
+    ) -> float:
         """The smallest signed distance of the torso to any box or the ground [m].
 
         Negative values are penetration depths. Boxes farther than ``horizon`` beyond the torso's

@@ -32,10 +32,18 @@ _URDF_SUFFIX = {"anymal_c": "example-robot-data/robots/anymal_c_simple_descripti
 # The SRDF's "standing" posture, base height 0.528 m over flat ground [rad].
 _STANDING = {
     "anymal_c": {
-        "LF_HAA": -0.1, "LF_HFE": 0.7, "LF_KFE": -1.0,
-        "RF_HAA": 0.1, "RF_HFE": 0.7, "RF_KFE": -1.0,
-        "LH_HAA": -0.1, "LH_HFE": -0.7, "LH_KFE": 1.0,
-        "RH_HAA": 0.1, "RH_HFE": -0.7, "RH_KFE": 1.0,
+        "LF_HAA": -0.1,
+        "LF_HFE": 0.7,
+        "LF_KFE": -1.0,
+        "RF_HAA": 0.1,
+        "RF_HFE": 0.7,
+        "RF_KFE": -1.0,
+        "LH_HAA": -0.1,
+        "LH_HFE": -0.7,
+        "LH_KFE": 1.0,
+        "RH_HAA": 0.1,
+        "RH_HFE": -0.7,
+        "RH_KFE": 1.0,
     }
 }
 _STANDING_BASE_HEIGHT = {"anymal_c": 0.528}

@@ -16,7 +16,7 @@ class PlannerSettingsError(InputError, PlannerError):
     """A planner setting (from the command line or a scenario's ``[planner]`` table) is invalid (exit 2)."""
 
 
-class PlanningFailed(PlannerError):
+class PlanningError(PlannerError):
     """No plan was found (exit code 3).
 
     Attributes:

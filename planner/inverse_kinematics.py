@@ -95,5 +95,7 @@ class LegIK:
             q[7:] = joints
         pin.framesForwardKinematics(model, data, q)
         for leg in legs:
-            errors[leg] = float(np.linalg.norm(foot_targets_world[leg] - data.oMf[robot.foot_frame_ids[leg]].translation))
+            errors[leg] = float(
+                np.linalg.norm(foot_targets_world[leg] - data.oMf[robot.foot_frame_ids[leg]].translation)
+            )
         return IKResult(joints.copy(), errors)

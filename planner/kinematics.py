@@ -19,7 +19,14 @@ from library.robot import RobotModel
 def rotation_rpy(rpy: ca.SX) -> ca.SX:
     """The rotation matrix ``Rz(yaw) Ry(pitch) Rx(roll)`` of roll, pitch, yaw [rad] (world from base)."""
     roll, pitch, yaw = rpy[0], rpy[1], rpy[2]
-    cr, sr, cp, sp, cy, sy = ca.cos(roll), ca.sin(roll), ca.cos(pitch), ca.sin(pitch), ca.cos(yaw), ca.sin(yaw)
+    cr, sr, cp, sp, cy, sy = (
+        ca.cos(roll),
+        ca.sin(roll),
+        ca.cos(pitch),
+        ca.sin(pitch),
+        ca.cos(yaw),
+        ca.sin(yaw),
+    )
     return ca.vertcat(
         ca.horzcat(cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
         ca.horzcat(sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
@@ -42,7 +49,11 @@ def _axis_rotation(axis: np.ndarray, angle: ca.SX) -> ca.SX:
 def _joint_axis(joint: pin.JointModel) -> np.ndarray:
     """The rotation axis of a revolute joint in its own frame."""
     name = joint.shortname()
-    fixed_axes = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
+    fixed_axes = {
+        "JointModelRX": (1.0, 0.0, 0.0),
+        "JointModelRY": (0.0, 1.0, 0.0),
+        "JointModelRZ": (0.0, 0.0, 1.0),
+    }
     if name in fixed_axes:
         return np.array(fixed_axes[name])
     if name == "JointModelRevoluteUnaligned":
@@ -93,7 +104,9 @@ def kinematics_expressions(
         q_index = model.joints[j].idx_q - 7
         r_parent, p_parent = rotations[parent], positions[parent]
         positions[j] = p_parent + r_parent @ ca.DM(placement.translation)
-        local = ca.DM(placement.rotation) @ _axis_rotation(_joint_axis(model.joints[j]), joint_positions[q_index])
+        local = ca.DM(placement.rotation) @ _axis_rotation(
+            _joint_axis(model.joints[j]), joint_positions[q_index]
+        )
         rotations[j] = r_parent @ local
     com = ca.SX.zeros(3, 1)
     total_mass = 0.0
@@ -150,4 +163,6 @@ def kinematics_function_rpy(robot: RobotModel) -> ca.Function:
     q = ca.SX.sym("joint_positions", 12)
     expr = kinematics_expressions(robot, p, rotation_rpy(rpy), q)
     feet = ca.horzcat(*expr.foot_positions_world)
-    return ca.Function("fk_rpy", [p, rpy, q], [feet, expr.center_of_mass_world], ["p", "rpy", "q"], ["feet", "com"])
+    return ca.Function(
+        "fk_rpy", [p, rpy, q], [feet, expr.center_of_mass_world], ["p", "rpy", "q"], ["feet", "com"]
+    )

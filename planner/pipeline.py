@@ -8,6 +8,7 @@ validator, ``library.validator``). Every plan passes validation before it is ret
 
 from __future__ import annotations
 
+import dataclasses
 import platform
 import time
 from collections.abc import Callable
@@ -19,9 +20,10 @@ import numpy as np
 from library.motion import Motion
 from library.robot import RobotModel, load_robot
 from library.validator import ValidationReport, validate_motion
-from planner.errors import PlanningFailed
+from planner.errors import PlanningError
 from planner.refinement import build_refinement, solve_refinement
-from planner.sampler import PoseValidity, plan_pose_path
+from planner.centering import center_path
+from planner.sampler import PosePath, PoseValidity, plan_pose_path
 from planner.schedule import build_schedule
 from planner.settings import PlannerSettings
 from planner.stances import StanceSequence, StanceSequencer
@@ -93,7 +95,7 @@ def plan(
         The plan.
 
     Raises:
-        PlanningFailed: With the stage that failed and why.
+        PlanningError: With the stage that failed and why.
     """
     robot = robot or load_robot(scenario.robot)
     report_progress = progress or (lambda stage, event: None)
@@ -108,8 +110,14 @@ def plan(
             times[label] = time.perf_counter() - began
             report_progress(label, "done")
 
-    path = stage("pose_path", lambda: plan_pose_path(robot, scenario, settings))
     validity = PoseValidity(robot, scenario, settings)
+
+    def pose_path() -> PosePath:
+        sampled = plan_pose_path(robot, scenario, settings)
+        centred = center_path(sampled.poses, validity, settings.path_resolution)
+        return dataclasses.replace(sampled, poses=centred)
+
+    path = stage("pose_path", pose_path)
     sequence = stage("stances", lambda: StanceSequencer(robot, validity, settings).sequence(path))
 
     def refine() -> Motion:
@@ -124,12 +132,17 @@ def plan(
             "steps": len(sequence.steps),
             "knots": schedule.n_knots,
             "pose_path": {"states": int(path.poses.shape[0]), "validity_checks": path.validity_checks},
-            "nlp": {"status": refined.status, "iterations": refined.iterations,
-                    "variables": int(problem.x0.shape[0]), "constraints": int(problem.lbg.shape[0])},
+            "nlp": {
+                "status": refined.status,
+                "iterations": refined.iterations,
+                "variables": int(problem.x0.shape[0]),
+                "constraints": int(problem.lbg.shape[0]),
+            },
             "versions": package_versions(),
         }
-        return densify(robot, schedule, refined, settings.sample_dt, name or scenario.name, scenario.name,
-                       provenance)
+        return densify(
+            robot, schedule, refined, settings.sample_dt, name or scenario.name, scenario.name, provenance
+        )
 
     motion = stage("refinement", refine)
     report = stage("validation", lambda: validate_motion(motion, scenario, robot))
@@ -137,5 +150,5 @@ def plan(
     motion.provenance["planning_time_s"] = round(sum(times.values()), 4)
     motion.provenance["validation"] = {"valid": report.valid, "min_com_margin_m": report.min_com_margin_m}
     if not report.valid:
-        raise PlanningFailed("validation", report.summary())
+        raise PlanningError("validation", report.summary())
     return PlanResult(motion, report, sequence, path.poses, times)

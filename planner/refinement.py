@@ -8,8 +8,9 @@ Decision variables per knot ``k``: base position ``p_k`` [m] (world), base roll,
   swing clearance;
 * the whole-body centre of mass inside the support polygon of the contact feet, shrunk by
   ``com_margin``;
-* the torso clear of every box near it: the corners of the torso's bounding box stay on the free side
-  of the box face that separates them at the initial guess, by ``torso_clearance``;
+* the torso clear of every box near it: the corners of the bounding boxes of the torso's collision
+  shapes stay on the free side of the box face that separates them at the initial guess, by
+  ``torso_clearance``;
 * the planner's joint ranges (``planner.limits``), roll and pitch within +/- 0.35 rad;
 * the start pose (position, yaw; roll and pitch zero) and the goal's horizontal position and yaw.
 
@@ -31,7 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from library.robot import RobotModel, rpy_to_quaternion_xyzw
-from planner.errors import PlanningFailed
+from planner.errors import PlanningError
 from planner.inverse_kinematics import LegIK
 from planner.kinematics import kinematics_function_rpy, rotation_rpy
 from planner.limits import planning_joint_limits
@@ -127,17 +128,16 @@ class RefinementResult:
         return np.array([rpy_to_quaternion_xyzw(r) for r in self.base[:, 3:]])
 
 
-def torso_box_corners_base(robot: RobotModel) -> np.ndarray:
-    """The corners of the bounding box of the torso's collision shapes, base frame [m], shape (8, 3)."""
-    low, high = np.full(3, np.inf), np.full(3, -np.inf)
+def torso_corner_points_base(robot: RobotModel) -> np.ndarray:
+    """The corners of each torso collision shape's bounding box, base frame [m], shape (8 S, 3)."""
+    points = []
     for shape in robot.torso_shapes:
         shape.geometry.computeLocalAABB()
         aabb = shape.geometry.aabb_local
         for i in range(8):
             corner = np.array([(aabb.min_ if (i >> a) & 1 == 0 else aabb.max_)[a] for a in range(3)])
-            world = shape.placement_base.act(corner)
-            low, high = np.minimum(low, world), np.maximum(high, world)
-    return np.array([[(low if (i >> a) & 1 == 0 else high)[a] for a in range(3)] for i in range(8)])
+            points.append(shape.placement_base.act(corner))
+    return np.array(points)
 
 
 def initial_joint_guess(robot: RobotModel, schedule: KnotSchedule) -> np.ndarray:
@@ -156,7 +156,7 @@ def _separating_faces(
     robot: RobotModel, scenario: Scenario, schedule: KnotSchedule
 ) -> list[tuple[int, np.ndarray, float]]:
     """Per (knot, box) near the torso at the guess: ``(knot, outward normal, plane offset)``."""
-    corners = torso_box_corners_base(robot)
+    corners = torso_corner_points_base(robot)
     half = 0.5 * (corners.max(axis=0) - corners.min(axis=0))
     center_base = 0.5 * (corners.max(axis=0) + corners.min(axis=0))
     torso_geometry = coal.Box(*(2 * half))
@@ -171,7 +171,10 @@ def _separating_faces(
         for geometry, box in boxes:
             box_tf = coal.Transform3s(box.rotation, np.array(box.center, dtype=float))
             result.clear()
-            if coal.distance(torso_geometry, torso_tf, geometry, box_tf, request, result) > _BOX_NEIGHBOURHOOD:
+            if (
+                coal.distance(torso_geometry, torso_tf, geometry, box_tf, request, result)
+                > _BOX_NEIGHBOURHOOD
+            ):
                 continue
             local = (world_corners - np.array(box.center)) @ box.rotation
             box_half = 0.5 * np.array(box.size)
@@ -212,8 +215,15 @@ def build_refinement(
     stance = [(k, leg) for k in range(n) for leg in range(4) if schedule.contact[k, leg]]
     columns = [4 * k + leg for k, leg in stance]
     targets = np.array([schedule.foot_targets[k, leg] for k, leg in stance]).T
-    groups.append(("stance_foot", ca.vec(feet[:, columns]), targets.T.ravel(), targets.T.ravel(),
-                   [k for k, _ in stance for _ in range(3)]))
+    groups.append(
+        (
+            "stance_foot",
+            ca.vec(feet[:, columns]),
+            targets.T.ravel(),
+            targets.T.ravel(),
+            [k for k, _ in stance for _ in range(3)],
+        )
+    )
 
     swing = [(k, leg) for k in range(n) for leg in range(4) if not schedule.contact[k, leg]]
     if swing:
@@ -236,14 +246,21 @@ def build_refinement(
 
     faces = _separating_faces(robot, scenario, schedule)
     if faces:
-        corners = torso_box_corners_base(robot)
+        corners = torso_corner_points_base(robot)
         exprs, knots = [], []
         for k, normal, offset in faces:
-            world = p[:, k] + rotation_rpy(rpy[:, k]) @ ca.DM(corners.T)  # (3, 8)
+            world = p[:, k] + rotation_rpy(rpy[:, k]) @ ca.DM(corners.T)  # (3, 8 S)
             exprs.append((ca.DM(normal).T @ world).T - offset)
-            knots += [k] * 8
-        groups.append(("torso_clearance", ca.vertcat(*exprs), np.full(len(knots), settings.torso_clearance),
-                       np.full(len(knots), np.inf), knots))
+            knots += [k] * corners.shape[0]
+        groups.append(
+            (
+                "torso_clearance",
+                ca.vertcat(*exprs),
+                np.full(len(knots), settings.torso_clearance),
+                np.full(len(knots), np.inf),
+                knots,
+            )
+        )
 
     cost = _cost(robot, schedule, p, rpy, q, feet, swing)
     x0 = np.hstack([schedule.base_guess, initial_joint_guess(robot, schedule)])
@@ -284,7 +301,14 @@ def _variable_bounds(robot: RobotModel, scenario: Scenario, n: int) -> tuple[np.
     lower = np.tile(np.concatenate([[-np.inf] * 3, [-ROLL_PITCH_LIMIT] * 2, [-np.inf], lower_q]), (n, 1))
     upper = np.tile(np.concatenate([[np.inf] * 3, [ROLL_PITCH_LIMIT] * 2, [np.inf], upper_q]), (n, 1))
     start = scenario.start
-    lower[0, [0, 1, 2, 3, 4, 5]] = upper[0, [0, 1, 2, 3, 4, 5]] = [start.x, start.y, start.z, 0.0, 0.0, start.yaw]
+    lower[0, [0, 1, 2, 3, 4, 5]] = upper[0, [0, 1, 2, 3, 4, 5]] = [
+        start.x,
+        start.y,
+        start.z,
+        0.0,
+        0.0,
+        start.yaw,
+    ]
     goal = scenario.goal.base
     lower[-1, [0, 1, 3, 4, 5]] = upper[-1, [0, 1, 3, 4, 5]] = [goal.x, goal.y, 0.0, 0.0, goal.yaw]
     return lower.ravel(), upper.ravel()
@@ -301,7 +325,7 @@ def solve_refinement(problem: RefinementProblem, settings: PlannerSettings) -> R
         The refined knots.
 
     Raises:
-        PlanningFailed: Stage ``refinement`` when IPOPT fails or ends infeasible, naming the most
+        PlanningError: Stage ``refinement`` when IPOPT fails or ends infeasible, naming the most
             violated constraint group and knot.
     """
     options = {
@@ -319,7 +343,7 @@ def solve_refinement(problem: RefinementProblem, settings: PlannerSettings) -> R
         solver = ca.nlpsol("refinement", "ipopt", problem.nlp, options)
         solution = solver(x0=problem.x0, lbx=problem.lbx, ubx=problem.ubx, lbg=problem.lbg, ubg=problem.ubg)
     except RuntimeError as error:
-        raise PlanningFailed("refinement", f"CasADi/IPOPT failed: {error}") from error
+        raise PlanningError("refinement", f"CasADi/IPOPT failed: {error}") from error
     elapsed = time.perf_counter() - began
     stats = solver.stats()
     status = str(stats.get("return_status", "unknown"))
@@ -329,7 +353,7 @@ def solve_refinement(problem: RefinementProblem, settings: PlannerSettings) -> R
     max_violation = float(violations[worst]) if violations.size else 0.0
     if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level") or max_violation > 1e-5:
         group, knot = problem.constraint_labels[worst] if violations.size else ("none", -1)
-        raise PlanningFailed(
+        raise PlanningError(
             "refinement",
             f"the NLP is infeasible or unsolved (IPOPT: {status}, {stats.get('iter_count', 0)} iterations); "
             f"largest violation {max_violation:.4f} in {group} at knot {knot}",

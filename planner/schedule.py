@@ -92,6 +92,23 @@ def _support(footholds: np.ndarray, contact: np.ndarray, margin: float) -> tuple
     return out_a, out_b
 
 
+def swing_apex_height(terrain: Terrain, lift: np.ndarray, land: np.ndarray) -> float:
+    """The highest terrain a swing foot passes over between two footholds [m].
+
+    Counts the boxes within ``_FOOT_CLEARANCE_RADIUS`` of the straight line between the footholds whose
+    bottom lies below the higher foothold plus 0.3 m: boxes a foot could hit from above, not overhead
+    obstacles such as a bar the torso ducks under.
+    """
+    height = max(float(lift[2]), float(land[2]), terrain.ground_height)
+    ceiling = height + 0.3
+    for box in terrain.boxes:
+        if box.bottom_z >= ceiling or box.top_z <= height:
+            continue
+        if box.distance_xy_to_segment(lift[:2], land[:2]) <= _FOOT_CLEARANCE_RADIUS:
+            height = max(height, box.top_z)
+    return height
+
+
 def build_schedule(sequence: StanceSequence, terrain: Terrain, settings: PlannerSettings) -> KnotSchedule:
     """Lays out the knots of a stance sequence in time.
 
@@ -131,13 +148,13 @@ def build_schedule(sequence: StanceSequence, terrain: Terrain, settings: Planner
         # At lift-off and touchdown the centre of mass must already (still) be over the three other
         # feet: the samples just after lift-off and just before touchdown stand on them alone.
         add(t, all_down, step.footholds_before, pose, "lift", k, support=others)
-        apex = max(lift[2], land[2],
-                   terrain.max_height_along_segment(lift[:2], land[:2], radius=_FOOT_CLEARANCE_RADIUS))
-        apex += settings.swing_clearance
+        apex = swing_apex_height(terrain, lift, land) + settings.swing_clearance
         in_air = others
         for fraction, half in zip(SWING_FRACTIONS, _SWING_XY_BOX, strict=True):
             f = step.footholds_before.copy()
-            xy = lift[:2] + (land[:2] - lift[:2]) * (0.0 if fraction < 0.5 else 1.0 if fraction > 0.5 else 0.5)
+            xy = lift[:2] + (land[:2] - lift[:2]) * (
+                0.0 if fraction < 0.5 else 1.0 if fraction > 0.5 else 0.5
+            )
             f[step.leg] = [xy[0], xy[1], apex]
             heights = np.full(4, -np.inf)
             heights[step.leg] = apex - (0.0 if fraction == 0.5 else 0.02)

@@ -69,7 +69,9 @@ class PlannerSettings:
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
-            raise PlannerSettingsError(f"planner: unknown planner {self.planner!r} (expected one of {', '.join(PLANNERS)})")
+            raise PlannerSettingsError(
+                f"planner: unknown planner {self.planner!r} (expected one of {', '.join(PLANNERS)})"
+            )
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise PlannerSettingsError(f"seed: expected a non-negative integer, got {self.seed!r}")
         for field in dataclasses.fields(self):

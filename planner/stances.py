@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from library.robot import LEG_NAMES, RobotModel
-from planner.errors import PlanningFailed
+from planner.errors import PlanningError
 from planner.polygons import clip, closest_point, convex_hull_ccw, ellipse_polygon, half_planes, intersect
 from planner.sampler import PosePath, PoseValidity, _rotation_z
 from planner.settings import PlannerSettings
@@ -36,7 +36,6 @@ from planner.workspace import FOOT_FRAME_HEIGHT, yaw_rotation
 
 CRAWL_ORDER: tuple[int, ...] = (2, 0, 3, 1)  # LH, LF, RH, RF in FOOT_NAMES order
 _STEP_TOLERANCE = 0.02  # [m]: a new foothold this close to the old one is no step
-_MAX_STEPS = 400
 _MAX_OPTIONS = 6
 _LOOKAHEADS = (0.5, 0.75, 0.25)  # in strides
 _NEAREST_REGIONS = 3
@@ -63,7 +62,11 @@ class Step:
     region: int
 
     def __post_init__(self) -> None:
-        if self.torso_pose.shape != (4,) or self.footholds_before.shape != (4, 3) or self.foothold.shape != (3,):
+        if (
+            self.torso_pose.shape != (4,)
+            or self.footholds_before.shape != (4, 3)
+            or self.foothold.shape != (3,)
+        ):
             raise ValueError("Step expects a pose (4,), footholds (4, 3) and a foothold (3,)")
         if self.leg not in range(4):
             raise ValueError(f"Step expects a leg index in 0..3, got {self.leg}")
@@ -121,7 +124,9 @@ class StanceSequencer:
         self.com_margin = settings.com_margin + _COM_EXTRA_MARGIN
         self.expansions = 0
 
-    def foothold_candidates(self, pose: np.ndarray, leg: int, target_xy: np.ndarray) -> list[tuple[np.ndarray, int]]:
+    def foothold_candidates(
+        self, pose: np.ndarray, leg: int, target_xy: np.ndarray
+    ) -> list[tuple[np.ndarray, int]]:
         """Steppable footholds nearest a target, nearest first, roughly reachable from ``pose``."""
         points, heights, _ = self.regions.closest_points(target_xy, pose[3], self.workspace.reach_xy)
         order = np.argsort(np.linalg.norm(points - target_xy, axis=1), kind="stable")[:_NEAREST_REGIONS]
@@ -188,7 +193,7 @@ class StanceSequencer:
             The stance sequence.
 
         Raises:
-            PlanningFailed: Stage ``stances``, naming how far the search got.
+            PlanningError: Stage ``stances``, naming how far the search got.
         """
         poses, arc = path.poses, path.arc_length()
         start = poses[0]
@@ -197,7 +202,7 @@ class StanceSequencer:
         for leg in range(4):
             found = self.foothold_candidates(start, leg, nominal[leg])
             if not found:
-                raise PlanningFailed("stances", f"leg {LEG_NAMES[leg]} reaches no foothold at the start pose")
+                raise PlanningError("stances", f"leg {LEG_NAMES[leg]} reaches no foothold at the start pose")
             start_footholds[leg] = found[0][0]
         deadline = time.perf_counter() + self.settings.time_limit
         stack = [_Node(0, start_footholds, 0, (), 0)]
@@ -211,11 +216,13 @@ class StanceSequencer:
                 if node.index == last:
                     return StanceSequence(start, start_footholds, node.steps, poses[-1])
                 continue
-            if len(node.steps) > _MAX_STEPS or time.perf_counter() > deadline:
+            if time.perf_counter() > deadline:
                 break
+            if len(node.steps) > _step_budget(arc[node.index], self.settings.stride):
+                continue  # wandering: far more steps than the distance covered needs
             self.expansions += 1
             stack.extend(reversed(self._options(poses, arc, node)))
-        raise PlanningFailed(
+        raise PlanningError(
             "stances",
             f"no crawl found: the search got to torso pose {poses[best.index].round(3).tolist()} "
             f"({arc[best.index]:.2f} m of {arc[-1]:.2f} m along the path, {len(best.steps)} steps, "
@@ -231,7 +238,7 @@ class StanceSequencer:
         stride = self.settings.stride
         limit = int(np.searchsorted(arc, arc[node.index] + stride / 4.0, side="right") - 1)
         limit = min(limit, last)
-        indices = sorted({int(round(i)) for i in np.linspace(node.index, limit, 4)}, reverse=True)
+        indices = sorted({round(i) for i in np.linspace(node.index, limit, 4)}, reverse=True)
         labelled = np.column_stack([np.arange(4), footholds])
         others = tuple(i for i in range(4) if i != leg)
         options: list[_Node] = []
@@ -276,6 +283,11 @@ class StanceSequencer:
                     options.insert(0, skip)
                 break
         return options
+
+
+def _step_budget(distance: float, stride: float) -> float:
+    """The most steps a crawl may take to cover ``distance`` [m]: twice a regular crawl's, plus slack."""
+    return 2.0 * 4.0 * distance / stride + 16.0
 
 
 def _square(center: np.ndarray, half: float) -> np.ndarray:

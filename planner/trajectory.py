@@ -15,7 +15,7 @@ from scipy.interpolate import PchipInterpolator
 
 from library.motion import Motion
 from library.robot import RobotModel, rpy_to_quaternion_xyzw
-from planner.errors import PlanningFailed
+from planner.errors import PlanningError
 from planner.inverse_kinematics import LegIK
 from planner.refinement import RefinementResult
 from planner.schedule import KnotSchedule
@@ -26,11 +26,11 @@ _IK_TOLERANCE = 1e-5  # [m]
 def sample_times(knot_times: np.ndarray, dt: float) -> np.ndarray:
     """A time grid ``dt`` apart that contains every knot time [s].
 
-    Grid points closer than ``dt / 4`` to a knot are dropped, so no gap exceeds ``1.25 dt``.
+    Grid points closer than ``dt / 5`` to a knot are dropped, so no gap exceeds ``1.2 dt``.
     """
     end = float(knot_times[-1])
     grid = np.arange(0.0, end, dt)
-    keep = np.min(np.abs(grid[:, None] - knot_times[None, :]), axis=1) > 0.25 * dt
+    keep = np.min(np.abs(grid[:, None] - knot_times[None, :]), axis=1) > 0.2 * dt
     return np.unique(np.concatenate([grid[keep], knot_times]))
 
 
@@ -58,7 +58,7 @@ def densify(
         The motion; its foot positions are Pinocchio's forward kinematics of its configurations.
 
     Raises:
-        PlanningFailed: Stage ``refinement`` when a sample's feet cannot be reached.
+        PlanningError: Stage ``refinement`` when a sample's feet cannot be reached.
     """
     times = schedule.times
     t = sample_times(times, dt)
@@ -66,8 +66,10 @@ def densify(
     base[:, 5] = np.unwrap(base[:, 5])
     base_t = PchipInterpolator(times, base, axis=0)(t)
     knot_feet = np.array(
-        [robot.foot_positions(robot.configuration(b[:3], rpy_to_quaternion_xyzw(b[3:]), q))
-         for b, q in zip(refined.base, refined.joints, strict=True)]
+        [
+            robot.foot_positions(robot.configuration(b[:3], rpy_to_quaternion_xyzw(b[3:]), q))
+            for b, q in zip(refined.base, refined.joints, strict=True)
+        ]
     )
     contact = np.ones((len(t), 4), dtype=bool)
     feet = np.zeros((len(t), 4, 3))
@@ -93,7 +95,7 @@ def densify(
         solved = ik.solve(base_t[i, :3], quaternions[i], feet[i], joints_linear[i], tolerance=1e-9)
         if not solved.converged(_IK_TOLERANCE):
             leg = int(np.argmax(solved.foot_errors))
-            raise PlanningFailed(
+            raise PlanningError(
                 "refinement",
                 f"the sample at t = {t[i]:.2f} s cannot place foot {robot.foot_names[leg]} "
                 f"(off by {solved.foot_errors[leg]:.4f} m)",

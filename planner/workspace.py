@@ -57,7 +57,11 @@ class SteppableRegions:
 
     def __post_init__(self) -> None:
         n = self.polygons_xy.shape[0]
-        if self.polygons_xy.shape != (n, 4, 2) or self.heights.shape != (n,) or self.box_indices.shape != (n,):
+        if (
+            self.polygons_xy.shape != (n, 4, 2)
+            or self.heights.shape != (n,)
+            or self.box_indices.shape != (n,)
+        ):
             raise ValueError("SteppableRegions expects polygons (B, 4, 2), heights (B,) and indices (B,)")
 
     @classmethod
@@ -128,7 +132,9 @@ def _closest_polygon_points_to_origin(polygons: np.ndarray) -> tuple[np.ndarray,
     # Inside when the origin is left of (or on) every edge.
     cross = edge[..., 0] * (-a[..., 1]) - edge[..., 1] * (-a[..., 0])
     inside = np.all(cross >= 0.0, axis=1)
-    t = np.clip(np.einsum("bkj,bkj->bk", -a, edge) / np.maximum(np.einsum("bkj,bkj->bk", edge, edge), 1e-18), 0, 1)
+    t = np.clip(
+        np.einsum("bkj,bkj->bk", -a, edge) / np.maximum(np.einsum("bkj,bkj->bk", edge, edge), 1e-18), 0, 1
+    )
     candidates = a + t[..., None] * edge  # (B, K, 2)
     norms = np.linalg.norm(candidates, axis=2)
     best = np.argmin(norms, axis=1)
@@ -189,8 +195,13 @@ class LegWorkspace:
         offsets = (footholds[:, :2] - self.nominal_feet_xy(pose)) @ yaw_rotation(pose[3])
         return np.linalg.norm(offsets / self.reach_xy, axis=1)
 
-    def reaches(self, pose: np.ndarray, footholds: np.ndarray, legs: tuple[int, ...] = (0, 1, 2, 3),
-                slack: float = 1.0) -> bool:
+    def reaches(
+        self,
+        pose: np.ndarray,
+        footholds: np.ndarray,
+        legs: tuple[int, ...] = (0, 1, 2, 3),
+        slack: float = 1.0,
+    ) -> bool:
         """Whether a torso pose reaches the given footholds of the given legs.
 
         Args:

@@ -17,8 +17,9 @@ def robot():
 
 
 def _random_configuration(robot, rng):
-    q = pin.randomConfiguration(robot.model, robot.model.lowerPositionLimit.clip(-3, 3),
-                                robot.model.upperPositionLimit.clip(-3, 3))
+    q = pin.randomConfiguration(
+        robot.model, robot.model.lowerPositionLimit.clip(-3, 3), robot.model.upperPositionLimit.clip(-3, 3)
+    )
     q[:3] = rng.uniform(-2, 2, 3)
     return q
 

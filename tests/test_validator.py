@@ -273,7 +273,7 @@ def test_foothold_respects_box_yaw(valid_motion, scenario, robot):
 
 @pytest.mark.parametrize("yaw", [0.1, -0.1, 0.25, -0.25])
 def test_foothold_on_a_turned_platform_agrees_with_box_contains_xy(valid_motion, scenario, robot, yaw):
-    platform = Box(center=(0.02, 0.0, -0.15), size=(0.84, 0.56, 0.3), yaw=yaw)
+    platform = Box(center=(0.02, 0.04, -0.15), size=(0.84, 0.62, 0.3), yaw=yaw)
     report = validate_motion(valid_motion, _with_boxes(scenario, platform, keep_platform=False), robot)
     expected = tuple(
         i
@@ -393,6 +393,41 @@ def test_box_in_the_torso_fails_torso_collision_only(valid_motion, scenario, rob
     assert samples == tuple(int(i) for i in np.flatnonzero(distances < 0.0))
     assert report.min_torso_clearance_m == pytest.approx(distances.min(), abs=1e-9)
     assert "terrain.boxes[1]" in report.check("torso_collision").message
+
+
+def test_torso_collision_of_tilted_torsos_agrees_with_brute_force(valid_motion, scenario, robot):
+    rng = np.random.default_rng(7)
+    n = 80
+    rpy = rng.uniform(-0.6, 0.6, size=(n, 3))
+    quaternions = np.array([pin.Quaternion(pin.rpy.rpyToMatrix(a)).coeffs() for a in rpy])
+    positions = np.column_stack(
+        [rng.uniform(-0.3, 0.3, n), rng.uniform(-0.2, 0.2, n), rng.uniform(0.1, 0.4, n)]
+    )
+    joints = np.tile(robot.standing_joint_positions, (n, 1))
+    data = robot.create_data()
+    feet = np.array(
+        [
+            robot.foot_positions(robot.configuration(p, o, j), data)
+            for p, o, j in zip(positions, quaternions, joints, strict=True)
+        ]
+    )
+    motion = _replace(
+        valid_motion,
+        t=np.arange(n) * DT,
+        base_position=positions,
+        base_orientation=quaternions,
+        joint_positions=joints,
+        contact=np.ones((n, 4), dtype=bool),
+        foot_positions=feet,
+    )
+    pole = Box(center=(0.1, 0.05, 0.3), size=(0.05, 0.05, 0.6), yaw=0.4, steppable=False)
+    world = _with_boxes(scenario, pole)
+    report = validate_motion(motion, world, robot)
+    distances = _brute_force_torso_distances(robot, motion, world)
+    failing = tuple(int(i) for i in np.flatnonzero(distances < 0.0))
+    assert 0 < len(failing) < n
+    assert report.check("torso_collision").failing_samples == failing
+    assert report.min_torso_clearance_m == pytest.approx(distances.min(), abs=1e-9)
 
 
 def test_torso_clearance_setting_and_ground(valid_motion, scenario, robot):

@@ -1,0 +1,82 @@
+"""Centring the torso-pose path over the footholds it will use.
+
+A sampled path is valid but arbitrary within the valid set: on a curved line of stones the straight
+chord between start and goal keeps every leg within reach, yet leaves the feet on one side stretched
+and the support triangles skewed. This pass moves each pose of the densified path sideways and turns
+it so that the legs' standing foot positions line up with the steppable surfaces next to them:
+
+* for each leg, the steppable point nearest its standing position in a metric that is lenient along
+  the heading (the foot may land ahead or behind) and strict across it;
+* the lateral correction is the mean lateral offset of those points, the heading correction the
+  difference between the front and hind legs' offsets over the hip spacing;
+* corrections are applied at half gain, the path is smoothed (a moving average of neighbours), and a
+  moved pose is kept only when it is valid (``planner.sampler.PoseValidity``). Start and goal stay.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.sampler import PoseValidity, densify_path
+from planner.workspace import yaw_rotation
+
+_ITERATIONS = 12
+_GAIN = 0.5
+_SPACING = 0.05  # [m] between the poses moved
+_METRIC = np.array([0.45, 0.08])  # [m] along and across the heading
+_MAX_SHIFT = 0.25  # [m] of one pose from the sampled path
+
+
+def lateral_corrections(pose: np.ndarray, validity: PoseValidity) -> tuple[float, float]:
+    """The sideways shift [m] and heading change [rad] that line a pose's feet up with the terrain."""
+    workspace, regions = validity.workspace, validity.regions
+    feet = workspace.nominal_feet_xy(pose)
+    rotation = yaw_rotation(pose[3])
+    lateral = np.zeros(4)
+    for leg in range(4):
+        points, _, distances = regions.closest_points(feet[leg], pose[3], _METRIC)
+        if len(distances) == 0:
+            return 0.0, 0.0
+        offset = rotation.T @ (points[int(np.argmin(distances))] - feet[leg])
+        lateral[leg] = offset[1]
+    front, hind = lateral[[0, 1]].mean(), lateral[[2, 3]].mean()
+    spacing = float(workspace.standing_feet_base_xy[0, 0] - workspace.standing_feet_base_xy[2, 0])
+    return float(lateral.mean()), float((front - hind) / spacing)
+
+
+def center_path(poses: np.ndarray, validity: PoseValidity, resolution: float) -> np.ndarray:
+    """Centres a pose path over the steppable surfaces (see the module docstring).
+
+    Args:
+        poses: The densified path ``(x, y, z, yaw)``, shape (N, 4).
+        validity: The pose validity test.
+        resolution: Spacing of the returned path [m].
+
+    Returns:
+        The centred path, densified to ``resolution``, shape (M, 4).
+    """
+    length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1))])
+    count = max(2, int(np.ceil(length[-1] / _SPACING)) + 1)
+    targets = np.linspace(0.0, length[-1], count)
+    coarse = np.column_stack([np.interp(targets, length, poses[:, j]) for j in range(4)])
+    coarse[0], coarse[-1] = poses[0], poses[-1]
+    original = coarse.copy()
+    for _ in range(_ITERATIONS):
+        proposal = coarse.copy()
+        for i in range(1, count - 1):
+            shift, turn = lateral_corrections(coarse[i], validity)
+            left = yaw_rotation(coarse[i, 3])[:, 1]
+            proposal[i, :2] += _GAIN * shift * left
+            proposal[i, 3] += _GAIN * turn
+        smoothed = proposal.copy()
+        smoothed[1:-1] = 0.25 * proposal[:-2] + 0.5 * proposal[1:-1] + 0.25 * proposal[2:]
+        for i in range(1, count - 1):
+            if np.linalg.norm(smoothed[i, :2] - original[i, :2]) > _MAX_SHIFT:
+                continue
+            if validity(smoothed[i]):
+                coarse[i] = smoothed[i]
+    # Keep only centred poses whose connecting segments stay valid.
+    dense = densify_path(coarse, resolution)
+    if all(validity(pose) for pose in dense):
+        return dense
+    return poses
