@@ -20,9 +20,9 @@ import numpy as np
 from library.motion import Motion
 from library.robot import RobotModel, load_robot
 from library.validator import ValidationReport, validate_motion
+from planner.centering import center_path
 from planner.errors import PlanningError
 from planner.refinement import build_refinement, solve_refinement
-from planner.centering import center_path
 from planner.sampler import PosePath, PoseValidity, plan_pose_path
 from planner.schedule import build_schedule
 from planner.settings import PlannerSettings

@@ -53,23 +53,32 @@ def clip(polygon: np.ndarray, a: np.ndarray, b: float) -> np.ndarray:
     """Clips a convex polygon by the half-plane ``a . x <= b`` (Sutherland-Hodgman), shape (K', 2)."""
     if len(polygon) == 0:
         return polygon
-    values = polygon @ a - b
+    values = (polygon @ a - b).tolist()
+    corners = polygon.tolist()
     out = []
-    n = len(polygon)
+    n = len(corners)
     for i in range(n):
-        p, q = polygon[i], polygon[(i + 1) % n]
+        p, q = corners[i], corners[(i + 1) % n]
         vp, vq = values[i], values[(i + 1) % n]
         if vp <= 0:
             out.append(p)
         if (vp < 0 < vq) or (vq < 0 < vp):
-            out.append(p + (vp / (vp - vq)) * (q - p))
-    return np.array(out).reshape(-1, 2)
+            f = vp / (vp - vq)
+            out.append([p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1])])
+    return np.array(out, dtype=float).reshape(-1, 2)
 
 
 def intersect(polygon: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Clips a convex polygon by every half-plane ``a[i] . x <= b[i]``."""
-    for ai, bi in zip(a, b, strict=True):
-        polygon = clip(polygon, ai, bi)
+    """Clips a convex polygon by every half-plane ``a[i] . x <= b[i]``.
+
+    Half-planes that contain every corner of the polygon cannot cut it (nor any part of it later), so
+    only the others are applied.
+    """
+    if len(polygon) < 3:
+        return np.zeros((0, 2))
+    violated = np.flatnonzero(np.any(polygon @ a.T - b > 0.0, axis=0))
+    for i in violated:
+        polygon = clip(polygon, a[i], b[i])
         if len(polygon) < 3:
             return np.zeros((0, 2))
     return polygon

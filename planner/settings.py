@@ -52,7 +52,7 @@ class PlannerSettings:
     torso_clearance: float = 0.03
     edge_margin: float = 0.035
     reach_forward: float = 0.26
-    reach_lateral: float = 0.13
+    reach_lateral: float = 0.17
     leg_height_min: float = 0.35
     leg_height_max: float = 0.55
     base_height: float = 0.50

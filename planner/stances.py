@@ -5,7 +5,9 @@ over the triangle of the three feet that stay; and a *swing* of the one leg to i
 legs step in the order left-hind, left-front, right-hind, right-front; a leg whose best foothold is the
 one it stands on does not step.
 
-The sequence is found by a depth-first search, best option first, with backtracking:
+The sequence is found by a beam search over leg turns (greedy first, then wider beams), ranking nodes
+by the progress of their most lagging foot (how far along the path the torso would stand for that
+foot's foothold to be its standing position) and then of the torso:
 
 * the torso advances along the path by up to a quarter of the stride;
 * candidate footholds of the stepping leg are the steppable points (away from edges) nearest to where
@@ -16,8 +18,8 @@ The sequence is found by a depth-first search, best option first, with backtrack
   convex polygons. A candidate without such a position, or whose torso would come too close to the
   terrain, is dropped.
 
-Options are tried furthest along the path first; a dead end (no leg can go on) backtracks. The search
-ends when the torso is at the goal and no leg needs to step.
+A node whose leg cannot step lets the torso advance alone as far as every foot stays comfortably
+within reach. The search ends when the torso is at the goal and no leg needs to step.
 """
 
 from __future__ import annotations
@@ -41,6 +43,9 @@ _LOOKAHEADS = (0.5, 0.75, 0.25)  # in strides
 _NEAREST_REGIONS = 3
 _COM_EXTRA_MARGIN = 0.005  # [m] added to the NLP's margin for the guess
 _INTERIOR_MARGIN = 0.03  # [m] kept from the edges of the torso's feasible region where possible
+_BEAM_WIDTHS = (1, 4, 12)  # tried in turn: greedy first, wider when it fails
+_ELLIPSE_CORNERS = 12  # corners of the polygon inscribed in a reach ellipse
+_COMFORT = 0.8  # scale of the standing legs' reach preferred for the torso during a swing
 
 
 @dataclass(frozen=True)
@@ -123,6 +128,7 @@ class StanceSequencer:
         self.com_offset_base_xy = robot.center_of_mass(q)[:2]
         self.com_margin = settings.com_margin + _COM_EXTRA_MARGIN
         self.expansions = 0
+        self._ellipses: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
 
     def foothold_candidates(
         self, pose: np.ndarray, leg: int, target_xy: np.ndarray
@@ -138,8 +144,25 @@ class StanceSequencer:
                 out.append((foothold, int(index) if index < len(self.regions.heights) else -1))
         return out
 
+    def _ellipse_half_planes(self, scale: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+        """Half-planes of the reach ellipse (scaled, turned by ``yaw``) about the origin, cached."""
+        key = (scale, yaw)
+        if key not in self._ellipses:
+            if len(self._ellipses) > 4096:
+                self._ellipses.clear()
+            polygon = ellipse_polygon(
+                np.zeros(2), scale * self.workspace.reach_xy, yaw, corners=_ELLIPSE_CORNERS
+            )
+            self._ellipses[key] = half_planes(polygon)
+        return self._ellipses[key]
+
     def torso_position(
-        self, pose: np.ndarray, footholds: np.ndarray, support: tuple[int, ...], com_margin: float
+        self,
+        pose: np.ndarray,
+        footholds: np.ndarray,
+        support: tuple[int, ...],
+        com_margin: float,
+        reach_scale: np.ndarray | None = None,
     ) -> np.ndarray | None:
         """The torso pose nearest ``pose`` that reaches ``footholds`` with the COM over ``support``.
 
@@ -150,6 +173,7 @@ class StanceSequencer:
             footholds: Footholds to reach, rows ``(leg, x, y, z)`` [m], shape (M, 4).
             support: Indices into ``footholds`` of the feet supporting the centre of mass.
             com_margin: The COM's distance from the support polygon's edges [m].
+            reach_scale: Per row of ``footholds``, a scale (at most 1) of the reach ellipse.
 
         Returns:
             The pose, or ``None`` when no horizontal position satisfies everything.
@@ -163,13 +187,29 @@ class StanceSequencer:
         hull = convex_hull_ccw(footholds[list(support), 1:3])
         if len(hull) < 3:
             return None
+        scales = np.ones(len(footholds)) if reach_scale is None else reach_scale
+        centers = (
+            footholds[:, 1:3] - self.workspace.standing_feet_base_xy[footholds[:, 0].astype(int)] @ rotation.T
+        )
+        semi_axes = scales[:, None] * self.workspace.reach_xy
+        c, s = abs(np.cos(yaw)), abs(np.sin(yaw))
+        half = np.column_stack(
+            [
+                np.hypot(semi_axes[:, 0] * c, semi_axes[:, 1] * s),
+                np.hypot(semi_axes[:, 0] * s, semi_axes[:, 1] * c),
+            ]
+        )
+        low, high = np.max(centers - half, axis=0), np.min(centers + half, axis=0)
+        if np.any(low >= high):
+            return None  # the legs' reach boxes do not even overlap
+        region = np.array([[low[0], low[1]], [high[0], low[1]], [high[0], high[1]], [low[0], high[1]]])
         a, b = half_planes(hull - com_offset, com_margin)
-        region = intersect(_square(pose[:2], 1.0), a, b)
-        for leg, x, y, _ in footholds:
-            center = np.array([x, y]) - rotation @ self.workspace.standing_feet_base_xy[int(leg)]
-            ellipse = ellipse_polygon(center, self.workspace.reach_xy, yaw)
-            ea, eb = half_planes(ellipse)
-            region = intersect(region, ea, eb)
+        region = intersect(region, a, b)
+        if len(region) < 3:
+            return None
+        for center, scale in zip(centers, scales, strict=True):
+            ea, eb = self._ellipse_half_planes(float(scale), float(yaw))
+            region = intersect(region, ea, eb + ea @ center)
             if len(region) < 3:
                 return None
         # Keep away from the region's edges where it is wide enough: a torso at the limit of one leg's
@@ -205,29 +245,67 @@ class StanceSequencer:
                 raise PlanningError("stances", f"leg {LEG_NAMES[leg]} reaches no foothold at the start pose")
             start_footholds[leg] = found[0][0]
         deadline = time.perf_counter() + self.settings.time_limit
-        stack = [_Node(0, start_footholds, 0, (), 0)]
-        best = stack[0]
-        last = len(poses) - 1
-        while stack:
-            node = stack.pop()
-            if node.index > best.index or (node.index == best.index and len(node.steps) > len(best.steps)):
-                best = node
-            if node.idle >= 4:
-                if node.index == last:
-                    return StanceSequence(start, start_footholds, node.steps, poses[-1])
-                continue
+        root = _Node(0, start_footholds, 0, (), 0)
+        ideal = self._ideal_torso_arcs(poses, arc)
+        best = root
+        for width in _BEAM_WIDTHS:
+            found, reached = self._beam_search(poses, arc, root, width, ideal, deadline)
+            if found is not None:
+                return StanceSequence(start, start_footholds, found.steps, poses[-1])
+            if reached.index > best.index:
+                best = reached
             if time.perf_counter() > deadline:
                 break
-            if len(node.steps) > _step_budget(arc[node.index], self.settings.stride):
-                continue  # wandering: far more steps than the distance covered needs
-            self.expansions += 1
-            stack.extend(reversed(self._options(poses, arc, node)))
         raise PlanningError(
             "stances",
             f"no crawl found: the search got to torso pose {poses[best.index].round(3).tolist()} "
             f"({arc[best.index]:.2f} m of {arc[-1]:.2f} m along the path, {len(best.steps)} steps, "
             f"{self.expansions} expansions); no leg could step to a reachable foothold from there",
         )
+
+    def _ideal_torso_arcs(self, poses: np.ndarray, arc: np.ndarray):
+        """A function giving, per leg, how far along the path a foothold is that leg's standing position."""
+        nominal = np.stack([self.workspace.nominal_feet_xy(pose) for pose in poses])  # (N, 4, 2)
+
+        def ideal(footholds: np.ndarray) -> np.ndarray:
+            distances = np.linalg.norm(nominal - footholds[None, :, :2], axis=2)  # (N, 4)
+            return arc[np.argmin(distances, axis=0)]
+
+        return ideal
+
+    def _score(self, node: _Node, arc: np.ndarray, ideal) -> float:
+        """How promising a node is: the progress of its most lagging foot, then of the torso."""
+        return float(np.min(ideal(node.footholds)) + 0.25 * arc[node.index] - 0.01 * len(node.steps))
+
+    def _beam_search(self, poses, arc, root: _Node, width: int, ideal, deadline: float):
+        """A beam search of the crawl, one leg turn per level; returns ``(goal node or None, furthest node)``."""
+        last = len(poses) - 1
+        beam = [root]
+        furthest = root
+        while beam and time.perf_counter() <= deadline:
+            done = [node for node in beam if node.idle >= 4 and node.index == last]
+            if done:
+                return min(done, key=lambda node: len(node.steps)), furthest
+            children: dict[tuple, _Node] = {}
+            for node in beam:
+                if node.idle >= 4 or len(node.steps) > _step_budget(arc[node.index], self.settings.stride):
+                    continue
+                self.expansions += 1
+                for child in self._options(poses, arc, node):
+                    key = (
+                        child.index,
+                        child.order_position,
+                        child.idle,
+                        *np.round(child.footholds, 2).ravel(),
+                    )
+                    if key not in children:
+                        children[key] = child
+            ranked = sorted(children.values(), key=lambda node: -self._score(node, arc, ideal))
+            beam = ranked[:width]
+            for node in beam:
+                if node.index > furthest.index:
+                    furthest = node
+        return None, furthest
 
     def _options(self, poses: np.ndarray, arc: np.ndarray, node: _Node) -> list[_Node]:
         """The successors of a search node, best first."""
@@ -241,7 +319,7 @@ class StanceSequencer:
         indices = sorted({round(i) for i in np.linspace(node.index, limit, 4)}, reverse=True)
         labelled = np.column_stack([np.arange(4), footholds])
         others = tuple(i for i in range(4) if i != leg)
-        options: list[_Node] = []
+        options: list = []
         seen: set[tuple] = set()
         needs_step = False
         for index in indices:
@@ -263,18 +341,26 @@ class StanceSequencer:
                         continue
                     seen.add(key)
                     rows = np.vstack([labelled, [leg, *foothold]])
-                    shifted = self.torso_position(pose, rows, others, self.com_margin)
+                    # Prefer a torso that leaves the standing legs room (they step next), else any.
+                    comfort = np.where(np.arange(5) == leg, 1.0, _COMFORT)
+                    comfort[4] = 1.0
+                    shifted = self.torso_position(pose, rows, others, self.com_margin, comfort)
+                    comfortable = shifted is not None
+                    if shifted is None:
+                        shifted = self.torso_position(pose, rows, others, self.com_margin)
                     if shifted is None:
                         continue
                     step = Step(leg, shifted, footholds.copy(), foothold, region)
-                    options.append(_Node(index, step.footholds_after, next_position, (*node.steps, step), 0))
+                    node_after = _Node(index, step.footholds_after, next_position, (*node.steps, step), 0)
+                    options.append((not comfortable, len(options), node_after))
                     if len(options) >= _MAX_OPTIONS:
                         break
                 if len(options) >= _MAX_OPTIONS:
                     break
+        options = [entry[2] for entry in sorted(options, key=lambda entry: entry[:2])]
         # Not stepping: the torso may still advance as far as all four feet allow.
         for index in indices:
-            if self.workspace.reaches(poses[index], footholds, slack=0.97) or index == node.index:
+            if self.workspace.reaches(poses[index], footholds, slack=_COMFORT) or index == node.index:
                 idle = node.idle + 1 if index == node.index else 0
                 skip = _Node(index, footholds, next_position, node.steps, idle)
                 if needs_step and options:

@@ -8,7 +8,7 @@
   along the heading and ``reach_lateral`` across it, and
 * the base is ``leg_height_min`` to ``leg_height_max`` above it (``z - f_z``).
 
-The defaults (0.26 m, 0.13 m, 0.35 m to 0.55 m) were derived from ANYmal C's leg kinematics: every point
+The defaults (0.26 m, 0.17 m, 0.35 m to 0.55 m) were derived from ANYmal C's leg kinematics: every point
 of that region is reached by inverse kinematics within the planner's joint ranges
 (``planner.limits``), which ``tests/test_workspace.py`` checks on a grid. The region is narrower across
 the heading because the hip abduction joints allow little inward reach when the base is low.

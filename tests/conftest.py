@@ -1,0 +1,69 @@
+"""Shared fixtures: the robot model, packaged scenarios and small scenario files written on the fly."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from library.robot import load_robot
+from scenarios.reader import load_scenario, parse_scenario
+
+REPO = Path(__file__).resolve().parent.parent
+SCENARIOS = REPO / "scenarios"
+
+
+@pytest.fixture(scope="session")
+def robot():
+    return load_robot("anymal_c")
+
+
+@pytest.fixture(scope="session")
+def reference_scenario():
+    return load_scenario(SCENARIOS / "stepping_stones.toml")
+
+
+@pytest.fixture(scope="session")
+def flat_scenario():
+    return load_scenario(SCENARIOS / "flat.toml")
+
+
+def scenario_text(
+    boxes: str = "",
+    start: str = "[0, 0, 0.5, 0]",
+    goal: str = "[1.0, 0, 0.5, 0]",
+    ground: str = "ground_height = -0.6\nground_steppable = false",
+    name: str = "test",
+    extra: str = "",
+) -> str:
+    """A small cairn.scenario/1 document for tests."""
+    return f"""format = "cairn.scenario/1"
+name = "{name}"
+description = "a test scenario"
+robot = "anymal_c"
+
+[start]
+base = {start}
+
+[goal]
+base = {goal}
+position_tolerance = 0.1
+yaw_tolerance = 0.2
+
+[terrain]
+{ground}
+{boxes}
+{extra}
+"""
+
+
+PLATFORM = """
+[[terrain.boxes]]
+center = [0.5, 0.0, -0.15]
+size = [3.0, 1.2, 0.3]
+"""
+
+
+def make_scenario(**kwargs):
+    """Parses :func:`scenario_text` into a Scenario."""
+    return parse_scenario(scenario_text(**kwargs), source="<test>")

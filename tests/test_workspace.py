@@ -1,0 +1,105 @@
+"""The legs' reachability model: every point of it is reached by inverse kinematics."""
+
+import numpy as np
+import pytest
+
+from planner.inverse_kinematics import LegIK
+from planner.settings import PlannerSettings
+from planner.workspace import (
+    FOOT_FRAME_HEIGHT,
+    LegWorkspace,
+    SteppableRegions,
+    _closest_polygon_points_to_origin,
+)
+
+from .conftest import make_scenario
+
+
+@pytest.mark.parametrize("height", [0.35, 0.42, 0.5, 0.55])
+def test_every_point_of_the_reach_ellipse_is_reachable(robot, height):
+    settings = PlannerSettings()
+    workspace = LegWorkspace.from_settings(robot, settings)
+    ik = LegIK(robot)
+    for angle in np.linspace(0, 2 * np.pi, 24, endpoint=False):
+        for scale in (1.0, 0.6, 0.2):
+            targets = np.zeros((4, 3))
+            targets[:, :2] = workspace.standing_feet_base_xy + scale * workspace.reach_xy * [
+                np.cos(angle),
+                np.sin(angle),
+            ]
+            targets[:, 2] = -height
+            result = ik.solve(np.zeros(3), np.array([0, 0, 0, 1.0]), targets, robot.standing_joint_positions)
+            assert result.converged(1e-4), (height, angle, scale, result.foot_errors)
+
+
+def test_reaches_matches_the_documented_model(robot):
+    workspace = LegWorkspace.from_settings(robot, PlannerSettings())
+    pose = np.array([1.0, 2.0, 0.5, 0.3])
+    feet = np.column_stack([workspace.nominal_feet_xy(pose), np.zeros(4)])
+    assert workspace.reaches(pose, feet)
+    heading = np.array([np.cos(0.3), np.sin(0.3)])
+    ahead = feet.copy()
+    ahead[0, :2] += 0.99 * workspace.reach_xy[0] * heading
+    assert workspace.reaches(pose, ahead)
+    ahead[0, :2] += 0.02 * heading
+    assert not workspace.reaches(pose, ahead)
+    low = feet.copy()
+    low[:, 2] = 0.5 - workspace.height_max - 0.01
+    assert not workspace.reaches(pose, low)
+
+
+def test_closest_polygon_points_match_brute_force():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        center = rng.uniform(-1, 1, 2)
+        half = rng.uniform(0.05, 0.5, 2)
+        yaw = rng.uniform(-np.pi, np.pi)
+        rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+        corners = center + (np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half) @ rot.T
+        points, distances = _closest_polygon_points_to_origin(corners[None])
+        grid = np.stack(np.meshgrid(np.linspace(-1, 1, 201), np.linspace(-1, 1, 201)), -1).reshape(-1, 2)
+        inside = center + (grid * half) @ rot.T
+        brute = np.min(np.linalg.norm(inside, axis=1))
+        assert distances[0] <= brute + 1e-9
+        assert distances[0] >= brute - 0.01
+        assert np.isclose(np.linalg.norm(points[0]), distances[0])
+
+
+def test_steppable_regions_skip_obstacles_and_add_the_steppable_ground():
+    scenario = make_scenario(
+        boxes="""
+[[terrain.boxes]]
+center = [0.5, 0.0, -0.15]
+size = [3.0, 1.2, 0.3]
+
+[[terrain.boxes]]
+center = [0.5, 1.5, 0.2]
+size = [0.2, 0.2, 0.4]
+steppable = false
+""",
+        ground="ground_height = -0.6\nground_steppable = true",
+    )
+    regions = SteppableRegions.from_terrain(scenario.terrain, 0.03)
+    assert list(regions.box_indices) == [0]
+    assert regions.ground_height == -0.6
+    points, heights, distances = regions.closest_points(np.array([0.5, 3.0]), 0.0, np.array([0.2, 0.1]))
+    assert heights[-1] == -0.6 and distances[-1] == 0.0
+    assert np.isclose(points[0, 1], 0.6 - 0.03)
+
+
+def test_leg_can_reach_needs_a_steppable_surface(robot):
+    scenario = make_scenario(
+        boxes="""
+[[terrain.boxes]]
+center = [0.0, 0.0, -0.15]
+size = [1.4, 1.2, 0.3]
+"""
+    )
+    settings = PlannerSettings()
+    workspace = LegWorkspace.from_settings(robot, settings)
+    regions = SteppableRegions.from_terrain(scenario.terrain, settings.edge_margin)
+    height = 0.5
+    assert all(workspace.leg_can_reach(np.array([0, 0, height, 0.0]), regions, leg) for leg in range(4))
+    far = np.array([2.0, 0, height, 0.0])  # nothing steppable under the front legs
+    assert not workspace.leg_can_reach(far, regions, 0)
+    assert FOOT_FRAME_HEIGHT > 0
