@@ -44,6 +44,8 @@ _NEAREST_REGIONS = 3
 _COM_EXTRA_MARGIN = 0.005  # [m] added to the NLP's margin for the guess
 _INTERIOR_MARGIN = 0.03  # [m] kept from the edges of the torso's feasible region where possible
 _BEAM_WIDTHS = (1, 4, 12)  # tried in turn: greedy first, wider when it fails
+_MAX_EXPANSIONS = 6000  # over all beams: the search's budget, independent of the machine's speed
+_DISTINCT = 0.03  # [m]: footholds closer than this make the same stance in the beam
 _ELLIPSE_CORNERS = 12  # corners of the polygon inscribed in a reach ellipse
 _COMFORT = 0.8  # scale of the standing legs' reach preferred for the torso during a swing
 
@@ -143,6 +145,10 @@ class StanceSequencer:
             if self.workspace.reaches(pose, trial, legs=(leg,), slack=1.35):
                 out.append((foothold, int(index) if index < len(self.regions.heights) else -1))
         return out
+
+    def com_xy(self, pose: np.ndarray) -> np.ndarray:
+        """The expected horizontal centre of mass at a torso pose, standing posture [m], shape (2,)."""
+        return pose[:2] + yaw_rotation(pose[3]) @ self.com_offset_base_xy
 
     def _ellipse_half_planes(self, scale: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
         """Half-planes of the reach ellipse (scaled, turned by ``yaw``) about the origin, cached."""
@@ -278,29 +284,33 @@ class StanceSequencer:
         return float(np.min(ideal(node.footholds)) + 0.25 * arc[node.index] - 0.01 * len(node.steps))
 
     def _beam_search(self, poses, arc, root: _Node, width: int, ideal, deadline: float):
-        """A beam search of the crawl, one leg turn per level; returns ``(goal node or None, furthest node)``."""
+        """A beam search of the crawl, one leg turn per level.
+
+        Returns:
+            ``(goal node or None, furthest node reached)``.
+        """
         last = len(poses) - 1
         beam = [root]
         furthest = root
-        while beam and time.perf_counter() <= deadline:
+        while beam and time.perf_counter() <= deadline and self.expansions < _MAX_EXPANSIONS:
             done = [node for node in beam if node.idle >= 4 and node.index == last]
             if done:
                 return min(done, key=lambda node: len(node.steps)), furthest
-            children: dict[tuple, _Node] = {}
+            children: dict[tuple, tuple[float, int, _Node]] = {}
             for node in beam:
                 if node.idle >= 4 or len(node.steps) > _step_budget(arc[node.index], self.settings.stride):
                     continue
                 self.expansions += 1
                 for child in self._options(poses, arc, node):
-                    key = (
-                        child.index,
-                        child.order_position,
-                        child.idle,
-                        *np.round(child.footholds, 2).ravel(),
-                    )
-                    if key not in children:
-                        children[key] = child
-            ranked = sorted(children.values(), key=lambda node: -self._score(node, arc, ideal))
+                    # Nodes on the same footholds differ only by a few centimetres of torso: keep the
+                    # most promising one, so that the beam holds different stances.
+                    key = (child.order_position, child.idle, *np.round(child.footholds / _DISTINCT).ravel())
+                    score = self._score(child, arc, ideal)
+                    if key not in children or score > children[key][0]:
+                        children[key] = (score, len(children), child)
+            ranked = [
+                entry[2] for entry in sorted(children.values(), key=lambda entry: (-entry[0], entry[1]))
+            ]
             beam = ranked[:width]
             for node in beam:
                 if node.index > furthest.index:

@@ -1,0 +1,25 @@
+"""Centring the pose path over the steppable surfaces."""
+
+import numpy as np
+
+from planner.centering import center_path, lateral_corrections
+from planner.sampler import PoseValidity
+from planner.settings import PlannerSettings
+
+
+def test_a_path_off_centre_between_the_stone_rows_is_moved_back(robot, reference_scenario):
+    validity = PoseValidity(robot, reference_scenario, PlannerSettings())
+    pose = np.array([1.6, 0.06, 0.5, 0.0])  # 6 cm left of the middle of the two rows of stones
+    shift, turn = lateral_corrections(pose, validity)
+    # the left feet stand on their stones already, the right ones are 4.6 cm inside theirs' edge
+    # (standing feet at y = +/- 0.249 m, stones' usable tops from |y| = 0.235 m): the mean moves right
+    assert -0.03 < shift < -0.015 and abs(turn) < 0.05
+    line = np.linspace(0.0, 1.0, 166)[:, None]
+    poses = np.array([0.0, 0.0, 0.5, 0.0]) + line * np.array([3.3, 0.0, 0.0, 0.0])
+    poses[1:-1, 1] += 0.06 * np.sin(np.pi * line[1:-1, 0])
+    centred = center_path(poses, validity, 0.02)
+    middle = np.abs(centred[:, 0] - 1.6) < 0.5
+    assert np.abs(centred[middle, 1]).max() < np.abs(poses[np.abs(poses[:, 0] - 1.6) < 0.5, 1]).max()
+    np.testing.assert_allclose(centred[0], poses[0])
+    np.testing.assert_allclose(centred[-1], poses[-1])
+    assert all(validity(p) for p in centred)

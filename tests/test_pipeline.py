@@ -1,0 +1,93 @@
+"""The whole planner: plans pass the independent validator, deterministically."""
+
+import numpy as np
+import pytest
+
+from library.motion import motion_to_dict
+from library.validator import validate_motion
+from planner.errors import PlanningError
+from planner.pipeline import STAGES, effective_settings, plan
+from scenarios.generator import generate
+from scenarios.reader import load_scenario
+
+from .conftest import PLATFORM, SCENARIOS, make_scenario
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def reference_plan(reference_scenario):
+    return plan(reference_scenario, effective_settings(reference_scenario))
+
+
+def _without_timings(motion):
+    document = motion_to_dict(motion)
+    provenance = document["provenance"]
+    for key in ("timings_s", "planning_time_s"):
+        provenance.pop(key)
+    return document
+
+
+def test_reference_plan_passes_the_validator(reference_plan, reference_scenario):
+    report = validate_motion(reference_plan.motion, reference_scenario)
+    assert report.valid, report.summary()
+    assert report.min_com_margin_m >= 0.02
+    assert set(reference_plan.stage_times_s) == set(STAGES)
+
+
+def test_reference_plan_is_sampled_densely_and_starts_and_ends_right(reference_plan, reference_scenario):
+    motion = reference_plan.motion
+    assert np.diff(motion.t).max() <= 0.05
+    np.testing.assert_allclose(motion.base_position[0], reference_scenario.start.position, atol=1e-9)
+    goal = reference_scenario.goal.base
+    assert np.hypot(*(motion.base_position[-1, :2] - [goal.x, goal.y])) <= 1e-6
+    assert motion.contact.sum(axis=1).min() == 3
+
+
+def test_provenance_names_planner_settings_seed_timings_and_versions(reference_plan):
+    provenance = reference_plan.motion.provenance
+    assert provenance["seed"] == 0 and "rrtconnect" in provenance["planner"]
+    assert set(provenance["timings_s"]) == set(STAGES)
+    assert {"ompl", "coal", "casadi", "pin"} <= set(provenance["versions"])
+    assert provenance["settings"]["shift_duration"] > 0
+
+
+def test_same_seed_same_motion_apart_from_timings(reference_plan, reference_scenario):
+    again = plan(reference_scenario, effective_settings(reference_scenario))
+    assert _without_timings(again.motion) == _without_timings(reference_plan.motion)
+
+
+@pytest.mark.parametrize("name", ["flat", "step_up_down"])
+def test_packaged_scenarios_plan_valid_motions(name):
+    scenario = load_scenario(SCENARIOS / f"{name}.toml")
+    result = plan(scenario, effective_settings(scenario))
+    assert validate_motion(result.motion, scenario).valid
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_generated_stone_fields_of_moderate_difficulty_plan(seed):
+    scenario = generate("stones", seed, "moderate")
+    result = plan(scenario, effective_settings(scenario))
+    assert validate_motion(result.motion, scenario).valid
+
+
+def test_overhead_bar_makes_the_torso_duck():
+    scenario = generate("overhead", 0, "moderate")
+    result = plan(scenario, effective_settings(scenario))
+    bar = next(box for box in scenario.terrain.boxes if not box.steppable and box.bottom_z > 0.3)
+    under = np.abs(result.motion.base_position[:, 0] - bar.center[0]) < 0.1
+    assert result.motion.base_position[under, 2].max() < bar.bottom_z - 0.19
+    assert result.report.valid
+
+
+def test_impossible_goal_names_the_stage():
+    scenario = make_scenario(boxes=PLATFORM, goal="[4.0, 0, 0.5, 0]")
+    with pytest.raises(PlanningError) as error:
+        plan(scenario, effective_settings(scenario, {"time_limit": 2.0}))
+    assert error.value.stage == "pose_path"
+
+
+def test_scenario_planner_table_overrides_defaults():
+    scenario = make_scenario(boxes=PLATFORM, extra="[planner]\nseed = 7\nstride = 0.3\n")
+    settings = effective_settings(scenario, {"time_limit": 3.0})
+    assert settings.seed == 7 and settings.stride == 0.3 and settings.time_limit == 3.0

@@ -1,0 +1,113 @@
+"""The refinement NLP: built without a solver, then solved with IPOPT."""
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from library.robot import rpy_to_quaternion_xyzw
+from planner.centering import center_path
+from planner.errors import PlanningError
+from planner.refinement import (
+    N_VARIABLES,
+    build_refinement,
+    solve_refinement,
+    torso_corner_points_base,
+)
+from planner.sampler import PoseValidity, plan_pose_path
+from planner.schedule import build_schedule
+from planner.settings import PlannerSettings
+from planner.stances import StanceSequencer
+
+
+@pytest.fixture(scope="module")
+def flat_problem(robot, flat_scenario):
+    settings = PlannerSettings()
+    validity = PoseValidity(robot, flat_scenario, settings)
+    path = plan_pose_path(robot, flat_scenario, settings)
+    path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))
+    sequence = StanceSequencer(robot, validity, settings).sequence(path)
+    schedule = build_schedule(sequence, flat_scenario.terrain, settings)
+    return schedule, build_refinement(robot, flat_scenario, schedule, settings), settings
+
+
+def test_problem_shapes_and_labels(flat_problem):
+    schedule, problem, _ = flat_problem
+    assert problem.x0.shape == (N_VARIABLES * schedule.n_knots,)
+    assert len(problem.constraint_labels) == problem.lbg.shape[0]
+    groups = {group for group, _ in problem.constraint_labels}
+    assert {"stance_foot", "swing_box_x", "swing_box_y", "swing_height", "com_support"} <= groups
+
+
+def test_stance_rows_are_forward_kinematics_minus_footholds(robot, flat_problem):
+    schedule, problem, _ = flat_problem
+    g = problem.constraint_values(problem.x0)
+    knots = problem.x0.reshape(schedule.n_knots, N_VARIABLES)
+    rows = [i for i, (group, _) in enumerate(problem.constraint_labels) if group == "stance_foot"]
+    k = problem.constraint_labels[rows[0]][1]
+    q = robot.configuration(knots[k, :3], rpy_to_quaternion_xyzw(knots[k, 3:6]), knots[k, 6:])
+    first_foot = int(np.flatnonzero(schedule.contact[k])[0])
+    np.testing.assert_allclose(g[rows[:3]], robot.foot_positions(q)[first_foot], atol=1e-9)
+    np.testing.assert_allclose(problem.lbg[rows[:3]], schedule.foot_targets[k, first_foot])
+
+
+def test_initial_guess_is_nearly_feasible(flat_problem):
+    _, problem, _ = flat_problem
+    assert problem.violations(problem.x0).max() < 0.02
+
+
+def test_bounds_pin_the_start_and_goal(flat_problem, flat_scenario):
+    schedule, problem, _ = flat_problem
+    lbx = problem.lbx.reshape(schedule.n_knots, N_VARIABLES)
+    ubx = problem.ubx.reshape(schedule.n_knots, N_VARIABLES)
+    start = flat_scenario.start
+    np.testing.assert_array_equal(lbx[0, :6], [start.x, start.y, start.z, 0, 0, start.yaw])
+    np.testing.assert_array_equal(lbx[0, :6], ubx[0, :6])
+    goal = flat_scenario.goal.base
+    np.testing.assert_array_equal(lbx[-1, [0, 1, 5]], [goal.x, goal.y, goal.yaw])
+
+
+def test_gradient_of_the_cost_matches_finite_differences(flat_problem):
+    _, problem, _ = flat_problem
+    f = ca.Function("f", [problem.nlp["x"]], [problem.nlp["f"]])
+    grad = ca.Function("g", [problem.nlp["x"]], [ca.gradient(problem.nlp["f"], problem.nlp["x"])])
+    x0 = problem.x0
+    analytic = np.array(grad(x0)).ravel()
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        direction = rng.normal(size=x0.shape)
+        eps = 1e-6
+        numeric = (float(f(x0 + eps * direction)) - float(f(x0 - eps * direction))) / (2 * eps)
+        assert numeric == pytest.approx(analytic @ direction, rel=1e-5, abs=1e-6)
+
+
+def test_solution_satisfies_every_constraint(flat_problem, robot):
+    schedule, problem, settings = flat_problem
+    result = solve_refinement(problem, settings)
+    x = np.hstack([result.base, result.joints]).ravel()
+    assert problem.violations(x).max() <= 1e-5
+    assert result.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    for k in range(schedule.n_knots):
+        q = robot.configuration(result.base[k, :3], result.base_quaternions()[k], result.joints[k])
+        feet = robot.foot_positions(q)
+        down = schedule.contact[k]
+        np.testing.assert_allclose(feet[down], schedule.foot_targets[k, down], atol=1e-5)
+
+
+def test_an_infeasible_problem_fails_in_the_refinement_stage(flat_problem):
+    _, problem, settings = flat_problem
+    lbg = problem.lbg.copy()
+    ubg = problem.ubg.copy()
+    rows = [i for i, (group, _) in enumerate(problem.constraint_labels) if group == "stance_foot"]
+    lbg[rows[2]] = ubg[rows[2]] = -1.0  # a stance foot one metre below the ground: out of reach
+    broken = dataclasses.replace(problem, lbg=lbg, ubg=ubg)
+    with pytest.raises(PlanningError, match="refinement") as error:
+        solve_refinement(broken, dataclasses.replace(settings, nlp_max_iterations=50))
+    assert error.value.stage == "refinement" and "stance_foot" in str(error.value)
+
+
+def test_torso_corner_points_enclose_the_torso(robot):
+    points = torso_corner_points_base(robot)
+    assert points.shape == (8 * len(robot.torso_shapes), 3)
+    assert points[:, 2].max() > 0.15 and points[:, 0].max() > 0.45
