@@ -5,7 +5,7 @@ over the triangle of the three feet that stay; and a *swing* of the one leg to i
 legs step in the order left-hind, left-front, right-hind, right-front; a leg whose best foothold is the
 one it stands on does not step.
 
-The sequence is found by a beam search over leg turns (greedy first, then wider beams), ranking nodes
+The sequence is found by a beam search over leg turns (a narrow beam first, then wider ones), ranking nodes
 by the progress of their most lagging foot (how far along the path the torso would stand for that
 foot's foothold to be its standing position) and then of the torso:
 
@@ -43,7 +43,7 @@ _LOOKAHEADS = (0.5, 0.75, 0.25)  # in strides
 _NEAREST_REGIONS = 3
 _COM_EXTRA_MARGIN = 0.005  # [m] added to the NLP's margin for the guess
 _INTERIOR_MARGIN = 0.03  # [m] kept from the edges of the torso's feasible region where possible
-_BEAM_WIDTHS = (1, 4, 12)  # tried in turn: greedy first, wider when it fails
+_BEAM_WIDTHS = (2, 6, 16)  # tried in turn: narrow first, wider when it fails
 _MAX_EXPANSIONS = 6000  # over all beams: the search's budget, independent of the machine's speed
 _DISTINCT = 0.03  # [m]: footholds closer than this make the same stance in the beam
 _ELLIPSE_CORNERS = 12  # corners of the polygon inscribed in a reach ellipse
