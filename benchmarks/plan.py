@@ -63,7 +63,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10, help="seeds of the reference scenario")
     parser.add_argument("--generated", type=int, default=5, help="seeds per generated kind")
     args = parser.parse_args()
-    console = Console()
+    console = Console(width=200)
     reference = load_scenario(REFERENCE)
     sets = [run_set("reference", [(reference, seed) for seed in range(args.seeds)], console)]
     for kind in ("stones", "curved", "overhead"):

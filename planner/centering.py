@@ -9,8 +9,9 @@ it so that the legs' standing foot positions line up with the steppable surfaces
   the heading (the foot may land ahead or behind) and strict across it;
 * the lateral correction is the mean lateral offset of those points, the heading correction the
   difference between the front and hind legs' offsets over the hip spacing;
-* corrections are applied at half gain, the path is smoothed (a moving average of neighbours), and a
-  moved pose is kept only when it is valid (``planner.sampler.PoseValidity``). Start and goal stay.
+* corrections are applied at half gain and blended with the neighbours (a moving average), pose by
+  pose; a moved pose is kept only when it and the segments to its neighbours stay valid
+  (``planner.sampler.PoseValidity``), so the path stays valid throughout. Start and goal stay.
 """
 
 from __future__ import annotations
@@ -62,21 +63,17 @@ def center_path(poses: np.ndarray, validity: PoseValidity, resolution: float) ->
     coarse[0], coarse[-1] = poses[0], poses[-1]
     original = coarse.copy()
     for _ in range(_ITERATIONS):
-        proposal = coarse.copy()
         for i in range(1, count - 1):
+            # Gauss-Seidel: each pose moves given its neighbours' current poses, and only when it and
+            # both segments to its neighbours stay valid, so the path stays valid throughout.
             shift, turn = lateral_corrections(coarse[i], validity)
-            left = yaw_rotation(coarse[i, 3])[:, 1]
-            proposal[i, :2] += _GAIN * shift * left
-            proposal[i, 3] += _GAIN * turn
-        smoothed = proposal.copy()
-        smoothed[1:-1] = 0.25 * proposal[:-2] + 0.5 * proposal[1:-1] + 0.25 * proposal[2:]
-        for i in range(1, count - 1):
-            if np.linalg.norm(smoothed[i, :2] - original[i, :2]) > _MAX_SHIFT:
+            proposal = coarse[i].copy()
+            proposal[:2] += _GAIN * shift * yaw_rotation(coarse[i, 3])[:, 1]
+            proposal[3] += _GAIN * turn
+            proposal[[0, 1, 3]] = (0.5 * proposal + 0.25 * (coarse[i - 1] + coarse[i + 1]))[[0, 1, 3]]
+            if np.linalg.norm(proposal[:2] - original[i, :2]) > _MAX_SHIFT:
                 continue
-            if validity(smoothed[i]):
-                coarse[i] = smoothed[i]
-    # Keep only centred poses whose connecting segments stay valid.
-    dense = densify_path(coarse, resolution)
-    if all(validity(pose) for pose in dense):
-        return dense
-    return poses
+            segment = densify_path(np.array([coarse[i - 1], proposal, coarse[i + 1]]), resolution)
+            if all(validity(pose) for pose in segment[1:-1]):
+                coarse[i] = proposal
+    return densify_path(coarse, resolution)

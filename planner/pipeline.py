@@ -112,13 +112,27 @@ def plan(
 
     validity = PoseValidity(robot, scenario, settings)
 
-    def pose_path() -> PosePath:
-        sampled = plan_pose_path(robot, scenario, settings)
-        centred = center_path(sampled.poses, validity, settings.path_resolution)
-        return dataclasses.replace(sampled, poses=centred)
+    def pose_paths() -> tuple[PosePath, PosePath]:
+        found = plan_pose_path(robot, scenario, settings)
+        return found, dataclasses.replace(
+            found, poses=center_path(found.poses, validity, settings.path_resolution)
+        )
 
-    path = stage("pose_path", pose_path)
-    sequence = stage("stances", lambda: StanceSequencer(robot, validity, settings).sequence(path))
+    sampled, centred = stage("pose_path", pose_paths)
+
+    def stances() -> tuple[StanceSequence, PosePath]:
+        # The path centred over the stones first; the sampled path when no crawl follows the centred one.
+        try:
+            return StanceSequencer(robot, validity, settings).sequence(centred), centred
+        except PlanningError as first:
+            if np.array_equal(centred.poses, sampled.poses):
+                raise
+            try:
+                return StanceSequencer(robot, validity, settings).sequence(sampled), sampled
+            except PlanningError:
+                raise first from None
+
+    sequence, path = stage("stances", stances)
 
     def refine() -> Motion:
         schedule = build_schedule(sequence, scenario.terrain, settings)

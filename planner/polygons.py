@@ -31,8 +31,13 @@ def convex_hull_ccw(points_xy: np.ndarray) -> np.ndarray:
 
 
 def edge_normals(polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The start corner and the inward unit normal of each edge of a CCW polygon."""
+    """The start corner and the inward unit normal of each edge of a CCW polygon.
+
+    Edges shorter than 1e-12 m (repeated corners) have no direction and are left out.
+    """
     edge = np.roll(polygon, -1, axis=0) - polygon
+    keep = np.linalg.norm(edge, axis=1) > 1e-12
+    polygon, edge = polygon[keep], edge[keep]
     normal = np.stack([-edge[:, 1], edge[:, 0]], axis=1) / np.linalg.norm(edge, axis=1, keepdims=True)
     return polygon, normal
 

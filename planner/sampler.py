@@ -240,6 +240,18 @@ def regularize(waypoints: np.ndarray, validity: PoseValidity, settings: PlannerS
     out = waypoints.copy()
     if len(out) <= 2:
         return out
+    # First all intermediate waypoints at once: heading interpolated along the path, preferred height.
+    xy_length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(out[:, :2], axis=0), axis=1))])
+    fraction = xy_length / max(xy_length[-1], 1e-9)
+    for columns in ((2, 3), (3,), (2,)):
+        trial = out.copy()
+        trial[1:-1, 3] = out[0, 3] + fraction[1:-1] * (out[-1, 3] - out[0, 3])
+        trial[1:-1, 2] = [preferred_height(pose, validity, settings) for pose in trial[1:-1]]
+        candidate = out.copy()
+        candidate[1:-1, list(columns)] = trial[1:-1, list(columns)]
+        if all(validity(pose) for pose in densify_path(candidate, settings.path_resolution)):
+            out = candidate
+            break
     for _ in range(_REGULARIZE_PASSES):
         xy_length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(out[:, :2], axis=0), axis=1))])
         fraction = xy_length / max(xy_length[-1], 1e-9)
