@@ -81,14 +81,15 @@ def existing_file(text: str) -> Path:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Adds the library's subcommands (``validate``) to the ``cairn`` command line.
+    """Adds the library's subcommands (``validate``, ``library``) to the ``cairn`` command line.
 
     Args:
         subparsers: The ``cairn`` parser's subparsers.
     """
-    from library import validate_cli
+    from library import library_cli, validate_cli
 
     validate_cli.register(subparsers)
+    library_cli.register(subparsers)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from scenarios.errors import CairnError, InputError
+
+if TYPE_CHECKING:
+    from library.validator import ValidationReport
 
 
 class LibraryError(CairnError):
@@ -25,3 +30,69 @@ class MotionFormatError(InputError, LibraryError):
 
 class MotionMismatchError(InputError, LibraryError):
     """A motion does not fit where it is used: another robot, scenario or start state (exit code 2)."""
+
+
+class StoreError(LibraryError):
+    """The motion library's database cannot be used: not a cairn library, corrupt, locked or unwritable.
+
+    Names the database file. Exit code 1: a problem of the environment, not of the request.
+
+    Attributes:
+        path: The database file.
+    """
+
+    def __init__(self, message: str, *, path: str) -> None:
+        self.path = path
+        super().__init__(f"motion library {path}: {message}")
+
+
+class MotionNotFoundError(InputError, LibraryError):
+    """No stored motion has the requested name (or name and version) (exit code 2).
+
+    Attributes:
+        reference: The reference asked for, e.g. ``"stepping_stones@3"``.
+        close_matches: Stored names close to the requested one, best first.
+        available: What exists instead: the versions of the name when the name exists, else the stored names.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        reference: str,
+        close_matches: tuple[str, ...] = (),
+        available: tuple[str, ...] = (),
+    ) -> None:
+        self.reference = reference
+        self.close_matches = tuple(close_matches)
+        self.available = tuple(available)
+        super().__init__(message)
+
+
+class MotionRejectedError(InputError, LibraryError):
+    """A motion was refused by the library because the validator found it invalid (exit code 2).
+
+    Attributes:
+        name: The name the motion was to be stored under.
+        report: The validator's report (``report.valid`` is false).
+    """
+
+    def __init__(self, name: str, report: ValidationReport) -> None:
+        self.name = name
+        self.report = report
+        super().__init__(
+            f"motion {name!r} refused: it is not statically stable on scenario {report.scenario!r} "
+            f"(failed: {', '.join(report.failed)}):\n{report.summary()}"
+        )
+
+
+class ReferenceFormatError(InputError, LibraryError):
+    """A motion reference (``NAME`` or ``NAME@VERSION``) or a motion name is malformed (exit code 2).
+
+    Attributes:
+        reference: The text as given.
+    """
+
+    def __init__(self, message: str, *, reference: object) -> None:
+        self.reference = reference
+        super().__init__(message)

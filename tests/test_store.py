@@ -1,0 +1,582 @@
+"""The motion library store: versions, validation, round trips, errors, concurrency and crash safety.
+
+Real SQLite files in ``tmp_path``; the motions are one real plan of the packaged ``flat`` scenario.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import multiprocessing
+import sqlite3
+import threading
+import time
+from datetime import UTC, datetime, timedelta
+from pathlib import Path
+
+import pytest
+
+from library import Library, Motion
+from library.errors import (
+    MotionFormatError,
+    MotionMismatchError,
+    MotionNotFoundError,
+    MotionRejectedError,
+    ReferenceFormatError,
+    StoreError,
+)
+from library.motion import load_motion, motion_from_dict, motion_to_dict, motion_to_json
+from library.store import (
+    APPLICATION_ID,
+    SCHEMA_VERSION,
+    Entry,
+    EntrySummary,
+    default_library_path,
+    parse_reference,
+    resolve_library_path,
+)
+from scenarios.errors import InputError
+from scenarios.reader import packaged_scenario_path, resolve_scenario
+
+# -- fixtures and helpers ----------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def flat():
+    return resolve_scenario("flat")
+
+
+@pytest.fixture(scope="module")
+def motion(flat) -> Motion:
+    from planner.pipeline import effective_settings, plan
+
+    return plan(flat, effective_settings(flat)).motion
+
+
+@pytest.fixture
+def library(tmp_path):
+    with Library(tmp_path / "library.sqlite3") as opened:
+        yield opened
+
+
+def truncated(motion: Motion) -> Motion:
+    """The first third of a motion: it stops short of the goal."""
+    document = motion_to_dict(motion)
+    n = motion.n_samples // 3
+    for key, value in document.items():
+        if isinstance(value, list) and len(value) == motion.n_samples and key not in ("joint_names", "feet"):
+            document[key] = value[:n]
+    return motion_from_dict(document)
+
+
+def shifted_foot(motion: Motion) -> Motion:
+    """The motion with the first foot's declared position moved 5 cm at one sample (a stance foot slips)."""
+    feet = motion.foot_positions.copy()
+    feet[motion.n_samples // 2, 0, 0] += 0.05
+    return dataclasses.replace(motion, foot_positions=feet)
+
+
+def tagged(motion: Motion, **tags) -> Motion:
+    """The motion with extra provenance entries (a distinct content hash)."""
+    return dataclasses.replace(motion, provenance={**motion.provenance, **tags})
+
+
+def sha256(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+# -- versions and round trips ------------------------------------------------------------------------------
+
+
+def test_storing_a_name_again_adds_a_version_and_the_bare_name_is_the_latest(library, motion, flat):
+    first = library.store(motion, flat)
+    second = library.store(tagged(motion, attempt=2), flat)
+    assert (first.reference, second.reference) == ("flat@1", "flat@2")
+    assert library.get("flat").reference == "flat@2"
+    assert library.get("flat@1").motion_sha256 == first.motion_sha256
+    assert library.get("flat").provenance["attempt"] == 2
+    assert [s.reference for s in library.list()] == ["flat@1", "flat@2"]
+
+
+def test_the_stored_motion_equals_the_original_exactly(tmp_path, motion, flat):
+    path = tmp_path / "library.sqlite3"
+    with Library(path) as library:
+        entry = library.store(motion, flat)
+    with Library(path) as reopened:
+        again = reopened.get("flat@1")
+        assert again == entry
+        assert again.motion_json == motion_to_json(motion)
+        assert again.motion() == motion
+        assert reopened.motion("flat") == motion
+        assert again.motion_sha256 == sha256(again.motion_json)
+
+
+def test_an_entry_keeps_what_the_issue_asks_for(library, motion, flat):
+    before = datetime.now(UTC)
+    entry = library.store(motion, flat, plan_key="k1")
+    assert entry.name == "flat" and entry.version == 1
+    assert entry.scenario == "flat" and entry.robot == "anymal_c"
+    assert entry.scenario_sha256 == flat.content_sha256
+    assert entry.scenario_text == packaged_scenario_path("flat").read_text(encoding="utf-8")
+    assert entry.duration_s == pytest.approx(motion.duration) and entry.n_samples == motion.n_samples
+    assert entry.provenance == motion.provenance
+    assert entry.plan_key == "k1"
+    validation = entry.validation
+    assert validation["validated"] is True and validation["valid"] is True
+    assert {check["name"] for check in validation["checks"]} >= {"com_margin", "goal", "start"}
+    created = datetime.fromisoformat(entry.created)
+    assert created.utcoffset() == timedelta(0) and entry.created.endswith("Z")
+    assert before - timedelta(seconds=1) <= created <= datetime.now(UTC) + timedelta(seconds=1)
+    assert library.get("flat") == entry
+
+
+def test_the_summary_dict_is_json_and_has_the_list_fields(library, motion, flat):
+    entry = library.store(motion, flat)
+    (summary,) = library.list()
+    assert summary == entry.summary()
+    data = json.loads(json.dumps(summary.to_dict()))
+    assert data == entry.to_summary_dict()
+    assert {"name", "version", "scenario", "duration_s", "created"} <= set(data)
+    assert data["name"] == "flat" and data["version"] == 1 and data["reference"] == "flat@1"
+    metadata = json.loads(json.dumps(entry.to_metadata_dict()))
+    assert metadata["validation"]["valid"] is True and metadata["has_scenario_text"] is True
+    assert "motion_json" not in metadata
+
+
+def test_store_accepts_a_dict_or_json_text(library, motion, flat):
+    from_dict = library.store(motion_to_dict(motion), flat)
+    from_text = library.store(motion_to_json(motion), flat)
+    assert from_dict.motion_sha256 == from_text.motion_sha256 == sha256(motion_to_json(motion))
+    assert library.motion("flat@2") == motion
+
+
+def test_a_given_name_renames_the_stored_motion(library, motion, flat):
+    entry = library.store(motion, flat, name="walk.v2")
+    assert entry.reference == "walk.v2@1"
+    assert entry.motion().name == "walk.v2"
+    assert entry.motion() == dataclasses.replace(motion, name="walk.v2")
+    with pytest.raises(ReferenceFormatError, match=r"bad motion name 'no/slash'.*\[A-Za-z0-9_\.-\]\+"):
+        library.store(motion, flat, name="no/slash")
+
+
+def test_find_by_plan_key_returns_the_latest_entry_with_that_key(library, motion, flat):
+    assert library.find_by_plan_key("abc") is None
+    library.store(motion, flat, plan_key="abc")
+    library.store(tagged(motion, n=2), flat, plan_key="other")
+    latest = library.store(tagged(motion, n=3), flat, name="again", plan_key="abc")
+    assert library.find_by_plan_key("abc") == latest
+    library.remove("again")
+    assert library.find_by_plan_key("abc").reference == "flat@1"
+
+
+# -- validation before storing -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("spoil", "failed_check"), [(truncated, "goal"), (shifted_foot, "foot_positions")], ids=["goal", "foot"]
+)
+def test_an_invalid_motion_is_refused_with_the_reasons_and_nothing_is_written(
+    library, motion, flat, spoil, failed_check
+):
+    library.store(motion, flat, name="kept")
+    bad = spoil(motion)
+    for scenario in (flat, None):  # given, or found from the provenance's scenario hash
+        with pytest.raises(MotionRejectedError) as raised:
+            library.store(bad, scenario)
+        assert failed_check in raised.value.report.failed
+        assert raised.value.exit_code == 2 and isinstance(raised.value, InputError)
+        message = str(raised.value)
+        assert "refused" in message and "not statically stable" in message
+        assert f"FAIL {failed_check}" in message
+    assert [s.reference for s in library.list()] == ["kept@1"]
+    assert library.names() == ["kept"]
+    assert library.store(motion, flat).reference == "flat@1"  # the refused writes used no version number
+
+
+def test_without_a_known_scenario_the_motion_is_stored_unvalidated(library, motion):
+    elsewhere = dataclasses.replace(motion, scenario="my_own_terrain")
+    entry = library.store(elsewhere)
+    assert entry.validated is False and entry.summary().validated is False
+    assert entry.validation["valid"] is None
+    assert "'my_own_terrain' is not a packaged scenario" in entry.validation["reason"]
+    assert entry.scenario_sha256 is None and entry.scenario_text is None
+    forged = tagged(motion, scenario_sha256="0" * 64)
+    entry = library.store(forged)
+    assert entry.validated is False
+    assert "is not that of the packaged scenario 'flat'" in entry.validation["reason"]
+
+
+def test_a_packaged_scenario_named_by_the_motion_with_its_hash_is_known(library, motion, flat):
+    entry = library.store(motion)
+    assert entry.validated is True
+    assert entry.scenario_sha256 == flat.content_sha256 and entry.scenario_text is not None
+
+
+def test_the_scenario_may_be_given_as_text(library, motion, flat):
+    text = packaged_scenario_path("flat").read_text(encoding="utf-8")
+    entry = library.store(motion, scenario_text=text)
+    assert entry.validated and entry.scenario_text == text and entry.scenario_sha256 == sha256(text)
+    with pytest.raises(ValueError, match="scenario_text is not the text of scenario 'flat'"):
+        library.store(motion, flat, scenario_text=text + "# changed\n")
+    with pytest.raises(MotionRejectedError):
+        library.store(truncated(motion), scenario_text=text)
+
+
+def test_a_motion_for_another_scenario_is_a_mismatch(library, motion):
+    other = resolve_scenario("stepping_stones")
+    with pytest.raises(MotionMismatchError, match="planned for scenario 'flat', not for the scenario given"):
+        library.store(motion, other)
+    assert library.list() == []
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        ("{not json", "not valid JSON"),
+        ('{"format": "cairn.motion/2"}', "unsupported major version"),
+        ({"format": "cairn.motion/1", "name": "x"}, "required key is missing"),
+        (42, "got int, expected a Motion, a cairn.motion/1 dict or its JSON text"),
+    ],
+)
+def test_a_malformed_motion_is_a_format_error_and_nothing_is_written(library, value, message):
+    with pytest.raises(MotionFormatError, match=message):
+        library.store(value)
+    assert library.list() == []
+
+
+def test_a_provenance_json_cannot_hold_is_a_format_error(library, motion, flat):
+    with pytest.raises(MotionFormatError, match="provenance"):
+        library.store(tagged(motion, when=object()), flat)
+    with pytest.raises(ValueError, match="plan_key"):
+        library.store(motion, flat, plan_key="")
+
+
+# -- removing, exporting, importing ------------------------------------------------------------------------
+
+
+def test_remove_one_version_or_every_version(library, motion, flat):
+    for attempt in range(3):
+        library.store(tagged(motion, attempt=attempt), flat)
+    library.store(motion, flat, name="other")
+    assert library.remove("flat@2") == 1
+    assert [s.reference for s in library.list()] == ["flat@1", "flat@3", "other@1"]
+    assert library.get("flat").reference == "flat@3"
+    assert library.remove("flat") == 2
+    assert [s.reference for s in library.list()] == ["other@1"]
+    with pytest.raises(MotionNotFoundError):
+        library.remove("flat")
+    assert library.store(motion, flat).reference == "flat@4"  # versions are never reused
+
+
+def test_export_then_import_round_trips(library, motion, flat, tmp_path):
+    entry = library.store(motion, flat)
+    path = library.export("flat@1", tmp_path / "out.json")
+    assert path.read_text(encoding="utf-8") == entry.motion_json
+    assert load_motion(path) == motion
+    imported = library.import_file(path, flat)
+    assert imported.reference == "flat@2" and imported.motion_sha256 == entry.motion_sha256
+    assert library.import_file(path, name="copy").motion() == dataclasses.replace(motion, name="copy")
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".out")) == []
+
+
+def test_export_to_a_missing_folder_fails_and_leaves_nothing(library, motion, flat, tmp_path):
+    library.store(motion, flat)
+    with pytest.raises(OSError):
+        library.export("flat", tmp_path / "missing" / "out.json")
+    with pytest.raises(MotionNotFoundError):
+        library.export("nothing", tmp_path / "out.json")
+    assert not (tmp_path / "out.json").exists()
+
+
+def test_import_is_strict(library, tmp_path, motion, flat):
+    with pytest.raises(MotionFormatError, match="no such file"):
+        library.import_file(tmp_path / "missing.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text(motion_to_json(motion).replace('"anymal_c"', "1", 1), encoding="utf-8")
+    with pytest.raises(MotionFormatError, match="robot"):
+        library.import_file(bad, flat)
+    spoiled = tmp_path / "short.json"
+    spoiled.write_text(motion_to_json(truncated(motion)), encoding="utf-8")
+    with pytest.raises(MotionRejectedError, match="goal"):
+        library.import_file(spoiled, flat)
+    assert library.list() == []
+
+
+# -- references and unknown names --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("reference", "expected"),
+    [("flat", ("flat", None)), ("flat@3", ("flat", 3)), ("A.b-c_9@12", ("A.b-c_9", 12)), ("x@007", ("x", 7))],
+)
+def test_good_references(reference, expected):
+    assert parse_reference(reference) == expected
+
+
+@pytest.mark.parametrize(
+    ("reference", "what"),
+    [
+        ("a@0", "the version 0 is out of range"),
+        ("a@x", "the version 'x' is not a positive integer"),
+        ("a@-1", "the version '-1' is not a positive integer"),
+        ("a@ 1", "the version ' 1' is not a positive integer"),
+        ("a@1@2", "the version '1@2' is not a positive integer"),
+        ("a@", "the version after '@' is empty"),
+        ("a@99999999999999999999", "out of range 1 to 2^63-1"),
+        ("@3", "the name is empty"),
+        ("a b", "the name 'a b' has characters outside"),
+        ("a/b", "the name 'a/b' has characters outside"),
+        ("", "it is empty"),
+        (3, "got int"),
+        (None, "got NoneType"),
+    ],
+)
+def test_bad_references_name_what_was_expected(library, reference, what):
+    for call in (parse_reference, library.get, library.remove):
+        with pytest.raises(ReferenceFormatError) as raised:
+            call(reference)
+        message = str(raised.value)
+        assert what in message
+        expected = "NAME or NAME@VERSION, NAME matching [A-Za-z0-9_.-]+ and VERSION a positive integer"
+        assert f"expected {expected}" in message
+        assert raised.value.exit_code == 2
+
+
+def test_an_unknown_name_lists_close_and_stored_names(library, motion, flat):
+    with pytest.raises(MotionNotFoundError, match="the library is empty"):
+        library.get("flat")
+    library.store(motion, flat)
+    library.store(motion, flat, name="stairs")
+    with pytest.raises(MotionNotFoundError) as raised:
+        library.get("flta")
+    error = raised.value
+    assert error.close_matches == ("flat",) and error.available == ("flat", "stairs")
+    assert error.reference == "flta" and error.exit_code == 2
+    assert "did you mean 'flat'? stored names: flat, stairs" in str(error)
+    assert str(library.path) in str(error)
+    with pytest.raises(
+        MotionNotFoundError, match=r"no version 5 of motion 'flat'.*it has version 1$"
+    ) as raised:
+        library.get("flat@5")
+    assert raised.value.available == ("flat@1",)
+
+
+# -- where the library lives -------------------------------------------------------------------------------
+
+
+def test_the_path_is_explicit_else_the_environment_else_per_user(tmp_path):
+    home = Path.home()
+    assert resolve_library_path("x.sqlite3", {}) == Path("x.sqlite3").absolute()
+    assert resolve_library_path(None, {"CAIRN_LIBRARY": "/srv/lib.db"}) == Path("/srv/lib.db")
+    assert resolve_library_path(tmp_path / "a", {"CAIRN_LIBRARY": "/srv/lib.db"}) == tmp_path / "a"
+    assert resolve_library_path(None, {"XDG_DATA_HOME": "/data"}) == Path("/data/cairn/library.sqlite3")
+    per_user = home / ".local/share/cairn/library.sqlite3"
+    assert resolve_library_path(None, {"CAIRN_LIBRARY": "", "XDG_DATA_HOME": ""}) == per_user
+    assert default_library_path({"XDG_DATA_HOME": "relative/dir"}) == per_user
+    assert resolve_library_path("~/lib.sqlite3", {}) == home / "lib.sqlite3"
+
+
+def test_the_environment_variable_is_honoured(tmp_path, monkeypatch, motion, flat):
+    path = tmp_path / "deep" / "folder" / "from_env.sqlite3"
+    monkeypatch.setenv("CAIRN_LIBRARY", str(path))
+    with Library() as library:
+        assert library.path == path
+        library.store(motion, flat)
+    assert path.is_file()
+    monkeypatch.delenv("CAIRN_LIBRARY")
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+    with Library() as library:
+        assert library.path == tmp_path / "xdg" / "cairn" / "library.sqlite3"
+        assert library.list() == []
+
+
+def test_the_file_is_a_versioned_wal_database(library):
+    with sqlite3.connect(library.path) as raw:
+        assert raw.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+        assert raw.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
+        assert raw.execute("PRAGMA application_id").fetchone()[0] == APPLICATION_ID
+    assert library.integrity_check() == "ok"
+
+
+def _another_database(path: Path) -> None:
+    with sqlite3.connect(path) as raw:
+        raw.execute("CREATE TABLE things (x)")
+
+
+def _newer_library(path: Path) -> None:
+    Library(path).close()
+    with sqlite3.connect(path) as raw:
+        raw.execute(f"PRAGMA user_version = {SCHEMA_VERSION + 1}")
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda p: p.write_bytes(b"this is not a database at all\n" * 200), "not a cairn library or corrupt"),
+        (lambda p: p.write_bytes(b"SQLite format 3\x00" + b"\xff" * 4000), "not a cairn library or corrupt"),
+        (_another_database, "not a cairn library: an SQLite database of something else"),
+        (_newer_library, f"written by a newer cairn (schema version {SCHEMA_VERSION + 1})"),
+        (lambda p: p.mkdir(), "is a folder"),
+    ],
+    ids=["text", "bad-header", "other-app", "newer", "folder"],
+)
+def test_a_file_that_is_not_a_usable_library_is_a_store_error_naming_it(tmp_path, make, message):
+    path = tmp_path / "library.sqlite3"
+    make(path)
+    with pytest.raises(StoreError) as raised:
+        Library(path)
+    assert message in str(raised.value)
+    assert str(path) in str(raised.value) and raised.value.path == str(path)
+    assert isinstance(raised.value.__cause__, sqlite3.Error | type(None))
+
+
+def test_an_empty_file_becomes_a_library(tmp_path):
+    path = tmp_path / "empty.sqlite3"
+    path.touch()
+    with Library(path) as library:
+        assert library.list() == [] and library.integrity_check() == "ok"
+
+
+def test_a_closed_library_refuses_calls(tmp_path):
+    library = Library(tmp_path / "library.sqlite3")
+    library.close()
+    library.close()
+    assert library.closed
+    with pytest.raises(StoreError, match="the library is closed"):
+        library.list()
+
+
+# -- the frozen value classes ------------------------------------------------------------------------------
+
+
+def test_entries_are_frozen_and_checked(library, motion, flat):
+    entry = library.store(motion, flat)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        entry.version = 2  # type: ignore[misc]
+    for field, value, message in [
+        ("version", 0, "Entry.version: expected a positive integer"),
+        ("version", True, "Entry.version"),
+        ("name", "a b", "Entry.name: expected a string matching"),
+        ("motion_sha256", "abc", "Entry.motion_sha256"),
+        ("scenario_sha256", "XYZ", "Entry.scenario_sha256"),
+        ("created", "2025-01-01T00:00:00", "with a UTC offset"),
+        ("duration_s", float("nan"), "Entry.duration_s: expected a finite number >= 0"),
+        ("n_samples", 1, "Entry.n_samples"),
+        ("plan_key", "", "Entry.plan_key"),
+        ("motion_json", None, "Entry.motion_json: expected a string"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            dataclasses.replace(entry, **{field: value})
+    summary = entry.summary()
+    with pytest.raises(ValueError, match=r"EntrySummary\.version"):
+        dataclasses.replace(summary, version=-1)
+    assert isinstance(summary, EntrySummary) and isinstance(entry, Entry)
+    assert "motion_json" not in repr(entry)
+
+
+# -- threads and processes ---------------------------------------------------------------------------------
+
+
+def test_one_library_object_is_shared_by_threads(library, motion, flat):
+    errors: list[BaseException] = []
+
+    def work(worker: int) -> None:
+        try:
+            for k in range(5):
+                library.store(motion_to_json(tagged(motion, worker=worker, k=k)), name="shared")
+                assert library.get("shared").motion_json.startswith("{")
+                library.list()
+        except BaseException as error:  # pragma: no cover - reported below
+            errors.append(error)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=120)
+    assert errors == []
+    assert [s.version for s in library.list()] == list(range(1, 21))
+    tags = {(e.provenance["worker"], e.provenance["k"]) for e in map(library.get, _references(library))}
+    assert tags == {(i, k) for i in range(4) for k in range(5)}
+
+
+def _references(library: Library) -> list[str]:
+    return [summary.reference for summary in library.list()]
+
+
+def _write_versions(path: str, motion_json: str, writer: int, count: int, start: object) -> None:
+    """A child process: waits for the start signal, then stores ``count`` versions of ``shared``."""
+    document = json.loads(motion_json)
+    start.wait(60)  # type: ignore[attr-defined]
+    with Library(path) as library:
+        for k in range(count):
+            document["provenance"] = {**document["provenance"], "writer": writer, "k": k}
+            library.store(document, name="shared")
+            library.get("shared")
+            library.list()
+
+
+def test_four_processes_write_at_once(tmp_path, motion):
+    path = tmp_path / "library.sqlite3"
+    context = multiprocessing.get_context("spawn")
+    start = context.Event()
+    children = [
+        context.Process(target=_write_versions, args=(str(path), motion_to_json(motion), i, 10, start))
+        for i in range(4)
+    ]
+    for child in children:
+        child.start()
+    start.set()
+    for child in children:
+        child.join(timeout=240)
+    assert [child.exitcode for child in children] == [0, 0, 0, 0]
+    with Library(path) as library:
+        assert library.integrity_check() == "ok"
+        summaries = library.list()
+        assert [s.version for s in summaries] == list(range(1, 41))
+        assert all(s.validated for s in summaries)
+        tags = [(e.provenance["writer"], e.provenance["k"]) for e in map(library.get, _references(library))]
+        assert sorted(tags) == [(i, k) for i in range(4) for k in range(10)]
+
+
+def _write_then_hang(path: str, motion_json: str, ready: object) -> None:
+    """A child process: writes a new version and hangs inside the transaction, before the commit."""
+    with Library(path) as library:
+        library._connection.execute("PRAGMA cache_size = 2")  # spill the pages to the WAL before the commit
+        prepared = library._prepare(motion_json, None, name="flat", plan_key="half", scenario_text=None)
+
+        def hang() -> None:
+            ready.set()  # type: ignore[attr-defined]
+            time.sleep(600)
+
+        library._insert(prepared, before_commit=hang)
+
+
+def test_a_writer_killed_in_the_middle_of_a_write_leaves_the_library_as_before(tmp_path, motion, flat):
+    path = tmp_path / "library.sqlite3"
+    with Library(path) as library:
+        kept = [library.store(tagged(motion, n=n), flat) for n in range(2)]
+        before = library.list()
+    wal = Path(f"{path}-wal")
+    wal_size_before = wal.stat().st_size if wal.exists() else 0
+    context = multiprocessing.get_context("spawn")
+    ready = context.Event()
+    half_write = motion_to_json(tagged(motion, n=9))
+    child = context.Process(target=_write_then_hang, args=(str(path), half_write, ready))
+    child.start()
+    try:
+        assert ready.wait(120), "the writer never reached the middle of its write"
+        assert wal.stat().st_size > wal_size_before  # the half write is on disk, uncommitted
+        child.kill()  # SIGKILL
+    finally:
+        child.join(timeout=30)
+    assert child.exitcode == -9
+    with Library(path) as library:
+        assert library.integrity_check() == "ok"
+        assert library.list() == before
+        assert [library.get(e.reference) for e in kept] == kept
+        assert library.find_by_plan_key("half") is None
+        with pytest.raises(MotionNotFoundError):
+            library.get("flat@3")
+        assert library.store(motion, flat).reference == "flat@3"
