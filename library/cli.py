@@ -81,15 +81,16 @@ def existing_file(text: str) -> Path:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Adds the library's subcommands (``validate``, ``library``) to the ``cairn`` command line.
+    """Adds the library's subcommands (``validate``, ``library``, ``serve``) to the ``cairn`` command line.
 
     Args:
         subparsers: The ``cairn`` parser's subparsers.
     """
-    from library import library_cli, validate_cli
+    from library import library_cli, serve_cli, validate_cli
 
     validate_cli.register(subparsers)
     library_cli.register(subparsers)
+    serve_cli.register(subparsers)
 
 
 if __name__ == "__main__":

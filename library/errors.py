@@ -96,3 +96,36 @@ class ReferenceFormatError(InputError, LibraryError):
     def __init__(self, message: str, *, reference: object) -> None:
         self.reference = reference
         super().__init__(message)
+
+
+class ServiceError(LibraryError):
+    """An error answered by (or about) the zenoh plan service.
+
+    Attributes:
+        code: The service's error code (``unknown_motion``, ``bad_selector``, ``bad_scenario``,
+            ``planning_failed``, ``busy``, ``timeout``, ``shutting_down``, ``internal``), or
+            ``unavailable`` when no service answered.
+        details: The rest of the error document.
+    """
+
+    def __init__(self, code: str, message: str, details: dict | None = None) -> None:
+        self.code = code
+        self.details = dict(details or {})
+        super().__init__(f"{code}: {message}")
+
+
+class ServiceUnavailableError(InputError, ServiceError):
+    """No service answered within the timeout (exit code 2)."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__("unavailable", message)
+
+
+class RemoteInputError(InputError, ServiceError):
+    """The service refused a request as bad input: unknown motion, bad selector or scenario (exit 2)."""
+
+
+class RemotePlanningError(ServiceError):
+    """The service found no plan (exit code 3), naming the stage that failed."""
+
+    exit_code = 3

@@ -46,6 +46,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     listing = commands.add_parser("list", help="list the stored motions", description="List every entry.")
     listing.add_argument("--json", action="store_true", help="print the entries as JSON")
+    listing.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="list the library of the cairn service at this zenoh endpoint instead (repeatable)",
+    )
+    listing.add_argument(
+        "--timeout", type=float, default=5.0, metavar="S", help="with --connect: wait this long [s]"
+    )
     _library_option(listing)
     listing.set_defaults(func=run_list)
 
@@ -94,16 +103,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def list_entries(args: argparse.Namespace) -> list[dict[str, Any]]:
-    """The entries ``cairn library list`` shows, from the local library.
-
-    The one place a remote listing (``--connect ENDPOINT``) branches off.
+    """The entries ``cairn library list`` shows: from the local library, or a service's (``--connect``).
 
     Args:
-        args: The parsed arguments (``library``).
+        args: The parsed arguments (``library``, ``connect``, ``timeout``).
 
     Returns:
         One :meth:`~library.store.EntrySummary.to_dict` per entry, ordered by name, then version.
     """
+    if getattr(args, "connect", None):
+        from library.client import ServiceClient
+
+        with ServiceClient(args.connect, timeout=args.timeout) as client:
+            return client.list()
     with Library(args.library) as library:
         return [summary.to_dict() for summary in library.list()]
 

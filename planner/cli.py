@@ -9,9 +9,12 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from library.motion import save_motion
+from library.motion import Motion, save_motion
+from library.service import check_endpoint, plan_key
+from library.store import Library, check_name
 from planner.pipeline import STAGES, PlanResult, effective_settings, plan
 from planner.settings import PLANNERS
+from scenarios.errors import InputError
 from scenarios.reader import resolve_scenario
 
 _STAGE_TITLES = {
@@ -79,11 +82,46 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--out", type=_output_path(".json"), metavar="FILE.json", help="write the motion here"
     )
     parser.add_argument("--plot", type=_output_path(".png"), metavar="FILE.png", help="draw the plan here")
+    parser.add_argument(
+        "--name", type=_motion_name, help="store the motion under this name (default: scenario's)"
+    )
+    parser.add_argument("--no-store", action="store_true", help="do not store the motion in the library")
+    parser.add_argument(
+        "--library", metavar="PATH", help="the library file (default: CAIRN_LIBRARY or per-user)"
+    )
+    parser.add_argument(
+        "--connect",
+        action="append",
+        type=_endpoint,
+        metavar="ENDPOINT",
+        help="plan on the cairn service at this zenoh endpoint instead (repeatable); it stores the motion",
+    )
+    parser.add_argument(
+        "--timeout",
+        type=_positive_float,
+        default=300.0,
+        metavar="S",
+        help="with --connect: wait this long [s]",
+    )
     parser.set_defaults(func=run_plan)
 
 
+def _motion_name(text: str) -> str:
+    try:
+        return check_name(text)
+    except InputError as error:
+        raise argparse.ArgumentTypeError(str(error)) from error
+
+
+def _endpoint(text: str) -> str:
+    try:
+        return check_endpoint(text)
+    except InputError as error:
+        raise argparse.ArgumentTypeError(str(error)) from error
+
+
 def run_plan(args: argparse.Namespace) -> int:
-    """Runs ``cairn plan``.
+    """Runs ``cairn plan``: locally (and stores the motion), or on a service with ``--connect``.
 
     Args:
         args: The parsed arguments.
@@ -94,8 +132,42 @@ def run_plan(args: argparse.Namespace) -> int:
     scenario = resolve_scenario(args.scenario)
     overrides = {"seed": args.seed, "planner": args.planner, "time_limit": args.time_limit}
     settings = effective_settings(scenario, overrides)
-    err = Console(stderr=True, highlight=False)
     out = Console(highlight=False)
+    if args.connect:
+        motion, pose_path, where = (
+            _plan_remote(args, scenario),
+            None,
+            f"the service at {', '.join(args.connect)}",
+        )
+    else:
+        result = _plan_local(scenario, settings, args.name)
+        motion, pose_path = result.motion, result.pose_path
+        where = None
+        if not args.no_store:
+            with Library(args.library) as library:
+                key = plan_key(scenario.content_sha256, settings.to_dict())
+                entry = library.store(motion, scenario, name=args.name, plan_key=key)
+                where = f"{entry.reference} in the library {library.path}"
+    if args.out:
+        save_motion(motion, args.out)
+    if args.plot:
+        from planner.plot import plot_plan
+
+        plot_plan(motion, scenario, args.plot, pose_path)
+    out.print(summary_table(motion, scenario.name))
+    if where:
+        out.print(
+            f"motion stored as {where}" if not args.connect else f"motion planned and stored by {where}"
+        )
+    if args.out:
+        out.print(f"motion written to {args.out}")
+    if args.plot:
+        out.print(f"plot written to {args.plot}")
+    return 0
+
+
+def _plan_local(scenario, settings, name: str | None) -> PlanResult:
+    err = Console(stderr=True, highlight=False)
     status = err.status("planning", spinner="dots")
     status.start()
 
@@ -106,35 +178,49 @@ def run_plan(args: argparse.Namespace) -> int:
             err.print(f"  done: {_STAGE_TITLES[stage]}")
 
     try:
-        result = plan(scenario, settings, progress=progress)
+        return plan(scenario, settings, name=name, progress=progress)
     finally:
         status.stop()
-    if args.out:
-        save_motion(result.motion, args.out)
-    if args.plot:
-        from planner.plot import plot_plan
-
-        plot_plan(result.motion, scenario, args.plot, result.pose_path)
-    out.print(summary_table(result, scenario.name, settings.seed))
-    if args.out:
-        out.print(f"motion written to {args.out}")
-    if args.plot:
-        out.print(f"plot written to {args.plot}")
-    return 0
 
 
-def summary_table(result: PlanResult, scenario_name: str, seed: int) -> Table:
-    """A one-screen summary of a plan."""
-    table = Table(title=f"plan of {scenario_name} (seed {seed}): valid", show_header=False)
+def _plan_remote(args: argparse.Namespace, scenario) -> Motion:
+    from library.client import ServiceClient
+
+    err = Console(stderr=True, highlight=False)
+    with (
+        err.status(f"planning on {', '.join(args.connect)}", spinner="dots"),
+        ServiceClient(args.connect, timeout=args.timeout) as client,
+    ):
+        source = Path(args.scenario)
+        request = {
+            "seed": args.seed,
+            "planner": args.planner,
+            "time_limit": args.time_limit,
+            "name": args.name,
+        }
+        if source.is_file():
+            return client.plan(source, **request)
+        return client.plan(packaged=scenario.name, **request)
+
+
+def summary_table(motion: Motion, scenario_name: str) -> Table:
+    """A one-screen summary of a planned motion, from its provenance."""
+    provenance = motion.provenance
+    table = Table(title=f"plan of {scenario_name} (seed {provenance.get('seed')}): valid", show_header=False)
     table.add_column("what")
     table.add_column("value", justify="right")
+    timings = provenance.get("timings_s", {})
     for stage in STAGES:
-        table.add_row(f"time: {stage}", f"{result.stage_times_s[stage]:.2f} s")
-    table.add_row("time: total", f"{result.total_time_s:.2f} s")
-    motion = result.motion
-    table.add_row("steps", str(len(result.sequence.steps)))
+        if stage in timings:
+            table.add_row(f"time: {stage}", f"{timings[stage]:.2f} s")
+    if "planning_time_s" in provenance:
+        table.add_row("time: total", f"{provenance['planning_time_s']:.2f} s")
+    table.add_row("steps", str(provenance.get("steps", "?")))
     table.add_row("duration", f"{motion.duration:.2f} s")
     table.add_row("samples", f"{motion.n_samples}, at most {float(np.max(np.diff(motion.t))):.3f} s apart")
-    table.add_row("min stability margin", f"{result.report.min_com_margin_m * 100:.1f} cm")
-    table.add_row("min torso clearance", f"{result.report.min_torso_clearance_m * 100:.1f} cm")
+    validation = provenance.get("validation", {})
+    if "min_com_margin_m" in validation:
+        table.add_row("min stability margin", f"{validation['min_com_margin_m'] * 100:.1f} cm")
+    if "min_torso_clearance_m" in validation:
+        table.add_row("min torso clearance", f"{validation['min_torso_clearance_m'] * 100:.1f} cm")
     return table

@@ -162,7 +162,11 @@ def plan(
     report = stage("validation", lambda: validate_motion(motion, scenario, robot))
     motion.provenance["timings_s"] = {key: round(value, 4) for key, value in times.items()}
     motion.provenance["planning_time_s"] = round(sum(times.values()), 4)
-    motion.provenance["validation"] = {"valid": report.valid, "min_com_margin_m": report.min_com_margin_m}
+    motion.provenance["validation"] = {
+        "valid": report.valid,
+        "min_com_margin_m": report.min_com_margin_m,
+        "min_torso_clearance_m": report.min_torso_clearance_m,
+    }
     if not report.valid:
         raise PlanningError("validation", report.summary())
     return PlanResult(motion, report, sequence, path.poses, times)

@@ -67,3 +67,9 @@ size = [3.0, 1.2, 0.3]
 def make_scenario(**kwargs):
     """Parses :func:`scenario_text` into a Scenario."""
     return parse_scenario(scenario_text(**kwargs), source="<test>")
+
+
+@pytest.fixture(autouse=True)
+def _private_library(tmp_path, monkeypatch):
+    """Every test gets its own motion library: nothing is written to the user's."""
+    monkeypatch.setenv("CAIRN_LIBRARY", str(tmp_path / "library.sqlite3"))

@@ -95,3 +95,36 @@ def test_validate_rejects_a_malformed_motion(tmp_path):
     path = tmp_path / "m.json"
     path.write_text(json.dumps(document))
     assert main(["validate", str(path), "flat"]) == 2
+
+
+@pytest.mark.slow
+def test_plan_stores_in_the_library_unless_asked_not_to(tmp_path, capsys):
+    from library.store import Library
+
+    path = tmp_path / "lib.sqlite3"
+    assert main(["plan", "flat", "--library", str(path), "--name", "walk"]) == 0
+    assert main(["plan", "flat", "--library", str(path), "--name", "walk", "--seed", "2"]) == 0
+    assert main(["plan", "flat", "--library", str(path), "--no-store"]) == 0
+    assert "stored as walk@2" in capsys.readouterr().out
+    with Library(path) as library:
+        assert [entry.reference for entry in library.list()] == ["walk@1", "walk@2"]
+        assert library.get("walk@2").motion().provenance["seed"] == 2
+        assert library.get("walk@1").plan_key is not None
+
+
+def test_plan_on_a_service_that_is_not_running_exits_2(capsys):
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    code = main(["plan", "flat", "--connect", f"tcp/127.0.0.1:{port}", "--timeout", "1"])
+    assert code == 2
+    assert "no cairn service answered" in capsys.readouterr().err
+
+
+def test_bad_endpoint_and_name_exit_2(capsys):
+    for arguments in (["plan", "flat", "--connect", "nowhere"], ["plan", "flat", "--name", "bad name"]):
+        with pytest.raises(SystemExit) as error:
+            main(arguments)
+        assert error.value.code == 2

@@ -1,0 +1,55 @@
+"""The planner as the library service's planning backend (entry point ``cairn.planner``).
+
+The library sits below the planner and never imports it; ``cairn serve`` finds this backend through
+the ``cairn.planner`` entry-point group, so the service can plan on demand.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from library.motion import Motion
+from planner.pipeline import effective_settings, plan
+from planner.settings import PlannerSettings
+from scenarios.model import Scenario
+
+
+class PlannerBackend:
+    """Plans motions for the service: settings resolution (for the plan cache key) and planning."""
+
+    def settings(self, scenario: Scenario, overrides: Mapping[str, Any]) -> dict[str, Any]:
+        """The effective planner settings of a request, as a JSON-able dict.
+
+        Args:
+            scenario: The scenario (its ``[planner]`` table applies first).
+            overrides: The request's settings (``seed``, ``planner``, ``time_limit``).
+
+        Returns:
+            Every planner setting by name.
+
+        Raises:
+            PlannerSettingsError: For an unknown key or a bad value (exit code 2).
+        """
+        return effective_settings(scenario, dict(overrides)).to_dict()
+
+    def plan(self, scenario: Scenario, settings: Mapping[str, Any], name: str | None = None) -> Motion:
+        """Plans a validated motion.
+
+        Args:
+            scenario: The scenario.
+            settings: Settings from :meth:`settings`.
+            name: The motion's name; the scenario's when ``None``.
+
+        Returns:
+            The motion.
+
+        Raises:
+            PlanningError: When no plan was found (exit code 3).
+        """
+        return plan(scenario, PlannerSettings(**settings), name=name).motion
+
+
+def backend() -> PlannerBackend:
+    """The entry point: a new planner backend."""
+    return PlannerBackend()
