@@ -204,6 +204,10 @@ class PlanService:
     def stop(self, timeout: float = 30.0) -> None:
         """Stops: rejects waiting plan requests, finishes what is in flight, closes the session.
 
+        While the plan in flight finishes, list and get queries are still answered and new plan
+        requests are answered ``shutting_down``; then the queryables and the token are undeclared, the
+        library workers answer what they hold, and the session is closed.
+
         Args:
             timeout: How long to wait for in-flight work [s].
         """
@@ -215,16 +219,18 @@ class PlanService:
                 break
             self._reply_error(request.query, RequestError("shutting_down", "the service is shutting down"))
             self._plan_queue.task_done()
-        self._library_queue.put(None)
-        for _ in range(self.config.library_threads - 1):
-            self._library_queue.put(None)
-        self._plan_queue.put(None)
         deadline = time.monotonic() + timeout
-        for thread in self._threads:
+        planners = [thread for thread in self._threads if thread.name == "cairn-planner"]
+        self._plan_queue.put(None)
+        for thread in planners:
             thread.join(max(0.0, deadline - time.monotonic()))
         for declared in reversed(self._declared):
             declared.undeclare()
         self._declared = []
+        for _ in range(self.config.library_threads):
+            self._library_queue.put(None)
+        for thread in self._threads:
+            thread.join(max(0.0, deadline - time.monotonic()))
         if self._session is not None:
             self._session.close()
             self._session = None
