@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "osmesa")  # before anything imports mujoco: offscreen rendering
 
 import pytest
 

@@ -1,0 +1,478 @@
+"""The simulator: steps the MuJoCo world under joint torques and reports its state and contacts.
+
+States cross this boundary in Pinocchio's conventions only (:class:`SimState`: ``q`` (19) with an
+``x, y, z, w`` quaternion, ``v`` (18) with base velocities in the base frame, joints in ``robot.joint_names``
+order); the conversions are :class:`~controller.world.World`'s.
+
+The physics runs at the world's timestep (1 kHz by default); :meth:`Simulator.step` holds the torques for
+``n_substeps`` steps, so a 400 Hz controller on 1 kHz physics is not an integer ratio and should pick
+``n_substeps`` per tick from the time it wants to reach. Torques beyond the URDF effort limits are clamped by
+MuJoCo (the motors' ``ctrlrange``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Literal
+
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+
+import mujoco
+import numpy as np
+
+from controller.errors import ControllerInputError, SimulationError
+from controller.world import World, rotation_from_xyzw
+
+TOP_FACE_TOLERANCE = 0.01
+"""How far below a box's top face [m] a contact point may lie and still count as on the top face."""
+
+RobotPart = Literal["foot", "torso", "leg"]
+Surface = Literal["ground", "box"]
+
+
+def _frozen_array(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
+    array = np.array(value, dtype=float)
+    if array.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {array.shape}")
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True)
+class SimState:
+    """The simulated robot's state, in Pinocchio's conventions.
+
+    Attributes:
+        time: Simulated time since the last reset [s].
+        q: Configuration ``[base position (3, world) [m], base quaternion x, y, z, w (4), joint positions (12,
+            joint_names order) [rad]]``, shape (19,).
+        v: Velocity ``[base linear velocity (3, base frame) [m/s], base angular velocity (3, base frame)
+            [rad/s], joint velocities (12) [rad/s]]``, shape (18,).
+    """
+
+    time: float
+    q: np.ndarray
+    v: np.ndarray
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.time):
+            raise ValueError(f"time: expected a finite number, got {self.time}")
+        object.__setattr__(self, "q", _frozen_array(self.q, (19,), "q"))
+        object.__setattr__(self, "v", _frozen_array(self.v, (18,), "v"))
+
+    @property
+    def base_position(self) -> np.ndarray:
+        """Torso position, world frame [m], shape (3,)."""
+        return self.q[0:3]
+
+    @property
+    def base_quaternion_xyzw(self) -> np.ndarray:
+        """Torso orientation, unit quaternion ``x, y, z, w`` (world from base), shape (4,)."""
+        return self.q[3:7]
+
+    @property
+    def base_rotation(self) -> np.ndarray:
+        """Torso orientation as the rotation matrix world-from-base, shape (3, 3)."""
+        return rotation_from_xyzw(self.q[3:7])
+
+    @property
+    def joint_positions(self) -> np.ndarray:
+        """Joint positions in ``joint_names`` order [rad], shape (12,)."""
+        return self.q[7:]
+
+    @property
+    def joint_velocities(self) -> np.ndarray:
+        """Joint velocities in ``joint_names`` order [rad/s], shape (12,)."""
+        return self.v[6:]
+
+    @property
+    def base_linear_velocity_world(self) -> np.ndarray:
+        """Velocity of the torso origin, world frame [m/s], shape (3,)."""
+        return self.base_rotation @ self.v[0:3]
+
+    @property
+    def base_angular_velocity_world(self) -> np.ndarray:
+        """Torso angular velocity, world frame [rad/s], shape (3,)."""
+        return self.base_rotation @ self.v[3:6]
+
+
+@dataclass(frozen=True, eq=False)
+class Contact:
+    """One active contact between the robot and the terrain (compared by identity: it holds arrays).
+
+    Attributes:
+        part: ``foot`` (a foot sphere), ``torso`` (a geom of the base) or ``leg`` (any other leg geom).
+        foot: The foot index in ``robot.foot_names`` order for a foot contact, else ``None``.
+        robot_geom: The robot geom's name (``LF_FOOT_sphere``, ``base_0``, ``LF_THIGH_1``, ...).
+        robot_body: The MuJoCo body of that geom (``base``, ``LF_SHANK``, ...).
+        surface: ``ground`` or ``box``.
+        box: The box index (into ``terrain.boxes``) for a box contact, else ``None``.
+        steppable: Whether that surface is steppable (``ground_steppable`` or the box's ``steppable``).
+        on_top_face: For a box, whether the contact point lies on its top face (at most
+            :data:`TOP_FACE_TOLERANCE` below it, not on a side); always true for the ground.
+        position: The contact point, world frame [m], shape (3,).
+        normal: The contact normal pointing from the terrain into the robot, world frame, shape (3,).
+        force: The force of the terrain on the robot, world frame [N], shape (3,).
+        penetration: How deep the geoms overlap [m] (>= 0 when touching).
+    """
+
+    part: RobotPart
+    foot: int | None
+    robot_geom: str
+    robot_body: str
+    surface: Surface
+    box: int | None
+    steppable: bool
+    on_top_face: bool
+    position: np.ndarray
+    normal: np.ndarray
+    force: np.ndarray
+    penetration: float
+
+    def __post_init__(self) -> None:
+        if self.part not in ("foot", "torso", "leg"):
+            raise ValueError(f"part: expected foot, torso or leg, got {self.part!r}")
+        if (self.part == "foot") != (self.foot is not None):
+            raise ValueError("foot: expected a foot index exactly for a foot contact")
+        if self.surface not in ("ground", "box"):
+            raise ValueError(f"surface: expected ground or box, got {self.surface!r}")
+        if (self.surface == "box") != (self.box is not None):
+            raise ValueError("box: expected a box index exactly for a box contact")
+        for name in ("position", "normal", "force"):
+            object.__setattr__(self, name, _frozen_array(getattr(self, name), (3,), name))
+
+    @property
+    def allowed_for_foot(self) -> bool:
+        """Whether a foot may stand here: a steppable surface, on its top face."""
+        return self.steppable and self.on_top_face
+
+
+@dataclass(frozen=True)
+class ContactReport:
+    """Every active robot-terrain contact at one instant, classified.
+
+    Attributes:
+        time: Simulated time [s].
+        contacts: The contacts (several per geom pair are possible, e.g. a box on a box face).
+    """
+
+    time: float
+    contacts: tuple[Contact, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        contacts = tuple(self.contacts)
+        for i, contact in enumerate(contacts):
+            if not isinstance(contact, Contact):
+                raise ValueError(f"contacts[{i}]: expected a Contact, got {type(contact).__name__}")
+        object.__setattr__(self, "contacts", contacts)
+
+    @property
+    def foot_contacts(self) -> tuple[Contact, ...]:
+        """The contacts of the foot spheres."""
+        return tuple(c for c in self.contacts if c.part == "foot")
+
+    @property
+    def torso_contacts(self) -> tuple[Contact, ...]:
+        """The contacts of the torso (a ``body_contact`` failure)."""
+        return tuple(c for c in self.contacts if c.part == "torso")
+
+    @property
+    def leg_contacts(self) -> tuple[Contact, ...]:
+        """The contacts of leg geoms other than the foot spheres (counted, not a failure)."""
+        return tuple(c for c in self.contacts if c.part == "leg")
+
+    @property
+    def foot_violations(self) -> tuple[Contact, ...]:
+        """Foot contacts where no foot may be (``off_terrain``).
+
+        That is a non-steppable surface (the pit floor, an obstacle) or the side of a box.
+        """
+        return tuple(c for c in self.foot_contacts if not c.allowed_for_foot)
+
+    @property
+    def feet_in_contact(self) -> tuple[bool, bool, bool, bool]:
+        """Per foot (``robot.foot_names`` order), whether its sphere touches the terrain."""
+        touching = {c.foot for c in self.foot_contacts}
+        return tuple(i in touching for i in range(4))  # type: ignore[return-value]
+
+    @property
+    def foot_forces(self) -> np.ndarray:
+        """Per foot, the total terrain force on its sphere, world frame [N], shape (4, 3)."""
+        forces = np.zeros((4, 3))
+        for c in self.foot_contacts:
+            forces[c.foot] += c.force
+        return forces
+
+
+@dataclass
+class _Push:
+    force_world: np.ndarray
+    end_time: float
+
+
+class Simulator:
+    """Steps one world in lockstep with its caller (deterministic: the same calls give the same states).
+
+    Attributes:
+        world: The world.
+        data: The MuJoCo data (for rendering; change it only through this class).
+    """
+
+    def __init__(self, world: World) -> None:
+        """Creates the simulator at the model's reference configuration; call :meth:`reset` before stepping.
+
+        Args:
+            world: The world to simulate.
+        """
+        self.world = world
+        self.data = world.make_data()
+        self._pushes: list[_Push] = []
+        self._placement_offset = 0.0
+        mujoco.mj_forward(world.mjmodel, self.data)
+
+    @property
+    def time(self) -> float:
+        """Simulated time since the last reset [s]."""
+        return float(self.data.time)
+
+    @property
+    def placement_offset_z(self) -> float:
+        """How far the last :meth:`reset` moved the torso up (negative: down) to land a foot [m]."""
+        return self._placement_offset
+
+    def reset(
+        self,
+        base_position: np.ndarray,
+        base_quaternion_xyzw: np.ndarray,
+        joint_positions: np.ndarray,
+        *,
+        v: np.ndarray | None = None,
+        place_on_terrain: bool = True,
+        clearance: float = 0.0,
+    ) -> SimState:
+        """Resets time to 0 and sets the state, e.g. a motion's first sample.
+
+        With ``place_on_terrain`` the torso is shifted vertically so that the foot sphere nearest to the
+        terrain below it rests exactly ``clearance`` above it (the terrain height under a sphere is the
+        highest top face of the simulated boxes whose footprint contains the sphere centre, else the ground),
+        so the robot neither falls onto nor starts inside the terrain. :attr:`placement_offset_z` says by
+        how much.
+
+        Args:
+            base_position: Torso position, world frame [m], shape (3,).
+            base_quaternion_xyzw: Torso orientation, unit quaternion ``x, y, z, w``, shape (4,).
+            joint_positions: Joint positions in ``joint_names`` order [rad], shape (12,).
+            v: Pinocchio velocity (18,), base velocities in the base frame; ``None``: at rest.
+            place_on_terrain: Whether to put the lowest foot on the terrain.
+            clearance: The gap left under that foot [m], >= 0.
+
+        Returns:
+            The state after the reset.
+
+        Raises:
+            ControllerInputError: On a bad shape or a non-finite value.
+        """
+        world, model, data = self.world, self.world.mjmodel, self.data
+        try:
+            q = world.robot.configuration(
+                _input(base_position, (3,), "base_position"),
+                _input(base_quaternion_xyzw, (4,), "base_quaternion_xyzw"),
+                _input(joint_positions, (len(world.robot.joint_names),), "joint_positions"),
+            )
+            qpos = world.mj_from_pin_q(q)
+            qvel = world.mj_from_pin_v(q, np.zeros(18) if v is None else _input(v, (18,), "v"))
+        except ValueError as error:
+            raise ControllerInputError(f"reset: {error}") from error
+        if not (math.isfinite(clearance) and clearance >= 0.0):
+            raise ControllerInputError(f"reset: clearance must be >= 0 m, got {clearance}")
+        mujoco.mj_resetData(model, data)
+        self._pushes.clear()
+        data.qpos[:] = qpos
+        data.qvel[:] = qvel
+        self._placement_offset = 0.0
+        if place_on_terrain:
+            mujoco.mj_kinematics(model, data)
+            radius = world.robot.foot_radius
+            gaps = [
+                data.geom_xpos[g][2] - radius - world.terrain.height_at(data.geom_xpos[g][:2])
+                for g in world.foot_geom_ids
+            ]
+            self._placement_offset = clearance - float(min(gaps))
+            data.qpos[2] += self._placement_offset
+        mujoco.mj_forward(model, data)
+        return self.state()
+
+    def state(self) -> SimState:
+        """The current state in Pinocchio's conventions."""
+        qpos, qvel = self.data.qpos, self.data.qvel
+        return SimState(
+            time=float(self.data.time),
+            q=self.world.pin_from_mj_q(qpos),
+            v=self.world.pin_from_mj_v(qpos, qvel),
+        )
+
+    def step(self, torques: np.ndarray, n_substeps: int = 1) -> SimState:
+        """Applies joint torques for ``n_substeps`` physics steps (time advances ``n_substeps * timestep``).
+
+        Args:
+            torques: Joint torques in ``joint_names`` order [N m], shape (12,); clamped to the effort limits.
+            n_substeps: The number of physics steps, >= 1.
+
+        Returns:
+            The state after the steps.
+
+        Raises:
+            ControllerInputError: On a bad shape, a non-finite torque or ``n_substeps < 1``.
+            SimulationError: When the physics became unstable (MuJoCo reset the state) or non-finite.
+        """
+        if not isinstance(n_substeps, int | np.integer) or n_substeps < 1:
+            raise ControllerInputError(f"step: n_substeps must be an integer >= 1, got {n_substeps!r}")
+        try:
+            ctrl = self.world.torques_to_ctrl(torques)
+        except ValueError as error:
+            raise ControllerInputError(f"step: {error}") from error
+        model, data = self.world.mjmodel, self.data
+        data.ctrl[:] = ctrl
+        warnings = self._instability_warnings()
+        for _ in range(int(n_substeps)):
+            self._apply_pushes()
+            mujoco.mj_step(model, data)
+            if self._instability_warnings() != warnings or not np.all(np.isfinite(data.qacc)):
+                raise SimulationError(
+                    f"the physics became unstable at t = {data.time:.4f} s "
+                    "(MuJoCo reported bad accelerations, positions or velocities)"
+                )
+        # Positions, contacts and forces of the data at the new state (mj_step leaves those of the old one).
+        mujoco.mj_forward(model, data)
+        return self.state()
+
+    def apply_base_force(self, force_world: np.ndarray, duration: float) -> None:
+        """Pushes the torso: a force at its origin (no torque), world frame, from now for ``duration``.
+
+        The force acts on the next ``round(duration / timestep)`` physics steps; pushes add up.
+
+        Args:
+            force_world: The force, world frame [N], shape (3,).
+            duration: How long [s], > 0.
+
+        Raises:
+            ControllerInputError: On a bad shape, a non-finite force or a duration that is not positive.
+        """
+        force = _input(force_world, (3,), "force_world")
+        if not (math.isfinite(duration) and duration > 0.0):
+            raise ControllerInputError(f"apply_base_force: duration must be > 0 s, got {duration}")
+        steps = max(1, round(duration / self.world.timestep))
+        self._pushes.append(_Push(force, float(self.data.time) + (steps - 0.5) * self.world.timestep))
+
+    def applied_torques(self) -> np.ndarray:
+        """The joint torques of the last step after clamping, ``joint_names`` order [N m], shape (12,)."""
+        return np.array(self.data.actuator_force[self.world.actuator_index])
+
+    def foot_positions(self) -> np.ndarray:
+        """The ``*_FOOT`` frame positions (the soles), world frame [m], shape (4, 3), ``foot_names`` order."""
+        data, height = self.data, self.world.robot.foot_sphere_height
+        ids = self.world.foot_geom_ids
+        return np.array([data.geom_xpos[g] - height * data.geom_xmat[g].reshape(3, 3)[:, 2] for g in ids])
+
+    def contacts(self) -> ContactReport:
+        """Classifies every active robot-terrain contact at the current state.
+
+        Returns:
+            The report.
+
+        Raises:
+            SimulationError: On a contact between two robot geoms or two terrain geoms (the contact groups
+                exclude them; it would be a bug in the world).
+        """
+        world, model, data = self.world, self.world.mjmodel, self.data
+        result = []
+        wrench = np.zeros(6)
+        for i in range(data.ncon):
+            contact = data.contact[i]
+            if contact.exclude != 0 or contact.efc_address < 0:
+                continue
+            g1, g2 = int(contact.geom1), int(contact.geom2)
+            if world.is_terrain_geom(g1) == world.is_terrain_geom(g2):
+                raise SimulationError(
+                    f"unexpected contact between {world.geom_name(g1)!r} and {world.geom_name(g2)!r}"
+                )
+            robot_is_second = world.is_terrain_geom(g1)
+            terrain_geom, robot_geom = (g1, g2) if robot_is_second else (g2, g1)
+            mujoco.mj_contactForce(model, data, i, wrench)
+            frame = contact.frame.reshape(3, 3)  # rows: normal (geom1 -> geom2), tangents
+            sign = 1.0 if robot_is_second else -1.0
+            result.append(
+                self._classify(
+                    robot_geom,
+                    terrain_geom,
+                    position=np.array(contact.pos),
+                    normal=sign * frame[0],
+                    force=sign * (frame.T @ wrench[:3]),
+                    penetration=-float(contact.dist),
+                )
+            )
+        return ContactReport(time=float(data.time), contacts=tuple(result))
+
+    def _classify(
+        self,
+        robot_geom: int,
+        terrain_geom: int,
+        *,
+        position: np.ndarray,
+        normal: np.ndarray,
+        force: np.ndarray,
+        penetration: float,
+    ) -> Contact:
+        world = self.world
+        foot = world.foot_of_geom(robot_geom)
+        body = int(world.mjmodel.geom_bodyid[robot_geom])
+        part: RobotPart = "foot" if foot is not None else "torso" if body == world.base_body_id else "leg"
+        box = world.box_of_geom(terrain_geom)
+        if box is None:
+            surface: Surface = "ground"
+            steppable, on_top = world.terrain.ground_steppable, True
+        else:
+            surface = "box"
+            steppable = world.terrain.boxes[box].steppable
+            on_top = bool(position[2] >= world.terrain.boxes[box].top_z - TOP_FACE_TOLERANCE)
+        return Contact(
+            part=part,
+            foot=foot,
+            robot_geom=world.geom_name(robot_geom),
+            robot_body=world.body_name(body),
+            surface=surface,
+            box=box,
+            steppable=steppable,
+            on_top_face=on_top,
+            position=position,
+            normal=normal,
+            force=force,
+            penetration=penetration,
+        )
+
+    def _apply_pushes(self) -> None:
+        data, base = self.data, self.world.base_body_id
+        now = float(data.time)
+        self._pushes = [p for p in self._pushes if now < p.end_time]
+        force = sum((p.force_world for p in self._pushes), start=np.zeros(3))
+        # xfrc_applied acts at the body's centre of mass: add the torque that moves it to the base origin.
+        lever = data.xpos[base] - data.xipos[base]
+        data.xfrc_applied[base, 0:3] = force
+        data.xfrc_applied[base, 3:6] = np.cross(lever, force)
+
+    def _instability_warnings(self) -> tuple[int, ...]:
+        kinds = (
+            mujoco.mjtWarning.mjWARN_BADQACC,
+            mujoco.mjtWarning.mjWARN_BADQPOS,
+            mujoco.mjtWarning.mjWARN_BADQVEL,
+        )
+        return tuple(int(self.data.warning[k].number) for k in kinds)
+
+
+def _input(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != shape or not np.all(np.isfinite(array)):
+        raise ControllerInputError(f"{name}: expected {shape} finite numbers, got {value!r}")
+    return array

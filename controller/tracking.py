@@ -1,0 +1,53 @@
+"""The controller interface and the naive set-point tracking controller (the MPC's baseline).
+
+A controller maps (time, estimated state) to targets for the whole-body inverse dynamics
+(``controller.inverse_dynamics.Targets``). The tracking controller takes the motion's sample at the
+current time (one set point, no look-ahead) and the motion's contact schedule.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from controller.inverse_dynamics import Targets
+from controller.reference import MotionReference
+
+
+class Controller(Protocol):
+    """What the closed loop asks of a controller."""
+
+    name: str
+
+    def targets(self, time_s: float, q: np.ndarray, v: np.ndarray) -> Targets:
+        """Targets for the inverse dynamics at ``time_s`` [s] from the estimated state (Pinocchio q, v)."""
+        ...
+
+
+class TrackingController:
+    """Follows the motion's sample at the current time, with its contact schedule."""
+
+    name = "tracking"
+
+    def __init__(self, reference: MotionReference) -> None:
+        self.reference = reference
+
+    def targets(self, time_s: float, q: np.ndarray, v: np.ndarray) -> Targets:
+        """The motion's sample at ``time_s`` as targets (velocities from the motion, no accelerations)."""
+        sample = self.reference.at(time_s)
+        zeros = np.zeros(3)
+        return Targets(
+            base_position=sample.base_position,
+            base_quaternion_xyzw=sample.base_quaternion_xyzw,
+            base_linear_velocity=sample.base_linear_velocity,
+            base_angular_velocity=sample.base_angular_velocity,
+            base_linear_acceleration=zeros,
+            base_angular_acceleration=zeros,
+            joint_positions=sample.joint_positions,
+            joint_velocities=sample.joint_velocities,
+            foot_positions=sample.foot_positions,
+            foot_velocities=sample.foot_velocities,
+            foot_accelerations=np.zeros((4, 3)),
+            contact=sample.contact,
+        )

@@ -1,0 +1,847 @@
+"""The simulated world: the MuJoCo model of the robot and the scenario's terrain, and the state conventions.
+
+:func:`build_world` loads the robot from the same URDF as the Pinocchio model (:mod:`library.robot`), drops
+its visuals (the collision geometry is primitives; no mesh is needed), adds a free joint to the base, torque
+motors on the 12 joints and the scenario's ground plane and boxes.
+
+Inertias. MuJoCo checks every URDF link's inertia (the triangle inequality of its principal moments) before it
+fuses fixed links, and a few sensor links of the ANYmal C description fail that check although the rigid
+bodies they are welded to are fine. So this module lumps the inertia of every fixed link into the moving body
+it is welded to (the base or the link after a revolute joint) with the parallel-axis theorem, exactly as
+Pinocchio does when it merges fixed joints, and MuJoCo then fuses the emptied links (``fusestatic``). The
+model has one body per Pinocchio joint: ``world``, ``base`` and the 12 leg bodies.
+
+Contact groups (``contype`` / ``conaffinity`` bits). Only robot-terrain pairs collide:
+
+================  =========  =============  ===============================================
+geoms             contype    conaffinity    collides with
+================  =========  =============  ===============================================
+terrain           0          0b1110         every robot geom
+foot spheres      0b0010     0              the terrain
+torso (base)      0b0100     0              the terrain (a ``body_contact`` failure)
+other leg geoms   0b1000     0              the terrain (counted, not a failure)
+payload marker    0          0              nothing (drawn only)
+================  =========  =============  ===============================================
+
+Robot geoms have ``conaffinity = 0`` and the terrain ``contype = 0``, so neither robot-robot (no self
+collision) nor terrain-terrain pairs ever pass MuJoCo's filter. The terrain geoms have ``priority = 1`` so the
+scenario's friction coefficient is the one of every contact. The foot spheres (radius 3 cm, centred 2.25 cm
+above the ``*_FOOT`` frames) are named ``LF_FOOT_sphere`` etc., the ground ``ground``, box ``i`` ``box_<i>``,
+and every other robot geom ``<URDF link>_<k>``.
+
+State conventions, converted here and nowhere else:
+
+* Quaternions: cairn and Pinocchio store ``x, y, z, w``; MuJoCo stores ``w, x, y, z``
+  (:func:`mj_quat_from_xyzw`, :func:`xyzw_from_mj_quat`).
+* Joint order: Pinocchio's ``q[7:]`` / ``v[6:]`` are in ``robot.joint_names`` order (LF, LH, RF, RH); MuJoCo's
+  are in the URDF's order. :attr:`World.qpos_index` / :attr:`World.dof_index` map one to the other. The
+  actuators are created in Pinocchio order: ``ctrl[k]`` is the torque of ``robot.joint_names[k]``.
+* Base velocity: MuJoCo's free joint ``qvel[0:3]`` is the linear velocity of the base origin in the WORLD
+  frame and ``qvel[3:6]`` the angular velocity in the BASE frame; Pinocchio's ``v[0:3]`` and ``v[3:6]`` are
+  both in the BASE frame. So ``v_mj = T v_pin`` with ``T = blockdiag(R_world_base, I3, P)``
+  (:meth:`World.velocity_transform`).
+
+``MUJOCO_GL`` must be set before the first ``import mujoco`` of the process (MuJoCo picks its OpenGL backend
+on import); every controller module that imports mujoco sets ``MUJOCO_GL=osmesa`` unless it is already set.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+
+import mujoco
+import numpy as np
+
+from controller.errors import ControllerInputError, WorldError
+from scenarios.disturbances import BoxOffset, Friction, Payload
+from scenarios.errors import ScenarioError
+from scenarios.terrain import Box, Terrain
+
+if TYPE_CHECKING:
+    from library.robot import RobotModel
+    from scenarios.model import Scenario
+
+DEFAULT_FRICTION = 0.8
+"""The Coulomb friction coefficient of every contact when the scenario has no ``friction`` disturbance."""
+
+MAX_TIMESTEP = 0.001
+"""The coarsest physics step allowed [s]: 1 kHz or finer."""
+
+CAMERA_NAME = "track"
+"""The camera that follows the torso's centre of mass (MuJoCo ``trackcom`` mode)."""
+
+GROUND_NAME = "ground"
+"""The geom name of the ground plane."""
+
+FREE_JOINT_NAME = "root"
+"""The name of the free joint added to the base."""
+
+CONTYPE_FOOT = 0b0010
+CONTYPE_TORSO = 0b0100
+CONTYPE_LEG = 0b1000
+TERRAIN_CONAFFINITY = CONTYPE_FOOT | CONTYPE_TORSO | CONTYPE_LEG
+
+_BASE_BODY = "base"
+_FOOT_SPHERE_SUFFIX = "_sphere"
+_TERRAIN_PRIORITY = 1
+_GEOM_GROUP_TERRAIN = 0
+_GEOM_GROUP_ROBOT = 1
+_GEOM_GROUP_MARKER = 2
+_RGBA_TORSO = (0.25, 0.25, 0.28, 1.0)
+_RGBA_LEG = (0.85, 0.45, 0.1, 1.0)
+_RGBA_FOOT = (0.1, 0.1, 0.1, 1.0)
+_RGBA_PAYLOAD = (0.2, 0.4, 0.9, 0.6)
+_RGBA_BOX = (0.62, 0.66, 0.72, 1.0)
+_RGBA_OBSTACLE = (0.8, 0.25, 0.2, 1.0)
+_CAMERA_OFFSET = (0.9, -2.6, 0.9)  # from the torso's centre of mass, world frame [m]
+_PAYLOAD_MARKER_RADIUS = 0.04  # [m]
+
+
+def box_geom_name(index: int) -> str:
+    """The geom name of terrain box ``index`` (its index into ``terrain.boxes``)."""
+    return f"box_{index}"
+
+
+def foot_geom_name(foot: str) -> str:
+    """The geom name of a foot's contact sphere, e.g. ``LF_FOOT_sphere`` for ``LF_FOOT``."""
+    return f"{foot}{_FOOT_SPHERE_SUFFIX}"
+
+
+def mj_quat_from_xyzw(quaternion_xyzw: np.ndarray) -> np.ndarray:
+    """Converts a quaternion from cairn's (Pinocchio's) order to MuJoCo's.
+
+    Args:
+        quaternion_xyzw: Unit quaternion ``x, y, z, w``, shape (4,).
+
+    Returns:
+        The same quaternion ``w, x, y, z``, shape (4,).
+    """
+    q = np.asarray(quaternion_xyzw, dtype=float)
+    return np.array([q[3], q[0], q[1], q[2]])
+
+
+def xyzw_from_mj_quat(quaternion_wxyz: np.ndarray) -> np.ndarray:
+    """Converts a quaternion from MuJoCo's order to cairn's (Pinocchio's).
+
+    Args:
+        quaternion_wxyz: Unit quaternion ``w, x, y, z``, shape (4,).
+
+    Returns:
+        The same quaternion ``x, y, z, w``, shape (4,).
+    """
+    q = np.asarray(quaternion_wxyz, dtype=float)
+    return np.array([q[1], q[2], q[3], q[0]])
+
+
+def rotation_from_xyzw(quaternion_xyzw: np.ndarray) -> np.ndarray:
+    """The rotation matrix of a quaternion in cairn's order (normalised first).
+
+    Args:
+        quaternion_xyzw: Quaternion ``x, y, z, w``, shape (4,), nonzero.
+
+    Returns:
+        The rotation matrix, shape (3, 3).
+    """
+    q = mj_quat_from_xyzw(_unit_quaternion(quaternion_xyzw))
+    rotation = np.zeros(9)
+    mujoco.mju_quat2Mat(rotation, q)
+    return rotation.reshape(3, 3)
+
+
+def _unit_quaternion(quaternion: np.ndarray) -> np.ndarray:
+    q = np.asarray(quaternion, dtype=float)
+    if q.shape != (4,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"expected a finite quaternion of shape (4,), got {q!r}")
+    norm = float(np.linalg.norm(q))
+    if norm < 1e-9:
+        raise ValueError("expected a unit quaternion, got the zero vector")
+    return q / norm
+
+
+def _vector(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name}: expected finite values, got {array!r}")
+    return array
+
+
+def _index_array(value: object, length: int, name: str) -> np.ndarray:
+    array = np.asarray(value)
+    if array.shape != (length,) or not np.issubdtype(array.dtype, np.integer):
+        raise ValueError(f"{name}: expected {length} integer indices, got shape {array.shape}")
+    array = array.astype(np.int64)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """The MuJoCo model of one scenario with the maps between MuJoCo's and Pinocchio's state vectors.
+
+    Build it with :func:`build_world`; worlds compare by identity. The arrays are read-only; ``mjmodel`` must
+    not be modified (create one ``mujoco.MjData`` per simulation with :meth:`make_data`).
+
+    Attributes:
+        robot: The robot model (Pinocchio) the MuJoCo model was built from.
+        scenario: The scenario as the planner knows it.
+        mjmodel: The compiled MuJoCo model.
+        terrain: The simulated terrain: the scenario's with the box offsets applied (world frame).
+        friction: The Coulomb friction coefficient of every robot-terrain contact.
+        timestep: The physics step [s].
+        box_offsets: The applied box displacements ``(box index, offset [m], world frame)``, by index.
+        payload: The point mass added to the torso (mass [kg], offset [m] base frame), or ``None``.
+        qpos_index: For Pinocchio joint ``k`` (``robot.joint_names[k]``), its MuJoCo ``qpos`` address, (12,).
+        dof_index: For Pinocchio joint ``k``, its MuJoCo ``qvel`` address, (12,).
+        actuator_index: For Pinocchio joint ``k``, the id of its motor, (12,) (``arange(12)``, by design).
+        base_body_id: The MuJoCo body id of the torso.
+        foot_geom_ids: The foot sphere geom ids in ``robot.foot_names`` order, (4,).
+        torso_geom_ids: The robot geoms on the torso (contype ``CONTYPE_TORSO``).
+        leg_geom_ids: The robot geoms on the legs other than the foot spheres (contype ``CONTYPE_LEG``).
+        ground_geom_id: The ground plane's geom id.
+        box_geom_ids: The geom id of each terrain box, in ``terrain.boxes`` order.
+        camera_name: The name of the camera following the torso.
+    """
+
+    robot: RobotModel
+    scenario: Scenario
+    mjmodel: mujoco.MjModel
+    terrain: Terrain
+    friction: float
+    timestep: float
+    box_offsets: tuple[tuple[int, tuple[float, float, float]], ...]
+    payload: Payload | None
+    qpos_index: np.ndarray
+    dof_index: np.ndarray
+    actuator_index: np.ndarray
+    base_body_id: int
+    foot_geom_ids: np.ndarray
+    torso_geom_ids: tuple[int, ...]
+    leg_geom_ids: tuple[int, ...]
+    ground_geom_id: int
+    box_geom_ids: np.ndarray
+    camera_name: str = CAMERA_NAME
+    _geom_foot: np.ndarray = field(init=False, repr=False, compare=False)
+    _geom_box: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        njoints = len(self.robot.joint_names)
+        for name in ("qpos_index", "dof_index", "actuator_index"):
+            object.__setattr__(self, name, _index_array(getattr(self, name), njoints, name))
+        object.__setattr__(
+            self,
+            "foot_geom_ids",
+            _index_array(self.foot_geom_ids, len(self.robot.foot_names), "foot_geom_ids"),
+        )
+        object.__setattr__(
+            self, "box_geom_ids", _index_array(self.box_geom_ids, len(self.terrain.boxes), "box_geom_ids")
+        )
+        if self.mjmodel.nq != self.robot.model.nq or self.mjmodel.nv != self.robot.model.nv:
+            raise ValueError(
+                f"MuJoCo model has nq={self.mjmodel.nq}, nv={self.mjmodel.nv}; "
+                f"expected Pinocchio's nq={self.robot.model.nq}, nv={self.robot.model.nv}"
+            )
+        if not 0.0 < self.timestep <= MAX_TIMESTEP + 1e-15:
+            raise ValueError(f"timestep: expected (0, {MAX_TIMESTEP}] s, got {self.timestep}")
+        geom_foot = np.full(self.mjmodel.ngeom, -1, dtype=np.int64)
+        geom_foot[self.foot_geom_ids] = np.arange(len(self.foot_geom_ids))
+        geom_box = np.full(self.mjmodel.ngeom, -1, dtype=np.int64)
+        geom_box[self.box_geom_ids] = np.arange(len(self.box_geom_ids))
+        for array in (geom_foot, geom_box):
+            array.setflags(write=False)
+        object.__setattr__(self, "_geom_foot", geom_foot)
+        object.__setattr__(self, "_geom_box", geom_box)
+
+    # --- identification of geoms -------------------------------------------------------------------------
+
+    def foot_of_geom(self, geom_id: int) -> int | None:
+        """The foot index (``robot.foot_names`` order) of a foot sphere geom, else ``None``."""
+        foot = int(self._geom_foot[geom_id])
+        return None if foot < 0 else foot
+
+    def box_of_geom(self, geom_id: int) -> int | None:
+        """The terrain box index of a box geom, else ``None``."""
+        box = int(self._geom_box[geom_id])
+        return None if box < 0 else box
+
+    def is_terrain_geom(self, geom_id: int) -> bool:
+        """Whether a geom is the ground plane or a terrain box."""
+        return geom_id == self.ground_geom_id or self._geom_box[geom_id] >= 0
+
+    def geom_name(self, geom_id: int) -> str:
+        """A geom's name."""
+        return mujoco.mj_id2name(self.mjmodel, mujoco.mjtObj.mjOBJ_GEOM, geom_id) or f"geom_{geom_id}"
+
+    def body_name(self, body_id: int) -> str:
+        """A body's name (the URDF link after the joint that moves it, or ``base``)."""
+        return mujoco.mj_id2name(self.mjmodel, mujoco.mjtObj.mjOBJ_BODY, body_id) or f"body_{body_id}"
+
+    def make_data(self) -> mujoco.MjData:
+        """A new MuJoCo data for this model, at the model's reference configuration."""
+        return mujoco.MjData(self.mjmodel)
+
+    # --- state conversions (the one place) ---------------------------------------------------------------
+
+    def mj_from_pin_q(self, q: np.ndarray) -> np.ndarray:
+        """Converts a Pinocchio configuration to MuJoCo's ``qpos``.
+
+        Args:
+            q: ``[base position (3, world) [m], base quaternion x, y, z, w (4), joints (12, joint_names order)
+                [rad]]``, shape (19,). The quaternion is normalised.
+
+        Returns:
+            ``qpos``: ``[base position (3), quaternion w, x, y, z (4), joints (MuJoCo order)]``, shape (19,).
+        """
+        q = _vector(q, (self.robot.model.nq,), "q")
+        qpos = np.zeros(self.mjmodel.nq)
+        qpos[0:3] = q[0:3]
+        qpos[3:7] = mj_quat_from_xyzw(_unit_quaternion(q[3:7]))
+        qpos[self.qpos_index] = q[7:]
+        return qpos
+
+    def pin_from_mj_q(self, qpos: np.ndarray) -> np.ndarray:
+        """Converts MuJoCo's ``qpos`` to a Pinocchio configuration (inverse of :meth:`mj_from_pin_q`).
+
+        Args:
+            qpos: MuJoCo positions, shape (19,).
+
+        Returns:
+            ``q``, shape (19,), quaternion ``x, y, z, w``, joints in ``joint_names`` order.
+        """
+        qpos = _vector(qpos, (self.mjmodel.nq,), "qpos")
+        q = np.zeros(self.robot.model.nq)
+        q[0:3] = qpos[0:3]
+        q[3:7] = xyzw_from_mj_quat(_unit_quaternion(qpos[3:7]))
+        q[7:] = qpos[self.qpos_index]
+        return q
+
+    def velocity_transform(self, q: np.ndarray) -> np.ndarray:
+        """The matrix ``T`` with ``qvel = T v`` at a configuration.
+
+        Args:
+            q: Pinocchio configuration, shape (19,).
+
+        Returns:
+            ``T = blockdiag(R_world_base, I3, P)``, shape (18, 18), where ``P`` scatters the joints from
+            Pinocchio's order to MuJoCo's.
+        """
+        q = _vector(q, (self.robot.model.nq,), "q")
+        transform = np.zeros((self.mjmodel.nv, self.robot.model.nv))
+        transform[0:3, 0:3] = rotation_from_xyzw(q[3:7])
+        transform[3:6, 3:6] = np.eye(3)
+        transform[self.dof_index, 6 + np.arange(len(self.dof_index))] = 1.0
+        return transform
+
+    def mj_from_pin_v(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Converts a Pinocchio velocity to MuJoCo's ``qvel``.
+
+        Args:
+            q: Pinocchio configuration, shape (19,) (for the base orientation).
+            v: ``[base linear velocity (3, base frame) [m/s], base angular velocity (3, base frame) [rad/s],
+                joints (12) [rad/s]]``, shape (18,).
+
+        Returns:
+            ``qvel``: ``[base linear velocity (3, WORLD frame), base angular velocity (3, base frame),
+            joints (MuJoCo order)]``, shape (18,).
+        """
+        q = _vector(q, (self.robot.model.nq,), "q")
+        v = _vector(v, (self.robot.model.nv,), "v")
+        qvel = np.zeros(self.mjmodel.nv)
+        qvel[0:3] = rotation_from_xyzw(q[3:7]) @ v[0:3]
+        qvel[3:6] = v[3:6]
+        qvel[self.dof_index] = v[6:]
+        return qvel
+
+    def pin_from_mj_v(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """Converts MuJoCo's ``qvel`` to a Pinocchio velocity (inverse of :meth:`mj_from_pin_v`).
+
+        Args:
+            qpos: MuJoCo positions, shape (19,) (for the base orientation).
+            qvel: MuJoCo velocities, shape (18,).
+
+        Returns:
+            ``v``, shape (18,), base velocities in the base frame, joints in ``joint_names`` order.
+        """
+        qpos = _vector(qpos, (self.mjmodel.nq,), "qpos")
+        qvel = _vector(qvel, (self.mjmodel.nv,), "qvel")
+        rotation = rotation_from_xyzw(xyzw_from_mj_quat(qpos[3:7]))
+        v = np.zeros(self.robot.model.nv)
+        v[0:3] = rotation.T @ qvel[0:3]
+        v[3:6] = qvel[3:6]
+        v[6:] = qvel[self.dof_index]
+        return v
+
+    def torques_to_ctrl(self, torques: np.ndarray) -> np.ndarray:
+        """Orders joint torques as MuJoCo's ``ctrl``.
+
+        Args:
+            torques: Joint torques in ``joint_names`` order [N m], shape (12,).
+
+        Returns:
+            ``ctrl``, shape (12,).
+        """
+        torques = _vector(torques, (len(self.robot.joint_names),), "torques")
+        ctrl = np.zeros(self.mjmodel.nu)
+        ctrl[self.actuator_index] = torques
+        return ctrl
+
+
+def build_world(
+    robot: RobotModel,
+    scenario: Scenario,
+    *,
+    timestep: float = MAX_TIMESTEP,
+    friction: float | None = None,
+    box_offsets: Mapping[int, np.ndarray | tuple[float, float, float]] | None = None,
+    payload: Payload | tuple[float, np.ndarray | tuple[float, float, float]] | None = None,
+    use_disturbances: bool = True,
+) -> World:
+    """Builds the MuJoCo world of a scenario.
+
+    The scenario's ``friction``, ``box_offset`` and ``payload`` disturbances change the world (other kinds are
+    the run loop's business: pushes via :meth:`controller.simulator.Simulator.apply_base_force`, sensor noise
+    and latency on the estimated state). An explicit argument overrides what the disturbances say.
+
+    Args:
+        robot: The robot model (:func:`library.robot.load_robot`).
+        scenario: The scenario (terrain and disturbances).
+        timestep: The physics step [s], in (0, 0.001].
+        friction: The Coulomb friction coefficient (> 0) of every robot-terrain contact; ``None``: the
+            scenario's last ``friction`` disturbance, else :data:`DEFAULT_FRICTION`.
+        box_offsets: Box index -> displacement [m], world frame, of the simulated box (a misplaced stone);
+            ``None``: the scenario's ``box_offset`` disturbances (summed per box).
+        payload: A point mass on the torso, ``(mass [kg], offset [m] base frame)`` or a
+            :class:`~scenarios.disturbances.Payload`; ``None``: the scenario's ``payload`` disturbances
+            (several are lumped into one point mass at their centre of mass).
+        use_disturbances: ``False`` ignores the scenario's disturbances (the arguments still apply).
+
+    Returns:
+        The world.
+
+    Raises:
+        ControllerInputError: On a bad option (timestep, friction, box index or offset, payload).
+        WorldError: When the robot description cannot be loaded or compiled by MuJoCo.
+    """
+    disturbances = scenario.disturbances if use_disturbances else ()
+    timestep = _checked_timestep(timestep)
+    friction = _resolve_friction(friction, disturbances)
+    offsets = _resolve_box_offsets(box_offsets, disturbances, len(scenario.terrain.boxes))
+    payload_value = _resolve_payload(payload, disturbances)
+    terrain = _offset_terrain(scenario.terrain, offsets)
+
+    spec = _robot_spec(robot)
+    _configure_robot_geoms(spec, robot, friction)
+    spec.body(_BASE_BODY).add_freejoint(name=FREE_JOINT_NAME)
+    _add_motors(spec, robot)
+    _add_terrain(spec, terrain, friction)
+    if payload_value is not None:
+        _add_payload(spec, payload_value)
+    _add_camera_and_light(spec)
+    spec.option.timestep = timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.visual.global_.offwidth = 1920
+    spec.visual.global_.offheight = 1080
+    try:
+        mjmodel = spec.compile()
+    except ValueError as error:
+        raise WorldError(f"MuJoCo cannot compile the model of {robot.robot_id!r}: {error}") from error
+    return _assemble(robot, scenario, mjmodel, terrain, friction, timestep, offsets, payload_value)
+
+
+# --- option resolution --------------------------------------------------------------------------------------
+
+
+def _checked_timestep(timestep: float) -> float:
+    if not (isinstance(timestep, int | float) and math.isfinite(timestep)):
+        raise ControllerInputError(f"timestep: expected a number of seconds, got {timestep!r}")
+    if not 0.0 < timestep <= MAX_TIMESTEP:
+        raise ControllerInputError(
+            f"timestep: got {timestep} s, expected (0, {MAX_TIMESTEP}] (physics at 1 kHz or finer)"
+        )
+    return float(timestep)
+
+
+def _resolve_friction(friction: float | None, disturbances: tuple) -> float:
+    if friction is None:
+        values = [d.value for d in disturbances if isinstance(d, Friction)]
+        friction = values[-1] if values else DEFAULT_FRICTION
+    if not (isinstance(friction, int | float) and math.isfinite(friction) and friction > 0.0):
+        raise ControllerInputError(f"friction: got {friction!r}, expected a positive coefficient")
+    return float(friction)
+
+
+def _resolve_box_offsets(
+    box_offsets: Mapping[int, np.ndarray | tuple[float, float, float]] | None,
+    disturbances: tuple,
+    nboxes: int,
+) -> tuple[tuple[int, tuple[float, float, float]], ...]:
+    if box_offsets is None:
+        summed: dict[int, np.ndarray] = {}
+        for d in disturbances:
+            if isinstance(d, BoxOffset):
+                summed[d.box] = summed.get(d.box, np.zeros(3)) + np.array(d.offset)
+        box_offsets = summed
+    result = []
+    for index, offset in sorted(box_offsets.items()):
+        if not isinstance(index, int | np.integer) or not 0 <= index < nboxes:
+            raise ControllerInputError(
+                f"box_offsets: box {index!r} does not exist, the terrain has {nboxes} boxes"
+            )
+        array = np.asarray(offset, dtype=float)
+        if array.shape != (3,) or not np.all(np.isfinite(array)):
+            raise ControllerInputError(f"box_offsets[{index}]: expected 3 finite numbers [m], got {offset!r}")
+        result.append((int(index), (float(array[0]), float(array[1]), float(array[2]))))
+    return tuple(result)
+
+
+def _resolve_payload(
+    payload: Payload | tuple[float, np.ndarray | tuple[float, float, float]] | None, disturbances: tuple
+) -> Payload | None:
+    if payload is None:
+        payloads = [d for d in disturbances if isinstance(d, Payload)]
+        if not payloads:
+            return None
+        mass = sum(p.mass for p in payloads)
+        offset = sum(p.mass * np.array(p.offset) for p in payloads) / mass
+        return Payload(mass=mass, offset=tuple(float(x) for x in offset))
+    if isinstance(payload, Payload):
+        return payload
+    try:
+        mass, offset = payload
+        return Payload(mass=float(mass), offset=tuple(float(x) for x in np.asarray(offset, dtype=float)))
+    except (TypeError, ValueError, ScenarioError) as error:
+        raise ControllerInputError(
+            f"payload: got {payload!r}, expected (mass [kg] > 0, offset [m] base frame, 3 numbers)"
+        ) from error
+
+
+def _offset_terrain(terrain: Terrain, offsets: tuple[tuple[int, tuple[float, float, float]], ...]) -> Terrain:
+    moved = dict(offsets)
+    boxes = []
+    for i, box in enumerate(terrain.boxes):
+        if i in moved:
+            center = tuple(c + o for c, o in zip(box.center, moved[i], strict=True))
+            box = Box(center=center, size=box.size, yaw=box.yaw, steppable=box.steppable)
+        boxes.append(box)
+    return Terrain(
+        ground_height=terrain.ground_height, ground_steppable=terrain.ground_steppable, boxes=boxes
+    )
+
+
+# --- the robot ----------------------------------------------------------------------------------------------
+
+
+def _robot_spec(robot: RobotModel) -> mujoco.MjSpec:
+    """Parses the URDF without its visuals, with the fixed links' inertias lumped into the moving bodies."""
+    try:
+        text = robot.urdf_path.read_text()
+    except OSError as error:
+        raise WorldError(
+            f"cannot read the URDF of {robot.robot_id!r} at {robot.urdf_path}: {error}"
+        ) from error
+    text = re.sub(r"<visual\b.*?</visual>", "", text, flags=re.DOTALL)
+    if "<mesh" in text:
+        raise WorldError(f"{robot.urdf_path}: a collision geometry is a mesh; only primitives are supported")
+    try:
+        spec = mujoco.MjSpec.from_string(text)
+    except ValueError as error:
+        raise WorldError(f"MuJoCo cannot parse the URDF {robot.urdf_path}: {error}") from error
+    spec.compiler.fusestatic = True
+    spec.compiler.discardvisual = False  # the visuals are stripped above; True would drop the materials
+    spec.compiler.balanceinertia = False
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    _lump_fixed_link_inertias(spec)
+    return spec
+
+
+def _is_moving(body: mujoco.MjsBody) -> bool:
+    return body.name == _BASE_BODY or len(body.joints) > 0
+
+
+def _link_inertia(body: mujoco.MjsBody) -> tuple[float, np.ndarray, np.ndarray]:
+    """A link's mass, centre of mass and inertia about it, in the link frame."""
+    mass = float(body.mass)
+    if mass == 0.0 and not body.explicitinertial:
+        return 0.0, np.zeros(3), np.zeros((3, 3))
+    full = np.asarray(body.fullinertia, dtype=float)
+    if np.all(np.isfinite(full)):
+        ixx, iyy, izz, ixy, ixz, iyz = full
+        inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    else:
+        inertia = np.diag(np.asarray(body.inertia, dtype=float))
+    frame = _rotation_wxyz(body.iquat)
+    return mass, np.asarray(body.ipos, dtype=float), frame @ inertia @ frame.T
+
+
+def _rotation_wxyz(quaternion_wxyz: np.ndarray) -> np.ndarray:
+    q = np.asarray(quaternion_wxyz, dtype=float)
+    rotation = np.zeros(9)
+    mujoco.mju_quat2Mat(rotation, q / np.linalg.norm(q))
+    return rotation.reshape(3, 3)
+
+
+def _lump_fixed_link_inertias(spec: mujoco.MjSpec) -> None:
+    """Moves every fixed link's inertia into the moving body it is welded to (parallel-axis theorem).
+
+    Afterwards the fixed links are massless, so MuJoCo's per-link inertia checks pass and ``fusestatic`` only
+    moves their geoms. The result equals Pinocchio's merging of fixed joints.
+    """
+    parts: dict[str, list[tuple[float, np.ndarray, np.ndarray]]] = {}
+    for body in spec.bodies:
+        if body.name == "world" or body.parent is None:
+            continue
+        rotation, translation = np.eye(3), np.zeros(3)  # link frame in the anchor frame
+        anchor = body
+        while not _is_moving(anchor):
+            parent_rotation = _rotation_wxyz(anchor.quat)
+            translation = parent_rotation @ translation + np.asarray(anchor.pos, dtype=float)
+            rotation = parent_rotation @ rotation
+            anchor = anchor.parent
+            if anchor is None or anchor.name == "world":
+                raise WorldError(f"URDF link {body.name!r} is not attached to the base")
+        mass, com, inertia = _link_inertia(body)
+        if mass > 0.0:
+            parts.setdefault(anchor.name, []).append(
+                (mass, rotation @ com + translation, rotation @ inertia @ rotation.T)
+            )
+    for body in spec.bodies:
+        if body.name == "world" or body.parent is None:
+            continue
+        members = parts.get(body.name, []) if _is_moving(body) else []
+        mass = sum(m for m, _, _ in members)
+        if mass > 0.0:
+            com = sum(m * c for m, c, _ in members) / mass
+            inertia = np.zeros((3, 3))
+            for m, c, i in members:
+                d = c - com
+                inertia += i + m * (float(d @ d) * np.eye(3) - np.outer(d, d))
+        else:
+            com, inertia = np.zeros(3), np.zeros((3, 3))
+        body.mass = mass
+        body.ipos = com
+        body.iquat = [1.0, 0.0, 0.0, 0.0]
+        if mass > 0.0:
+            body.fullinertia = [
+                inertia[0, 0],
+                inertia[1, 1],
+                inertia[2, 2],
+                inertia[0, 1],
+                inertia[0, 2],
+                inertia[1, 2],
+            ]
+        else:  # MuJoCo rejects a zero full inertia; NaN means "use the diagonal", zero here
+            body.fullinertia = [math.nan] * 6
+            body.inertia = [0.0, 0.0, 0.0]
+        body.explicitinertial = True
+
+
+def _configure_robot_geoms(spec: mujoco.MjSpec, robot: RobotModel, friction: float) -> None:
+    """Names the robot's collision geoms and puts them in their contact groups."""
+    moving = {body.name: body for body in spec.bodies if body.name != "world" and _is_moving(body)}
+    found: dict[str, int] = {}
+    for body in spec.bodies:
+        if body.name == "world":
+            continue
+        anchor = body
+        while anchor.name not in moving:
+            anchor = anchor.parent
+        for k, geom in enumerate(body.geoms):
+            geom.friction = [friction, 0.005, 0.0001]
+            geom.condim = 3
+            geom.group = _GEOM_GROUP_ROBOT
+            geom.margin = 0.0
+            if body.name in robot.foot_names and _is_foot_sphere(geom, robot):
+                geom.name = foot_geom_name(body.name)
+                geom.contype, geom.conaffinity, geom.rgba = CONTYPE_FOOT, 0, _RGBA_FOOT
+                found[body.name] = found.get(body.name, 0) + 1
+                continue
+            geom.name = f"{body.name}_{k}"
+            geom.conaffinity = 0
+            if anchor.name == _BASE_BODY:
+                geom.contype, geom.rgba = CONTYPE_TORSO, _RGBA_TORSO
+            else:
+                geom.contype, geom.rgba = CONTYPE_LEG, _RGBA_LEG
+    for foot in robot.foot_names:
+        if found.get(foot) != 1:
+            raise WorldError(
+                f"{robot.urdf_path}: expected one contact sphere of radius {robot.foot_radius} m on {foot}, "
+                f"found {found.get(foot, 0)}"
+            )
+
+
+def _is_foot_sphere(geom: mujoco.MjsGeom, robot: RobotModel) -> bool:
+    return (
+        geom.type == mujoco.mjtGeom.mjGEOM_SPHERE
+        and abs(float(geom.size[0]) - robot.foot_radius) < 1e-9
+        and np.allclose(np.asarray(geom.pos), [0.0, 0.0, robot.foot_sphere_height], atol=1e-9)
+    )
+
+
+def _add_motors(spec: mujoco.MjSpec, robot: RobotModel) -> None:
+    """One torque motor per joint, in Pinocchio's joint order, limited to the URDF effort limits."""
+    for name, limit in zip(robot.joint_names, robot.effort_limit, strict=True):
+        spec.add_actuator(
+            name=name,
+            target=name,
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+            ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+            ctrlrange=[-float(limit), float(limit)],
+            forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+            forcerange=[-float(limit), float(limit)],
+        )
+
+
+def _add_payload(spec: mujoco.MjSpec, payload: Payload) -> None:
+    """A point mass welded to the torso (a tiny solid sphere's inertia), drawn as a translucent ball."""
+    radius = _PAYLOAD_MARKER_RADIUS
+    moment = 0.4 * payload.mass * radius**2
+    body = spec.body(_BASE_BODY).add_body(
+        name="payload",
+        pos=list(payload.offset),
+        mass=payload.mass,
+        ipos=[0.0, 0.0, 0.0],
+        inertia=[moment, moment, moment],
+        explicitinertial=True,
+    )
+    body.add_geom(
+        name="payload",
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[radius, 0.0, 0.0],
+        contype=0,
+        conaffinity=0,
+        group=_GEOM_GROUP_MARKER,
+        rgba=_RGBA_PAYLOAD,
+    )
+
+
+# --- the terrain, camera and light --------------------------------------------------------------------------
+
+
+def _add_terrain(spec: mujoco.MjSpec, terrain: Terrain, friction: float) -> None:
+    texture = spec.add_texture(
+        name="ground_checker",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.32, 0.36, 0.4] if terrain.ground_steppable else [0.35, 0.18, 0.15],
+        rgb2=[0.26, 0.3, 0.34] if terrain.ground_steppable else [0.28, 0.14, 0.12],
+        width=256,
+        height=256,
+    )
+    spec.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=[0.62, 0.74, 0.86],
+        rgb2=[0.12, 0.16, 0.22],
+        width=256,
+        height=256,
+    )
+    material = spec.add_material(name="ground", texrepeat=[8.0, 8.0], texuniform=True)
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = texture.name
+    common = {
+        "contype": 0,
+        "conaffinity": TERRAIN_CONAFFINITY,
+        "priority": _TERRAIN_PRIORITY,
+        "friction": [friction, 0.005, 0.0001],
+        "condim": 3,
+        "group": _GEOM_GROUP_TERRAIN,
+    }
+    spec.worldbody.add_geom(
+        name=GROUND_NAME,
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0.0, 0.0, 0.05],
+        pos=[0.0, 0.0, terrain.ground_height],
+        material="ground",
+        **common,
+    )
+    for i, box in enumerate(terrain.boxes):
+        spec.worldbody.add_geom(
+            name=box_geom_name(i),
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.5 * s for s in box.size],
+            pos=list(box.center),
+            quat=[math.cos(0.5 * box.yaw), 0.0, 0.0, math.sin(0.5 * box.yaw)],
+            rgba=_RGBA_BOX if box.steppable else _RGBA_OBSTACLE,
+            **common,
+        )
+
+
+def _add_camera_and_light(spec: mujoco.MjSpec) -> None:
+    """A camera at a fixed world offset from the torso's centre of mass, looking at it; a sun light."""
+    position = np.array(_CAMERA_OFFSET)
+    forward = -position / np.linalg.norm(position)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    rotation = np.column_stack([right, up, -forward])  # camera x right, y up, looking along -z
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rotation.flatten())
+    spec.body(_BASE_BODY).add_camera(
+        name=CAMERA_NAME, mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM, pos=position, quat=quat, fovy=45.0
+    )
+    spec.worldbody.add_light(
+        name="sun",
+        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+        pos=[0.0, 0.0, 5.0],
+        dir=[0.3, 0.2, -1.0],
+        diffuse=[0.7, 0.7, 0.7],
+        castshadow=False,
+    )
+
+
+# --- the index maps -----------------------------------------------------------------------------------------
+
+
+def _assemble(
+    robot: RobotModel,
+    scenario: Scenario,
+    mjmodel: mujoco.MjModel,
+    terrain: Terrain,
+    friction: float,
+    timestep: float,
+    offsets: tuple[tuple[int, tuple[float, float, float]], ...],
+    payload: Payload | None,
+) -> World:
+    def object_id(kind: mujoco.mjtObj, name: str) -> int:
+        index = mujoco.mj_name2id(mjmodel, kind, name)
+        if index < 0:
+            raise WorldError(f"the MuJoCo model has no {kind.name.removeprefix('mjOBJ_').lower()} {name!r}")
+        return int(index)
+
+    joints = [object_id(mujoco.mjtObj.mjOBJ_JOINT, name) for name in robot.joint_names]
+    base_body = object_id(mujoco.mjtObj.mjOBJ_BODY, _BASE_BODY)
+    if mjmodel.jnt_type[0] != mujoco.mjtJoint.mjJNT_FREE or mjmodel.jnt_bodyid[0] != base_body:
+        raise WorldError("the free joint of the base is not the model's first joint")
+    foot_geoms = [object_id(mujoco.mjtObj.mjOBJ_GEOM, foot_geom_name(f)) for f in robot.foot_names]
+    box_geoms = [object_id(mujoco.mjtObj.mjOBJ_GEOM, box_geom_name(i)) for i in range(len(terrain.boxes))]
+    robot_geoms = [g for g in range(mjmodel.ngeom) if mjmodel.geom_contype[g] != 0]
+    torso = tuple(g for g in robot_geoms if mjmodel.geom_contype[g] == CONTYPE_TORSO)
+    legs = tuple(g for g in robot_geoms if mjmodel.geom_contype[g] == CONTYPE_LEG)
+    return World(
+        robot=robot,
+        scenario=scenario,
+        mjmodel=mjmodel,
+        terrain=terrain,
+        friction=friction,
+        timestep=timestep,
+        box_offsets=offsets,
+        payload=payload,
+        qpos_index=np.array([mjmodel.jnt_qposadr[j] for j in joints]),
+        dof_index=np.array([mjmodel.jnt_dofadr[j] for j in joints]),
+        actuator_index=np.array([object_id(mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in robot.joint_names]),
+        base_body_id=base_body,
+        foot_geom_ids=np.array(foot_geoms),
+        torso_geom_ids=torso,
+        leg_geom_ids=legs,
+        ground_geom_id=object_id(mujoco.mjtObj.mjOBJ_GEOM, GROUND_NAME),
+        box_geom_ids=np.array(box_geoms, dtype=np.int64),
+    )

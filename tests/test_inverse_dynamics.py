@@ -1,0 +1,109 @@
+"""Whole-body inverse dynamics: the QP and its solutions."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from controller.errors import ControllerError
+from controller.inverse_dynamics import N_V, Gains, Targets, WholeBodyController, build_qp
+from library.robot import rpy_to_quaternion_xyzw
+
+
+def _state(robot, rng):
+    joints = robot.standing_joint_positions + rng.uniform(-0.1, 0.1, 12)
+    q = robot.configuration(
+        np.array([0.1, -0.05, 0.5]), rpy_to_quaternion_xyzw(rng.uniform(-0.1, 0.1, 3)), joints
+    )
+    v = rng.normal(scale=0.2, size=18)
+    return q, v
+
+
+def _targets(robot, q, contact, feet_offset=0.0):
+    feet = robot.foot_positions(q) + feet_offset
+    return Targets(
+        q[:3],
+        q[3:7],
+        np.zeros(3),
+        np.zeros(3),
+        np.zeros(3),
+        np.zeros(3),
+        q[7:],
+        np.zeros(12),
+        feet,
+        np.zeros((4, 3)),
+        np.zeros((4, 3)),
+        np.asarray(contact),
+    )
+
+
+@pytest.mark.parametrize("contact", [[True] * 4, [True, True, True, False], [False, True, True, True]])
+def test_solution_satisfies_the_equations_of_motion_and_every_constraint(robot, contact):
+    rng = np.random.default_rng(sum(contact))
+    controller = WholeBodyController(robot)
+    gains = Gains()
+    for _ in range(5):
+        q, v = _state(robot, rng)
+        solution = controller.solve(q, v, _targets(robot, q, contact, 0.01))
+        kin = controller.kinematics(q, v)
+        jac = kin.foot_jacobians.reshape(12, N_V)
+        tau = np.concatenate([np.zeros(6), solution.torques])
+        residual = (
+            kin.mass_matrix @ solution.acceleration + kin.nonlinear - tau - jac.T @ solution.forces.ravel()
+        )
+        assert np.abs(residual).max() < 1e-3 * robot.mass * 9.81
+        down = np.asarray(contact)
+        assert np.all(np.abs(solution.forces[~down]) < 1e-3)
+        fz = solution.forces[down, 2]
+        assert np.all(fz >= gains.f_min - 0.05)  # OSQP eps: 1e-5, scaled by the problem
+        horizontal = np.abs(solution.forces[down, :2])
+        assert np.all(horizontal <= gains.friction / np.sqrt(2) * fz[:, None] + 0.05)  # OSQP eps: 1e-5
+        assert np.all(np.abs(solution.torques) <= robot.effort_limit + 1e-9)
+        for i in np.flatnonzero(down):  # stance feet: J a + Jdot v = -kd v_foot
+            foot_acc = kin.foot_jacobians[i] @ solution.acceleration + kin.foot_drift[i]
+            np.testing.assert_allclose(foot_acc, -gains.kd_stance * kin.foot_velocities[i], atol=1e-2)
+
+
+def test_qp_has_consistent_shapes_and_torque_map(robot):
+    rng = np.random.default_rng(0)
+    controller = WholeBodyController(robot)
+    q, v = _state(robot, rng)
+    kin = controller.kinematics(q, v)
+    qp = build_qp(robot, kin, v, _targets(robot, q, [True] * 4), Gains())
+    assert qp.P.shape == (30, 30) and np.allclose(qp.P, qp.P.T)
+    assert np.all(np.linalg.eigvalsh(qp.P) > 0)
+    x = rng.normal(size=30)
+    tau = qp.torque_map[0] @ x + qp.torque_map[1]
+    expected = (kin.mass_matrix @ x[:18] + kin.nonlinear - kin.foot_jacobians.reshape(12, 18).T @ x[18:])[6:]
+    np.testing.assert_allclose(tau, expected, atol=1e-9)
+
+
+def test_standing_forces_carry_the_weight(robot):
+    q = robot.configuration(np.array([0, 0, 0.5]), np.array([0, 0, 0, 1.0]), robot.standing_joint_positions)
+    solution = WholeBodyController(robot).solve(q, np.zeros(18), _targets(robot, q, [True] * 4))
+    assert solution.forces[:, 2].sum() == pytest.approx(robot.mass * 9.81, rel=1e-3)
+
+
+def test_targets_check_shapes(robot):
+    q = pin.neutral(robot.model)
+    with pytest.raises(ValueError):
+        Targets(
+            q[:3],
+            q[3:7],
+            np.zeros(3),
+            np.zeros(3),
+            np.zeros(3),
+            np.zeros(3),
+            q[7:],
+            np.zeros(11),
+            np.zeros((4, 3)),
+            np.zeros((4, 3)),
+            np.zeros((4, 3)),
+            np.ones(4, bool),
+        )
+
+
+def test_unsolvable_targets_raise_controller_error(robot):
+    q = robot.configuration(np.array([0, 0, 0.5]), np.array([0, 0, 0, 1.0]), robot.standing_joint_positions)
+    controller = WholeBodyController(robot, Gains(f_min=2000.0, f_max=2100.0))  # 4 x 2 kN cannot balance
+    with pytest.raises(ControllerError):
+        controller.solve(q, np.zeros(18), _targets(robot, q, [True] * 4))
