@@ -86,6 +86,18 @@ def intersect(polygon: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         polygon = clip(polygon, a[i], b[i])
         if len(polygon) < 3:
             return np.zeros((0, 2))
+    return _proper(polygon)
+
+
+def _proper(polygon: np.ndarray) -> np.ndarray:
+    """The polygon without repeated corners, or an empty array when it has no area left."""
+    step = np.linalg.norm(np.roll(polygon, -1, axis=0) - polygon, axis=1)
+    polygon = polygon[step > 1e-12]
+    if len(polygon) < 3:
+        return np.zeros((0, 2))
+    x, y = polygon[:, 0], polygon[:, 1]
+    if 0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) <= 1e-12:
+        return np.zeros((0, 2))
     return polygon
 
 

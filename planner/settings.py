@@ -50,7 +50,7 @@ class PlannerSettings:
     seed: int = 0
     time_limit: float = 10.0
     torso_clearance: float = 0.03
-    edge_margin: float = 0.035
+    edge_margin: float = 0.05
     reach_forward: float = 0.26
     reach_lateral: float = 0.17
     leg_height_min: float = 0.35

@@ -1,6 +1,7 @@
 """Centring the pose path over the steppable surfaces."""
 
 import numpy as np
+import pytest
 
 from planner.centering import center_path, lateral_corrections
 from planner.sampler import PoseValidity
@@ -11,9 +12,11 @@ def test_a_path_off_centre_between_the_stone_rows_is_moved_back(robot, reference
     validity = PoseValidity(robot, reference_scenario, PlannerSettings())
     pose = np.array([1.6, 0.06, 0.5, 0.0])  # 6 cm left of the middle of the two rows of stones
     shift, turn = lateral_corrections(pose, validity)
-    # the left feet stand on their stones already, the right ones are 4.6 cm inside theirs' edge
-    # (standing feet at y = +/- 0.249 m, stones' usable tops from |y| = 0.235 m): the mean moves right
-    assert -0.03 < shift < -0.015 and abs(turn) < 0.05
+    # The left feet stand on their stones already; the right feet are inside their stones' inner edge
+    # (stones from |y| = 0.2 m, usable from 0.2 m + the edge margin): the mean moves right by half that.
+    feet_y = robot.standing_foot_positions_base[:, 1]
+    right_gap = -(0.2 + PlannerSettings().edge_margin) - (0.06 + feet_y[1])
+    assert shift == pytest.approx(right_gap / 2, abs=1e-6) and abs(turn) < 0.05
     line = np.linspace(0.0, 1.0, 166)[:, None]
     poses = np.array([0.0, 0.0, 0.5, 0.0]) + line * np.array([3.3, 0.0, 0.0, 0.0])
     poses[1:-1, 1] += 0.06 * np.sin(np.pi * line[1:-1, 0])

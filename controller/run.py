@@ -1,0 +1,248 @@
+"""The closed loop: a controller and the whole-body inverse dynamics walking a motion in MuJoCo.
+
+Physics runs at 2 kHz; every 2.5 ms (400 Hz) the controller maps (time, state) to targets and the
+inverse dynamics turns them into joint torques, held until the next tick. The loop is lockstep
+(deterministic) unless ``realtime``, which paces it to wall time.
+
+Failures, checked every tick (``cairn.run/1``):
+
+* ``body_contact``: a torso collision shape touches the terrain;
+* ``off_terrain``: a foot touches the pit floor, a non-steppable box, or a box anywhere but its top;
+* ``fell``: the torso is less than ``FALL_HEIGHT`` above the highest terrain under it;
+* ``controller_error``: the inverse dynamics cannot be solved;
+* ``goal_missed``: after the motion and a settling time, the torso is outside the goal tolerances;
+* ``timeout``: the simulation ran past the motion's end plus ``TIMEOUT_MARGIN`` without an outcome.
+
+Contacts of other leg links with the terrain are counted (``leg_contacts``), not failures.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from controller.errors import ControllerError
+from controller.inverse_dynamics import WholeBodyController
+from controller.reference import MotionReference
+from controller.simulator import Simulator
+from controller.tracking import Controller, TrackingController
+from controller.world import build_world
+from library.errors import MotionMismatchError
+from library.motion import Motion
+from library.robot import RobotModel, load_robot
+from scenarios.model import Scenario
+
+PHYSICS_DT = 0.0005  # [s]: 2 kHz
+CONTROL_SUBSTEPS = 5  # physics steps per inverse-dynamics tick: 400 Hz
+FALL_HEIGHT = 0.25  # [m] of torso above the terrain under it, below which the robot has fallen
+SETTLE_TIME = 1.0  # [s] after the motion's end before the goal is judged
+TIMEOUT_MARGIN = 10.0  # [s] after the motion's end
+START_POSITION_TOLERANCE = 0.05  # [m]
+START_YAW_TOLERANCE = 0.1  # [rad]
+
+
+@dataclass
+class RunRecord:
+    """What a run records as it goes (times [s], world frame)."""
+
+    t: list[float] = field(default_factory=list)
+    base_position: list[np.ndarray] = field(default_factory=list)
+    reference_base_position: list[np.ndarray] = field(default_factory=list)
+    foot_positions: list[np.ndarray] = field(default_factory=list)
+    reference_foot_positions: list[np.ndarray] = field(default_factory=list)
+    solve_ms: list[float] = field(default_factory=list)
+    leg_contact_ticks: int = 0
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """The outcome of a run: its ``cairn.run/1`` report and the recorded trajectories."""
+
+    report: dict[str, Any]
+    record: RunRecord
+
+
+def yaw_of(quaternion_xyzw: np.ndarray) -> float:
+    """The heading [rad] of an orientation."""
+    rotation = pin.Quaternion(np.asarray(quaternion_xyzw, dtype=float)).normalized().toRotationMatrix()
+    return float(math.atan2(rotation[1, 0], rotation[0, 0]))
+
+
+def check_motion_fits(motion: Motion, scenario: Scenario, robot: RobotModel) -> None:
+    """Refuses a motion for another robot, or one that does not start at the scenario's start.
+
+    Raises:
+        MotionMismatchError: Naming what does not fit (exit code 2).
+    """
+    if motion.robot != robot.robot_id:
+        raise MotionMismatchError(
+            f"the motion is for robot {motion.robot!r}, the scenario's is {robot.robot_id!r}"
+        )
+    start = scenario.start
+    offset = float(np.linalg.norm(motion.base_position[0] - start.position))
+    yaw_error = abs((yaw_of(motion.base_orientation[0]) - start.yaw + math.pi) % (2 * math.pi) - math.pi)
+    if offset > START_POSITION_TOLERANCE or yaw_error > START_YAW_TOLERANCE:
+        raise MotionMismatchError(
+            f"the motion starts {offset:.3f} m and {yaw_error:.3f} rad from the scenario's start "
+            f"(allowed {START_POSITION_TOLERANCE} m, {START_YAW_TOLERANCE} rad): not a motion for this start"
+        )
+
+
+def _percentiles(values: list[float]) -> dict[str, float]:
+    if not values:
+        return {"p50": 0.0, "p95": 0.0, "max": 0.0}
+    array = np.array(values)
+    return {
+        "p50": round(float(np.percentile(array, 50)), 4),
+        "p95": round(float(np.percentile(array, 95)), 4),
+        "max": round(float(array.max()), 4),
+    }
+
+
+def run_motion(
+    scenario: Scenario,
+    motion: Motion,
+    controller: str = "tracking",
+    *,
+    realtime: bool = False,
+    on_tick: Callable[[Simulator, float], None] | None = None,
+    robot: RobotModel | None = None,
+) -> RunResult:
+    """Runs a motion in MuJoCo with a controller and the inverse dynamics.
+
+    Args:
+        scenario: The scenario (terrain, goal, disturbances applied by the simulator).
+        motion: The motion to execute.
+        controller: ``tracking``.
+        realtime: Pace the loop to wall time.
+        on_tick: Called after every control tick with the simulator and the wall time [s] (video,
+            progress, state publishing).
+        robot: The robot model; the scenario's when ``None``.
+
+    Returns:
+        The report and the record.
+
+    Raises:
+        MotionMismatchError: When the motion does not fit the scenario.
+        ControllerError: For an unknown controller.
+    """
+    robot = robot or load_robot(scenario.robot)
+    check_motion_fits(motion, scenario, robot)
+    reference = MotionReference(motion, robot)
+    if controller != "tracking":
+        raise ControllerError(f"unknown controller {controller!r} (expected tracking)")
+    policy: Controller = TrackingController(reference)
+    world = build_world(robot, scenario, timestep=PHYSICS_DT)
+    sim = Simulator(world)
+    first = reference.at(0.0)
+    sim.reset(first.base_position, first.base_quaternion_xyzw, first.joint_positions)
+    wbc = WholeBodyController(robot)
+    record = RunRecord()
+    failure, detail = None, None
+    dt = PHYSICS_DT * CONTROL_SUBSTEPS
+    end = reference.duration + SETTLE_TIME
+    began = time.perf_counter()
+    tick = 0
+    while True:
+        state = sim.state()
+        t = state.time
+        if t >= end:
+            break
+        if t > reference.duration + TIMEOUT_MARGIN:
+            failure, detail = "timeout", f"no outcome {TIMEOUT_MARGIN} s after the motion's end"
+            break
+        try:
+            targets = policy.targets(t, state.q, state.v)
+            solution = wbc.solve(state.q, state.v, targets)
+        except ControllerError as error:
+            failure, detail = "controller_error", f"at t = {t:.3f} s: {error}"
+            break
+        record.solve_ms.append(solution.solve_time_s * 1e3)
+        sim.step(solution.torques, CONTROL_SUBSTEPS)
+        tick += 1
+        after = sim.state()
+        sample = reference.at(after.time)
+        record.t.append(after.time)
+        record.base_position.append(after.base_position.copy())
+        record.reference_base_position.append(sample.base_position)
+        record.foot_positions.append(sim.foot_positions().copy())
+        record.reference_foot_positions.append(sample.foot_positions)
+        contacts = sim.contacts()
+        if contacts.leg_contacts:
+            record.leg_contact_ticks += 1
+        if contacts.torso_contacts:
+            c = contacts.torso_contacts[0]
+            failure, detail = (
+                "body_contact",
+                f"at t = {after.time:.3f} s the torso ({c.robot_geom}) touched the {c.surface}",
+            )
+            break
+        if contacts.foot_violations:
+            c = contacts.foot_violations[0]
+            if c.surface == "ground":
+                where = "the pit floor"
+            elif not c.steppable:
+                where = f"box {c.box}, which is not steppable"
+            else:
+                where = f"box {c.box} off its top face"
+            failure = "off_terrain"
+            detail = (
+                f"at t = {after.time:.3f} s foot {robot.foot_names[c.foot]} touched {where} "
+                f"at {np.round(c.position, 3).tolist()}"
+            )
+            break
+        height = after.base_position[2] - world.terrain.height_at(after.base_position[:2])
+        if height < FALL_HEIGHT:
+            failure, detail = (
+                "fell",
+                f"at t = {after.time:.3f} s the torso is {height:.3f} m above the terrain",
+            )
+            break
+        if on_tick is not None:
+            on_tick(sim, time.perf_counter() - began)
+        if realtime:
+            lag = after.time - (time.perf_counter() - began)
+            if lag > 0:
+                time.sleep(lag)
+    wall = time.perf_counter() - began
+    final = sim.state()
+    goal = scenario.goal
+    position_error = float(np.hypot(*(final.base_position[:2] - goal.base.position[:2])))
+    yaw_error = abs((yaw_of(final.base_quaternion_xyzw) - goal.base.yaw + math.pi) % (2 * math.pi) - math.pi)
+    if failure is None and (position_error > goal.position_tolerance or yaw_error > goal.yaw_tolerance):
+        failure = "goal_missed"
+        detail = f"the torso ended {position_error:.3f} m and {yaw_error:.3f} rad from the goal"
+    base = np.array(record.base_position) if record.t else np.zeros((1, 3))
+    ref_base = np.array(record.reference_base_position) if record.t else np.zeros((1, 3))
+    feet = np.array(record.foot_positions) if record.t else np.zeros((1, 4, 3))
+    ref_feet = np.array(record.reference_foot_positions) if record.t else np.zeros((1, 4, 3))
+    report = {
+        "format": "cairn.run/1",
+        "scenario": scenario.name,
+        "motions": [motion.name],
+        "controller": controller,
+        "disturbances": [d.to_dict() for d in scenario.disturbances],
+        "success": failure is None,
+        "failure": failure,
+        "failure_detail": detail,
+        "sim_time_s": round(final.time, 4),
+        "wall_time_s": round(wall, 4),
+        "real_time_factor": round(final.time / wall, 3) if wall > 0 else None,
+        "goal_error": {"position_m": round(position_error, 4), "yaw_rad": round(yaw_error, 4)},
+        "tracking": {
+            "base_position_rmse_m": round(float(np.sqrt(np.mean(np.sum((base - ref_base) ** 2, axis=1)))), 5),
+            "foot_position_rmse_m": round(float(np.sqrt(np.mean(np.sum((feet - ref_feet) ** 2, axis=2)))), 5),
+        },
+        "leg_contacts": record.leg_contact_ticks,
+        "timing": {
+            "inverse_dynamics": {"rate_hz": round(1.0 / dt), "solve_ms": _percentiles(record.solve_ms)}
+        },
+        "physics": {"timestep_s": PHYSICS_DT, "fall_height_m": FALL_HEIGHT, "settle_time_s": SETTLE_TIME},
+    }
+    return RunResult(report, record)
