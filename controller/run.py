@@ -7,7 +7,8 @@ inverse dynamics turns them into joint torques, held until the next tick. The lo
 Failures, checked every tick (``cairn.run/1``):
 
 * ``body_contact``: a torso collision shape touches the terrain;
-* ``off_terrain``: a foot touches the pit floor, a non-steppable box, or a box anywhere but its top;
+* ``off_terrain``: a foot touches the pit floor, a non-steppable box, or a box anywhere but its top; or a
+  foot the motion has in stance stays off every steppable top for ``OFF_TERRAIN_TICKS`` ticks (0.1 s);
 * ``fell``: the torso is less than ``FALL_HEIGHT`` above the highest terrain under it;
 * ``controller_error``: the inverse dynamics cannot be solved;
 * ``goal_missed``: after the motion and a settling time, the torso is outside the goal tolerances;
@@ -43,6 +44,7 @@ CONTROL_SUBSTEPS = 5  # physics steps per inverse-dynamics tick: 400 Hz
 FALL_HEIGHT = 0.25  # [m] of torso above the terrain under it, below which the robot has fallen
 SETTLE_TIME = 1.0  # [s] after the motion's end before the goal is judged
 TIMEOUT_MARGIN = 10.0  # [s] after the motion's end
+OFF_TERRAIN_TICKS = 40  # control ticks (0.1 s) a stance foot may spend off every steppable top
 START_POSITION_TOLERANCE = 0.05  # [m]
 START_YAW_TOLERANCE = 0.1  # [rad]
 
@@ -92,6 +94,17 @@ def check_motion_fits(motion: Motion, scenario: Scenario, robot: RobotModel) -> 
             f"the motion starts {offset:.3f} m and {yaw_error:.3f} rad from the scenario's start "
             f"(allowed {START_POSITION_TOLERANCE} m, {START_YAW_TOLERANCE} rad): not a motion for this start"
         )
+
+
+def _unsupported_stance_feet(terrain, feet_world: np.ndarray, stance: np.ndarray) -> np.ndarray:
+    """Which feet the motion has in stance stand over no steppable top (nor a steppable ground)."""
+    out = np.zeros(4, dtype=bool)
+    if terrain.ground_steppable:
+        return out
+    for leg in np.flatnonzero(stance):
+        xy = feet_world[leg, :2]
+        out[leg] = not any(box.contains_xy(xy) for _, box in terrain.steppable_boxes())
+    return out
 
 
 def _percentiles(values: list[float]) -> dict[str, float]:
@@ -149,6 +162,7 @@ def run_motion(
     end = reference.duration + SETTLE_TIME
     began = time.perf_counter()
     tick = 0
+    off_ticks = np.zeros(4, dtype=int)
     while True:
         state = sim.state()
         t = state.time
@@ -196,6 +210,15 @@ def run_motion(
                 f"at t = {after.time:.3f} s foot {robot.foot_names[c.foot]} touched {where} "
                 f"at {np.round(c.position, 3).tolist()}"
             )
+            break
+        unsupported = _unsupported_stance_feet(world.terrain, sim.foot_positions(), sample.contact)
+        off_ticks = np.where(unsupported, off_ticks + 1, 0)
+        if np.any(off_ticks >= OFF_TERRAIN_TICKS):
+            leg = int(np.argmax(off_ticks))
+            position = np.round(sim.foot_positions()[leg], 3).tolist()
+            failure = "off_terrain"
+            name = robot.foot_names[leg]
+            detail = f"at t = {after.time:.3f} s foot {name} is off every steppable top at {position}"
             break
         height = after.base_position[2] - world.terrain.height_at(after.base_position[:2])
         if height < FALL_HEIGHT:

@@ -1,0 +1,216 @@
+"""The controller's subcommands: ``cairn run`` (and ``cairn demo``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import uuid
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from controller.run import run_motion
+from library.motion import Motion, load_motion
+from scenarios.errors import InputError
+from scenarios.reader import resolve_scenario
+
+STATE_RATE_HZ = 50.0
+CONTROLLERS = ("tracking",)
+
+
+def _output(suffix: str):
+    def parse(text: str) -> Path:
+        path = Path(text)
+        if path.suffix.lower() != suffix:
+            raise argparse.ArgumentTypeError(f"expected a {suffix} file name, got {text!r}")
+        if not path.parent.resolve().is_dir():
+            raise argparse.ArgumentTypeError(f"the folder of {text!r} does not exist")
+        return path
+
+    return parse
+
+
+def _endpoint(text: str) -> str:
+    from library.service import check_endpoint
+
+    try:
+        return check_endpoint(text)
+    except InputError as error:
+        raise argparse.ArgumentTypeError(str(error)) from error
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Adds ``cairn run`` to the command line.
+
+    Args:
+        subparsers: The ``cairn`` parser's subparsers.
+    """
+    parser = subparsers.add_parser(
+        "run",
+        help="execute a motion in MuJoCo with a controller and whole-body inverse dynamics",
+        description="Fetch a motion from the cairn service over zenoh (--motion) or read it from a file "
+        "(--motion-file), build the MuJoCo world of the scenario, execute it and write the run report "
+        "(cairn.run/1). Exit 0 on success, 1 when the run failed, 2 for bad input or no service.",
+    )
+    parser.add_argument("scenario", help="a scenario file (.toml) or a packaged scenario's name")
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--motion", metavar="NAME[@V]", help="a motion of the service's library")
+    source.add_argument(
+        "--motion-file", type=Path, metavar="FILE.json", help="a motion file (cairn.motion/1)"
+    )
+    parser.add_argument(
+        "--connect",
+        action="append",
+        type=_endpoint,
+        metavar="ENDPOINT",
+        help="zenoh endpoint of the service (default tcp/127.0.0.1:7447); the run's state is published there",
+    )
+    parser.add_argument("--timeout", type=float, default=10.0, metavar="S", help="service timeout [s]")
+    parser.add_argument("--controller", choices=CONTROLLERS, default="tracking", help="the controller")
+    parser.add_argument(
+        "--report", type=_output(".json"), metavar="FILE.json", help="write the run report here"
+    )
+    parser.add_argument(
+        "--video", type=_output(".mp4"), metavar="FILE.mp4", help="record a video (offscreen)"
+    )
+    parser.add_argument(
+        "--plot", type=_output(".png"), metavar="FILE.png", help="plot motion against execution"
+    )
+    parser.add_argument("--realtime", action="store_true", help="pace the loop to wall time")
+    parser.set_defaults(func=run_command)
+    from controller import demo
+
+    demo.register(subparsers)
+
+
+def _fetch(args: argparse.Namespace) -> Motion:
+    if args.motion_file is not None:
+        return load_motion(args.motion_file)
+    from library.client import ServiceClient
+    from library.service import DEFAULT_LISTEN
+
+    with ServiceClient(args.connect or [DEFAULT_LISTEN], timeout=args.timeout) as client:
+        return client.get(args.motion)
+
+
+def run_command(args: argparse.Namespace) -> int:
+    """Runs ``cairn run``.
+
+    Args:
+        args: The parsed arguments.
+
+    Returns:
+        0 when the run succeeded, 1 when it failed (bad input raises and maps to exit code 2).
+    """
+    scenario = resolve_scenario(args.scenario)
+    motion = _fetch(args)
+    run_id = uuid.uuid4().hex[:12]
+    console = Console(highlight=False)
+    recorder = None  # built at the first tick, once the world exists
+    publisher = _StatePublisher(args.connect, run_id) if args.connect else None
+    progress = Progress(
+        TextColumn("[bold]running"),
+        BarColumn(),
+        TextColumn("{task.fields[t]:.1f} / {task.total:.1f} s sim"),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    )
+    task = progress.add_task("run", total=motion.duration + 1.0, t=0.0)
+
+    def on_tick(sim, wall: float) -> None:
+        nonlocal recorder
+        if args.video is not None:
+            if recorder is None:
+                from controller.render import VideoRecorder
+
+                recorder = VideoRecorder(sim.world, args.video, fps=20, width=480, height=360)
+            if recorder.capture_due(sim.data):
+                recorder.capture(sim.data)
+        if publisher is not None:
+            publisher.maybe_publish(sim)
+        progress.update(task, completed=sim.time, t=sim.time)
+
+    try:
+        with progress:
+            result = run_motion(scenario, motion, args.controller, realtime=args.realtime, on_tick=on_tick)
+    finally:
+        if recorder is not None:
+            recorder.close()
+        if publisher is not None:
+            publisher.close()
+    report = {**result.report, "run_id": run_id}
+    if args.report:
+        args.report.write_text(json.dumps(report, indent=1) + "\n")
+    if args.plot:
+        from controller.plot import plot_run
+
+        plot_run(motion, result.record, scenario, args.plot)
+    console.print(summary_table(report))
+    for label, path in (("report", args.report), ("video", args.video), ("plot", args.plot)):
+        if path:
+            console.print(f"{label} written to {path}")
+    return 0 if report["success"] else 1
+
+
+def summary_table(report: dict) -> Table:
+    """A one-screen summary of a run report."""
+    outcome = "success" if report["success"] else f"FAILED: {report['failure']}"
+    table = Table(
+        title=f"run of {report['scenario']} with {report['controller']}: {outcome}", show_header=False
+    )
+    table.add_column("what")
+    table.add_column("value", justify="right")
+    if report.get("failure_detail"):
+        table.add_row("failure", report["failure_detail"])
+    table.add_row("simulated time", f"{report['sim_time_s']:.2f} s")
+    table.add_row("wall time", f"{report['wall_time_s']:.2f} s")
+    table.add_row("real-time factor", f"{report['real_time_factor']:.2f}")
+    table.add_row(
+        "goal error", f"{report['goal_error']['position_m']:.3f} m, {report['goal_error']['yaw_rad']:.3f} rad"
+    )
+    table.add_row("torso position RMSE", f"{report['tracking']['base_position_rmse_m'] * 100:.2f} cm")
+    table.add_row("foot position RMSE", f"{report['tracking']['foot_position_rmse_m'] * 100:.2f} cm")
+    table.add_row("leg contacts (ticks)", str(report["leg_contacts"]))
+    solve = report["timing"]["inverse_dynamics"]["solve_ms"]
+    table.add_row("inverse dynamics p50 / p95", f"{solve['p50']:.2f} / {solve['p95']:.2f} ms")
+    return table
+
+
+class _StatePublisher:
+    """Publishes the run's state on ``cairn/controller/<run-id>/state`` at 50 Hz of simulated time."""
+
+    def __init__(self, connect: list[str], run_id: str) -> None:
+        import zenoh
+
+        from library.service import zenoh_config
+
+        self._session = zenoh.open(zenoh_config((), connect, scouting=False))
+        self.key = f"cairn/controller/{run_id}/state"
+        self._publisher = self._session.declare_publisher(self.key)
+        self._next = 0.0
+
+    def maybe_publish(self, sim) -> None:
+        if sim.time + 1e-9 < self._next:
+            return
+        self._next += 1.0 / STATE_RATE_HZ
+        state = sim.state()
+        contacts = sim.contacts().feet_in_contact
+        self._publisher.put(
+            json.dumps(
+                {
+                    "t": round(state.time, 4),
+                    "base_position": np.round(state.base_position, 5).tolist(),
+                    "base_orientation": np.round(state.base_quaternion_xyzw, 6).tolist(),
+                    "joint_positions": np.round(state.joint_positions, 5).tolist(),
+                    "contact": list(contacts),
+                }
+            )
+        )
+
+    def close(self) -> None:
+        self._publisher.undeclare()
+        self._session.close()

@@ -1,0 +1,115 @@
+"""``cairn demo``: the whole chain on the reference scenario, as separate processes.
+
+1. plan ``stepping_stones`` into the library (or reuse the stored plan of the same scenario and seed);
+2. start ``cairn serve`` on that library as a separate process;
+3. run ``cairn run ... --motion stepping_stones --connect ...`` as another process, which fetches the
+   motion over zenoh, executes it in MuJoCo and writes the report, a video and a plot;
+4. print the report, stop the service, exit 0 when the run succeeded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from rich.console import Console
+
+from scenarios.errors import CairnError
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Adds ``cairn demo`` to the command line."""
+    parser = subparsers.add_parser(
+        "demo",
+        help="plan, serve and execute the reference stepping-stone scenario end to end",
+        description="Plan the reference scenario (or reuse the stored plan), start cairn serve, run the "
+        "controller as another process that fetches the motion over zenoh, and write the report, video and "
+        "plot into a folder.",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("cairn-demo"), help="output folder (default cairn-demo)"
+    )
+    parser.add_argument(
+        "--library", metavar="PATH", help="the library file (default: CAIRN_LIBRARY or per-user)"
+    )
+    parser.add_argument("--no-video", action="store_true", help="skip the video (faster)")
+    parser.set_defaults(func=run_demo)
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    """Runs the demo; returns the run's exit code (0 on success)."""
+    console = Console(highlight=False)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    if args.library:
+        env["CAIRN_LIBRARY"] = str(Path(args.library).resolve())
+    cairn = [sys.executable, "-m", "library.cli"]
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    console.rule("1. plan the reference scenario (reused when already stored)")
+    service = subprocess.Popen(
+        [*cairn, "serve", "--listen", endpoint], env=env, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        planned = subprocess.run(
+            [
+                *cairn,
+                "plan",
+                "stepping_stones",
+                "--connect",
+                endpoint,
+                "--timeout",
+                "600",
+                "--out",
+                str(out / "stepping_stones.json"),
+                "--plot",
+                str(out / "plan.png"),
+            ],
+            env=env,
+            check=False,
+        )
+        if planned.returncode != 0:
+            raise CairnError(f"planning failed (exit code {planned.returncode})")
+        console.rule("2. the controller process fetches the motion over zenoh and runs it in MuJoCo")
+        command = [
+            *cairn,
+            "run",
+            "stepping_stones",
+            "--motion",
+            "stepping_stones",
+            "--connect",
+            endpoint,
+            "--report",
+            str(out / "report.json"),
+            "--plot",
+            str(out / "run.png"),
+        ]
+        if not args.no_video:
+            command += ["--video", str(out / "run.mp4")]
+        began = time.perf_counter()
+        run = subprocess.run(command, env=env, check=False)
+        console.rule(f"3. report ({time.perf_counter() - began:.0f} s)")
+        report_path = out / "report.json"
+        if report_path.is_file():
+            console.print_json(json.dumps(json.loads(report_path.read_text())))
+        console.print(f"outputs in {out.resolve()}: {', '.join(sorted(p.name for p in out.iterdir()))}")
+        return run.returncode
+    finally:
+        service.send_signal(signal.SIGTERM)
+        try:
+            service.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            service.kill()

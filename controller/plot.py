@@ -1,0 +1,83 @@
+"""Pictures of a run: the motion's torso and foot trajectories against the executed ones."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Polygon
+
+from controller.run import RunRecord
+from library.motion import Motion
+from scenarios.model import Scenario
+
+FOOT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
+
+
+def plot_run(motion: Motion, record: RunRecord, scenario: Scenario, path: str | Path) -> Path:
+    """Draws the planned (dotted) against the executed (solid) torso and foot trajectories.
+
+    Panels: a top view over the terrain, torso and foot heights over time, and the torso's tracking
+    error over time.
+
+    Args:
+        motion: The motion.
+        record: What the run recorded.
+        scenario: The scenario.
+        path: Where to write the PNG.
+
+    Returns:
+        The written path.
+    """
+    path = Path(path)
+    t = np.array(record.t)
+    base = np.array(record.base_position)
+    ref_base = np.array(record.reference_base_position)
+    feet = np.array(record.foot_positions)
+    ref_feet = np.array(record.reference_foot_positions)
+    fig = plt.figure(figsize=(14, 10), constrained_layout=True)
+    grid = fig.add_gridspec(3, 1, height_ratios=[2.0, 1.4, 0.9])
+    top, side, error = (fig.add_subplot(grid[i]) for i in range(3))
+    for box in scenario.terrain.boxes:
+        style = (
+            {"facecolor": "0.85", "edgecolor": "k"}
+            if box.steppable
+            else {"facecolor": "none", "edgecolor": "tab:red", "hatch": "//"}
+        )
+        top.add_patch(Polygon(box.corners_xy(), closed=True, lw=0.6, **style))
+    top.plot(ref_base[:, 0], ref_base[:, 1], ":", color="purple", lw=1.5, label="torso, planned")
+    top.plot(base[:, 0], base[:, 1], "-", color="purple", lw=1.0, label="torso, executed")
+    names = [name.removesuffix("_FOOT") for name in motion.feet]
+    for leg in range(4):
+        top.plot(ref_feet[:, leg, 0], ref_feet[:, leg, 1], ":", color=FOOT_COLORS[leg], lw=1.2)
+        top.plot(feet[:, leg, 0], feet[:, leg, 1], "-", color=FOOT_COLORS[leg], lw=0.8, label=names[leg])
+    top.set_aspect("equal")
+    top.autoscale_view()
+    top.set_xlabel("x [m]")
+    top.set_ylabel("y [m]")
+    top.set_title(f"{motion.name} on {scenario.name}: planned (dotted) and executed (solid)")
+    top.legend(loc="upper left", fontsize=7, ncol=3)
+    side.plot(t, ref_base[:, 2], ":", color="purple", lw=1.5)
+    side.plot(t, base[:, 2], "-", color="purple", lw=1.0, label="torso height")
+    for leg in range(4):
+        side.plot(t, ref_feet[:, leg, 2], ":", color=FOOT_COLORS[leg], lw=1.2)
+        side.plot(t, feet[:, leg, 2], "-", color=FOOT_COLORS[leg], lw=0.8, label=f"{names[leg]} height")
+    side.set_xlabel("t [s]")
+    side.set_ylabel("z [m]")
+    side.legend(loc="upper right", fontsize=7, ncol=5)
+    side.set_title("heights over time")
+    error.plot(t, np.linalg.norm(base - ref_base, axis=1) * 100, color="purple", label="torso")
+    error.plot(
+        t, np.linalg.norm(feet - ref_feet, axis=2).max(axis=1) * 100, color="0.4", lw=0.8, label="worst foot"
+    )
+    error.set_xlabel("t [s]")
+    error.set_ylabel("error [cm]")
+    error.set_title("tracking error")
+    error.legend(loc="upper right", fontsize=7)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,149 @@
+"""The closed loop in MuJoCo: the tracking controller walks planned motions; failures are detected."""
+
+from __future__ import annotations
+
+import dataclasses
+import socket
+
+import numpy as np
+import pytest
+
+from controller.run import check_motion_fits, run_motion
+from library.cli import main
+from library.errors import MotionMismatchError
+from library.motion import Motion, save_motion
+from planner.pipeline import effective_settings, plan
+from scenarios.reader import parse_scenario
+from scenarios.writer import scenario_to_toml
+
+from .conftest import SCENARIOS
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def flat_motion(flat_scenario):
+    return plan(flat_scenario, effective_settings(flat_scenario)).motion
+
+
+@pytest.fixture(scope="module")
+def reference_motion(reference_scenario):
+    return plan(reference_scenario, effective_settings(reference_scenario)).motion
+
+
+def _standing(motion: Motion, seconds: float) -> Motion:
+    n = int(seconds / 0.04) + 1
+    repeat = lambda a: np.repeat(a[:1], n, axis=0)  # noqa: E731
+    return dataclasses.replace(
+        motion,
+        t=np.arange(n) * 0.04,
+        base_position=repeat(motion.base_position),
+        base_orientation=repeat(motion.base_orientation),
+        joint_positions=repeat(motion.joint_positions),
+        contact=repeat(motion.contact),
+        foot_positions=repeat(motion.foot_positions),
+    )
+
+
+def test_the_tracking_controller_walks_the_reference_scenario(reference_scenario, reference_motion):
+    report = run_motion(reference_scenario, reference_motion).report
+    assert report["success"], report["failure_detail"]
+    assert report["tracking"]["base_position_rmse_m"] <= 0.03
+    assert report["format"] == "cairn.run/1" and report["controller"] == "tracking"
+
+
+def test_standing_five_seconds_drifts_less_than_a_centimetre(flat_scenario, flat_motion):
+    stand = _standing(flat_motion, 5.0)
+    scenario = dataclasses.replace(
+        flat_scenario, goal=dataclasses.replace(flat_scenario.goal, base=flat_scenario.start)
+    )
+    result = run_motion(scenario, stand)
+    drift = np.linalg.norm(np.array(result.record.base_position)[-1] - stand.base_position[0])
+    assert result.report["success"] and drift < 0.01
+
+
+def test_a_foot_planned_into_the_pit_ends_off_terrain(reference_scenario, reference_motion):
+    # The world lacks the first left stone the motion steps on: the foot lands in the pit.
+    text = scenario_to_toml(reference_scenario)
+    boxes = text.split("[[terrain.boxes]]")
+    world = parse_scenario("[[terrain.boxes]]".join(boxes[:2] + boxes[3:]), source="<no first stone>")
+    report = run_motion(world, reference_motion).report
+    assert report["failure"] == "off_terrain", report["failure_detail"]
+
+
+def test_a_box_in_the_torso_path_is_body_contact(flat_scenario, flat_motion):
+    text = (
+        scenario_to_toml(flat_scenario)
+        + """
+[[terrain.boxes]]
+center = [1.0, 0.0, 0.62]
+size = [0.3, 1.2, 0.2]
+steppable = false
+"""
+    )
+    report = run_motion(parse_scenario(text, source="<bar>"), flat_motion).report
+    assert report["failure"] == "body_contact", report
+
+
+def test_a_truncated_motion_misses_the_goal(flat_scenario, flat_motion):
+    half = int(len(flat_motion.t) * 0.4)
+    short = dataclasses.replace(
+        flat_motion,
+        **{
+            name: getattr(flat_motion, name)[:half]
+            for name in (
+                "t",
+                "base_position",
+                "base_orientation",
+                "joint_positions",
+                "contact",
+                "foot_positions",
+            )
+        },
+    )
+    report = run_motion(flat_scenario, short).report
+    assert report["failure"] == "goal_missed"
+
+
+def test_a_motion_for_another_start_is_refused(flat_scenario, flat_motion, robot, tmp_path):
+    moved = dataclasses.replace(flat_scenario, start=dataclasses.replace(flat_scenario.start, x=0.5))
+    with pytest.raises(MotionMismatchError, match=r"starts 0\.500 m"):
+        check_motion_fits(flat_motion, moved, robot)
+    path = tmp_path / "m.json"
+    save_motion(flat_motion, path)
+    toml = tmp_path / "moved.toml"
+    toml.write_text(scenario_to_toml(moved))
+    assert main(["run", str(toml), "--motion-file", str(path)]) == 2
+
+
+def test_run_without_a_service_exits_2(capsys):
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    assert (
+        main(["run", "flat", "--motion", "flat", "--connect", f"tcp/127.0.0.1:{port}", "--timeout", "1"]) == 2
+    )
+    assert "no cairn service answered" in capsys.readouterr().err
+
+
+def test_cli_writes_report_and_plot(tmp_path, flat_motion):
+    path = tmp_path / "m.json"
+    save_motion(_standing(flat_motion, 1.0), path)
+    toml = tmp_path / "here.toml"
+    original = (SCENARIOS / "flat.toml").read_text()
+    scenario_text = original.replace("base = [2.0, 0.0, 0.5, 0.0]", "base = [0, 0, 0.5, 0]")
+    toml.write_text(scenario_text)
+    code = main(
+        [
+            "run",
+            str(toml),
+            "--motion-file",
+            str(path),
+            "--report",
+            str(tmp_path / "r.json"),
+            "--plot",
+            str(tmp_path / "r.png"),
+        ]
+    )
+    assert code == 0
+    assert (tmp_path / "r.png").stat().st_size > 10_000
