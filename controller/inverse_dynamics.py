@@ -155,7 +155,9 @@ class Solution:
         forces: Contact forces, world frame [N], (4, 3).
         torques: Joint torques [N m], (12,), within the effort limits.
         status: OSQP's status.
-        solve_time_s: Wall time of build and solve [s].
+        solve_time_s: Wall time of the whole solve [s].
+        pinocchio_s: Of which Pinocchio's kinematics and dynamics [s].
+        osqp_s: Of which OSQP's update and solve [s] (the rest builds the QP in numpy).
     """
 
     acceleration: np.ndarray
@@ -163,6 +165,8 @@ class Solution:
     torques: np.ndarray
     status: str
     solve_time_s: float
+    pinocchio_s: float = 0.0
+    osqp_s: float = 0.0
 
 
 @dataclass
@@ -377,7 +381,10 @@ class WholeBodyController:
             ControllerError: When OSQP fails to produce a solution.
         """
         began = time.perf_counter()
-        qp = build_qp(self.robot, self.kinematics(q, v), v, targets, self.gains)
+        kin = self.kinematics(q, v)
+        kinematics_done = time.perf_counter()
+        qp = build_qp(self.robot, kin, v, targets, self.gains)
+        built = time.perf_counter()
         try:
             if self._solver is None or self._pattern_A.shape != qp.A.shape:
                 self._setup(qp)
@@ -385,6 +392,7 @@ class WholeBodyController:
                 Px=qp.P[self._p_index], q=qp.q, Ax=qp.A[self._a_index], l=qp.lower, u=qp.upper
             )
             result = self._solver.solve(raise_error=False)
+            solved = time.perf_counter()
         except (ValueError, RuntimeError) as error:
             raise ControllerError(f"OSQP failed: {error}") from error
         status = str(result.info.status)
@@ -394,7 +402,13 @@ class WholeBodyController:
         torques = qp.torque_map[0] @ x + qp.torque_map[1]
         torques = np.clip(torques, -self.robot.effort_limit, self.robot.effort_limit)
         return Solution(
-            x[:N_V].copy(), x[N_V:].reshape(4, 3).copy(), torques, status, time.perf_counter() - began
+            x[:N_V].copy(),
+            x[N_V:].reshape(4, 3).copy(),
+            torques,
+            status,
+            time.perf_counter() - began,
+            pinocchio_s=kinematics_done - began,
+            osqp_s=solved - built,
         )
 
     def _setup(self, qp: QP) -> None:

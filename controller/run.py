@@ -60,6 +60,15 @@ class RunRecord:
     reference_foot_positions: list[np.ndarray] = field(default_factory=list)
     solve_ms: list[float] = field(default_factory=list)
     leg_contact_ticks: int = 0
+    time_s: dict[str, float] = field(
+        default_factory=lambda: {
+            "mujoco": 0.0,
+            "pinocchio": 0.0,
+            "osqp": 0.0,
+            "qp_build": 0.0,
+            "controller": 0.0,
+        }
+    )
 
 
 @dataclass(frozen=True)
@@ -172,13 +181,20 @@ def run_motion(
             failure, detail = "timeout", f"no outcome {TIMEOUT_MARGIN} s after the motion's end"
             break
         try:
+            tick_began = time.perf_counter()
             targets = policy.targets(t, state.q, state.v)
+            record.time_s["controller"] += time.perf_counter() - tick_began
             solution = wbc.solve(state.q, state.v, targets)
         except ControllerError as error:
             failure, detail = "controller_error", f"at t = {t:.3f} s: {error}"
             break
         record.solve_ms.append(solution.solve_time_s * 1e3)
+        record.time_s["pinocchio"] += solution.pinocchio_s
+        record.time_s["osqp"] += solution.osqp_s
+        record.time_s["qp_build"] += solution.solve_time_s - solution.pinocchio_s - solution.osqp_s
+        step_began = time.perf_counter()
         sim.step(solution.torques, CONTROL_SUBSTEPS)
+        record.time_s["mujoco"] += time.perf_counter() - step_began
         tick += 1
         after = sim.state()
         sample = reference.at(after.time)
