@@ -280,7 +280,10 @@ def run_motion(
         },
         "leg_contacts": record.leg_contact_ticks,
         "timing": {
-            "inverse_dynamics": {"rate_hz": round(1.0 / dt), "solve_ms": _percentiles(record.solve_ms)}
+            "inverse_dynamics": {"rate_hz": round(1.0 / dt), "solve_ms": _percentiles(record.solve_ms)},
+            "share_of_wall_time": {
+                key: round(value / wall, 4) if wall > 0 else None for key, value in record.time_s.items()
+            },
         },
         "physics": {"timestep_s": PHYSICS_DT, "fall_height_m": FALL_HEIGHT, "settle_time_s": SETTLE_TIME},
     }
