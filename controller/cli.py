@@ -13,33 +13,12 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from controller.run import run_motion
+from library.cli import endpoint, output_file, positive_seconds
 from library.motion import Motion, load_motion
-from scenarios.errors import InputError
 from scenarios.reader import resolve_scenario
 
 STATE_RATE_HZ = 50.0
 CONTROLLERS = ("tracking",)
-
-
-def _output(suffix: str):
-    def parse(text: str) -> Path:
-        path = Path(text)
-        if path.suffix.lower() != suffix:
-            raise argparse.ArgumentTypeError(f"expected a {suffix} file name, got {text!r}")
-        if not path.parent.resolve().is_dir():
-            raise argparse.ArgumentTypeError(f"the folder of {text!r} does not exist")
-        return path
-
-    return parse
-
-
-def _endpoint(text: str) -> str:
-    from library.service import check_endpoint
-
-    try:
-        return check_endpoint(text)
-    except InputError as error:
-        raise argparse.ArgumentTypeError(str(error)) from error
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -64,20 +43,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--connect",
         action="append",
-        type=_endpoint,
+        type=endpoint,
         metavar="ENDPOINT",
         help="zenoh endpoint of the service (default tcp/127.0.0.1:7447); the run's state is published there",
     )
-    parser.add_argument("--timeout", type=float, default=10.0, metavar="S", help="service timeout [s]")
+    parser.add_argument(
+        "--timeout", type=positive_seconds, default=10.0, metavar="S", help="service timeout [s]"
+    )
     parser.add_argument("--controller", choices=CONTROLLERS, default="tracking", help="the controller")
     parser.add_argument(
-        "--report", type=_output(".json"), metavar="FILE.json", help="write the run report here"
+        "--report", type=output_file(".json"), metavar="FILE.json", help="write the run report here"
     )
     parser.add_argument(
-        "--video", type=_output(".mp4"), metavar="FILE.mp4", help="record a video (offscreen)"
+        "--video", type=output_file(".mp4"), metavar="FILE.mp4", help="record a video (offscreen)"
     )
     parser.add_argument(
-        "--plot", type=_output(".png"), metavar="FILE.png", help="plot motion against execution"
+        "--plot", type=output_file(".png"), metavar="FILE.png", help="plot motion against execution"
     )
     parser.add_argument("--realtime", action="store_true", help="pace the loop to wall time")
     parser.set_defaults(func=run_command)

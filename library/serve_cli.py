@@ -7,20 +7,8 @@ import signal
 import sys
 import threading
 
-from library.service import (
-    DEFAULT_LISTEN,
-    PlanService,
-    ServiceConfig,
-    check_endpoint,
-    default_planner_backend,
-)
-
-
-def _endpoint(text: str) -> str:
-    try:
-        return check_endpoint(text)
-    except Exception as error:
-        raise argparse.ArgumentTypeError(str(error)) from error
+from library.cli import endpoint
+from library.service import DEFAULT_LISTEN, PlanService, ServiceConfig, default_planner_backend
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -42,14 +30,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--listen",
         action="append",
-        type=_endpoint,
+        type=endpoint,
         metavar="ENDPOINT",
         help=f"zenoh endpoint to listen on, repeatable (default {DEFAULT_LISTEN})",
     )
     parser.add_argument(
         "--connect",
         action="append",
-        type=_endpoint,
+        type=endpoint,
         metavar="ENDPOINT",
         default=[],
         help="zenoh endpoint (a router or peer) to connect to, repeatable",

@@ -9,8 +9,9 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from library.cli import endpoint, output_file, positive_seconds
 from library.motion import Motion, save_motion
-from library.service import check_endpoint, plan_key
+from library.service import plan_key
 from library.store import Library, check_name
 from planner.pipeline import STAGES, PlanResult, effective_settings, plan
 from planner.settings import PLANNERS
@@ -35,28 +36,6 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}") from error
-    if not value > 0.0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
-    return value
-
-
-def _output_path(suffix: str):
-    def parse(text: str) -> Path:
-        path = Path(text)
-        if path.suffix.lower() != suffix:
-            raise argparse.ArgumentTypeError(f"expected a {suffix} file name, got {text!r}")
-        if not path.parent.resolve().is_dir():
-            raise argparse.ArgumentTypeError(f"the folder of {text!r} does not exist")
-        return path
-
-    return parse
-
-
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Adds ``cairn plan`` to the command line.
 
@@ -74,14 +53,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--planner", choices=PLANNERS, help="OMPL planner of the torso-pose path")
     parser.add_argument(
         "--time-limit",
-        type=_positive_float,
+        type=positive_seconds,
         metavar="S",
         help="time allowed to each search stage [s] (default 10)",
     )
-    parser.add_argument(
-        "--out", type=_output_path(".json"), metavar="FILE.json", help="write the motion here"
-    )
-    parser.add_argument("--plot", type=_output_path(".png"), metavar="FILE.png", help="draw the plan here")
+    parser.add_argument("--out", type=output_file(".json"), metavar="FILE.json", help="write the motion here")
+    parser.add_argument("--plot", type=output_file(".png"), metavar="FILE.png", help="draw the plan here")
     parser.add_argument(
         "--name", type=_motion_name, help="store the motion under this name (default: scenario's)"
     )
@@ -92,13 +69,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--connect",
         action="append",
-        type=_endpoint,
+        type=endpoint,
         metavar="ENDPOINT",
         help="plan on the cairn service at this zenoh endpoint instead (repeatable); it stores the motion",
     )
     parser.add_argument(
         "--timeout",
-        type=_positive_float,
+        type=positive_seconds,
         default=300.0,
         metavar="S",
         help="with --connect: wait this long [s]",
@@ -109,13 +86,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _motion_name(text: str) -> str:
     try:
         return check_name(text)
-    except InputError as error:
-        raise argparse.ArgumentTypeError(str(error)) from error
-
-
-def _endpoint(text: str) -> str:
-    try:
-        return check_endpoint(text)
     except InputError as error:
         raise argparse.ArgumentTypeError(str(error)) from error
 
