@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import uuid
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from controller.errors import ControllerInputError
 from controller.run import run_motion
 from library.cli import endpoint, output_file, positive_seconds
 from library.motion import Motion, load_motion
@@ -61,6 +63,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--plot", type=output_file(".png"), metavar="FILE.png", help="plot motion against execution"
     )
     parser.add_argument("--realtime", action="store_true", help="pace the loop to wall time")
+    parser.add_argument(
+        "--viewer", action="store_true", help="show MuJoCo's interactive viewer (needs a display)"
+    )
     parser.set_defaults(func=run_command)
     from controller import demo
 
@@ -87,10 +92,13 @@ def run_command(args: argparse.Namespace) -> int:
         0 when the run succeeded, 1 when it failed (bad input raises and maps to exit code 2).
     """
     scenario = resolve_scenario(args.scenario)
+    if args.viewer and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ControllerInputError("--viewer needs a display (DISPLAY is not set); use --video to record one")
     motion = _fetch(args)
     run_id = uuid.uuid4().hex[:12]
     console = Console(highlight=False)
     recorder = None  # built at the first tick, once the world exists
+    viewer = None
     publisher = _StatePublisher(args.connect, run_id) if args.connect else None
     progress = Progress(
         TextColumn("[bold]running"),
@@ -103,7 +111,13 @@ def run_command(args: argparse.Namespace) -> int:
     task = progress.add_task("run", total=motion.duration + 1.0, t=0.0)
 
     def on_tick(sim, wall: float) -> None:
-        nonlocal recorder
+        nonlocal recorder, viewer
+        if args.viewer:
+            if viewer is None:
+                import mujoco.viewer
+
+                viewer = mujoco.viewer.launch_passive(sim.world.mjmodel, sim.data)
+            viewer.sync()
         if args.video is not None:
             if recorder is None:
                 from controller.render import VideoRecorder
@@ -123,6 +137,8 @@ def run_command(args: argparse.Namespace) -> int:
             recorder.close()
         if publisher is not None:
             publisher.close()
+        if viewer is not None:
+            viewer.close()
     report = {**result.report, "run_id": run_id}
     if args.report:
         args.report.write_text(json.dumps(report, indent=1) + "\n")
@@ -169,7 +185,8 @@ class _StatePublisher:
 
         from library.service import zenoh_config
 
-        self._session = zenoh.open(zenoh_config((), connect, scouting=False))
+        # A client session: the service (a peer) or a router routes its samples to every watcher.
+        self._session = zenoh.open(zenoh_config((), connect, scouting=False, mode="client"))
         self.key = f"cairn/controller/{run_id}/state"
         self._publisher = self._session.declare_publisher(self.key)
         self._next = 0.0

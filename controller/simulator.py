@@ -25,8 +25,10 @@ import numpy as np
 from controller.errors import ControllerInputError, SimulationError
 from controller.world import World, rotation_from_xyzw
 
-TOP_FACE_TOLERANCE = 0.01
+TOP_FACE_TOLERANCE = 0.03
 """How far below a box's top face [m] a contact point may lie and still count as on the top face."""
+TOP_FACE_MIN_NORMAL_Z = 0.7
+"""The least upward component of a contact's normal (terrain to robot) on a top face (about 45 deg)."""
 
 RobotPart = Literal["foot", "torso", "leg"]
 Surface = Literal["ground", "box"]
@@ -110,8 +112,9 @@ class Contact:
         surface: ``ground`` or ``box``.
         box: The box index (into ``terrain.boxes``) for a box contact, else ``None``.
         steppable: Whether that surface is steppable (``ground_steppable`` or the box's ``steppable``).
-        on_top_face: For a box, whether the contact point lies on its top face (at most
-            :data:`TOP_FACE_TOLERANCE` below it, not on a side); always true for the ground.
+        on_top_face: For a box, whether the contact is on its top face: the normal points up (at least
+            :data:`TOP_FACE_MIN_NORMAL_Z`) and the point is at most :data:`TOP_FACE_TOLERANCE` below the
+            top; always true for the ground.
         position: The contact point, world frame [m], shape (3,).
         normal: The contact normal pointing from the terrain into the robot, world frame, shape (3,).
         force: The force of the terrain on the robot, world frame [N], shape (3,).
@@ -436,7 +439,10 @@ class Simulator:
         else:
             surface = "box"
             steppable = world.terrain.boxes[box].steppable
-            on_top = bool(position[2] >= world.terrain.boxes[box].top_z - TOP_FACE_TOLERANCE)
+            # On the top face: pushed up by the box (not by a side) and near the top's height. MuJoCo's
+            # contact point lies mid-way into a soft contact, so a hard landing puts it below the top.
+            top = world.terrain.boxes[box].top_z
+            on_top = bool(normal[2] >= TOP_FACE_MIN_NORMAL_Z and position[2] >= top - TOP_FACE_TOLERANCE)
         return Contact(
             part=part,
             foot=foot,

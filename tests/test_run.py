@@ -147,3 +147,35 @@ def test_cli_writes_report_and_plot(tmp_path, flat_motion):
     )
     assert code == 0
     assert (tmp_path / "r.png").stat().st_size > 10_000
+
+
+def test_the_tracking_controller_walks_the_step_up_and_down(robot):
+    scenario = parse_scenario((SCENARIOS / "step_up_down.toml").read_text(), source="step_up_down.toml")
+    motion = plan(scenario, effective_settings(scenario)).motion
+    report = run_motion(scenario, motion).report
+    assert report["success"], report["failure_detail"]
+    assert report["tracking"]["base_position_rmse_m"] <= 0.03
+
+
+def test_an_unmodelled_heavy_payload_makes_the_robot_fall(flat_scenario, flat_motion):
+    text = (
+        scenario_to_toml(flat_scenario)
+        + """
+[[disturbances]]
+kind = "payload"
+mass = 150.0
+offset = [0.0, 0.0, 0.1]
+"""
+    )
+    report = run_motion(parse_scenario(text, source="<heavy>"), _standing(flat_motion, 3.0)).report
+    assert report["failure"] == "fell", report
+    assert report["disturbances"][0]["kind"] == "payload"
+
+
+def test_viewer_without_a_display_exits_2(monkeypatch, capsys, tmp_path, flat_motion):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    path = tmp_path / "m.json"
+    save_motion(flat_motion, path)
+    assert main(["run", "flat", "--motion-file", str(path), "--viewer"]) == 2
+    assert "needs a display" in capsys.readouterr().err
