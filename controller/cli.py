@@ -64,6 +64,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--realtime", action="store_true", help="pace the loop to wall time")
     parser.add_argument(
+        "--wall-limit",
+        type=positive_seconds,
+        metavar="S",
+        help="end the run as a timeout after S s of wall time",
+    )
+    parser.add_argument(
         "--viewer", action="store_true", help="show MuJoCo's interactive viewer (needs a display)"
     )
     parser.set_defaults(func=run_command)
@@ -131,7 +137,14 @@ def run_command(args: argparse.Namespace) -> int:
 
     try:
         with progress:
-            result = run_motion(scenario, motion, args.controller, realtime=args.realtime, on_tick=on_tick)
+            result = run_motion(
+                scenario,
+                motion,
+                args.controller,
+                realtime=args.realtime,
+                on_tick=on_tick,
+                wall_time_limit=args.wall_limit,
+            )
     finally:
         if recorder is not None:
             recorder.close()

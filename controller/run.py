@@ -12,7 +12,7 @@ Failures, checked every tick (``cairn.run/1``):
 * ``fell``: the torso is less than ``FALL_HEIGHT`` above the highest terrain under it;
 * ``controller_error``: the inverse dynamics cannot be solved;
 * ``goal_missed``: after the motion and a settling time, the torso is outside the goal tolerances;
-* ``timeout``: the simulation ran past the motion's end plus ``TIMEOUT_MARGIN`` without an outcome.
+* ``timeout``: the run exceeded its wall-time limit (``wall_time_limit``, ``cairn run --wall-limit``).
 
 Contacts of other leg links with the terrain are counted (``leg_contacts``), not failures.
 """
@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from controller.errors import ControllerError
-from controller.inverse_dynamics import WholeBodyController
+from controller.inverse_dynamics import Gains, WholeBodyController
 from controller.reference import MotionReference
 from controller.simulator import Simulator
 from controller.tracking import Controller, TrackingController
@@ -43,7 +43,6 @@ PHYSICS_DT = 0.0005  # [s]: 2 kHz
 CONTROL_SUBSTEPS = 5  # physics steps per inverse-dynamics tick: 400 Hz
 FALL_HEIGHT = 0.25  # [m] of torso above the terrain under it, below which the robot has fallen
 SETTLE_TIME = 1.0  # [s] after the motion's end before the goal is judged
-TIMEOUT_MARGIN = 10.0  # [s] after the motion's end
 OFF_TERRAIN_TICKS = 40  # control ticks (0.1 s) a stance foot may spend off every steppable top
 START_POSITION_TOLERANCE = 0.05  # [m]
 START_YAW_TOLERANCE = 0.1  # [rad]
@@ -135,6 +134,8 @@ def run_motion(
     realtime: bool = False,
     on_tick: Callable[[Simulator, float], None] | None = None,
     robot: RobotModel | None = None,
+    gains: Gains | None = None,
+    wall_time_limit: float | None = None,
 ) -> RunResult:
     """Runs a motion in MuJoCo with a controller and the inverse dynamics.
 
@@ -146,6 +147,8 @@ def run_motion(
         on_tick: Called after every control tick with the simulator and the wall time [s] (video,
             progress, state publishing).
         robot: The robot model; the scenario's when ``None``.
+        gains: The inverse dynamics' weights and gains; the documented defaults when ``None``.
+        wall_time_limit: End the run as ``timeout`` when it has taken this long [s] of wall time.
 
     Returns:
         The report and the record.
@@ -164,7 +167,7 @@ def run_motion(
     sim = Simulator(world)
     first = reference.at(0.0)
     sim.reset(first.base_position, first.base_quaternion_xyzw, first.joint_positions)
-    wbc = WholeBodyController(robot)
+    wbc = WholeBodyController(robot, gains)
     record = RunRecord()
     failure, detail = None, None
     dt = PHYSICS_DT * CONTROL_SUBSTEPS
@@ -177,8 +180,11 @@ def run_motion(
         t = state.time
         if t >= end:
             break
-        if t > reference.duration + TIMEOUT_MARGIN:
-            failure, detail = "timeout", f"no outcome {TIMEOUT_MARGIN} s after the motion's end"
+        if wall_time_limit is not None and time.perf_counter() - began > wall_time_limit:
+            failure, detail = (
+                "timeout",
+                f"at t = {t:.3f} s the run exceeded its wall-time limit of {wall_time_limit} s",
+            )
             break
         try:
             tick_began = time.perf_counter()

@@ -179,3 +179,15 @@ def test_viewer_without_a_display_exits_2(monkeypatch, capsys, tmp_path, flat_mo
     save_motion(flat_motion, path)
     assert main(["run", "flat", "--motion-file", str(path), "--viewer"]) == 2
     assert "needs a display" in capsys.readouterr().err
+
+
+def test_a_run_over_its_wall_time_limit_is_a_timeout(flat_scenario, flat_motion):
+    report = run_motion(flat_scenario, flat_motion, wall_time_limit=0.5).report
+    assert report["failure"] == "timeout" and report["sim_time_s"] < flat_motion.duration
+
+
+def test_an_unsolvable_inverse_dynamics_is_a_controller_error(flat_scenario, flat_motion):
+    from controller.inverse_dynamics import Gains
+
+    report = run_motion(flat_scenario, flat_motion, gains=Gains(f_min=2000.0, f_max=2100.0)).report
+    assert report["failure"] == "controller_error" and "QP" in report["failure_detail"]
