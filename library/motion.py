@@ -499,8 +499,22 @@ def save_motion(motion: Motion, path: str | Path) -> Path:
         OSError: When the file cannot be written (no partial file is left behind).
         ValueError: When ``provenance`` or ``extra`` hold values JSON cannot represent.
     """
+    return write_text_atomically(path, motion_to_json(motion))
+
+
+def write_text_atomically(path: str | Path, text: str) -> Path:
+    """Writes a text file so that readers see either the old file or the whole new one.
+
+    The text goes to a temporary file in the same folder, is synced to disk, then replaces ``path``.
+
+    Args:
+        path: The file to write.
+        text: Its new content (UTF-8).
+
+    Returns:
+        The path.
+    """
     path = Path(path)
-    text = motion_to_json(motion)
     handle, temp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(handle, "w", encoding="utf-8") as file:

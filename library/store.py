@@ -49,7 +49,6 @@ import math
 import os
 import re
 import sqlite3
-import tempfile
 import threading
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
@@ -66,7 +65,14 @@ from library.errors import (
     ReferenceFormatError,
     StoreError,
 )
-from library.motion import Motion, load_motion, motion_from_dict, motion_from_json, motion_to_json
+from library.motion import (
+    Motion,
+    load_motion,
+    motion_from_dict,
+    motion_from_json,
+    motion_to_json,
+    write_text_atomically,
+)
 from library.validator import validate_motion
 from scenarios.errors import ScenarioError
 from scenarios.model import Scenario
@@ -698,18 +704,7 @@ class Library:
             OSError: When the file cannot be written (no partial file is left behind).
         """
         entry = self.get(reference)
-        path = Path(path)
-        handle, temp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(handle, "w", encoding="utf-8") as file:
-                file.write(entry.motion_json)
-                file.flush()
-                os.fsync(file.fileno())
-            os.replace(temp_name, path)
-        except BaseException:
-            Path(temp_name).unlink(missing_ok=True)
-            raise
-        return path
+        return write_text_atomically(path, entry.motion_json)
 
     # -- reading -------------------------------------------------------------------------------------------
 
