@@ -50,6 +50,7 @@ import os
 import re
 import sqlite3
 import threading
+import time
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -832,7 +833,7 @@ class Library:
     def _configure(self, connection: sqlite3.Connection) -> None:
         mode = connection.execute("PRAGMA journal_mode").fetchall()[0][0]
         if str(mode).lower() != "wal":
-            mode = connection.execute("PRAGMA journal_mode = WAL").fetchall()[0][0]
+            mode = self._switch_to_wal(connection)
             if str(mode).lower() != "wal":
                 raise StoreError(
                     f"cannot switch to write-ahead logging (the journal mode stays {mode!r}); expected a "
@@ -841,6 +842,24 @@ class Library:
                 )
         connection.execute("PRAGMA synchronous = FULL")
         connection.execute("PRAGMA foreign_keys = ON")
+
+    def _switch_to_wal(self, connection: sqlite3.Connection) -> str:
+        """Switches a new file to WAL; several processes opening it at once may find it busy.
+
+        Changing the journal mode can fail with "database is locked" without waiting for the busy
+        timeout, so it is retried until the timeout has passed.
+        """
+        deadline = time.monotonic() + self._busy_timeout_s
+        delay = 0.005
+        while True:
+            try:
+                return str(connection.execute("PRAGMA journal_mode = WAL").fetchall()[0][0])
+            except sqlite3.OperationalError as error:
+                busy = "locked" in str(error) or "busy" in str(error)
+                if not busy or time.monotonic() > deadline:
+                    raise
+                time.sleep(delay)
+                delay = min(2 * delay, 0.2)
 
     def _ensure_schema(self, connection: sqlite3.Connection) -> None:
         if self._header(connection) == (APPLICATION_ID, SCHEMA_VERSION):
