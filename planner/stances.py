@@ -31,7 +31,7 @@ import numpy as np
 
 from library.robot import LEG_NAMES, RobotModel
 from planner.errors import PlanningError
-from planner.polygons import clip, closest_point, convex_hull_ccw, ellipse_polygon, half_planes, intersect
+from planner.polygons import closest_point, convex_hull_ccw, ellipse_polygon, half_planes, intersect
 from planner.sampler import PosePath, PoseValidity, _rotation_z
 from planner.settings import PlannerSettings
 from planner.workspace import FOOT_FRAME_HEIGHT, yaw_rotation
@@ -384,11 +384,3 @@ class StanceSequencer:
 def _step_budget(distance: float, stride: float) -> float:
     """The most steps a crawl may take to cover ``distance`` [m]: twice a regular crawl's, plus slack."""
     return 2.0 * 4.0 * distance / stride + 16.0
-
-
-def _square(center: np.ndarray, half: float) -> np.ndarray:
-    """An axis-aligned square, counter-clockwise, shape (4, 2)."""
-    return center + half * np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
-
-
-__all__ = ["CRAWL_ORDER", "StanceSequence", "StanceSequencer", "Step", "clip"]
