@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -29,18 +28,13 @@ from rich.table import Table
 
 from library.client import ServiceClient
 from library.motion import motion_to_json
+from library.service import free_loopback_port
 
 REFERENCE = "stepping_stones"
 SEED = 0
 GET_P50_TARGET_MS = 5.0
 GET_P99_TARGET_MS = 20.0
 WARM_UP = 10
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
 
 
 def _start_service(library_path: Path, endpoint: str, log_path: Path) -> subprocess.Popen:
@@ -130,7 +124,7 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory(prefix="cairn-bench-") as folder:
         library_path = Path(folder) / "library.sqlite3"
-        endpoint = f"tcp/127.0.0.1:{_free_port()}"
+        endpoint = f"tcp/127.0.0.1:{free_loopback_port()}"
         service = _start_service(library_path, endpoint, Path(folder) / "serve.log")
         try:
             with ServiceClient([endpoint], timeout=120.0) as client:

@@ -13,7 +13,6 @@ import argparse
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -21,13 +20,8 @@ from pathlib import Path
 
 from rich.console import Console
 
+from library.service import free_loopback_port
 from scenarios.errors import CairnError
-
-
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -58,7 +52,7 @@ def run_demo(args: argparse.Namespace) -> int:
     if args.library:
         env["CAIRN_LIBRARY"] = str(Path(args.library).resolve())
     cairn = [sys.executable, "-m", "library.cli"]
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_loopback_port()}"
     console.rule("1. plan the reference scenario (reused when already stored)")
     service = subprocess.Popen(
         [*cairn, "serve", "--listen", endpoint], env=env, stderr=subprocess.PIPE, text=True

@@ -27,6 +27,7 @@ import hashlib
 import json
 import math
 import queue
+import socket
 import threading
 import time
 import uuid
@@ -104,6 +105,13 @@ def check_endpoint(endpoint: str) -> str:
             f"bad zenoh endpoint {endpoint!r} (expected PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447)"
         )
     return endpoint
+
+
+def free_loopback_port() -> int:
+    """A TCP port on 127.0.0.1 that is free right now (bound to port 0, then released)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
 
 
 def zenoh_config(

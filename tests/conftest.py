@@ -76,3 +76,20 @@ def make_scenario(**kwargs):
 def _private_library(tmp_path, monkeypatch):
     """Every test gets its own motion library: nothing is written to the user's."""
     monkeypatch.setenv("CAIRN_LIBRARY", str(tmp_path / "library.sqlite3"))
+
+
+@pytest.fixture(scope="session")
+def flat_crawl(robot, flat_scenario):
+    """The crawl on the packaged flat scenario with default settings: ``(sequence, settings)``."""
+    import dataclasses
+
+    from planner.centering import center_path
+    from planner.sampler import PoseValidity, plan_pose_path
+    from planner.settings import PlannerSettings
+    from planner.stances import StanceSequencer
+
+    settings = PlannerSettings()
+    validity = PoseValidity(robot, flat_scenario, settings)
+    path = plan_pose_path(robot, flat_scenario, settings)
+    path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))
+    return StanceSequencer(robot, validity, settings).sequence(path), settings

@@ -12,7 +12,6 @@ import contextlib
 import hashlib
 import json
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -23,16 +22,15 @@ from typing import Any
 from library.client import ServiceClient
 from library.errors import RemoteInputError
 from library.motion import motion_to_json
+from library.service import free_loopback_port
 
 READY_TIMEOUT_S = 30.0
 STOP_TIMEOUT_S = 10.0
 
 
 def free_port() -> int:
-    """A TCP port on 127.0.0.1 that is free right now (bound to port 0, then released)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
+    """A TCP port on 127.0.0.1 that is free right now."""
+    return free_loopback_port()
 
 
 def endpoint_of(port: int) -> str:

@@ -6,6 +6,7 @@ import pytest
 
 from library.cli import main
 from library.motion import load_motion
+from library.service import free_loopback_port
 from library.validator import validate_motion
 from scenarios.reader import load_scenario
 
@@ -113,11 +114,7 @@ def test_plan_stores_in_the_library_unless_asked_not_to(tmp_path, capsys):
 
 
 def test_plan_on_a_service_that_is_not_running_exits_2(capsys):
-    import socket
-
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+    port = free_loopback_port()
     code = main(["plan", "flat", "--connect", f"tcp/127.0.0.1:{port}", "--timeout", "1"])
     assert code == 2
     assert "no cairn service answered" in capsys.readouterr().err

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from library.robot import rpy_to_quaternion_xyzw
-from planner.centering import center_path
 from planner.errors import PlanningError
 from planner.refinement import (
     N_VARIABLES,
@@ -15,19 +14,12 @@ from planner.refinement import (
     solve_refinement,
     torso_corner_points_base,
 )
-from planner.sampler import PoseValidity, plan_pose_path
 from planner.schedule import build_schedule
-from planner.settings import PlannerSettings
-from planner.stances import StanceSequencer
 
 
 @pytest.fixture(scope="module")
-def flat_problem(robot, flat_scenario):
-    settings = PlannerSettings()
-    validity = PoseValidity(robot, flat_scenario, settings)
-    path = plan_pose_path(robot, flat_scenario, settings)
-    path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))
-    sequence = StanceSequencer(robot, validity, settings).sequence(path)
+def flat_problem(robot, flat_crawl, flat_scenario):
+    sequence, settings = flat_crawl
     schedule = build_schedule(sequence, flat_scenario.terrain, settings)
     return schedule, build_refinement(robot, flat_scenario, schedule, settings), settings
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import socket
 
 import numpy as np
 import pytest
@@ -12,6 +11,7 @@ from controller.run import check_motion_fits, run_motion
 from library.cli import main
 from library.errors import MotionMismatchError
 from library.motion import Motion, save_motion
+from library.service import free_loopback_port
 from planner.pipeline import effective_settings, plan
 from scenarios.reader import parse_scenario
 from scenarios.writer import scenario_to_toml
@@ -117,9 +117,7 @@ def test_a_motion_for_another_start_is_refused(flat_scenario, flat_motion, robot
 
 
 def test_run_without_a_service_exits_2(capsys):
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+    port = free_loopback_port()
     assert (
         main(["run", "flat", "--motion", "flat", "--connect", f"tcp/127.0.0.1:{port}", "--timeout", "1"]) == 2
     )

@@ -1,26 +1,16 @@
 """The knot schedule of a crawl."""
 
-import dataclasses
-
 import numpy as np
 import pytest
 
-from planner.centering import center_path
 from planner.polygons import convex_hull_ccw, polygon_margin
-from planner.sampler import PoseValidity, plan_pose_path
 from planner.schedule import KnotSchedule, build_schedule, swing_apex_height
-from planner.settings import PlannerSettings
-from planner.stances import StanceSequencer
 from scenarios.model import Box, Terrain
 
 
 @pytest.fixture(scope="module")
-def flat_schedule(robot, flat_scenario):
-    settings = PlannerSettings()
-    validity = PoseValidity(robot, flat_scenario, settings)
-    path = plan_pose_path(robot, flat_scenario, settings)
-    path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))
-    sequence = StanceSequencer(robot, validity, settings).sequence(path)
+def flat_schedule(flat_crawl, flat_scenario):
+    sequence, settings = flat_crawl
     return sequence, build_schedule(sequence, flat_scenario.terrain, settings), settings
 
 

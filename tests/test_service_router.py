@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import textwrap
@@ -12,6 +11,7 @@ import textwrap
 import pytest
 
 from library.client import ServiceClient
+from library.service import free_loopback_port
 
 pytestmark = pytest.mark.slow
 
@@ -32,14 +32,8 @@ ROUTER = textwrap.dedent(
 )
 
 
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 def test_client_lists_and_plans_through_a_router(tmp_path):
-    router_endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    router_endpoint = f"tcp/127.0.0.1:{free_loopback_port()}"
     router = subprocess.Popen(
         [sys.executable, "-c", ROUTER, router_endpoint], stdout=subprocess.PIPE, text=True
     )
@@ -54,7 +48,7 @@ def test_client_lists_and_plans_through_a_router(tmp_path):
                 "library.cli",
                 "serve",
                 "--listen",
-                f"tcp/127.0.0.1:{_free_port()}",
+                f"tcp/127.0.0.1:{free_loopback_port()}",
                 "--connect",
                 router_endpoint,
             ],
