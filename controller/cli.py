@@ -14,13 +14,13 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from controller.errors import ControllerInputError
-from controller.run import run_motion
+from controller.mpc_problem import MpcSettings
+from controller.run import CONTROLLERS, run_motion
 from library.cli import endpoint, output_file, positive_seconds
 from library.motion import Motion, load_motion
 from scenarios.reader import resolve_scenario
 
 STATE_RATE_HZ = 50.0
-CONTROLLERS = ("tracking",)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -52,7 +52,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--timeout", type=positive_seconds, default=10.0, metavar="S", help="service timeout [s]"
     )
-    parser.add_argument("--controller", choices=CONTROLLERS, default="tracking", help="the controller")
+    parser.add_argument(
+        "--controller",
+        choices=CONTROLLERS,
+        default="mpc",
+        help="mpc: the online MPC with the motion as its cost (default); tracking: the set-point tracker",
+    )
+    parser.add_argument(
+        "--mpc-rate",
+        type=positive_hz,
+        default=MpcSettings().rate_hz,
+        metavar="HZ",
+        help="how often the MPC re-solves, in simulated time (default 50 Hz)",
+    )
     parser.add_argument(
         "--report", type=output_file(".json"), metavar="FILE.json", help="write the run report here"
     )
@@ -144,6 +156,7 @@ def run_command(args: argparse.Namespace) -> int:
                 realtime=args.realtime,
                 on_tick=on_tick,
                 wall_time_limit=args.wall_limit,
+                mpc_settings=MpcSettings(rate_hz=args.mpc_rate),
             )
     finally:
         if recorder is not None:
@@ -158,7 +171,7 @@ def run_command(args: argparse.Namespace) -> int:
     if args.plot:
         from controller.plot import plot_run
 
-        plot_run(motion, result.record, scenario, args.plot)
+        plot_run(motion, result.record, scenario, args.plot, mpc=result.controller)
     console.print(summary_table(report))
     for label, path in (("report", args.report), ("video", args.video), ("plot", args.plot)):
         if path:
@@ -187,7 +200,28 @@ def summary_table(report: dict) -> Table:
     table.add_row("leg contacts (ticks)", str(report["leg_contacts"]))
     solve = report["timing"]["inverse_dynamics"]["solve_ms"]
     table.add_row("inverse dynamics p50 / p95", f"{solve['p50']:.2f} / {solve['p95']:.2f} ms")
+    mpc = report["timing"].get("mpc")
+    if mpc:
+        table.add_row(
+            f"MPC iteration p50 / p95 ({mpc['rate_hz']:g} Hz)",
+            f"{mpc['solve_ms']['p50']:.2f} / {mpc['solve_ms']['p95']:.2f} ms",
+        )
+        table.add_row("MPC share in OSQP", f"{100 * (mpc['osqp_share'] or 0):.0f} %")
+        table.add_row("MPC failed solves", str(mpc["failed_solves"]))
     return table
+
+
+def positive_hz(text: str) -> float:
+    """An argparse type: a rate in (0, 400] Hz."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a rate in Hz, got {text!r}") from None
+    if not 0.0 < value <= 400.0:
+        raise argparse.ArgumentTypeError(
+            f"expected a rate in (0, 400] Hz (the inverse dynamics' rate), got {text}"
+        )
+    return value
 
 
 class _StatePublisher:

@@ -11,24 +11,35 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Polygon
 
+from controller.mpc import MpcController, MpcSolution
 from controller.run import RunRecord
 from library.motion import Motion
+from scenarios.disturbances import Push
 from scenarios.model import Scenario
 
 FOOT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 
 
-def plot_run(motion: Motion, record: RunRecord, scenario: Scenario, path: str | Path) -> Path:
+def plot_run(
+    motion: Motion,
+    record: RunRecord,
+    scenario: Scenario,
+    path: str | Path,
+    mpc: MpcController | None = None,
+) -> Path:
     """Draws the planned (dotted) against the executed (solid) torso and foot trajectories.
 
     Panels: a top view over the terrain, torso and foot heights over time, and the torso's tracking
-    error over time.
+    error over time. With an MPC run, a last row shows at four moments (one just after each of the first
+    pushes, if any) the offline torso and foot trajectories over the horizon dotted and the MPC's solution
+    solid, as in the paper's figures.
 
     Args:
         motion: The motion.
         record: What the run recorded.
         scenario: The scenario.
         path: Where to write the PNG.
+        mpc: The run's MPC (with its kept solutions), or ``None``.
 
     Returns:
         The written path.
@@ -39,9 +50,11 @@ def plot_run(motion: Motion, record: RunRecord, scenario: Scenario, path: str | 
     ref_base = np.array(record.reference_base_position)
     feet = np.array(record.foot_positions)
     ref_feet = np.array(record.reference_foot_positions)
-    fig = plt.figure(figsize=(14, 10), constrained_layout=True)
-    grid = fig.add_gridspec(3, 1, height_ratios=[2.0, 1.4, 0.9])
-    top, side, error = (fig.add_subplot(grid[i]) for i in range(3))
+    moments = _moments(mpc, scenario) if mpc is not None else []
+    rows = 4 if moments else 3
+    fig = plt.figure(figsize=(14, 10 + 3 * (rows - 3)), constrained_layout=True)
+    grid = fig.add_gridspec(rows, 4, height_ratios=[2.0, 1.4, 0.9, 1.3][:rows])
+    top, side, error = (fig.add_subplot(grid[i, :]) for i in range(3))
     for box in scenario.terrain.boxes:
         style = (
             {"facecolor": "0.85", "edgecolor": "k"}
@@ -78,6 +91,41 @@ def plot_run(motion: Motion, record: RunRecord, scenario: Scenario, path: str | 
     error.set_ylabel("error [cm]")
     error.set_title("tracking error")
     error.legend(loc="upper right", fontsize=7)
+    for column, solution in enumerate(moments):
+        _plot_horizon(fig.add_subplot(grid[3, column]), mpc, solution)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _moments(mpc: MpcController, scenario: Scenario) -> list[MpcSolution]:
+    """Four kept solutions: evenly spread, the first ones replaced by those just after pushes."""
+    kept = mpc.kept
+    if not kept:
+        return []
+    starts = np.array([s.t0 for s in kept])
+    chosen = [int(i) for i in np.linspace(0, len(kept) - 1, 6)[1:5].round()]
+    pushes = [d for d in scenario.disturbances if isinstance(d, Push)]
+    for slot, push in enumerate(pushes[:2]):
+        after = np.flatnonzero(starts >= push.at)
+        if len(after):
+            chosen[slot] = int(after[0])
+    return [kept[i] for i in sorted(set(chosen))]
+
+
+def _plot_horizon(axis, mpc: MpcController, solution: MpcSolution) -> None:
+    """Side view (x, z) of one horizon: the offline motion dotted, the MPC's solution solid."""
+    times = solution.t0 + solution.dt * np.arange(solution.intervals + 1)
+    grid = mpc.reference.indices(times)
+    reference = mpc.reference
+    offset = np.einsum("kab,b->ka", reference.states.rotation[grid], mpc.body.com_base)
+    ref_torso = reference.states.com[grid] - offset
+    axis.plot(ref_torso[:, 0], ref_torso[:, 2], ":", color="purple", lw=1.5)
+    axis.plot(solution.torso_position[:, 0], solution.torso_position[:, 2], "-", color="purple", lw=1.2)
+    for leg in range(4):
+        feet = reference.feet_world[grid, leg]
+        axis.plot(feet[:, 0], feet[:, 2], ":", color=FOOT_COLORS[leg], lw=1.2)
+        axis.plot(solution.feet_world[:, leg, 0], solution.feet_world[:, leg, 2], "-", color=FOOT_COLORS[leg])
+    axis.set_title(f"MPC horizon at t = {solution.t0:.2f} s", fontsize=9)
+    axis.set_xlabel("x [m]")
+    axis.set_ylabel("z [m]")

@@ -30,6 +30,8 @@ import pinocchio as pin
 
 from controller.errors import ControllerError
 from controller.inverse_dynamics import Gains, WholeBodyController
+from controller.mpc import MpcController
+from controller.mpc_problem import MpcSettings
 from controller.reference import MotionReference
 from controller.simulator import Simulator
 from controller.tracking import Controller, TrackingController
@@ -46,6 +48,8 @@ SETTLE_TIME = 1.0  # [s] after the motion's end before the goal is judged
 OFF_TERRAIN_TICKS = 40  # control ticks (0.1 s) a stance foot may spend off every steppable top
 START_POSITION_TOLERANCE = 0.05  # [m]
 START_YAW_TOLERANCE = 0.1  # [rad]
+CONTROLLERS = ("mpc", "tracking")
+"""The controllers ``run_motion`` knows: the online MPC (the default) and the set-point tracker."""
 
 
 @dataclass
@@ -72,10 +76,14 @@ class RunRecord:
 
 @dataclass(frozen=True)
 class RunResult:
-    """The outcome of a run: its ``cairn.run/1`` report and the recorded trajectories."""
+    """The outcome of a run: its ``cairn.run/1`` report, the recorded trajectories and the controller.
+
+    The MPC keeps some of its solutions, for plots.
+    """
 
     report: dict[str, Any]
     record: RunRecord
+    controller: Any = None
 
 
 def yaw_of(quaternion_xyzw: np.ndarray) -> float:
@@ -129,13 +137,14 @@ def _percentiles(values: list[float]) -> dict[str, float]:
 def run_motion(
     scenario: Scenario,
     motion: Motion,
-    controller: str = "tracking",
+    controller: str = "mpc",
     *,
     realtime: bool = False,
     on_tick: Callable[[Simulator, float], None] | None = None,
     robot: RobotModel | None = None,
     gains: Gains | None = None,
     wall_time_limit: float | None = None,
+    mpc_settings: MpcSettings | None = None,
 ) -> RunResult:
     """Runs a motion in MuJoCo with a controller and the inverse dynamics.
 
@@ -149,6 +158,7 @@ def run_motion(
         robot: The robot model; the scenario's when ``None``.
         gains: The inverse dynamics' weights and gains; the documented defaults when ``None``.
         wall_time_limit: End the run as ``timeout`` when it has taken this long [s] of wall time.
+        mpc_settings: The MPC's horizon, rate and weights; the documented defaults when ``None``.
 
     Returns:
         The report and the record.
@@ -160,9 +170,12 @@ def run_motion(
     robot = robot or load_robot(scenario.robot)
     check_motion_fits(motion, scenario, robot)
     reference = MotionReference(motion, robot)
-    if controller != "tracking":
-        raise ControllerError(f"unknown controller {controller!r} (expected tracking)")
-    policy: Controller = TrackingController(reference)
+    if controller == "tracking":
+        policy: Controller = TrackingController(reference)
+    elif controller == "mpc":
+        policy = MpcController(reference, robot, scenario.terrain, mpc_settings)
+    else:
+        raise ControllerError(f"unknown controller {controller!r} (expected one of {', '.join(CONTROLLERS)})")
     world = build_world(robot, scenario, timestep=PHYSICS_DT)
     sim = Simulator(world)
     first = reference.at(0.0)
@@ -186,11 +199,12 @@ def run_motion(
                 f"at t = {t:.3f} s the run exceeded its wall-time limit of {wall_time_limit} s",
             )
             break
+        measured = sim.measured_state()
         try:
             tick_began = time.perf_counter()
-            targets = policy.targets(t, state.q, state.v)
+            targets = policy.targets(t, measured)
             record.time_s["controller"] += time.perf_counter() - tick_began
-            solution = wbc.solve(state.q, state.v, targets)
+            solution = wbc.solve(measured.q, measured.v, targets)
         except ControllerError as error:
             failure, detail = "controller_error", f"at t = {t:.3f} s: {error}"
             break
@@ -293,4 +307,23 @@ def run_motion(
         },
         "physics": {"timestep_s": PHYSICS_DT, "fall_height_m": FALL_HEIGHT, "settle_time_s": SETTLE_TIME},
     }
-    return RunResult(report, record)
+    if isinstance(policy, MpcController):
+        report["timing"]["mpc"] = _mpc_timing(policy)
+    return RunResult(report, record, policy)
+
+
+def _mpc_timing(mpc: MpcController) -> dict[str, Any]:
+    stats, settings = mpc.stats, mpc.settings
+    total = float(np.sum(stats.iteration_s))
+    return {
+        "rate_hz": settings.rate_hz,
+        "horizon_s": settings.horizon_s,
+        "intervals": settings.intervals,
+        "iterations": len(stats.iteration_s),
+        "solve_ms": _percentiles([1e3 * s for s in stats.iteration_s]),
+        "linearize_build_ms": _percentiles([1e3 * s for s in stats.linearize_build_s]),
+        "osqp_ms": _percentiles([1e3 * s for s in stats.osqp_s]),
+        "osqp_share": round(float(np.sum(stats.osqp_s)) / total, 4) if total > 0 else None,
+        "osqp_iterations_p50": float(np.median(stats.osqp_iterations)) if stats.osqp_iterations else 0.0,
+        "failed_solves": stats.failed,
+    }

@@ -23,7 +23,9 @@ import mujoco
 import numpy as np
 
 from controller.errors import ControllerInputError, SimulationError
+from controller.sensing import Sensor
 from controller.world import World, rotation_from_xyzw
+from scenarios.disturbances import Push
 
 TOP_FACE_TOLERANCE = 0.03
 """How far below a box's top face [m] a contact point may lie and still count as on the top face."""
@@ -212,6 +214,7 @@ class ContactReport:
 @dataclass
 class _Push:
     force_world: np.ndarray
+    start_time: float
     end_time: float
 
 
@@ -233,6 +236,7 @@ class Simulator:
         self.data = world.make_data()
         self._pushes: list[_Push] = []
         self._placement_offset = 0.0
+        self.sensor = Sensor(world.scenario.disturbances if world.use_disturbances else ())
         mujoco.mj_forward(world.mjmodel, self.data)
 
     @property
@@ -292,6 +296,10 @@ class Simulator:
             raise ControllerInputError(f"reset: clearance must be >= 0 m, got {clearance}")
         mujoco.mj_resetData(model, data)
         self._pushes.clear()
+        if world.use_disturbances:
+            for push in world.scenario.disturbances:
+                if isinstance(push, Push):
+                    self._schedule_push(np.array(push.force, dtype=float), push.at, push.duration)
         data.qpos[:] = qpos
         data.qvel[:] = qvel
         self._placement_offset = 0.0
@@ -305,7 +313,9 @@ class Simulator:
             self._placement_offset = clearance - float(min(gaps))
             data.qpos[2] += self._placement_offset
         mujoco.mj_forward(model, data)
-        return self.state()
+        state = self.state()
+        self.sensor.reset(state)
+        return state
 
     def state(self) -> SimState:
         """The current state in Pinocchio's conventions."""
@@ -349,7 +359,17 @@ class Simulator:
                 )
         # Positions, contacts and forces of the data at the new state (mj_step leaves those of the old one).
         mujoco.mj_forward(model, data)
-        return self.state()
+        state = self.state()
+        self.sensor.record(state)
+        return state
+
+    def measured_state(self) -> SimState:
+        """The state a controller receives, with its ``time`` the time at which it was true.
+
+        The true state delayed and made noisy by the scenario's ``latency`` and ``sensor_noise``
+        disturbances (:mod:`controller.sensing`); the true state without them.
+        """
+        return self.sensor.measure()
 
     def apply_base_force(self, force_world: np.ndarray, duration: float) -> None:
         """Pushes the torso: a force at its origin (no torque), world frame, from now for ``duration``.
@@ -366,8 +386,13 @@ class Simulator:
         force = _input(force_world, (3,), "force_world")
         if not (math.isfinite(duration) and duration > 0.0):
             raise ControllerInputError(f"apply_base_force: duration must be > 0 s, got {duration}")
+        self._schedule_push(force, float(self.data.time), duration)
+
+    def _schedule_push(self, force_world: np.ndarray, start_s: float, duration: float) -> None:
+        # The force acts on the physics steps that begin in [start, start + duration).
         steps = max(1, round(duration / self.world.timestep))
-        self._pushes.append(_Push(force, float(self.data.time) + (steps - 0.5) * self.world.timestep))
+        start = start_s - 0.5 * self.world.timestep
+        self._pushes.append(_Push(force_world, start, start + steps * self.world.timestep))
 
     def applied_torques(self) -> np.ndarray:
         """The joint torques of the last step after clamping, ``joint_names`` order [N m], shape (12,)."""
@@ -462,7 +487,7 @@ class Simulator:
         data, base = self.data, self.world.base_body_id
         now = float(data.time)
         self._pushes = [p for p in self._pushes if now < p.end_time]
-        force = sum((p.force_world for p in self._pushes), start=np.zeros(3))
+        force = sum((p.force_world for p in self._pushes if p.start_time <= now), start=np.zeros(3))
         # xfrc_applied acts at the body's centre of mass: add the torque that moves it to the base origin.
         lever = data.xpos[base] - data.xipos[base]
         data.xfrc_applied[base, 0:3] = force

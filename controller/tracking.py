@@ -13,6 +13,7 @@ import numpy as np
 
 from controller.inverse_dynamics import Targets
 from controller.reference import MotionReference
+from controller.simulator import SimState
 
 
 class Controller(Protocol):
@@ -20,8 +21,11 @@ class Controller(Protocol):
 
     name: str
 
-    def targets(self, time_s: float, q: np.ndarray, v: np.ndarray) -> Targets:
-        """Targets for the inverse dynamics at ``time_s`` [s] from the estimated state (Pinocchio q, v)."""
+    def targets(self, time_s: float, measured: SimState) -> Targets:
+        """Targets for the inverse dynamics at ``time_s`` [s] from the measured state.
+
+        ``measured.time`` is when the measured state was true (earlier than ``time_s`` under latency).
+        """
         ...
 
 
@@ -33,7 +37,7 @@ class TrackingController:
     def __init__(self, reference: MotionReference) -> None:
         self.reference = reference
 
-    def targets(self, time_s: float, q: np.ndarray, v: np.ndarray) -> Targets:
+    def targets(self, time_s: float, measured: SimState) -> Targets:
         """The motion's sample at ``time_s`` as targets (velocities from the motion, no accelerations)."""
         sample = self.reference.at(time_s)
         zeros = np.zeros(3)

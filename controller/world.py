@@ -209,6 +209,8 @@ class World:
         ground_geom_id: The ground plane's geom id.
         box_geom_ids: The geom id of each terrain box, in ``terrain.boxes`` order.
         camera_name: The name of the camera following the torso.
+        use_disturbances: Whether the simulator applies the scenario's ``push``, ``sensor_noise`` and
+            ``latency`` disturbances (``build_world(use_disturbances=False)`` turns them off).
     """
 
     robot: RobotModel
@@ -229,6 +231,7 @@ class World:
     ground_geom_id: int
     box_geom_ids: np.ndarray
     camera_name: str = CAMERA_NAME
+    use_disturbances: bool = True
     _geom_foot: np.ndarray = field(init=False, repr=False, compare=False)
     _geom_box: np.ndarray = field(init=False, repr=False, compare=False)
 
@@ -454,7 +457,9 @@ def build_world(
         mjmodel = spec.compile()
     except ValueError as error:
         raise WorldError(f"MuJoCo cannot compile the model of {robot.robot_id!r}: {error}") from error
-    return _assemble(robot, scenario, mjmodel, terrain, friction, timestep, offsets, payload_value)
+    world = _assemble(robot, scenario, mjmodel, terrain, friction, timestep, offsets, payload_value)
+    object.__setattr__(world, "use_disturbances", bool(use_disturbances))
+    return world
 
 
 # --- option resolution --------------------------------------------------------------------------------------

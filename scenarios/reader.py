@@ -136,13 +136,19 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(text, source=source)
 
 
+_NOT_SCENARIOS = frozenset({"disturbances"})
+
+
 def packaged_scenario_names() -> list[str]:
     """The names of the scenarios shipped with cairn.
 
     Returns:
-        The sorted file stems of this package's ``*.toml`` files.
+        The sorted file stems of this package's ``*.toml`` files, but for the disturbance suite
+        (``disturbances.toml``, see :mod:`scenarios.profiles`).
     """
-    return sorted(path.stem for path in PACKAGE_DIR.glob("*.toml") if path.is_file())
+    return sorted(
+        path.stem for path in PACKAGE_DIR.glob("*.toml") if path.is_file() and path.stem not in _NOT_SCENARIOS
+    )
 
 
 def packaged_scenario_path(name: str) -> Path:

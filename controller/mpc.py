@@ -1,0 +1,350 @@
+"""The online MPC: one real-time iteration every ``1 / rate_hz`` s of simulated time, OSQP warm started.
+
+Each iteration (:meth:`MpcController.iterate`) takes the measured state and its time ``t0`` (under
+latency, older than now), shifts the previous solution to the knots ``t0 + k dt`` (the offline motion
+where the previous solution does not reach, and on the first iteration), linearizes the kinodynamic
+model about it, builds the QP (:func:`controller.mpc_problem.build_mpc_qp`) and solves it. The inverse
+dynamics then tracks the solution at the current time: the state and input the MPC predicts for now
+(torso pose and twist, joints, feet, forces), interpolated between knots, so the time between the
+measurement and now is bridged by the prediction.
+
+When OSQP does not solve a QP (infeasible or out of iterations) the previous solution is kept and the
+failure is counted (``MpcStats.failed``); a run fails as ``controller_error`` only when there has never
+been a solution.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+import pinocchio as pin
+
+from controller.errors import ControllerError
+from controller.inverse_dynamics import Targets
+from controller.kinodynamics import (
+    NU,
+    NX,
+    BodyModel,
+    KnotStates,
+    LegKinematics,
+    body_model,
+    retract,
+    states_from_pinocchio,
+    torso_from_states,
+)
+from controller.mpc_problem import Horizon, MpcQP, MpcSettings, build_mpc_qp
+from controller.mpc_reference import MpcReference
+from controller.reference import MotionReference
+from controller.simulator import SimState
+from library.robot import RobotModel
+from scenarios.terrain import Terrain
+
+
+@dataclass(frozen=True)
+class MpcSolution:
+    """One MPC solution at its knots ``t0 + k dt``.
+
+    Attributes:
+        t0: Knot 0's time [s].
+        dt: The interval [s].
+        states: N + 1 states.
+        forces: (N, 4, 3) [N], world frame.
+        joint_velocities: (N, 12) [rad/s].
+        feet_world: Predicted foot positions (N + 1, 4, 3) [m].
+        torso_position: (N + 1, 3) [m].
+        torso_velocity: (N + 1, 3) [m/s].
+        stance: The contact schedule per stage (N, 4).
+        status: OSQP's status.
+    """
+
+    t0: float
+    dt: float
+    states: KnotStates
+    forces: np.ndarray
+    joint_velocities: np.ndarray
+    feet_world: np.ndarray
+    torso_position: np.ndarray
+    torso_velocity: np.ndarray
+    stance: np.ndarray
+    status: str
+
+    def __post_init__(self) -> None:
+        n = len(self.states) - 1
+        if self.forces.shape != (n, 4, 3) or self.joint_velocities.shape != (n, 12):
+            raise ValueError("MpcSolution: inputs must be (N, 4, 3) and (N, 12)")
+        if self.feet_world.shape != (n + 1, 4, 3) or self.torso_position.shape != (n + 1, 3):
+            raise ValueError("MpcSolution: feet (N + 1, 4, 3) and torso (N + 1, 3) expected")
+
+    @property
+    def intervals(self) -> int:
+        """N."""
+        return len(self.states) - 1
+
+
+@dataclass
+class MpcStats:
+    """Per-iteration timings [s] and counts of one run."""
+
+    iteration_s: list[float] = field(default_factory=list)
+    linearize_build_s: list[float] = field(default_factory=list)
+    osqp_s: list[float] = field(default_factory=list)
+    osqp_iterations: list[int] = field(default_factory=list)
+    failed: int = 0
+    last_failure: str | None = None
+
+
+def _interpolate_rotations(rotations: np.ndarray, index: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    out = np.empty((len(index), 3, 3))
+    for j, (i, a) in enumerate(zip(index, alpha, strict=True)):
+        r0 = rotations[i]
+        if a <= 0.0:
+            out[j] = r0
+        else:
+            out[j] = pin.exp3(a * pin.log3(rotations[i + 1] @ r0.T)) @ r0
+    return out
+
+
+class MpcController:
+    """The MPC as a controller of the closed loop (``controller.tracking.Controller``)."""
+
+    name = "mpc"
+
+    def __init__(
+        self,
+        reference: MotionReference,
+        robot: RobotModel,
+        terrain: Terrain,
+        settings: MpcSettings | None = None,
+        *,
+        keep_solutions_every_s: float | None = 0.5,
+    ) -> None:
+        """Prepares the MPC for one motion.
+
+        Args:
+            reference: The offline motion.
+            robot: The robot model.
+            terrain: The planned terrain (the MPC never sees the simulated one).
+            settings: Horizon, rate, weights and limits; the defaults when ``None``.
+            keep_solutions_every_s: Keep a solution this often [s] of simulated time (for plots);
+                ``None`` keeps none.
+        """
+        self.settings = settings or MpcSettings()
+        self.robot = robot
+        self.terrain = terrain
+        self.motion_reference = reference
+        self.body: BodyModel = body_model(robot)
+        self.legs = LegKinematics(robot)
+        self.reference = MpcReference(reference, self.body, terrain)
+        self.solution: MpcSolution | None = None
+        self.stats = MpcStats()
+        self.kept: list[MpcSolution] = []
+        self._keep_every = keep_solutions_every_s
+        self._next_keep = 0.0
+        self._next_solve = -np.inf
+        self._solver: osqp.OSQP | None = None
+        self._pattern: tuple[tuple[int, ...], tuple[int, ...]] | None = None
+
+    # ---- the controller interface ----
+
+    def targets(self, time_s: float, measured: SimState) -> Targets:
+        """Re-solves when due (every ``1 / rate_hz`` s), then the solution's prediction at ``time_s``.
+
+        Raises:
+            ControllerError: When no MPC solution exists yet.
+        """
+        if time_s >= self._next_solve - 1e-9:
+            self._next_solve = time_s + 1.0 / self.settings.rate_hz
+            self.iterate(measured)
+        if self.solution is None:
+            raise ControllerError(f"the MPC has no solution (OSQP: {self.stats.last_failure})")
+        return self.prediction(time_s)
+
+    # ---- one real-time iteration ----
+
+    def horizon(self, measured: SimState) -> Horizon:
+        """The knots from the measured state's time and the trajectory to linearize about."""
+        settings = self.settings
+        n, dt = settings.intervals, settings.dt
+        t0 = float(measured.time)
+        times = t0 + dt * np.arange(n + 1)
+        grid = self.reference.indices(times)
+        ref = self.reference
+        nominal = ref.states.take(grid)
+        forces = ref.forces[grid[:-1]].copy()
+        joint_velocities = ref.joint_velocities[grid[:-1]].copy()
+        previous = self.solution
+        if previous is not None:
+            s = (times - previous.t0) / previous.dt
+            inside = s <= previous.intervals - 1e-9
+            if np.any(inside):
+                index = np.floor(s[inside]).astype(int)
+                index = np.clip(index, 0, previous.intervals - 1)
+                alpha = np.clip(s[inside] - index, 0.0, 1.0)[:, None]
+                p = previous.states
+                lerp = lambda a: (1 - alpha) * a[index] + alpha * a[index + 1]  # noqa: E731
+                com, cd, om, qj = (
+                    np.array(nominal.com),
+                    np.array(nominal.com_velocity),
+                    np.array(nominal.angular_velocity),
+                    np.array(nominal.joint_positions),
+                )
+                rotation = np.array(nominal.rotation)
+                com[inside] = lerp(p.com)
+                cd[inside] = lerp(p.com_velocity)
+                om[inside] = lerp(p.angular_velocity)
+                qj[inside] = lerp(p.joint_positions)
+                rotation[inside] = _interpolate_rotations(p.rotation, index, alpha[:, 0])
+                nominal = KnotStates(com, rotation, cd, om, qj)
+            stage_s = s[:-1]
+            usable = stage_s <= previous.intervals - 1
+            if np.any(usable):
+                index = np.clip(np.floor(stage_s[usable]).astype(int), 0, previous.intervals - 1)
+                held = previous.forces[index]
+                # A foot the schedule now has in swing gets no force, one in stance keeps at least f_min.
+                stance = ref.contact[grid[:-1]][usable]
+                held = np.where(stance[..., None], held, 0.0)
+                forces[usable] = held
+                joint_velocities[usable] = previous.joint_velocities[index]
+        measured_state = states_from_pinocchio(self.body, measured.q, measured.v)
+        return Horizon(t0, dt, measured_state, nominal, forces, joint_velocities, grid)
+
+    def build(self, measured: SimState) -> MpcQP:
+        """Linearizes and builds this iteration's QP (no solver)."""
+        horizon = self.horizon(measured)
+        return build_mpc_qp(self.body, self.legs, self.reference, self.terrain, horizon, self.settings)
+
+    def iterate(self, measured: SimState) -> MpcSolution | None:
+        """One real-time iteration: linearize, build, solve; keeps the solution.
+
+        Returns:
+            The new solution, or ``None`` when OSQP did not solve the QP (the previous one is kept).
+        """
+        began = time.perf_counter()
+        qp = self.build(measured)
+        built = time.perf_counter()
+        try:
+            result = self._solve(qp)
+        except (ValueError, RuntimeError) as error:
+            raise ControllerError(f"OSQP failed on the MPC's QP: {error}") from error
+        solved = time.perf_counter()
+        status = str(result.info.status)
+        stats = self.stats
+        stats.linearize_build_s.append(built - began)
+        stats.osqp_s.append(solved - built)
+        stats.osqp_iterations.append(int(result.info.iter))
+        ok = (
+            result.x is not None
+            and np.all(np.isfinite(result.x))
+            and status.lower()
+            in (
+                "solved",
+                "solved inaccurate",
+            )
+        )
+        if not ok:
+            stats.failed += 1
+            stats.last_failure = status
+            stats.iteration_s.append(time.perf_counter() - began)
+            return None
+        solution = self._read(qp, result.x, status)
+        self.solution = solution
+        if self._keep_every is not None and solution.t0 >= self._next_keep - 1e-9:
+            self.kept.append(solution)
+            self._next_keep = solution.t0 + self._keep_every
+        stats.iteration_s.append(time.perf_counter() - began)
+        return solution
+
+    def _solve(self, qp: MpcQP):
+        pattern = (tuple(qp.P.indptr), tuple(qp.A.indptr))
+        if self._solver is None or pattern != self._pattern:
+            self._solver = osqp.OSQP()
+            s = self.settings
+            self._solver.setup(
+                qp.P,
+                qp.q,
+                qp.A,
+                qp.lower,
+                qp.upper,
+                verbose=False,
+                warm_starting=True,
+                eps_abs=s.osqp_eps,
+                eps_rel=s.osqp_eps,
+                max_iter=s.osqp_max_iter,
+                polishing=False,
+                check_termination=10,
+                # The duality-gap test of OSQP 1.x stalls these problems long after the residuals meet
+                # the tolerances; terminate on the residuals as OSQP 0.6 did.
+                check_dualgap=False,
+                rho=0.1,
+            )
+            self._pattern = pattern
+        else:
+            self._solver.update(Px=qp.P.data, q=qp.q, Ax=qp.A.data, l=qp.lower, u=qp.upper)
+        # The nominal is the shifted previous solution: the deviation from it starts at zero.
+        self._solver.warm_start(x=np.zeros(qp.P.shape[0]))
+        return self._solver.solve(raise_error=False)
+
+    def _read(self, qp: MpcQP, z: np.ndarray, status: str) -> MpcSolution:
+        horizon, lin = qp.horizon, qp.linearization
+        n = len(horizon.nominal) - 1
+        dx = z[: (n + 1) * NX].reshape(n + 1, NX)
+        du = z[(n + 1) * NX :].reshape(n, NU)
+        states = retract(horizon.nominal, dx)
+        forces = horizon.nominal_forces + du[:, :12].reshape(n, 4, 3)
+        joint_velocities = horizon.nominal_joint_velocities + du[:, 12:]
+        feet = lin.feet_world + dx[:, None, 0:3]
+        for i, joints in enumerate(self.legs.leg_joints):
+            feet[:, i] += np.cross(dx[:, 3:6], lin.levers_world[:, i])
+            feet[:, i] += np.einsum("kab,kb->ka", lin.foot_jacobians_world[:, i], dx[:, 12 + joints])
+        torso_position, torso_velocity = torso_from_states(self.body, states)
+        return MpcSolution(
+            horizon.t0,
+            horizon.dt,
+            states,
+            forces,
+            joint_velocities,
+            feet,
+            torso_position,
+            torso_velocity,
+            qp.stance,
+            status,
+        )
+
+    # ---- what the inverse dynamics tracks ----
+
+    def prediction(self, time_s: float) -> Targets:
+        """The solution's state and input at ``time_s`` [s], as targets for the inverse dynamics."""
+        sol = self.solution
+        if sol is None:
+            raise ControllerError("the MPC has no solution yet")
+        s = float(np.clip((time_s - sol.t0) / sol.dt, 0.0, sol.intervals - 1e-9))
+        i = int(s)
+        a = s - i
+        st = sol.states
+
+        def lerp(values: np.ndarray) -> np.ndarray:
+            return (1 - a) * values[i] + a * values[i + 1]
+
+        rotation = _interpolate_rotations(st.rotation, np.array([i]), np.array([a]))[0]
+        quaternion = pin.Quaternion(rotation).coeffs()
+        contact = self.motion_reference.at(time_s).contact
+        j = min(i + 1, sol.intervals - 1)
+        joint_velocities = (1 - a) * sol.joint_velocities[i] + a * sol.joint_velocities[j]
+        return Targets(
+            base_position=lerp(sol.torso_position),
+            base_quaternion_xyzw=np.array(quaternion),
+            base_linear_velocity=lerp(sol.torso_velocity),
+            base_angular_velocity=lerp(st.angular_velocity),
+            base_linear_acceleration=(st.com_velocity[i + 1] - st.com_velocity[i]) / sol.dt,
+            base_angular_acceleration=(st.angular_velocity[i + 1] - st.angular_velocity[i]) / sol.dt,
+            joint_positions=lerp(st.joint_positions),
+            joint_velocities=joint_velocities,
+            foot_positions=lerp(sol.feet_world),
+            foot_velocities=(sol.feet_world[i + 1] - sol.feet_world[i]) / sol.dt,
+            foot_accelerations=np.zeros((4, 3)),
+            contact=contact,
+            contact_forces=sol.forces[i],
+        )

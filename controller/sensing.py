@@ -1,0 +1,108 @@
+"""What the controller measures: the simulated state, late (``latency``) and noisy (``sensor_noise``).
+
+The simulator owns one :class:`Sensor` built from the scenario's disturbances. It keeps the true states
+the simulator reached (one per :meth:`Sensor.record`, i.e. per control tick) and answers with the newest
+one that is at least ``delay`` old, then adds zero-mean Gaussian noise drawn from its own seeded
+generator. The returned state keeps the time at which it was true, so a controller that knows its clock
+can tell how old it is (the MPC starts its horizon there).
+
+With several ``latency`` disturbances the delays add; with several ``sensor_noise`` disturbances the
+variances add and the first one's seed is used.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from scenarios.disturbances import Latency, SensorNoise
+
+if TYPE_CHECKING:
+    from controller.simulator import SimState
+
+_TIME_EPS = 1e-9
+
+
+class Sensor:
+    """The simulated state estimator: delay and noise on the true state.
+
+    Attributes:
+        delay_s: How old a measured state is [s].
+        noise: The summed noise standard deviations, or ``None`` for none.
+    """
+
+    def __init__(self, disturbances: tuple = ()) -> None:
+        """Creates the sensor from a scenario's disturbances (other kinds are ignored).
+
+        Args:
+            disturbances: The scenario's disturbances.
+        """
+        self.delay_s = float(sum(d.delay for d in disturbances if isinstance(d, Latency)))
+        noises = [d for d in disturbances if isinstance(d, SensorNoise)]
+        if noises:
+            names = (
+                "base_position_std",
+                "base_orientation_std",
+                "base_linear_velocity_std",
+                "base_angular_velocity_std",
+                "joint_position_std",
+                "joint_velocity_std",
+            )
+            self.noise: dict[str, float] | None = {
+                name: math.sqrt(sum(getattr(d, name) ** 2 for d in noises)) for name in names
+            }
+            self._seed = noises[0].seed
+        else:
+            self.noise, self._seed = None, 0
+        self._history: deque[SimState] = deque()
+        self._rng = np.random.default_rng(self._seed)
+
+    def reset(self, state: SimState) -> None:
+        """Forgets the history and restarts the noise generator; ``state`` is the first true state."""
+        self._history.clear()
+        self._history.append(state)
+        self._rng = np.random.default_rng(self._seed)
+
+    def record(self, state: SimState) -> None:
+        """Keeps a true state (call once per control tick, in time order)."""
+        self._history.append(state)
+        # Drop what no future measurement can return (keep the newest state older than the delay).
+        while len(self._history) > 1 and self._history[1].time <= state.time - self.delay_s + _TIME_EPS:
+            self._history.popleft()
+
+    def measure(self) -> SimState:
+        """The measured state: the newest recorded state at least ``delay_s`` old, with noise.
+
+        Raises:
+            ValueError: When nothing was recorded (call :meth:`reset` first).
+        """
+        if not self._history:
+            raise ValueError("Sensor.measure: no state recorded; reset the simulator first")
+        now = self._history[-1].time
+        state = self._history[0]
+        for candidate in self._history:
+            if candidate.time <= now - self.delay_s + _TIME_EPS:
+                state = candidate
+            else:
+                break
+        if self.noise is None:
+            return state
+        return self._noisy(state)
+
+    def _noisy(self, state: SimState) -> SimState:
+        n, rng = self.noise, self._rng
+        q, v = state.q.copy(), state.v.copy()
+        rotation = pin.Quaternion(q[3:7]).normalized().toRotationMatrix()
+        q[0:3] += rng.normal(0.0, n["base_position_std"], 3)
+        noisy_rotation = rotation @ pin.exp3(rng.normal(0.0, n["base_orientation_std"], 3))
+        q[3:7] = pin.Quaternion(noisy_rotation).coeffs()
+        # Pinocchio's base velocities are in the base frame; the noise is specified in the world frame.
+        v[0:3] += rotation.T @ rng.normal(0.0, n["base_linear_velocity_std"], 3)
+        v[3:6] += rotation.T @ rng.normal(0.0, n["base_angular_velocity_std"], 3)
+        q[7:] += rng.normal(0.0, n["joint_position_std"], 12)
+        v[6:] += rng.normal(0.0, n["joint_velocity_std"], 12)
+        return type(state)(time=state.time, q=q, v=v)

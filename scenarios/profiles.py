@@ -1,0 +1,350 @@
+"""Disturbance profiles: named sets of disturbances that can be applied to any scenario.
+
+A profile suite is a TOML file (``cairn.disturbances/1``, e.g. the packaged ``disturbances.toml``)::
+
+    format = "cairn.disturbances/1"
+    description = "..."
+
+    [[profiles]]
+    name = "push_lateral_medium"
+    description = "a 150 N shove from either side for 0.3 s, some time during the motion"
+    [[profiles.disturbances]]
+    kind = "push"
+    at = { fraction = [0.15, 0.85] }
+    duration = 0.3
+    force = [0.0, { choice = [-150.0, 150.0] }, 0.0]
+
+Each ``[[profiles.disturbances]]`` table is a disturbance of the scenario format (``scenarios.disturbances``)
+whose values may also be drawn, per run, from a seeded generator:
+
+* ``{ uniform = [lo, hi] }``: a number drawn uniformly in ``[lo, hi]``;
+* ``{ choice = [a, b, ...] }``: one of the values;
+* ``{ fraction = [lo, hi] }`` (``at`` only): a time drawn uniformly in ``[lo, hi]`` times the motion's
+  duration [s];
+* ``{ horizontal = [lo, hi] }`` (a 3-vector field): a horizontal vector of random heading and a length drawn
+  uniformly in ``[lo, hi]``;
+* ``box = "stone"`` (``box_offset`` only): a steppable box, drawn among those not under the scenario's start
+  or goal;
+* a ``sensor_noise`` without ``seed`` takes the run's seed.
+
+:func:`resolve_profile` draws them with ``numpy.random.default_rng([seed, crc32(profile name)])``: the same
+profile, scenario, seed and duration give the same disturbances.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+import zlib
+from dataclasses import dataclass, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scenarios.disturbances import DISTURBANCE_KINDS, BoxOffset, Disturbance, SensorNoise
+from scenarios.errors import FieldError, ScenarioError
+from scenarios.model import NAME_PATTERN, Scenario
+
+SUITE_FORMAT = "cairn.disturbances/1"
+PACKAGED_SUITE = "disturbances.toml"
+_SPEC_KEYS = ("uniform", "choice", "fraction", "horizontal")
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A named set of disturbance templates (values or draws, see the module docstring).
+
+    Attributes:
+        name: The profile's name (``[a-z0-9_-]+``).
+        description: What a real robot meets that this profile stands for.
+        disturbances: The templates: each a ``{"kind": ..., field: value or draw}`` mapping.
+    """
+
+    name: str
+    description: str
+    disturbances: tuple[dict[str, Any], ...]
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not NAME_PATTERN.fullmatch(self.name):
+            raise FieldError(f"bad name {self.name!r}", key="name", expected="a name matching [a-z0-9_-]+")
+
+
+@dataclass(frozen=True)
+class ProfileSuite:
+    """Profiles by name, in file order.
+
+    Attributes:
+        description: The suite's description.
+        profiles: The profiles.
+        source: The file it came from.
+    """
+
+    description: str
+    profiles: tuple[Profile, ...]
+    source: str = "<string>"
+
+    def __post_init__(self) -> None:
+        names = [p.name for p in self.profiles]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise ScenarioError(
+                f"duplicate profile names: {', '.join(duplicates)}", source=self.source, key="profiles"
+            )
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The profile names in file order."""
+        return tuple(p.name for p in self.profiles)
+
+    def get(self, name: str) -> Profile:
+        """The profile called ``name``.
+
+        Raises:
+            ScenarioError: For an unknown name, listing the known ones.
+        """
+        for profile in self.profiles:
+            if profile.name == name:
+                return profile
+        raise ScenarioError(
+            f"no profile {name!r}",
+            source=self.source,
+            key="profiles",
+            expected="one of " + ", ".join(self.names),
+        )
+
+    def select(self, names: list[str] | None) -> tuple[Profile, ...]:
+        """The named profiles (all when ``names`` is ``None``), in the order given."""
+        return self.profiles if names is None else tuple(self.get(n) for n in names)
+
+
+def packaged_suite_path() -> Path:
+    """The path of the packaged ``disturbances.toml``."""
+    return Path(str(resources.files("scenarios") / PACKAGED_SUITE))
+
+
+def load_suite(path: str | Path | None = None) -> ProfileSuite:
+    """Reads and checks a profile suite (the packaged one when ``path`` is ``None``).
+
+    Raises:
+        ScenarioError: For a missing or unreadable file, bad TOML, an unknown key or kind, or a malformed
+            value or draw, naming the file and the key.
+    """
+    path = Path(path) if path is not None else packaged_suite_path()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ScenarioError(
+            f"cannot read the disturbance suite: {error.strerror}", source=str(path)
+        ) from error
+    return parse_suite(text, str(path))
+
+
+def parse_suite(text: str, source: str = "<string>") -> ProfileSuite:
+    """Parses a profile suite from TOML text (see the module docstring).
+
+    Raises:
+        ScenarioError: As :func:`load_suite`.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(f"not valid TOML: {error}", source=source) from error
+    _only(data, {"format", "description", "profiles"}, "", source)
+    if data.get("format") != SUITE_FORMAT:
+        raise ScenarioError(
+            f"format is {data.get('format')!r}", source=source, key="format", expected=repr(SUITE_FORMAT)
+        )
+    profiles_data = data.get("profiles")
+    if not isinstance(profiles_data, list) or not profiles_data:
+        raise ScenarioError("no profiles", source=source, key="profiles", expected="one or more [[profiles]]")
+    profiles = []
+    for p, entry in enumerate(profiles_data):
+        key = f"profiles[{p}]"
+        if not isinstance(entry, dict):
+            raise ScenarioError("not a table", source=source, key=key, expected="a [[profiles]] table")
+        _only(entry, {"name", "description", "disturbances"}, key, source)
+        templates = entry.get("disturbances", [])
+        if not isinstance(templates, list) or not all(isinstance(t, dict) for t in templates):
+            raise ScenarioError(
+                "not a list of tables",
+                source=source,
+                key=f"{key}.disturbances",
+                expected="[[profiles.disturbances]]",
+            )
+        for d, template in enumerate(templates):
+            _check_template(template, f"{key}.disturbances[{d}]", source)
+        description = entry.get("description", "")
+        if not isinstance(description, str):
+            raise ScenarioError("not a string", source=source, key=f"{key}.description", expected="a string")
+        try:
+            profiles.append(Profile(entry.get("name"), description, tuple(templates)))
+        except FieldError as error:
+            raise error.rekeyed(source, key) from error
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError("not a string", source=source, key="description", expected="a string")
+    return ProfileSuite(description, tuple(profiles), source)
+
+
+def _only(table: dict, allowed: set[str], key: str, source: str) -> None:
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        where = f"{key}.{unknown[0]}" if key else unknown[0]
+        raise ScenarioError(
+            f"unknown key {unknown[0]!r}",
+            source=source,
+            key=where,
+            expected="one of " + ", ".join(sorted(allowed)),
+        )
+
+
+def _check_template(template: dict, key: str, source: str) -> None:
+    kind = template.get("kind")
+    cls = DISTURBANCE_KINDS.get(kind) if isinstance(kind, str) else None
+    if cls is None:
+        raise ScenarioError(
+            f"unknown disturbance kind {kind!r}",
+            source=source,
+            key=f"{key}.kind",
+            expected="one of " + ", ".join(DISTURBANCE_KINDS),
+        )
+    names = {f.name for f in fields(cls)}
+    _only(template, names | {"kind"}, key, source)
+    for name, value in template.items():
+        if name != "kind":
+            _check_value(value, name, f"{key}.{name}", source, kind)
+
+
+def _check_value(value: Any, name: str, key: str, source: str, kind: str) -> None:
+    if isinstance(value, dict):
+        if len(value) != 1 or next(iter(value)) not in _SPEC_KEYS:
+            raise ScenarioError(
+                f"bad draw {value!r}",
+                source=source,
+                key=key,
+                expected="{ " + " | ".join(f"{k} = [...]" for k in _SPEC_KEYS) + " }",
+            )
+        spec, args = next(iter(value.items()))
+        if not isinstance(args, list) or not args:
+            raise ScenarioError(f"{spec} needs a list", source=source, key=key, expected=f"{spec} = [...]")
+        if spec in ("uniform", "fraction", "horizontal") and (
+            len(args) != 2 or not all(_is_number(a) for a in args) or args[0] > args[1]
+        ):
+            raise ScenarioError(
+                f"bad {spec} range {args!r}",
+                source=source,
+                key=key,
+                expected=f"{spec} = [lo, hi] with lo <= hi",
+            )
+        if spec == "fraction" and (name != "at" or not 0.0 <= args[0] <= args[1] <= 1.0):
+            raise ScenarioError(
+                "a fraction is only for `at`, within [0, 1]",
+                source=source,
+                key=key,
+                expected="at = { fraction = [lo, hi] }",
+            )
+        if spec == "horizontal" and name not in ("offset", "force"):
+            raise ScenarioError(
+                f"horizontal draws a vector; {name!r} is not one",
+                source=source,
+                key=key,
+                expected="offset or force",
+            )
+        if spec == "choice":
+            for i, item in enumerate(args):
+                _check_value(item, name, f"{key}.choice[{i}]", source, kind)
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            if isinstance(item, dict) and next(iter(item), None) == "horizontal":
+                raise ScenarioError("a horizontal draw is a whole vector", source=source, key=f"{key}[{i}]")
+            _check_value(item, name, f"{key}[{i}]", source, kind)
+    elif isinstance(value, str):
+        if not (name == "box" and kind == BoxOffset.kind and value == "stone"):
+            raise ScenarioError(
+                f"got the string {value!r}", source=source, key=key, expected='a number (or box = "stone")'
+            )
+    elif not _is_number(value):
+        raise ScenarioError(f"got {value!r}", source=source, key=key, expected="a number, a vector or a draw")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def resolve_profile(
+    profile: Profile, scenario: Scenario, seed: int, duration_s: float
+) -> tuple[Disturbance, ...]:
+    """Draws a profile's disturbances for one run.
+
+    Args:
+        profile: The profile.
+        scenario: The scenario it is applied to (its boxes, start and goal).
+        seed: The run's seed, >= 0.
+        duration_s: The motion's duration [s] (for ``fraction`` times).
+
+    Returns:
+        The disturbances (to add to the scenario's own).
+
+    Raises:
+        ScenarioError: When a drawn value is invalid for its disturbance, or there is no stone to move.
+    """
+    rng = np.random.default_rng([int(seed), zlib.crc32(profile.name.encode())])
+    out: list[Disturbance] = []
+    for index, template in enumerate(profile.disturbances):
+        kind = template["kind"]
+        cls = DISTURBANCE_KINDS[kind]
+        values = {
+            name: _draw(value, name, rng, scenario, duration_s)
+            for name, value in template.items()
+            if name != "kind"
+        }
+        if cls is SensorNoise and "seed" not in values:
+            values["seed"] = int(seed)
+        try:
+            out.append(cls(**values))
+        except FieldError as error:
+            raise error.rekeyed(f"profile {profile.name}", f"disturbances[{index}]") from error
+    return tuple(out)
+
+
+def _draw(value: Any, name: str, rng: np.random.Generator, scenario: Scenario, duration_s: float) -> Any:
+    if isinstance(value, dict):
+        spec, args = next(iter(value.items()))
+        if spec == "uniform":
+            return float(rng.uniform(args[0], args[1]))
+        if spec == "fraction":
+            return float(rng.uniform(args[0], args[1]) * duration_s)
+        if spec == "horizontal":
+            heading = rng.uniform(-math.pi, math.pi)
+            length = rng.uniform(args[0], args[1])
+            return (float(length * math.cos(heading)), float(length * math.sin(heading)), 0.0)
+        return _draw(args[int(rng.integers(len(args)))], name, rng, scenario, duration_s)
+    if isinstance(value, list):
+        return tuple(_draw(item, name, rng, scenario, duration_s) for item in value)
+    if isinstance(value, str):  # box = "stone"
+        stones = [
+            index
+            for index, box in scenario.terrain.steppable_boxes()
+            if not box.contains_xy(np.asarray(scenario.start.position[:2]))
+            and not box.contains_xy(np.asarray(scenario.goal.base.position[:2]))
+        ]
+        if not stones:
+            raise ScenarioError(
+                f"scenario {scenario.name!r} has no steppable box away from its start and goal to misplace",
+                key="box",
+            )
+        return int(stones[int(rng.integers(len(stones)))])
+    return value
+
+
+def apply_profile(scenario: Scenario, profile: Profile, seed: int, duration_s: float) -> Scenario:
+    """The scenario with a profile's drawn disturbances added to its own."""
+    import dataclasses
+
+    drawn = resolve_profile(profile, scenario, seed, duration_s)
+    try:
+        return dataclasses.replace(scenario, disturbances=(*scenario.disturbances, *drawn))
+    except FieldError as error:
+        raise error.rekeyed(f"profile {profile.name}", "disturbances") from error
