@@ -85,9 +85,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--viewer", action="store_true", help="show MuJoCo's interactive viewer (needs a display)"
     )
     parser.set_defaults(func=run_command)
-    from controller import demo
+    from controller import batch_cli, demo
 
     demo.register(subparsers)
+    batch_cli.register(subparsers)
 
 
 def _fetch(args: argparse.Namespace) -> Motion:

@@ -8,7 +8,8 @@ import sys
 import threading
 
 from library.cli import endpoint
-from library.service import DEFAULT_LISTEN, PlanService, ServiceConfig, default_planner_backend
+from library.planning import default_planner_backend
+from library.service import DEFAULT_LISTEN, PlanService, ServiceConfig
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -23,7 +23,6 @@ are answered ``busy``). The session is opened in :meth:`PlanService.start`, in t
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import math
 import queue
@@ -33,12 +32,12 @@ import time
 import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from importlib.metadata import entry_points
 from typing import Any
 
 import zenoh
 
 from library.errors import MotionNotFoundError, ReferenceFormatError, ServiceError
+from library.planning import plan_or_fetch
 from library.store import Library, check_name, format_reference
 from scenarios.errors import CairnError, InputError
 from scenarios.reader import packaged_scenario_path, parse_scenario
@@ -143,20 +142,6 @@ def zenoh_config(
 
 def _parameters(query: zenoh.Query) -> dict[str, str]:
     return {str(key): str(value) for key, value in query.parameters}
-
-
-def plan_key(scenario_sha256: str, settings: dict[str, Any]) -> str:
-    """The cache key of a plan: the scenario's content and the effective settings, seed included."""
-    text = json.dumps({"scenario_sha256": scenario_sha256, "settings": settings}, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def default_planner_backend() -> Any:
-    """The planning backend from the ``cairn.planner`` entry points, or ``None`` when none is installed."""
-    for entry in entry_points(group="cairn.planner"):
-        if entry.name == "default":
-            return entry.load()()
-    return None
 
 
 @dataclass
@@ -380,21 +365,16 @@ class PlanService:
                 check_name(name)
             except ReferenceFormatError as error:
                 raise RequestError("bad_selector", str(error)) from error
+        began = time.perf_counter()
         try:
-            settings = self.backend.settings(scenario, overrides)
+            entry, cached = plan_or_fetch(self.library, self.backend, scenario, text, overrides, name)
         except InputError as error:
             raise RequestError("bad_selector", str(error)) from error
-        key = plan_key(scenario.content_sha256, settings)
-        cached = self.library.find_by_plan_key(key)
-        if cached is not None and (name is None or cached.name == name):
-            self.log(f"plan {scenario.name}: answered from the library ({cached.reference})")
-            return cached.motion_json
-        began = time.perf_counter()
-        motion = self.backend.plan(scenario, settings, name=name)
-        entry = self.library.store(motion, scenario, name=name, plan_key=key, scenario_text=text)
-        self.log(
-            f"plan {scenario.name}: planned in {time.perf_counter() - began:.2f} s, stored {entry.reference}"
-        )
+        if cached:
+            self.log(f"plan {scenario.name}: answered from the library ({entry.reference})")
+        else:
+            took = time.perf_counter() - began
+            self.log(f"plan {scenario.name}: planned in {took:.2f} s, stored {entry.reference}")
         return entry.motion_json
 
     def _request_scenario(self, query: zenoh.Query, parameters: dict[str, str]):

@@ -11,7 +11,7 @@ from rich.table import Table
 
 from library.cli import endpoint, output_file, positive_seconds
 from library.motion import Motion, save_motion
-from library.service import plan_key
+from library.planning import plan_key
 from library.store import Library, check_name
 from planner.pipeline import STAGES, PlanResult, effective_settings, plan
 from planner.settings import PLANNERS
