@@ -24,7 +24,7 @@ from controller.run import CONTROLLERS
 from library.cli import positive_seconds
 from library.planning import default_planner_backend, plan_or_fetch
 from library.store import Library
-from scenarios.profiles import load_suite
+from scenarios.profiles import Profile, ProfileSuite, load_suite
 from scenarios.reader import packaged_scenario_names, packaged_scenario_path
 
 DEFAULT_WALL_LIMIT_S = 900.0
@@ -147,8 +147,6 @@ def batch_command(args: argparse.Namespace) -> int:
     Returns:
         0 when the grid ran (bad input raises and maps to exit code 2).
     """
-    from scenarios.reader import parse_scenario
-
     console = Console(highlight=False, stderr=True)
     suite = load_suite(args.disturbances)
     profiles = suite.select(args.profiles)
@@ -164,6 +162,29 @@ def batch_command(args: argparse.Namespace) -> int:
     except OSError as error:
         raise ControllerInputError(f"cannot create the output folder {out}: {error.strerror}") from error
 
+    # Reach the workers first: a wrong --scheduler fails before anything is planned.
+    executor: Executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.jobs)
+    try:
+        return _plan_and_run(args, console, suite, profiles, scenarios, names, seeds, executor)
+    finally:
+        executor.close()
+
+
+def _plan_and_run(
+    args: argparse.Namespace,
+    console: Console,
+    suite: ProfileSuite,
+    profiles: tuple[Profile, ...],
+    scenarios: list[tuple[str, str]],
+    names: list[str],
+    seeds: list[int],
+    executor: Executor,
+) -> int:
+    """Takes or plans the motions, runs the grid and writes the outputs."""
+    from scenarios.reader import parse_scenario
+
+    out = args.out
+    runs_dir = out / "runs"
     # One motion per scenario and seed, from the library or planned once.
     motions = {}
     backend = default_planner_backend()
@@ -178,7 +199,6 @@ def batch_command(args: argparse.Namespace) -> int:
                 motions[(name, seed)] = (text, entry.reference, entry.motion_json)
 
     cells = grid_cells(motions, args.controllers, profiles, seeds, runs_dir, args.wall_limit)
-    executor: Executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.jobs)
     where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.jobs} local worker processes"
     console.print(f"{len(cells)} runs on {where}")
     began = time.perf_counter()
@@ -191,18 +211,15 @@ def batch_command(args: argparse.Namespace) -> int:
         console=console,
     )
     failed = 0
-    try:
-        with progress:
-            task = progress.add_task("batch", total=len(cells), failed=0)
+    with progress:
+        task = progress.add_task("batch", total=len(cells), failed=0)
 
-            def on_result(row) -> None:
-                nonlocal failed
-                failed += 0 if row["success"] else 1
-                progress.update(task, advance=1, failed=failed)
+        def on_result(row) -> None:
+            nonlocal failed
+            failed += 0 if row["success"] else 1
+            progress.update(task, advance=1, failed=failed)
 
-            rows = run_grid(cells, executor, on_result)
-    finally:
-        executor.close()
+        rows = run_grid(cells, executor, on_result)
     settings = batch_settings(
         scenarios=names,
         controllers=args.controllers,

@@ -8,9 +8,11 @@ dynamics then tracks the solution at the current time: the state and input the M
 (torso pose and twist, joints, feet, forces), interpolated between knots, so the time between the
 measurement and now is bridged by the prediction.
 
-When OSQP does not solve a QP (infeasible or out of iterations) the previous solution is kept and the
-failure is counted (``MpcStats.failed``); a run fails as ``controller_error`` only when there has never
-been a solution.
+OSQP has a real-time budget of ``osqp_max_iter`` iterations; when it runs out on an iterate whose
+primal residual is at most ``ITERATE_MAX_RESIDUAL`` that iterate is used. When OSQP does not solve a QP
+(infeasible, or out of iterations far from feasible) the previous solution is kept and the failure is
+counted (``MpcStats.failed``); a run fails as ``controller_error`` only when there has never been a
+solution.
 """
 
 from __future__ import annotations
@@ -41,6 +43,10 @@ from controller.reference import MotionReference
 from controller.simulator import SimState
 from library.robot import RobotModel
 from scenarios.terrain import Terrain
+
+ITERATE_MAX_RESIDUAL = 1e-2
+"""The largest primal residual of an iterate used when OSQP ran out of iterations (rows are in m, rad,
+m/s, rad/s and body weights)."""
 
 
 @dataclass(frozen=True)
@@ -237,11 +243,15 @@ class MpcController:
         stats.osqp_iterations.append(int(result.info.iter))
         ok = (
             result.x is not None
-            and np.all(np.isfinite(result.x))
-            and status.lower()
-            in (
-                "solved",
-                "solved inaccurate",
+            and bool(np.all(np.isfinite(result.x)))
+            and (
+                status.lower() in ("solved", "solved inaccurate")
+                # The real-time budget ran out on a nearly feasible iterate: use it, the next iteration
+                # continues from it.
+                or (
+                    status.lower() == "maximum iterations reached"
+                    and result.info.prim_res <= ITERATE_MAX_RESIDUAL
+                )
             )
         )
         if not ok:
@@ -249,7 +259,7 @@ class MpcController:
             stats.last_failure = status
             stats.iteration_s.append(time.perf_counter() - began)
             return None
-        solution = self._read(qp, result.x, status)
+        solution = self._read(qp, qp.scale * result.x, status)
         self.solution = solution
         if self._keep_every is not None and solution.t0 >= self._next_keep - 1e-9:
             self.kept.append(solution)
@@ -274,7 +284,7 @@ class MpcController:
                 eps_rel=s.osqp_eps,
                 max_iter=s.osqp_max_iter,
                 polishing=False,
-                check_termination=10,
+                check_termination=5,
                 # The duality-gap test of OSQP 1.x stalls these problems long after the residuals meet
                 # the tolerances; terminate on the residuals as OSQP 0.6 did.
                 check_dualgap=False,
@@ -290,9 +300,10 @@ class MpcController:
     def _read(self, qp: MpcQP, z: np.ndarray, status: str) -> MpcSolution:
         horizon, lin = qp.horizon, qp.linearization
         n = len(horizon.nominal) - 1
-        dx = z[: (n + 1) * NX].reshape(n + 1, NX)
-        du = z[(n + 1) * NX :].reshape(n, NU)
-        states = retract(horizon.nominal, dx)
+        dx = np.zeros((n + 1, NX))
+        dx[1:] = z[: n * NX].reshape(n, NX)
+        du = z[n * NX :].reshape(n, NU)
+        states = retract(qp.nominal, dx)
         forces = horizon.nominal_forces + du[:, :12].reshape(n, 4, 3)
         joint_velocities = horizon.nominal_joint_velocities + du[:, 12:]
         feet = lin.feet_world + dx[:, None, 0:3]

@@ -2,12 +2,12 @@
 
 One real-time iteration: the kinodynamic model (:mod:`controller.kinodynamics`) is linearized about a
 trajectory ``x_bar, u_bar`` (the previous solution shifted to now, or the offline motion) and the QP is
-posed in the deviations ``z = [dx_0 .. dx_N, du_0 .. du_{N-1}]``::
+posed in the deviations ``z = [dx_1 .. dx_N, du_0 .. du_{N-1}]`` (knot 0 is linearized at the measured
+state, so ``dx_0 = 0``)::
 
     min  sum_k |x_k - x_ref,k|^2_Q + |r_i,k - r_ref,i,k|^2_{W_foot} (swing feet)
              + |f_k - f_static,k|^2_{W_f} + |q_dot_k - q_dot_ref,k|^2_{W_qd}
-    s.t. dx_0 = x_measured - x_bar_0
-         dx_k+1 = A_k dx_k + B_k du_k + (step(x_bar_k, u_bar_k) - x_bar_k+1)
+    s.t. dx_k+1 = A_k dx_k + B_k du_k + (step(x_bar_k, u_bar_k) - x_bar_k+1)
          stance feet (the motion's contact schedule): friction pyramid, f_min <= f_z <= f_max,
              no foot velocity  c_dot + omega x l_i + R J_i q_dot_i = 0
          swing feet: f = 0, foot height >= terrain height under the planned foot
@@ -29,6 +29,7 @@ from scipy import sparse
 
 from controller.kinodynamics import (
     CD,
+    GRAVITY_WORLD,
     NU,
     NX,
     OM,
@@ -47,6 +48,8 @@ from controller.kinodynamics import (
 )
 from controller.mpc_reference import MpcReference
 from scenarios.terrain import Terrain
+
+GRAVITY = -float(GRAVITY_WORLD[2])
 
 
 @dataclass(frozen=True)
@@ -78,14 +81,14 @@ class MpcSettings:
     horizon_s: float = 1.0
     intervals: int = 20
     rate_hz: float = 50.0
-    w_position: float = 1e4
-    w_orientation: float = 2.5e3
-    w_linear_velocity: float = 50.0
-    w_angular_velocity: float = 10.0
+    w_position: float = 2e3
+    w_orientation: float = 1e3
+    w_linear_velocity: float = 500.0
+    w_angular_velocity: float = 100.0
     w_joints: float = 100.0
-    w_foot: float = 1e4
+    w_foot: float = 2e3
     w_force: float = 1e-3
-    w_joint_velocity: float = 0.1
+    w_joint_velocity: float = 10.0
     terminal_factor: float = 5.0
     friction: float = 0.6
     f_min: float = 5.0
@@ -147,7 +150,9 @@ class Horizon:
 
 @dataclass(frozen=True)
 class MpcQP:
-    """``min 1/2 z'Pz + q'z  s.t.  lower <= A z <= upper`` (P upper triangular, CSC, fixed pattern).
+    """``min 1/2 y'Py + q'y  s.t.  lower <= A y <= upper``, with ``z = scale * y``.
+
+    ``P`` is upper triangular; both matrices are CSC with a pattern fixed by the layout.
 
     Attributes:
         P: (n, n) sparse, upper triangle.
@@ -158,7 +163,10 @@ class MpcQP:
         rows: Named row ranges of ``A`` (``"dynamics"``, ``"friction"``, ``"stance_velocity"``, ...).
         linearization: The model at the nominal knots (for reading the solution back).
         horizon: What the QP was built about.
+        nominal: The linearization states (the horizon's, with knot 0 the measured state).
         stance: Per stage and foot, the contact schedule (N, 4).
+        scale: The variables' scaling: the QP's solution times ``scale`` is ``z`` (forces are solved for in
+            units of the robot's weight).
     """
 
     P: sparse.csc_matrix
@@ -169,7 +177,9 @@ class MpcQP:
     rows: dict[str, slice]
     linearization: Linearization
     horizon: Horizon
+    nominal: KnotStates
     stance: np.ndarray
+    scale: np.ndarray
 
     def __post_init__(self) -> None:
         n = self.P.shape[0]
@@ -180,13 +190,21 @@ class MpcQP:
 
 
 def x_index(k: int | np.ndarray, n: int) -> np.ndarray:
-    """Columns of ``dx_k`` in ``z``."""
-    return np.asarray(k)[..., None] * NX + np.arange(NX)
+    """Columns of ``dx_k`` in ``z``; ``-1`` for knot 0, which is not a variable (``dx_0 = 0``)."""
+    k = np.asarray(k)[..., None]
+    return np.where(k >= 1, (k - 1) * NX + np.arange(NX), -1)
 
 
 def u_index(k: int | np.ndarray, n: int) -> np.ndarray:
     """Columns of ``du_k`` in ``z``."""
-    return (n + 1) * NX + np.asarray(k)[..., None] * NU + np.arange(NU)
+    return n * NX + np.asarray(k)[..., None] * NU + np.arange(NU)
+
+
+def _add(vector: np.ndarray, columns: np.ndarray, values: np.ndarray) -> None:
+    """``vector[columns] += values`` over the columns that are variables (>= 0), duplicates summed."""
+    columns, values = np.ravel(columns), np.ravel(np.broadcast_to(values, np.shape(columns)))
+    keep = columns >= 0
+    np.add.at(vector, columns[keep], values[keep])
 
 
 class _Triplets:
@@ -220,9 +238,10 @@ class _Triplets:
         """
         rows, cols = np.concatenate(self.rows), np.concatenate(self.cols)
         values = np.concatenate(self.values)
+        keep = (rows >= 0) & (cols >= 0)  # knot 0's state is not a variable
         if upper_triangle:
-            keep = rows <= cols
-            rows, cols, values = rows[keep], cols[keep], values[keep]
+            keep &= rows <= cols
+        rows, cols, values = rows[keep], cols[keep], values[keep]
         keys, inverse, indptr = _pattern(rows.tobytes(), cols.tobytes(), shape)
         data = np.bincount(inverse, weights=values, minlength=len(keys))
         return sparse.csc_matrix((data, keys % shape[0], indptr), shape=shape)
@@ -277,10 +296,20 @@ def build_mpc_qp(
         The QP in the deviations from the linearization trajectory.
     """
     n, dt = len(horizon.nominal) - 1, horizon.dt
+    # Knot 0 is linearized at the measured state itself, so dx_0 = 0 is not a variable; the mismatch with
+    # the shifted solution goes into the first interval's dynamics residual.
     nominal = horizon.nominal
+    measured = horizon.measured
+    nominal = KnotStates(
+        np.concatenate([measured.com, nominal.com[1:]]),
+        np.concatenate([measured.rotation, nominal.rotation[1:]]),
+        np.concatenate([measured.com_velocity, nominal.com_velocity[1:]]),
+        np.concatenate([measured.angular_velocity, nominal.angular_velocity[1:]]),
+        np.concatenate([measured.joint_positions, nominal.joint_positions[1:]]),
+    )
     knots = np.arange(n + 1)
     stages = np.arange(n)
-    n_z = (n + 1) * NX + n * NU
+    n_z = n * NX + n * NU
     grid = horizon.grid
     contact = reference.contact[grid]  # (N + 1, 4), at the knot times
     stance = contact[:-1]  # stage k spans [t_k, t_k+1]: the schedule at its start
@@ -314,7 +343,7 @@ def build_mpc_qp(
     target = difference(reference.states.take(grid), nominal)  # x_ref - x_bar
     cols_x = x_index(knots, n)
     cost.diagonal(cols_x, cols_x, state_weights)
-    q_vec[cols_x.ravel()] -= (state_weights * target).ravel()
+    _add(q_vec, cols_x, -state_weights * target)
 
     # Foot positions of swing feet: r = r_bar + M dx, M over (c, theta, q_leg).
     swing_knots = ~contact
@@ -329,7 +358,7 @@ def build_mpc_qp(
         cols = np.concatenate([cols_x[:, C], cols_x[:, TH], cols_x[:, 12 + joints]], axis=1)  # (N + 1, 9)
         cost.block(cols, cols, w[:, None, None] * np.einsum("kai,kaj->kij", m, m))
         q_vec_block = -w[:, None] * np.einsum("kai,ka->ki", m, feet_target[:, i])
-        np.add.at(q_vec, cols.ravel(), q_vec_block.ravel())
+        _add(q_vec, cols, q_vec_block)
 
     # Inputs: forces toward the static distribution, joint velocities toward the motion's.
     cols_u = u_index(stages, n)
@@ -340,7 +369,7 @@ def build_mpc_qp(
     input_target = np.zeros((n, NU))
     input_target[:, 0:12] = (reference.forces[grid[:-1]] - horizon.nominal_forces).reshape(n, 12)
     input_target[:, QD] = reference.joint_velocities[grid[:-1]] - horizon.nominal_joint_velocities
-    q_vec[cols_u.ravel()] -= (input_weights * input_target).ravel()
+    _add(q_vec, cols_u, -input_weights * input_target)
     cost.diagonal(np.arange(n_z)[None], np.arange(n_z)[None], np.full((1, n_z), 1e-6))  # strictly convex
     P = cost.csc((n_z, n_z), upper_triangle=True)
 
@@ -357,13 +386,6 @@ def build_mpc_qp(
         rows[name] = slice(row, row + count * width)
         row += count * width
         return index
-
-    # Initial state.
-    r = rows_of("initial", 1, NX)
-    cons.diagonal(r, x_index(np.array([0]), n), np.ones((1, NX)))
-    initial = difference(horizon.measured, nominal.take(slice(0, 1)))[0]
-    lower.append(initial)
-    upper.append(initial)
 
     # Dynamics: dx_k+1 - A_k dx_k - B_k du_k = residual_k.
     r = rows_of("dynamics", n, NX)
@@ -464,14 +486,32 @@ def build_mpc_qp(
     upper.append((robot.velocity_limit - horizon.nominal_joint_velocities).ravel())
 
     A_matrix = cons.csc((row, n_z))
+    # Forces in units of the robot's weight (variables and friction rows), so every row's residual is of
+    # order one and OSQP's relative tolerance does not let a position row be off by a force's size in N.
+    weight = body.mass * GRAVITY
+    scale = np.ones(n_z)
+    scale[cols_u[:, 0:12].ravel()] = weight
+    row_scale = np.ones(row)
+    row_scale[rows["friction"]] = 1.0 / weight
+    _scale(A_matrix, scale, row_scale)
+    _scale(P, scale, scale)
+    lower_all, upper_all = np.concatenate(lower) * row_scale, np.concatenate(upper) * row_scale
     return MpcQP(
         P,
-        q_vec,
+        q_vec * scale,
         A_matrix,
-        np.concatenate(lower),
-        np.concatenate(upper),
+        lower_all,
+        upper_all,
         rows,
         lin,
         horizon,
+        nominal,
         stance,
+        scale,
     )
+
+
+def _scale(matrix: sparse.csc_matrix, column_scale: np.ndarray, row_scale: np.ndarray) -> None:
+    """``diag(r) M diag(c)`` in place, keeping the stored pattern."""
+    columns = np.repeat(np.arange(matrix.shape[1]), np.diff(matrix.indptr))
+    matrix.data *= column_scale[columns] * row_scale[matrix.indices]

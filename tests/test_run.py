@@ -1,4 +1,4 @@
-"""The closed loop in MuJoCo: the tracking controller walks planned motions; failures are detected."""
+"""The closed loop in MuJoCo: the MPC and the tracking controller walk motions; failures are detected."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from library.errors import MotionMismatchError
 from library.motion import Motion, save_motion
 from library.service import free_loopback_port
 from planner.pipeline import effective_settings, plan
+from scenarios.disturbances import Push
 from scenarios.reader import parse_scenario
 from scenarios.writer import scenario_to_toml
 
@@ -46,7 +47,7 @@ def _standing(motion: Motion, seconds: float) -> Motion:
 
 
 def test_the_tracking_controller_walks_the_reference_scenario(reference_scenario, reference_motion):
-    report = run_motion(reference_scenario, reference_motion).report
+    report = run_motion(reference_scenario, reference_motion, "tracking").report
     assert report["success"], report["failure_detail"]
     assert report["tracking"]["base_position_rmse_m"] <= 0.03
     assert report["format"] == "cairn.run/1" and report["controller"] == "tracking"
@@ -147,12 +148,13 @@ def test_cli_writes_report_and_plot(tmp_path, flat_motion):
     assert (tmp_path / "r.png").stat().st_size > 10_000
 
 
-def test_the_tracking_controller_walks_the_step_up_and_down(robot):
+def test_both_controllers_walk_the_step_up_and_down(robot):
     scenario = parse_scenario((SCENARIOS / "step_up_down.toml").read_text(), source="step_up_down.toml")
     motion = plan(scenario, effective_settings(scenario)).motion
-    report = run_motion(scenario, motion).report
-    assert report["success"], report["failure_detail"]
-    assert report["tracking"]["base_position_rmse_m"] <= 0.03
+    for controller in ("tracking", "mpc"):
+        report = run_motion(scenario, motion, controller).report
+        assert report["success"], (controller, report["failure_detail"])
+        assert report["tracking"]["base_position_rmse_m"] <= 0.03
 
 
 def test_an_unmodelled_heavy_payload_makes_the_robot_fall(flat_scenario, flat_motion):
@@ -165,7 +167,9 @@ mass = 150.0
 offset = [0.0, 0.0, 0.1]
 """
     )
-    report = run_motion(parse_scenario(text, source="<heavy>"), _standing(flat_motion, 3.0)).report
+    report = run_motion(
+        parse_scenario(text, source="<heavy>"), _standing(flat_motion, 3.0), "tracking"
+    ).report
     assert report["failure"] == "fell", report
     assert report["disturbances"][0]["kind"] == "payload"
 
@@ -180,12 +184,41 @@ def test_viewer_without_a_display_exits_2(monkeypatch, capsys, tmp_path, flat_mo
 
 
 def test_a_run_over_its_wall_time_limit_is_a_timeout(flat_scenario, flat_motion):
-    report = run_motion(flat_scenario, flat_motion, wall_time_limit=0.5).report
+    report = run_motion(flat_scenario, flat_motion, "tracking", wall_time_limit=0.5).report
     assert report["failure"] == "timeout" and report["sim_time_s"] < flat_motion.duration
 
 
 def test_an_unsolvable_inverse_dynamics_is_a_controller_error(flat_scenario, flat_motion):
     from controller.inverse_dynamics import Gains
 
-    report = run_motion(flat_scenario, flat_motion, gains=Gains(f_min=2000.0, f_max=2100.0)).report
+    report = run_motion(
+        flat_scenario, flat_motion, "tracking", gains=Gains(f_min=2000.0, f_max=2100.0)
+    ).report
     assert report["failure"] == "controller_error" and "QP" in report["failure_detail"]
+
+
+def test_the_mpc_walks_the_reference_scenario_and_recovers_from_a_push(reference_scenario, reference_motion):
+    nominal = run_motion(reference_scenario, reference_motion, "mpc").report
+    assert nominal["success"], nominal["failure_detail"]
+    assert nominal["controller"] == "mpc"
+    assert nominal["tracking"]["base_position_rmse_m"] <= 0.02
+    mpc = nominal["timing"]["mpc"]
+    assert mpc["rate_hz"] == 50 and mpc["intervals"] >= 20 and mpc["horizon_s"] == 1.0
+    assert mpc["failed_solves"] == 0
+    pushed = dataclasses.replace(
+        reference_scenario, disturbances=(Push(at=12.0, duration=0.3, force=(0.0, 150.0, 0.0)),)
+    )
+    result = run_motion(pushed, reference_motion, "mpc")
+    report = result.report
+    assert report["success"], report["failure_detail"]
+    assert report["disturbances"] == [
+        {"kind": "push", "at": 12.0, "duration": 0.3, "force": [0.0, 150.0, 0.0]}
+    ]
+    # The push moved the torso sideways (it happened), and the MPC brought it back.
+    t = np.array(result.record.t)
+    lateral = (
+        np.array(result.record.base_position)[:, 1] - np.array(result.record.reference_base_position)[:, 1]
+    )
+    during = (t > 12.0) & (t < 13.0)
+    assert np.abs(lateral[during]).max() > 0.01
+    assert np.abs(lateral[t > 16.0]).max() < 0.02

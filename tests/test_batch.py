@@ -1,0 +1,166 @@
+"""The batch runner: a small grid writes every file, the same seeds give the same outcomes, locally and on a
+Dask cluster of two worker processes; bad input exits 2."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from library.cli import main
+from library.service import free_loopback_port
+
+from .conftest import scenario_text
+
+SHORT = scenario_text(
+    name="short_flat", goal="[0.4, 0, 0.5, 0]", ground="ground_height = 0.0\nground_steppable = true"
+)
+GRID = ["--profiles", "nominal,push_lateral_light", "--controllers", "mpc,tracking", "--seeds", "1"]
+OUTCOME = ("scenario", "controller", "profile", "seed", "motion", "success", "failure", "sim_time_s")
+
+
+@pytest.fixture
+def short_scenario(tmp_path):
+    path = tmp_path / "short_flat.toml"
+    path.write_text(SHORT)
+    return path
+
+
+def _outcomes(out: Path) -> list[tuple]:
+    with (out / "runs.csv").open() as handle:
+        return [tuple(row[c] for c in OUTCOME) for row in csv.DictReader(handle)]
+
+
+@pytest.mark.slow
+def test_a_small_grid_writes_every_file_and_repeats(short_scenario, tmp_path, capsys):
+    first, second = tmp_path / "first", tmp_path / "second"
+    assert main(["batch", str(short_scenario), *GRID, "--jobs", "2", "--out", str(first)]) == 0
+    assert "mpc: 2/2 runs succeeded" in capsys.readouterr().out
+    reports = sorted(p.name for p in (first / "runs").iterdir())
+    assert reports == [
+        f"short_flat__{c}__{p}__seed0.json"
+        for c in ("mpc", "tracking")
+        for p in ("nominal", "push_lateral_light")
+    ]
+    for name in reports:
+        report = json.loads((first / "runs" / name).read_text())
+        assert report["format"] == "cairn.run/1" and report["motions"] == ["short_flat@1"]
+        if "push_lateral_light" in name:
+            assert report["disturbances"][0]["kind"] == "push"
+    summary = (first / "summary.md").read_text()
+    assert "| nominal | 1/1 (100 %) | 1/1 (100 %) |" in summary and "## Failures" in summary
+    assert (first / "success.png").stat().st_size > 10_000
+    # Again, into another folder, with one worker: the motion now comes from the library.
+    assert main(["batch", str(short_scenario), *GRID, "--jobs", "1", "--out", str(second)]) == 0
+    assert _outcomes(first) == _outcomes(second) and len(_outcomes(first)) == 4
+
+
+@pytest.mark.slow
+def test_the_same_grid_runs_on_a_dask_cluster(short_scenario, tmp_path):
+    port = free_loopback_port()
+    env = {**os.environ, "MUJOCO_GL": "osmesa"}
+    scheduler = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "distributed.cli.dask_scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--no-dashboard",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+    )
+    workers = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "distributed.cli.dask_worker",
+            f"tcp://127.0.0.1:{port}",
+            "--nworkers",
+            "2",
+            "--nthreads",
+            "1",
+            "--no-dashboard",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+    )
+    try:
+        from distributed import Client
+
+        with Client(f"tcp://127.0.0.1:{port}", timeout=30) as client:
+            client.wait_for_workers(2, timeout=60)
+        local, remote = tmp_path / "local", tmp_path / "remote"
+        args = ["batch", str(short_scenario), *GRID, "--out"]
+        assert main([*args, str(remote), "--scheduler", f"tcp://127.0.0.1:{port}"]) == 0
+        assert "Dask scheduler" in (remote / "summary.md").read_text()
+        assert main([*args, str(local), "--jobs", "2"]) == 0
+        assert _outcomes(local) == _outcomes(remote)
+    finally:
+        for process in (workers, scheduler):
+            process.terminate()
+        for process in (workers, scheduler):
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                process.kill()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--controllers", "mpc,pid"], "unknown controllers"),
+        (["--seeds", "0"], "positive integer"),
+        (["--jobs", "-1"], "positive integer"),
+        (["--scheduler", "localhost:8786"], "tcp://HOST:PORT"),
+        (["--profiles", "nominal,nominal"], "appears twice"),
+    ],
+)
+def test_bad_arguments_exit_2(short_scenario, tmp_path, capsys, args, message):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["batch", str(short_scenario), *args, "--out", str(tmp_path / "o")])
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_bad_input_files_exit_2_before_anything_runs(short_scenario, tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["batch", str(tmp_path / "nope.toml"), "--out", str(out)]) == 2
+    assert "no scenario" in capsys.readouterr().err
+    assert main(["batch", str(short_scenario), "--profiles", "hurricane", "--out", str(out)]) == 2
+    assert "no profile 'hurricane'" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text('format = "cairn.disturbances/1"\n')
+    assert main(["batch", str(short_scenario), "--disturbances", str(bad), "--out", str(out)]) == 2
+    assert "no profiles" in capsys.readouterr().err
+    assert not (out / "runs.csv").exists()
+
+
+def test_an_unreachable_scheduler_exits_2(short_scenario, tmp_path, capsys):
+    port = free_loopback_port()
+    began = time.perf_counter()
+    code = main(
+        [
+            "batch",
+            str(short_scenario),
+            "--profiles",
+            "nominal",
+            "--scheduler",
+            f"tcp://127.0.0.1:{port}",
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
+    assert code == 2 and "cannot reach the Dask scheduler" in capsys.readouterr().err
+    assert time.perf_counter() - began < 60

@@ -1,0 +1,107 @@
+"""The MPC's real-time iterations: the solution satisfies the QP's constraints, steers back to the motion,
+and a QP OSQP cannot solve keeps the previous solution."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller import kinodynamics as kd
+from controller.errors import ControllerError
+from controller.mpc import MpcController
+from controller.reference import MotionReference
+from controller.simulator import SimState
+from planner.inverse_kinematics import LegIK
+
+from .conftest import PLATFORM, make_scenario
+from .mpc_helpers import swing_motion
+
+
+@pytest.fixture
+def mpc(robot):
+    scenario = make_scenario(boxes=PLATFORM)
+    return MpcController(MotionReference(swing_motion(robot), robot), robot, scenario.terrain)
+
+
+def _measured(robot, mpc, time_s, offset=(0.0, 0.0, 0.0), joints=None, v=None):
+    """The motion's state at ``time_s`` with the torso moved by ``offset`` and the feet where they were."""
+    sample = mpc.motion_reference.at(time_s)
+    base = sample.base_position + np.asarray(offset)
+    if joints is None:
+        result = LegIK(robot).solve(
+            base, sample.base_quaternion_xyzw, sample.foot_positions, sample.joint_positions
+        )
+        joints = result.joint_positions
+    q = robot.configuration(base, sample.base_quaternion_xyzw, joints)
+    return SimState(time=time_s, q=q, v=np.zeros(18) if v is None else v)
+
+
+def _solve_qp(mpc, measured):
+    qp = mpc.build(measured)
+    result = mpc._solve(qp)
+    return qp, result.x  # in the QP's (scaled) variables
+
+
+@pytest.mark.parametrize("time_s", [0.2, 0.9, 1.2])
+def test_the_solution_satisfies_the_qp_constraints(robot, mpc, time_s):
+    qp, y = _solve_qp(mpc, _measured(robot, mpc, time_s, offset=(0.0, 0.02, 0.0)))
+    value = qp.A @ y
+    tolerance = 1e-3 + 1e-3 * np.abs(value).max()
+    assert np.abs(value).max() < 10.0  # every row of order one: forces in units of the weight
+    assert np.all(value >= qp.lower - tolerance) and np.all(value <= qp.upper + tolerance)
+    z = qp.scale * y
+    n = mpc.settings.intervals
+    forces = qp.horizon.nominal_forces + z[n * kd.NX :].reshape(n, kd.NU)[:, :12].reshape(n, 4, 3)
+    assert np.all(np.abs(forces[~qp.stance]) < 1.0)
+    assert np.all(forces[qp.stance][:, 2] >= mpc.settings.f_min - 1.0)
+
+
+def test_the_prediction_starts_at_the_measured_state(robot, mpc):
+    measured = _measured(robot, mpc, 0.5, offset=(0.01, -0.02, 0.005))
+    mpc.iterate(measured)
+    targets = mpc.prediction(0.5)
+    np.testing.assert_allclose(targets.base_position, measured.q[:3], atol=1e-6)
+    np.testing.assert_allclose(targets.joint_positions, measured.q[7:], atol=1e-6)
+
+
+def test_the_mpc_steers_a_displaced_torso_back_to_the_motion(robot, mpc):
+    measured = _measured(robot, mpc, 2.2, offset=(0.0, 0.04, 0.0))  # standing still from 2.4 s on
+    solution = mpc.iterate(measured)
+    times = solution.t0 + solution.dt * np.arange(solution.intervals + 1)
+    reference = np.array([mpc.motion_reference.at(t).base_position for t in times])
+    offset = solution.torso_position[:, 1] - reference[:, 1]
+    assert offset[0] == pytest.approx(0.04, abs=1e-4)
+    assert abs(offset[-1]) < 0.5 * abs(offset[0])
+    # The sideways correction comes from tangential foot forces (the cost pulls toward vertical ones).
+    assert solution.forces[:5, :, 1].sum(axis=1).mean() < -1.0
+
+
+def test_iterations_warm_start_from_the_shifted_previous_solution(robot, mpc):
+    first = mpc.iterate(_measured(robot, mpc, 0.5, offset=(0.0, 0.03, 0.0)))
+    horizon = mpc.horizon(_measured(robot, mpc, 0.52, offset=(0.0, 0.03, 0.0)))
+    # Knot 0 of the new horizon is the previous solution 20 ms in (between its knots 0 and 1).
+    expected = 0.6 * first.states.com[0] + 0.4 * first.states.com[1]
+    np.testing.assert_allclose(horizon.nominal.com[0], expected, atol=1e-9)
+    assert len(mpc.stats.iteration_s) == 1
+
+
+def test_targets_resolve_at_the_mpc_rate(robot, mpc):
+    for tick in range(9):  # 9 ticks of 2.5 ms: 22.5 ms, so two MPC iterations at 50 Hz
+        mpc.targets(0.4 + 0.0025 * tick, _measured(robot, mpc, 0.4 + 0.0025 * tick))
+    assert len(mpc.stats.iteration_s) == 2
+
+
+def test_an_infeasible_qp_keeps_the_previous_solution(robot, mpc):
+    good = mpc.iterate(_measured(robot, mpc, 0.5))
+    assert good is not None
+    # Joints 3 rad beyond their limits cannot be brought back within one interval: infeasible.
+    bad = _measured(robot, mpc, 0.52, joints=robot.joint_upper + 3.0)
+    assert mpc.iterate(bad) is None
+    assert mpc.stats.failed == 1 and mpc.solution is good
+    assert "infeasible" in mpc.stats.last_failure or "maximum" in mpc.stats.last_failure
+
+
+def test_without_any_solution_targets_raise(robot, mpc):
+    bad = _measured(robot, mpc, 0.5, joints=robot.joint_upper + 3.0)
+    with pytest.raises(ControllerError, match="no solution"):
+        mpc.targets(0.5, bad)

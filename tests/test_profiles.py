@@ -1,0 +1,118 @@
+"""Disturbance profiles: the packaged suite reads; every profile draws valid disturbances, repeatably."""
+
+from __future__ import annotations
+
+import pytest
+
+from scenarios.disturbances import BoxOffset, Push, SensorNoise
+from scenarios.errors import ScenarioError
+from scenarios.profiles import apply_profile, load_suite, parse_suite, resolve_profile
+
+HEADER = 'format = "cairn.disturbances/1"\n'
+ONE = '[[profiles]]\nname = "a"\n[[profiles.disturbances]]\n'
+
+
+def _suite(body: str):
+    return parse_suite(HEADER + body, source="<test>")
+
+
+def test_the_packaged_suite_covers_every_disturbance_kind(reference_scenario):
+    suite = load_suite()
+    kinds = {t["kind"] for p in suite.profiles for t in p.disturbances}
+    assert kinds == {"push", "box_offset", "friction", "payload", "sensor_noise", "latency"}
+    assert "nominal" in suite.names and len(suite.names) >= 15
+    for profile in suite.profiles:
+        for seed in range(3):
+            scenario = apply_profile(reference_scenario, profile, seed, duration_s=45.0)
+            assert len(scenario.disturbances) == len(profile.disturbances)
+
+
+def test_draws_repeat_for_a_seed_and_differ_across_seeds(reference_scenario):
+    suite = load_suite()
+    profile = suite.get("push_lateral_medium")
+    first = resolve_profile(profile, reference_scenario, 3, 45.0)
+    assert first == resolve_profile(profile, reference_scenario, 3, 45.0)
+    draws = {resolve_profile(profile, reference_scenario, seed, 45.0)[0].at for seed in range(10)}
+    assert len(draws) == 10
+    (push,) = first
+    assert isinstance(push, Push) and 0.1 * 45.0 <= push.at <= 0.9 * 45.0 and abs(push.force[1]) == 120.0
+
+
+def test_a_misplaced_stone_is_a_steppable_box_away_from_start_and_goal(reference_scenario):
+    profile = load_suite().get("stone_misplaced_4cm")
+    boxes = set()
+    for seed in range(20):
+        (offset,) = resolve_profile(profile, reference_scenario, seed, 45.0)
+        assert isinstance(offset, BoxOffset)
+        box = reference_scenario.terrain.boxes[offset.box]
+        assert box.steppable and not box.contains_xy(reference_scenario.start.position[:2])
+        assert (
+            abs((offset.offset[0] ** 2 + offset.offset[1] ** 2) ** 0.5 - 0.04) < 1e-12
+            and offset.offset[2] == 0
+        )
+        boxes.add(offset.box)
+    assert len(boxes) > 3
+
+
+def test_sensor_noise_without_a_seed_takes_the_runs(reference_scenario):
+    suite = _suite(ONE + 'kind = "sensor_noise"\nbase_position_std = 0.01\n')
+    (noise,) = resolve_profile(suite.get("a"), reference_scenario, 7, 10.0)
+    assert isinstance(noise, SensorNoise) and noise.seed == 7
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ('[[profiles]]\nname = "a"\n[[profiles]]\nname = "a"\n', "duplicate profile names"),
+        ('[[profiles]]\nname = "Bad Name"\n', "bad name"),
+        ('[[profiles]]\nname = "a"\ncolour = 1\n', "unknown key 'colour'"),
+        (
+            ONE + 'kind = "earthquake"\n',
+            "unknown disturbance kind",
+        ),
+        (ONE + 'kind = "push"\nstrength = 1\n', "unknown key"),
+        (
+            ONE + 'kind = "friction"\nvalue = { normal = [1, 2] }\n',
+            "bad draw",
+        ),
+        (
+            ONE + 'kind = "friction"\nvalue = { uniform = [2, 1] }\n',
+            "lo <= hi",
+        ),
+        (
+            ONE + 'kind = "friction"\nvalue = { fraction = [0, 1] }\n',
+            "only for `at`",
+        ),
+        (ONE + 'kind = "payload"\nmass = "heavy"\n', "string"),
+        ('description = 3\n[[profiles]]\nname = "a"\n', "not a string"),
+        ("", "no profiles"),
+    ],
+)
+def test_bad_suites_name_what_is_wrong(body, message):
+    with pytest.raises(ScenarioError, match=message):
+        _suite(body)
+
+
+def test_a_wrong_format_and_a_missing_file_are_errors(tmp_path):
+    with pytest.raises(ScenarioError, match="format"):
+        parse_suite('format = "cairn.scenario/1"\n[[profiles]]\nname = "a"\n')
+    with pytest.raises(ScenarioError, match="cannot read"):
+        load_suite(tmp_path / "missing.toml")
+    with pytest.raises(ScenarioError, match="not valid TOML"):
+        parse_suite("format = ")
+
+
+def test_a_drawn_value_out_of_range_is_an_error(reference_scenario):
+    suite = _suite(ONE + 'kind = "friction"\nvalue = { uniform = [-2, -1] }\n')
+    with pytest.raises(ScenarioError, match="value"):
+        resolve_profile(suite.get("a"), reference_scenario, 0, 10.0)
+
+
+def test_an_unknown_profile_lists_the_known_ones():
+    with pytest.raises(ScenarioError, match="one of nominal"):
+        load_suite().get("hurricane")
+
+
+def test_a_scenario_without_stones_cannot_misplace_one(flat_scenario):
+    with pytest.raises(ScenarioError, match="no steppable box"):
+        resolve_profile(load_suite().get("stone_misplaced_2cm"), flat_scenario, 0, 10.0)

@@ -1,0 +1,72 @@
+"""The simulated state estimator: latency returns old states, noise is seeded and of the given size."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller.sensing import Sensor
+from controller.simulator import SimState
+from scenarios.disturbances import Latency, Push, SensorNoise
+
+
+def _state(time_s: float) -> SimState:
+    q = np.zeros(19)
+    q[6] = 1.0
+    q[0] = time_s  # the state tells its time
+    return SimState(time=time_s, q=q, v=np.full(18, time_s))
+
+
+def _feed(sensor: Sensor, until_s: float, dt: float = 0.0025) -> None:
+    sensor.reset(_state(0.0))
+    for k in range(1, round(until_s / dt) + 1):
+        sensor.record(_state(k * dt))
+
+
+def test_without_disturbances_the_measurement_is_the_true_state():
+    sensor = Sensor((Push(at=1.0, duration=0.1, force=(1.0, 0.0, 0.0)),))
+    _feed(sensor, 0.1)
+    state = sensor.measure()
+    assert state.time == pytest.approx(0.1) and state.q[0] == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize("delay", [0.01, 0.02, 0.03])
+def test_latency_returns_the_state_delay_seconds_old(delay):
+    sensor = Sensor((Latency(delay=delay),))
+    _feed(sensor, 0.2)
+    state = sensor.measure()
+    assert state.time == pytest.approx(0.2 - delay)
+    assert state.q[0] == pytest.approx(0.2 - delay)
+
+
+def test_latencies_add_and_early_measurements_hold_the_first_state():
+    sensor = Sensor((Latency(delay=0.01), Latency(delay=0.02)))
+    _feed(sensor, 0.01)
+    assert sensor.measure().time == 0.0
+    _feed(sensor, 0.1)
+    assert sensor.measure().time == pytest.approx(0.07)
+
+
+def test_noise_has_the_given_standard_deviations_and_repeats_with_its_seed():
+    noise = SensorNoise(base_position_std=0.01, joint_velocity_std=0.2, seed=3)
+    samples = []
+    for _ in range(2):
+        sensor = Sensor((noise,))
+        sensor.reset(_state(0.0))
+        samples.append(
+            np.array([np.concatenate([sensor.measure().q, sensor.measure().v]) for _ in range(4000)])
+        )
+    np.testing.assert_array_equal(samples[0], samples[1])
+    q, v = samples[0][:, :19], samples[0][:, 19:]
+    assert np.std(q[:, 0:3], axis=0) == pytest.approx([0.01] * 3, rel=0.05)
+    assert np.std(v[:, 6:], axis=0) == pytest.approx([0.2] * 12, rel=0.05)
+    np.testing.assert_array_equal(q[:, 7:], 0.0)  # no joint position noise asked for
+    np.testing.assert_allclose(np.linalg.norm(q[:, 3:7], axis=1), 1.0)
+    other = Sensor((SensorNoise(base_position_std=0.01, seed=4),))
+    other.reset(_state(0.0))
+    assert not np.array_equal(other.measure().q, samples[0][0, :19])
+
+
+def test_measuring_before_a_reset_is_an_error():
+    with pytest.raises(ValueError, match="reset"):
+        Sensor(()).measure()
