@@ -31,7 +31,7 @@ def main() -> None:
     args = parser.parse_args()
     scenario = resolve_scenario(args.scenario)
     motion = plan(scenario, effective_settings(scenario)).motion
-    report = run_motion(scenario, motion).report
+    report = run_motion(scenario, motion, "tracking").report
     solve = report["timing"]["inverse_dynamics"]["solve_ms"]
     table = Table(title=f"closed loop on {scenario.name} (tracking controller, lockstep, no video)")
     table.add_column("quantity")

@@ -341,7 +341,7 @@ class MpcController:
 
         rotation = _interpolate_rotations(st.rotation, np.array([i]), np.array([a]))[0]
         quaternion = pin.Quaternion(rotation).coeffs()
-        contact = self.motion_reference.at(time_s).contact
+        contact = self.motion_reference.contact_at(time_s)
         j = min(i + 1, sol.intervals - 1)
         joint_velocities = (1 - a) * sol.joint_velocities[i] + a * sol.joint_velocities[j]
         return Targets(

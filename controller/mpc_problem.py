@@ -21,8 +21,8 @@ rows get infinite bounds), so the sparsity pattern is fixed and OSQP is set up o
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from scipy import sparse
@@ -207,53 +207,85 @@ def _add(vector: np.ndarray, columns: np.ndarray, values: np.ndarray) -> None:
     np.add.at(vector, columns[keep], values[keep])
 
 
-class _Triplets:
-    """Collects ``(row, col, value)`` blocks, vectorized over knots."""
+@dataclass
+class _Layout:
+    """Where the entries of one matrix go: recorded by the first build for a horizon, reused after."""
 
-    def __init__(self) -> None:
-        self.rows: list[np.ndarray] = []
-        self.cols: list[np.ndarray] = []
+    shapes: list[tuple[int, ...]]
+    rows: list[np.ndarray]
+    cols: list[np.ndarray]
+    keep: np.ndarray | None = None
+    inverse: np.ndarray | None = None
+    indices: np.ndarray | None = None
+    indptr: np.ndarray | None = None
+
+
+_LAYOUTS: dict[tuple[str, int, int], _Layout] = {}
+
+
+class _Triplets:
+    """Collects ``(row, col, value)`` blocks, vectorized over knots.
+
+    The blocks a build adds depend only on the horizon's length, never on the data; so the rows and
+    columns are computed by the first build of a layout (``key``) and only the values afterwards.
+    """
+
+    def __init__(self, key: tuple[str, int, int]) -> None:
+        self.layout = _LAYOUTS.get(key)
+        self.recording = self.layout is None or self.layout.indptr is None
+        if self.recording:
+            self.layout = _LAYOUTS[key] = _Layout([], [], [])
         self.values: list[np.ndarray] = []
+
+    def _add(
+        self, shape: tuple[int, ...], rows: Callable[[], np.ndarray], cols: Callable[[], np.ndarray], values
+    ) -> None:
+        layout = self.layout
+        if self.recording:
+            layout.shapes.append(shape)
+            layout.rows.append(rows().ravel())
+            layout.cols.append(cols().ravel())
+        elif layout.shapes[len(self.values)] != shape:
+            raise RuntimeError("the MPC's QP layout changed between builds")
+        values = np.asarray(values, dtype=float)
+        if values.shape != shape:
+            values = np.broadcast_to(values, shape)
+        self.values.append(values.ravel())
 
     def block(self, rows: np.ndarray, cols: np.ndarray, values: np.ndarray) -> None:
         """``rows`` (K, a), ``cols`` (K, b), ``values`` (K, a, b) (broadcast)."""
-        rows, cols = np.asarray(rows), np.asarray(cols)
-        values = np.broadcast_to(values, (rows.shape[0], rows.shape[1], cols.shape[1]))
-        self.rows.append(np.broadcast_to(rows[:, :, None], values.shape).ravel())
-        self.cols.append(np.broadcast_to(cols[:, None, :], values.shape).ravel())
-        self.values.append(np.asarray(values, dtype=float).ravel())
+        shape = (rows.shape[0], rows.shape[1], cols.shape[1])
+        self._add(
+            shape,
+            lambda: np.broadcast_to(rows[:, :, None], shape),
+            lambda: np.broadcast_to(cols[:, None, :], shape),
+            values,
+        )
 
     def diagonal(self, rows: np.ndarray, cols: np.ndarray, values: np.ndarray) -> None:
         """``rows``, ``cols`` (K, a) paired, ``values`` (K, a) (broadcast)."""
-        rows, cols = np.asarray(rows), np.asarray(cols)
-        values = np.broadcast_to(values, rows.shape)
-        self.rows.append(rows.ravel())
-        self.cols.append(cols.ravel())
-        self.values.append(np.asarray(values, dtype=float).ravel())
+        self._add(tuple(rows.shape), lambda: rows, lambda: cols, values)
 
     def csc(self, shape: tuple[int, int], upper_triangle: bool = False) -> sparse.csc_matrix:
         """The matrix (duplicates summed; explicit zeros kept, so the pattern depends only on the layout).
 
         With ``upper_triangle`` only the entries on or above the diagonal are kept.
         """
-        rows, cols = np.concatenate(self.rows), np.concatenate(self.cols)
-        values = np.concatenate(self.values)
-        keep = (rows >= 0) & (cols >= 0)  # knot 0's state is not a variable
-        if upper_triangle:
-            keep &= rows <= cols
-        rows, cols, values = rows[keep], cols[keep], values[keep]
-        keys, inverse, indptr = _pattern(rows.tobytes(), cols.tobytes(), shape)
-        data = np.bincount(inverse, weights=values, minlength=len(keys))
-        return sparse.csc_matrix((data, keys % shape[0], indptr), shape=shape)
-
-
-@lru_cache(maxsize=8)
-def _pattern(rows_bytes: bytes, cols_bytes: bytes, shape: tuple[int, int]):
-    rows, cols = np.frombuffer(rows_bytes, dtype=np.int64), np.frombuffer(cols_bytes, dtype=np.int64)
-    keys, inverse = np.unique(cols * shape[0] + rows, return_inverse=True)
-    counts = np.bincount(keys // shape[0], minlength=shape[1])
-    indptr = np.concatenate([[0], np.cumsum(counts)])
-    return keys, inverse, indptr
+        layout = self.layout
+        if self.recording:
+            rows, cols = np.concatenate(layout.rows), np.concatenate(layout.cols)
+            keep = (rows >= 0) & (cols >= 0)  # knot 0's state is not a variable
+            if upper_triangle:
+                keep &= rows <= cols
+            keys, inverse = np.unique(cols[keep] * shape[0] + rows[keep], return_inverse=True)
+            counts = np.bincount(keys // shape[0], minlength=shape[1])
+            layout.keep, layout.inverse = keep, inverse
+            layout.indices = (keys % shape[0]).astype(np.int64)
+            layout.indptr = np.concatenate([[0], np.cumsum(counts)])
+            layout.rows, layout.cols = [], []
+        values = np.concatenate(self.values)[layout.keep]
+        data = np.bincount(layout.inverse, weights=values, minlength=len(layout.indices))
+        return sparse.csc_matrix((data, layout.indices, layout.indptr), shape=shape)
 
 
 def _half_spaces(terrain: Terrain, boxes: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
@@ -329,7 +361,7 @@ def build_mpc_qp(
     residual = difference(next_states, nominal.take(slice(1, n + 1)))  # (N, 24)
 
     # ---- cost ----
-    cost = _Triplets()
+    cost = _Triplets(("cost", n, n_z))
     q_vec = np.zeros(n_z)
     weights = np.zeros(NX)
     weights[C] = settings.w_position
@@ -374,7 +406,7 @@ def build_mpc_qp(
     P = cost.csc((n_z, n_z), upper_triangle=True)
 
     # ---- constraints ----
-    cons = _Triplets()
+    cons = _Triplets(("constraints", n, n_z))
     lower: list[np.ndarray] = []
     upper: list[np.ndarray] = []
     rows: dict[str, slice] = {}

@@ -51,9 +51,9 @@ def plot_run(
     feet = np.array(record.foot_positions)
     ref_feet = np.array(record.reference_foot_positions)
     moments = _moments(mpc, scenario) if mpc is not None else []
-    rows = 4 if moments else 3
-    fig = plt.figure(figsize=(14, 10 + 3 * (rows - 3)), constrained_layout=True)
-    grid = fig.add_gridspec(rows, 4, height_ratios=[2.0, 1.4, 0.9, 1.3][:rows])
+    rows = 5 if moments else 3
+    fig = plt.figure(figsize=(14, 10 + 2.6 * (rows - 3)), constrained_layout=True)
+    grid = fig.add_gridspec(rows, 4, height_ratios=[2.0, 1.4, 0.9, 1.2, 1.2][:rows])
     top, side, error = (fig.add_subplot(grid[i, :]) for i in range(3))
     for box in scenario.terrain.boxes:
         style = (
@@ -92,7 +92,8 @@ def plot_run(
     error.set_title("tracking error")
     error.legend(loc="upper right", fontsize=7)
     for column, solution in enumerate(moments):
-        _plot_horizon(fig.add_subplot(grid[3, column]), mpc, solution)
+        _plot_horizon(fig.add_subplot(grid[3, column]), mpc, solution, vertical=2)
+        _plot_horizon(fig.add_subplot(grid[4, column]), mpc, solution, vertical=1)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -113,19 +114,23 @@ def _moments(mpc: MpcController, scenario: Scenario) -> list[MpcSolution]:
     return [kept[i] for i in sorted(set(chosen))]
 
 
-def _plot_horizon(axis, mpc: MpcController, solution: MpcSolution) -> None:
-    """Side view (x, z) of one horizon: the offline motion dotted, the MPC's solution solid."""
+def _plot_horizon(axis, mpc: MpcController, solution: MpcSolution, vertical: int) -> None:
+    """One horizon, side view (``vertical=2``: x, z) or top view (``1``: x, y): offline dotted, MPC solid."""
     times = solution.t0 + solution.dt * np.arange(solution.intervals + 1)
     grid = mpc.reference.indices(times)
     reference = mpc.reference
     offset = np.einsum("kab,b->ka", reference.states.rotation[grid], mpc.body.com_base)
     ref_torso = reference.states.com[grid] - offset
-    axis.plot(ref_torso[:, 0], ref_torso[:, 2], ":", color="purple", lw=1.5)
-    axis.plot(solution.torso_position[:, 0], solution.torso_position[:, 2], "-", color="purple", lw=1.2)
+    v = vertical
+    axis.plot(ref_torso[:, 0], ref_torso[:, v], ":", color="purple", lw=1.5)
+    axis.plot(solution.torso_position[:, 0], solution.torso_position[:, v], "-", color="purple", lw=1.2)
+    axis.plot(solution.torso_position[0, 0], solution.torso_position[0, v], "o", color="purple", ms=3)
     for leg in range(4):
         feet = reference.feet_world[grid, leg]
-        axis.plot(feet[:, 0], feet[:, 2], ":", color=FOOT_COLORS[leg], lw=1.2)
-        axis.plot(solution.feet_world[:, leg, 0], solution.feet_world[:, leg, 2], "-", color=FOOT_COLORS[leg])
-    axis.set_title(f"MPC horizon at t = {solution.t0:.2f} s", fontsize=9)
-    axis.set_xlabel("x [m]")
-    axis.set_ylabel("z [m]")
+        axis.plot(feet[:, 0], feet[:, v], ":", color=FOOT_COLORS[leg], lw=1.2)
+        axis.plot(solution.feet_world[:, leg, 0], solution.feet_world[:, leg, v], "-", color=FOOT_COLORS[leg])
+    view = "side" if v == 2 else "top"
+    axis.set_title(f"MPC horizon at t = {solution.t0:.2f} s ({view})", fontsize=9)
+    axis.set_xlabel("x [m]", fontsize=8)
+    axis.set_ylabel("z [m]" if v == 2 else "y [m]", fontsize=8)
+    axis.tick_params(labelsize=7)

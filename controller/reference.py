@@ -79,6 +79,11 @@ class MotionReference:
         """The motion's duration [s]."""
         return float(self.t[-1])
 
+    def contact_at(self, time_s: float) -> np.ndarray:
+        """The contact of the sample at or before ``time_s`` [s] (held at the ends), (4,) bool."""
+        index = int(np.clip(np.searchsorted(self.t, time_s, side="right") - 1, 0, len(self.t) - 1))
+        return self.contact[index].copy()
+
     def at(self, time_s: float) -> ReferenceState:
         """The reference at ``time_s`` [s] (held at the ends); contact of the sample at or before it."""
         t = self.t

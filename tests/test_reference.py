@@ -30,3 +30,10 @@ def test_velocities_match_finite_differences(reference):
     numeric = (ref.at(t + dt).base_position - ref.at(t - dt).base_position) / (2 * dt)
     np.testing.assert_allclose(ref.at(t).base_linear_velocity, numeric, atol=0.02)
     assert ref.at(-1.0).time_s == 0.0 and ref.at(1e6).time_s == pytest.approx(ref.duration)
+
+
+def test_contact_at_is_the_contact_of_the_sample_at_or_before(reference):
+    ref, _ = reference
+    times = np.concatenate([ref.t, np.random.default_rng(0).uniform(-1.0, ref.duration + 1.0, 500)])
+    for t in times:
+        np.testing.assert_array_equal(ref.contact_at(t), ref.at(t).contact)

@@ -1,0 +1,71 @@
+"""MPC benchmark: the real-time iteration's cost and the closed loop's real-time factor.
+
+Usage: python benchmarks/mpc.py [--scenario stepping_stones] [--rate 50]
+
+Plans the scenario (seed 0) and runs it with the MPC in this process (lockstep, no video). Prints the
+MPC iteration (linearize, build, solve) p50/p95, its parts, the share of the iteration spent in OSQP, the
+OSQP iterations, and the closed loop's real-time factor with the MPC at the given rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+# This file's folder holds controller.py: keep it off the import path.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+import numpy as np  # noqa: E402
+from rich.console import Console  # noqa: E402
+from rich.table import Table  # noqa: E402
+
+from controller.mpc_problem import MpcSettings  # noqa: E402
+from controller.run import run_motion  # noqa: E402
+from planner.pipeline import effective_settings, plan  # noqa: E402
+from scenarios.reader import resolve_scenario  # noqa: E402
+
+
+def main() -> None:
+    """Runs the benchmark and prints the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="stepping_stones")
+    parser.add_argument("--rate", type=float, default=50.0, help="MPC rate [Hz]")
+    args = parser.parse_args()
+    scenario = resolve_scenario(args.scenario)
+    motion = plan(scenario, effective_settings(scenario)).motion
+    settings = MpcSettings(rate_hz=args.rate)
+    result = run_motion(scenario, motion, "mpc", mpc_settings=settings)
+    report, stats = result.report, result.controller.stats
+    ms = lambda values, q: 1e3 * float(np.percentile(values, q))  # noqa: E731
+    table = Table(
+        title=f"MPC on {scenario.name}: {settings.intervals} intervals over {settings.horizon_s:g} s, "
+        f"{settings.rate_hz:g} Hz (lockstep, no video)"
+    )
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    table.add_column("target", justify="right")
+    table.add_row("success", str(report["success"]), "True")
+    table.add_row("MPC iterations", str(len(stats.iteration_s)), "")
+    table.add_row("iteration p50", f"{ms(stats.iteration_s, 50):.2f} ms", "<= 10 ms (aim 4)")
+    table.add_row("iteration p95", f"{ms(stats.iteration_s, 95):.2f} ms", "<= 20 ms")
+    table.add_row("  linearize + build p50", f"{ms(stats.linearize_build_s, 50):.2f} ms", "")
+    table.add_row("  OSQP p50", f"{ms(stats.osqp_s, 50):.2f} ms", "")
+    table.add_row(
+        "share of the iteration in OSQP", f"{100 * sum(stats.osqp_s) / sum(stats.iteration_s):.0f} %", ""
+    )
+    table.add_row(
+        "OSQP iterations p50 / max",
+        f"{np.median(stats.osqp_iterations):.0f} / {max(stats.osqp_iterations)}",
+        "",
+    )
+    table.add_row("failed solves", str(stats.failed), "0")
+    table.add_row("closed-loop real-time factor", f"{report['real_time_factor']:.2f}", ">= 1")
+    for key, share in report["timing"]["share_of_wall_time"].items():
+        table.add_row(f"share of loop wall time: {key}", f"{share * 100:.1f} %", "")
+    table.add_row("torso position RMSE", f"{report['tracking']['base_position_rmse_m'] * 100:.2f} cm", "")
+    Console(width=120).print(table)
+
+
+if __name__ == "__main__":
+    main()
