@@ -11,7 +11,9 @@ Constraints:
 * no acceleration of stance feet: ``J_c a + Jdot_c v = -K_d v_c`` (a little damping of foot drift);
 * friction pyramids ``|f_x|, |f_y| <= mu f_z / sqrt(2)`` (inscribed), ``f_min <= f_z <= f_max`` for stance
   feet and ``f = 0`` for swing feet;
-* torque limits ``|tau| <= tau_max`` (the URDF's effort limits).
+* torque limits ``|tau| <= tau_max`` (the URDF's effort limits). When the QP is infeasible with them
+  (after a hard impact, or with a late state), it is solved again without them and the torques are
+  clipped, as the drives would (``Solution.torque_limits_relaxed``).
 
 Cost, each task ``|J a + Jdot v - a_des|^2`` with ``a_des`` a PD law plus feed-forward:
 
@@ -158,6 +160,8 @@ class Solution:
         solve_time_s: Wall time of the whole solve [s].
         pinocchio_s: Of which Pinocchio's kinematics and dynamics [s].
         osqp_s: Of which OSQP's update and solve [s] (the rest builds the QP in numpy).
+        torque_limits_relaxed: Whether the QP was infeasible with the torque limits and was solved
+            without them (the torques are then clipped to the limits).
     """
 
     acceleration: np.ndarray
@@ -167,6 +171,7 @@ class Solution:
     solve_time_s: float
     pinocchio_s: float = 0.0
     osqp_s: float = 0.0
+    torque_limits_relaxed: bool = False
 
 
 @dataclass
@@ -347,6 +352,14 @@ def build_qp(robot: RobotModel, kin: _Kinematics, v: np.ndarray, targets: Target
     return QP(P, q, np.vstack(rows), np.concatenate(lower), np.concatenate(upper), (torque_a, torque_b))
 
 
+def _solved(result) -> bool:
+    return (
+        result.x is not None
+        and bool(np.all(np.isfinite(result.x)))
+        and "solved" in str(result.info.status).lower()
+    )
+
+
 class WholeBodyController:
     """Solves the inverse-dynamics QP every tick with one warm-started OSQP instance."""
 
@@ -392,11 +405,20 @@ class WholeBodyController:
                 Px=qp.P[self._p_index], q=qp.q, Ax=qp.A[self._a_index], l=qp.lower, u=qp.upper
             )
             result = self._solver.solve(raise_error=False)
+            relaxed = False
+            if not _solved(result):
+                # The torque limits cannot all be met (after a hard impact, or a late state): solve
+                # without them and clip the torques, as the drives would.
+                lower, upper = qp.lower.copy(), qp.upper.copy()
+                lower[-12:], upper[-12:] = -np.inf, np.inf
+                self._solver.update(l=lower, u=upper)
+                result = self._solver.solve(raise_error=False)
+                relaxed = True
             solved = time.perf_counter()
-        except (ValueError, RuntimeError) as error:
-            raise ControllerError(f"OSQP failed: {error}") from error
+        except (ValueError, RuntimeError, osqp.OSQPException) as error:
+            raise ControllerError(f"OSQP failed on the inverse-dynamics QP: {error!r}") from error
         status = str(result.info.status)
-        if result.x is None or not np.all(np.isfinite(result.x)) or "solved" not in status.lower():
+        if not _solved(result):
             raise ControllerError(f"the inverse-dynamics QP is not solved (OSQP: {status})")
         x = result.x
         torques = qp.torque_map[0] @ x + qp.torque_map[1]
@@ -409,6 +431,7 @@ class WholeBodyController:
             time.perf_counter() - began,
             pinocchio_s=kinematics_done - began,
             osqp_s=solved - built,
+            torque_limits_relaxed=relaxed,
         )
 
     def _setup(self, qp: QP) -> None:

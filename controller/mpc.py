@@ -1,7 +1,8 @@
 """The online MPC: one real-time iteration every ``1 / rate_hz`` s of simulated time, OSQP warm started.
 
 Each iteration (:meth:`MpcController.iterate`) takes the measured state and its time ``t0`` (under
-latency, older than now), shifts the previous solution to the knots ``t0 + k dt`` (the offline motion
+latency, older than now), blends it with the previous solution's prediction for ``t0`` (a first-order
+observer against sensor noise), shifts the previous solution to the knots ``t0 + k dt`` (the offline motion
 where the previous solution does not reach, and on the first iteration), linearizes the kinodynamic
 model about it, builds the QP (:func:`controller.mpc_problem.build_mpc_qp`) and solves it. The inverse
 dynamics then tracks the solution at the current time: the state and input the MPC predicts for now
@@ -214,8 +215,41 @@ class MpcController:
                 held = np.where(stance[..., None], held, 0.0)
                 forces[usable] = held
                 joint_velocities[usable] = previous.joint_velocities[index]
-        measured_state = states_from_pinocchio(self.body, measured.q, measured.v)
+        measured_state = self._observe(states_from_pinocchio(self.body, measured.q, measured.v), t0)
         return Horizon(t0, dt, measured_state, nominal, forces, joint_velocities, grid)
+
+    def _observe(self, measured: KnotStates, t0: float) -> KnotStates:
+        """The initial state: the measurement blended with the previous solution's prediction for its time.
+
+        A first-order observer (``MpcSettings.measurement_gain_*``; gains of 1 trust the measurement
+        alone): without it, every iteration starts from the measurement's noise and the inverse
+        dynamics, tracking that start, turns velocity noise into a random walk of the robot.
+        """
+        previous, settings = self.solution, self.settings
+        if previous is None:
+            return measured
+        s = (t0 - previous.t0) / previous.dt
+        if not 0.0 <= s <= previous.intervals:
+            return measured
+        i = min(int(s), previous.intervals - 1)
+        a = s - i
+        p = previous.states
+        lerp = lambda values: (1 - a) * values[i] + a * values[i + 1]  # noqa: E731
+        predicted_rotation = _interpolate_rotations(p.rotation, np.array([i]), np.array([a]))[0]
+        g_pose, g_velocity = settings.measurement_gain_pose, settings.measurement_gain_velocity
+        correction = pin.log3(measured.rotation[0] @ predicted_rotation.T)
+        return KnotStates(
+            (lerp(p.com) + g_pose * (measured.com[0] - lerp(p.com)))[None],
+            (pin.exp3(g_pose * correction) @ predicted_rotation)[None],
+            (lerp(p.com_velocity) + g_velocity * (measured.com_velocity[0] - lerp(p.com_velocity)))[None],
+            (
+                lerp(p.angular_velocity)
+                + g_velocity * (measured.angular_velocity[0] - lerp(p.angular_velocity))
+            )[None],
+            (lerp(p.joint_positions) + g_pose * (measured.joint_positions[0] - lerp(p.joint_positions)))[
+                None
+            ],
+        )
 
     def build(self, measured: SimState) -> MpcQP:
         """Linearizes and builds this iteration's QP (no solver)."""
@@ -233,8 +267,8 @@ class MpcController:
         built = time.perf_counter()
         try:
             result = self._solve(qp)
-        except (ValueError, RuntimeError) as error:
-            raise ControllerError(f"OSQP failed on the MPC's QP: {error}") from error
+        except (ValueError, RuntimeError, osqp.OSQPException) as error:
+            raise ControllerError(f"OSQP failed on the MPC's QP: {error!r}") from error
         solved = time.perf_counter()
         status = str(result.info.status)
         stats = self.stats

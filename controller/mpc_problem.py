@@ -74,6 +74,9 @@ class MpcSettings:
         f_max: Largest normal force [N].
         touchdown_margin: How far inside its stone's edges a touchdown foot stays [m].
         swing_clearance: How far above the terrain a swing foot stays [m].
+        measurement_gain_pose: How much of the measured pose and joints' difference from the previous
+            prediction the initial state takes, in (0, 1] (1: the measurement alone).
+        measurement_gain_velocity: The same for the velocities.
         osqp_max_iter: OSQP's iteration limit per solve.
         osqp_eps: OSQP's absolute and relative tolerance.
     """
@@ -81,20 +84,22 @@ class MpcSettings:
     horizon_s: float = 1.0
     intervals: int = 20
     rate_hz: float = 50.0
-    w_position: float = 2e3
-    w_orientation: float = 1e3
-    w_linear_velocity: float = 500.0
-    w_angular_velocity: float = 100.0
+    w_position: float = 2e4
+    w_orientation: float = 1e4
+    w_linear_velocity: float = 1e3
+    w_angular_velocity: float = 300.0
     w_joints: float = 100.0
-    w_foot: float = 2e3
-    w_force: float = 1e-3
+    w_foot: float = 1e4
+    w_force: float = 1e-4
     w_joint_velocity: float = 10.0
     terminal_factor: float = 5.0
     friction: float = 0.6
     f_min: float = 5.0
     f_max: float = 600.0
-    touchdown_margin: float = 0.02
+    touchdown_margin: float = 0.04
     swing_clearance: float = 0.0
+    measurement_gain_pose: float = 0.5
+    measurement_gain_velocity: float = 0.3
     osqp_max_iter: int = 200
     osqp_eps: float = 1e-3
 
@@ -109,6 +114,9 @@ class MpcSettings:
             raise ValueError("MpcSettings: expected 0 < f_min < f_max")
         if not self.friction > 0:
             raise ValueError(f"MpcSettings.friction must be > 0, got {self.friction}")
+        for name in ("measurement_gain_pose", "measurement_gain_velocity"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise ValueError(f"MpcSettings.{name} must be in (0, 1], got {getattr(self, name)}")
 
     @property
     def dt(self) -> float:

@@ -63,6 +63,7 @@ class RunRecord:
     reference_foot_positions: list[np.ndarray] = field(default_factory=list)
     solve_ms: list[float] = field(default_factory=list)
     leg_contact_ticks: int = 0
+    torque_limits_relaxed: int = 0
     time_s: dict[str, float] = field(
         default_factory=lambda: {
             "mujoco": 0.0,
@@ -209,6 +210,7 @@ def run_motion(
             failure, detail = "controller_error", f"at t = {t:.3f} s: {error}"
             break
         record.solve_ms.append(solution.solve_time_s * 1e3)
+        record.torque_limits_relaxed += int(solution.torque_limits_relaxed)
         record.time_s["pinocchio"] += solution.pinocchio_s
         record.time_s["osqp"] += solution.osqp_s
         record.time_s["qp_build"] += solution.solve_time_s - solution.pinocchio_s - solution.osqp_s
@@ -300,7 +302,11 @@ def run_motion(
         },
         "leg_contacts": record.leg_contact_ticks,
         "timing": {
-            "inverse_dynamics": {"rate_hz": round(1.0 / dt), "solve_ms": _percentiles(record.solve_ms)},
+            "inverse_dynamics": {
+                "rate_hz": round(1.0 / dt),
+                "solve_ms": _percentiles(record.solve_ms),
+                "torque_limits_relaxed_ticks": record.torque_limits_relaxed,
+            },
             "share_of_wall_time": {
                 key: round(value / wall, 4) if wall > 0 else None for key, value in record.time_s.items()
             },

@@ -104,6 +104,22 @@ def test_targets_check_shapes(robot):
 
 def test_unsolvable_targets_raise_controller_error(robot):
     q = robot.configuration(np.array([0, 0, 0.5]), np.array([0, 0, 0, 1.0]), robot.standing_joint_positions)
-    controller = WholeBodyController(robot, Gains(f_min=2000.0, f_max=2100.0))  # 4 x 2 kN cannot balance
+    controller = WholeBodyController(robot, Gains(f_min=100.0, f_max=50.0))  # no force is possible
     with pytest.raises(ControllerError):
         controller.solve(q, np.zeros(18), _targets(robot, q, [True] * 4))
+
+
+def test_torque_limits_that_cannot_be_met_are_relaxed_and_the_torques_clipped(robot):
+    import copy
+
+    weak = copy.copy(robot)
+    weak.effort_limit = robot.effort_limit * 0.1
+    q = robot.configuration(np.array([0, 0, 0.5]), np.array([0, 0, 0, 1.0]), robot.standing_joint_positions)
+    targets = _targets(robot, q, [True] * 4)
+    v = np.zeros(18)
+    v[6:] = 5.0  # the stance feet's drift damping alone asks for more torque than the weak drives have
+    assert not WholeBodyController(robot).solve(q, np.zeros(18), targets).torque_limits_relaxed
+    solution = WholeBodyController(weak).solve(q, v, targets)
+    assert solution.torque_limits_relaxed
+    assert np.all(np.abs(solution.torques) <= weak.effort_limit + 1e-12)
+    assert np.any(np.isclose(np.abs(solution.torques), weak.effort_limit))

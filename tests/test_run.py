@@ -191,9 +191,7 @@ def test_a_run_over_its_wall_time_limit_is_a_timeout(flat_scenario, flat_motion)
 def test_an_unsolvable_inverse_dynamics_is_a_controller_error(flat_scenario, flat_motion):
     from controller.inverse_dynamics import Gains
 
-    report = run_motion(
-        flat_scenario, flat_motion, "tracking", gains=Gains(f_min=2000.0, f_max=2100.0)
-    ).report
+    report = run_motion(flat_scenario, flat_motion, "tracking", gains=Gains(f_min=100.0, f_max=50.0)).report
     assert report["failure"] == "controller_error" and "QP" in report["failure_detail"]
 
 
