@@ -113,15 +113,26 @@ def check_motion_fits(motion: Motion, scenario: Scenario, robot: RobotModel) -> 
         )
 
 
-def _unsupported_stance_feet(terrain, feet_world: np.ndarray, stance: np.ndarray) -> np.ndarray:
-    """Which feet the motion has in stance stand over no steppable top (nor a steppable ground)."""
-    out = np.zeros(4, dtype=bool)
-    if terrain.ground_steppable:
-        return out
-    for leg in np.flatnonzero(stance):
-        xy = feet_world[leg, :2]
-        out[leg] = not any(box.contains_xy(xy) for _, box in terrain.steppable_boxes())
-    return out
+class _SteppableTops:
+    """The steppable top faces of a terrain as arrays, to test four feet against all of them at once."""
+
+    def __init__(self, terrain) -> None:
+        boxes = [box for _, box in terrain.steppable_boxes()]
+        self.ground_steppable = terrain.ground_steppable
+        self.centre = np.array([box.center[:2] for box in boxes]).reshape(-1, 2)
+        self.cos = np.cos([box.yaw for box in boxes])
+        self.sin = np.sin([box.yaw for box in boxes])
+        self.half = np.array([box.half_extents_xy for box in boxes]).reshape(-1, 2)
+
+    def unsupported(self, feet_world: np.ndarray, stance: np.ndarray) -> np.ndarray:
+        """Which feet the motion has in stance stand over no steppable top (nor a steppable ground)."""
+        if self.ground_steppable or not stance.any():
+            return np.zeros(4, dtype=bool)
+        d = feet_world[:, None, :2] - self.centre[None]  # (4, boxes, 2)
+        local_x = self.cos * d[..., 0] + self.sin * d[..., 1]
+        local_y = -self.sin * d[..., 0] + self.cos * d[..., 1]
+        inside = (np.abs(local_x) <= self.half[:, 0]) & (np.abs(local_y) <= self.half[:, 1])
+        return np.asarray(stance, dtype=bool) & ~inside.any(axis=1)
 
 
 def _percentiles(values: list[float]) -> dict[str, float]:
@@ -189,6 +200,7 @@ def run_motion(
     began = time.perf_counter()
     tick = 0
     off_ticks = np.zeros(4, dtype=int)
+    tops = _SteppableTops(world.terrain)
     while True:
         state = sim.state()
         t = state.time
@@ -249,7 +261,7 @@ def run_motion(
                 f"at {np.round(c.position, 3).tolist()}"
             )
             break
-        unsupported = _unsupported_stance_feet(world.terrain, sim.foot_positions(), sample.contact)
+        unsupported = tops.unsupported(sim.foot_positions(), sample.contact)
         off_ticks = np.where(unsupported, off_ticks + 1, 0)
         if np.any(off_ticks >= OFF_TERRAIN_TICKS):
             leg = int(np.argmax(off_ticks))

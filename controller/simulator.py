@@ -350,13 +350,15 @@ class Simulator:
         data.ctrl[:] = ctrl
         warnings = self._instability_warnings()
         for _ in range(int(n_substeps)):
-            self._apply_pushes()
+            if self._pushes:
+                self._apply_pushes()
             mujoco.mj_step(model, data)
-            if self._instability_warnings() != warnings or not np.all(np.isfinite(data.qacc)):
-                raise SimulationError(
-                    f"the physics became unstable at t = {data.time:.4f} s "
-                    "(MuJoCo reported bad accelerations, positions or velocities)"
-                )
+        # Checked once per call: MuJoCo counts its warnings, and a NaN stays a NaN.
+        if self._instability_warnings() != warnings or not math.isfinite(float(np.sum(data.qacc))):
+            raise SimulationError(
+                f"the physics became unstable by t = {data.time:.4f} s "
+                "(MuJoCo reported bad accelerations, positions or velocities)"
+            )
         # Positions, contacts and forces of the data at the new state (mj_step leaves those of the old one).
         mujoco.mj_forward(model, data)
         state = self.state()
@@ -488,6 +490,7 @@ class Simulator:
         now = float(data.time)
         self._pushes = [p for p in self._pushes if now < p.end_time]
         force = sum((p.force_world for p in self._pushes if p.start_time <= now), start=np.zeros(3))
+        # (When the last push ends the force written here is zero, and no push is left to apply.)
         # xfrc_applied acts at the body's centre of mass: add the torque that moves it to the base origin.
         lever = data.xpos[base] - data.xipos[base]
         data.xfrc_applied[base, 0:3] = force

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -145,7 +146,8 @@ def test_cli_writes_report_and_plot(tmp_path, flat_motion):
         ]
     )
     assert code == 0
-    assert (tmp_path / "r.png").stat().st_size > 10_000
+    assert json.loads((tmp_path / "r.json").read_text())["timing"]["mpc"]["rate_hz"] == 50  # the default
+    assert (tmp_path / "r.png").stat().st_size > 50_000  # with the MPC's horizons
 
 
 def test_both_controllers_walk_the_step_up_and_down(robot):
@@ -220,3 +222,27 @@ def test_the_mpc_walks_the_reference_scenario_and_recovers_from_a_push(reference
     during = (t > 12.0) & (t < 13.0)
     assert np.abs(lateral[during]).max() > 0.01
     assert np.abs(lateral[t > 16.0]).max() < 0.02
+
+
+@pytest.mark.parametrize("rate", ["0", "-5", "fast", "1000"])
+def test_a_bad_mpc_rate_exits_2(capsys, tmp_path, rate):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["run", "flat", "--motion-file", str(tmp_path / "m.json"), "--mpc-rate", rate])
+    assert exit_info.value.code == 2
+    assert "--mpc-rate" in capsys.readouterr().err
+
+
+def test_steppable_tops_agree_with_the_terrains_own_test(reference_scenario):
+    from controller.run import _SteppableTops
+
+    terrain = reference_scenario.terrain
+    tops = _SteppableTops(terrain)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        feet = np.column_stack([rng.uniform(-0.5, 3.8, 4), rng.uniform(-0.6, 0.6, 4), np.zeros(4)])
+        stance = rng.random(4) < 0.75
+        expected = [
+            bool(stance[i]) and not any(box.contains_xy(feet[i]) for _, box in terrain.steppable_boxes())
+            for i in range(4)
+        ]
+        assert tops.unsupported(feet, stance).tolist() == expected
