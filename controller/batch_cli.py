@@ -24,8 +24,9 @@ from controller.run import CONTROLLERS
 from library.cli import positive_seconds
 from library.planning import default_planner_backend, plan_or_fetch
 from library.store import Library
+from scenarios.model import Scenario
 from scenarios.profiles import Profile, ProfileSuite, load_suite
-from scenarios.reader import packaged_scenario_names, packaged_scenario_path
+from scenarios.reader import packaged_scenario_names, packaged_scenario_path, parse_scenario
 
 DEFAULT_WALL_LIMIT_S = 900.0
 
@@ -121,10 +122,8 @@ def _scheduler(text: str) -> str:
     return text
 
 
-def _scenario_text(name_or_path: str) -> tuple[str, str]:
-    """``(name, TOML text)`` of a packaged scenario or a file (the text is parsed by the workers)."""
-    from scenarios.reader import parse_scenario
-
+def _read_scenario(name_or_path: str) -> tuple[Scenario, str]:
+    """A packaged scenario or a file, with its TOML text (which the workers parse again)."""
     path = Path(name_or_path)
     if path.suffix != ".toml" and name_or_path in packaged_scenario_names():
         path = packaged_scenario_path(name_or_path)
@@ -135,7 +134,7 @@ def _scenario_text(name_or_path: str) -> tuple[str, str]:
         raise ControllerInputError(
             f"no scenario {name_or_path!r}: neither a readable file nor one of {known}"
         ) from error
-    return parse_scenario(text, source=str(path)).name, text
+    return parse_scenario(text, source=str(path)), text
 
 
 def batch_command(args: argparse.Namespace) -> int:
@@ -150,8 +149,8 @@ def batch_command(args: argparse.Namespace) -> int:
     console = Console(highlight=False, stderr=True)
     suite = load_suite(args.disturbances)
     profiles = suite.select(args.profiles)
-    scenarios = [_scenario_text(s) for s in args.scenarios]
-    names = [n for n, _ in scenarios]
+    scenarios = [_read_scenario(s) for s in args.scenarios]
+    names = [scenario.name for scenario, _ in scenarios]
     if len(set(names)) != len(names):
         raise ControllerInputError(f"a scenario appears twice: {names}")
     seeds = list(range(args.seeds))
@@ -175,22 +174,20 @@ def _plan_and_run(
     console: Console,
     suite: ProfileSuite,
     profiles: tuple[Profile, ...],
-    scenarios: list[tuple[str, str]],
+    scenarios: list[tuple[Scenario, str]],
     names: list[str],
     seeds: list[int],
     executor: Executor,
 ) -> int:
     """Takes or plans the motions, runs the grid and writes the outputs."""
-    from scenarios.reader import parse_scenario
-
     out = args.out
     runs_dir = out / "runs"
     # One motion per scenario and seed, from the library or planned once.
     motions = {}
     backend = default_planner_backend()
     with Library(args.library) as library:
-        for name, text in scenarios:
-            scenario = parse_scenario(text, source=name)
+        for scenario, text in scenarios:
+            name = scenario.name
             for seed in seeds:
                 began = time.perf_counter()
                 entry, cached = plan_or_fetch(library, backend, scenario, text, {"seed": seed})

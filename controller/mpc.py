@@ -114,6 +114,34 @@ def _interpolate_rotations(rotations: np.ndarray, index: np.ndarray, alpha: np.n
     return out
 
 
+def _states_at(solution: MpcSolution, s: np.ndarray) -> KnotStates:
+    """A solution's states at fractional knot indices ``s`` (linear; rotations along the geodesic)."""
+    index = np.clip(np.floor(s).astype(int), 0, solution.intervals - 1)
+    alpha = np.clip(s - index, 0.0, 1.0)
+    states = solution.states
+
+    def lerp(values: np.ndarray) -> np.ndarray:
+        return (1 - alpha[:, None]) * values[index] + alpha[:, None] * values[index + 1]
+
+    return KnotStates(
+        lerp(states.com),
+        _interpolate_rotations(states.rotation, index, alpha),
+        lerp(states.com_velocity),
+        lerp(states.angular_velocity),
+        lerp(states.joint_positions),
+    )
+
+
+def _replace_knots(states: KnotStates, mask: np.ndarray, new: KnotStates) -> KnotStates:
+    """``states`` with the knots where ``mask`` holds replaced by ``new`` (in order)."""
+    out = []
+    for name in ("com", "rotation", "com_velocity", "angular_velocity", "joint_positions"):
+        values = np.array(getattr(states, name))
+        values[mask] = getattr(new, name)
+        out.append(values)
+    return KnotStates(*out)
+
+
 class MpcController:
     """The MPC as a controller of the closed loop (``controller.tracking.Controller``)."""
 
@@ -152,7 +180,7 @@ class MpcController:
         self._next_keep = 0.0
         self._next_solve = -np.inf
         self._solver: osqp.OSQP | None = None
-        self._pattern: tuple[tuple[int, ...], tuple[int, ...]] | None = None
+        self._pattern: tuple[np.ndarray, ...] | None = None
 
     # ---- the controller interface ----
 
@@ -183,72 +211,46 @@ class MpcController:
         forces = ref.forces[grid[:-1]].copy()
         joint_velocities = ref.joint_velocities[grid[:-1]].copy()
         previous = self.solution
+        predicted = None  # the previous solution's prediction for t0, when it reaches that far
         if previous is not None:
             s = (times - previous.t0) / previous.dt
             inside = s <= previous.intervals - 1e-9
             if np.any(inside):
-                index = np.floor(s[inside]).astype(int)
-                index = np.clip(index, 0, previous.intervals - 1)
-                alpha = np.clip(s[inside] - index, 0.0, 1.0)[:, None]
-                p = previous.states
-                lerp = lambda a: (1 - alpha) * a[index] + alpha * a[index + 1]  # noqa: E731
-                com, cd, om, qj = (
-                    np.array(nominal.com),
-                    np.array(nominal.com_velocity),
-                    np.array(nominal.angular_velocity),
-                    np.array(nominal.joint_positions),
-                )
-                rotation = np.array(nominal.rotation)
-                com[inside] = lerp(p.com)
-                cd[inside] = lerp(p.com_velocity)
-                om[inside] = lerp(p.angular_velocity)
-                qj[inside] = lerp(p.joint_positions)
-                rotation[inside] = _interpolate_rotations(p.rotation, index, alpha[:, 0])
-                nominal = KnotStates(com, rotation, cd, om, qj)
+                nominal = _replace_knots(nominal, inside, _states_at(previous, s[inside]))
+                if inside[0]:
+                    predicted = nominal.take(slice(0, 1))
             stage_s = s[:-1]
             usable = stage_s <= previous.intervals - 1
             if np.any(usable):
                 index = np.clip(np.floor(stage_s[usable]).astype(int), 0, previous.intervals - 1)
-                held = previous.forces[index]
-                # A foot the schedule now has in swing gets no force, one in stance keeps at least f_min.
+                # A foot the schedule now has in swing gets no force.
                 stance = ref.contact[grid[:-1]][usable]
-                held = np.where(stance[..., None], held, 0.0)
-                forces[usable] = held
+                forces[usable] = np.where(stance[..., None], previous.forces[index], 0.0)
                 joint_velocities[usable] = previous.joint_velocities[index]
-        measured_state = self._observe(states_from_pinocchio(self.body, measured.q, measured.v), t0)
+        measured_state = states_from_pinocchio(self.body, measured.q, measured.v)
+        if predicted is not None:
+            measured_state = self._observe(measured_state, predicted)
         return Horizon(t0, dt, measured_state, nominal, forces, joint_velocities, grid)
 
-    def _observe(self, measured: KnotStates, t0: float) -> KnotStates:
+    def _observe(self, measured: KnotStates, predicted: KnotStates) -> KnotStates:
         """The initial state: the measurement blended with the previous solution's prediction for its time.
 
         A first-order observer (``MpcSettings.measurement_gain_*``; gains of 1 trust the measurement
         alone): without it, every iteration starts from the measurement's noise and the inverse
         dynamics, tracking that start, turns velocity noise into a random walk of the robot.
         """
-        previous, settings = self.solution, self.settings
-        if previous is None:
-            return measured
-        s = (t0 - previous.t0) / previous.dt
-        if not 0.0 <= s <= previous.intervals:
-            return measured
-        i = min(int(s), previous.intervals - 1)
-        a = s - i
-        p = previous.states
-        lerp = lambda values: (1 - a) * values[i] + a * values[i + 1]  # noqa: E731
-        predicted_rotation = _interpolate_rotations(p.rotation, np.array([i]), np.array([a]))[0]
-        g_pose, g_velocity = settings.measurement_gain_pose, settings.measurement_gain_velocity
-        correction = pin.log3(measured.rotation[0] @ predicted_rotation.T)
+        g_pose, g_velocity = self.settings.measurement_gain_pose, self.settings.measurement_gain_velocity
+
+        def blend(gain: float, guess: np.ndarray, seen: np.ndarray) -> np.ndarray:
+            return guess + gain * (seen - guess)
+
+        correction = pin.log3(measured.rotation[0] @ predicted.rotation[0].T)
         return KnotStates(
-            (lerp(p.com) + g_pose * (measured.com[0] - lerp(p.com)))[None],
-            (pin.exp3(g_pose * correction) @ predicted_rotation)[None],
-            (lerp(p.com_velocity) + g_velocity * (measured.com_velocity[0] - lerp(p.com_velocity)))[None],
-            (
-                lerp(p.angular_velocity)
-                + g_velocity * (measured.angular_velocity[0] - lerp(p.angular_velocity))
-            )[None],
-            (lerp(p.joint_positions) + g_pose * (measured.joint_positions[0] - lerp(p.joint_positions)))[
-                None
-            ],
+            blend(g_pose, predicted.com, measured.com),
+            (pin.exp3(g_pose * correction) @ predicted.rotation[0])[None],
+            blend(g_velocity, predicted.com_velocity, measured.com_velocity),
+            blend(g_velocity, predicted.angular_velocity, measured.angular_velocity),
+            blend(g_pose, predicted.joint_positions, measured.joint_positions),
         )
 
     def build(self, measured: SimState) -> MpcQP:
@@ -302,8 +304,10 @@ class MpcController:
         return solution
 
     def _solve(self, qp: MpcQP):
-        pattern = (tuple(qp.P.indptr), tuple(qp.A.indptr))
-        if self._solver is None or pattern != self._pattern:
+        pattern = (qp.P.indices, qp.P.indptr, qp.A.indices, qp.A.indptr)
+        if self._solver is None or not all(
+            np.array_equal(a, b) for a, b in zip(pattern, self._pattern, strict=True)
+        ):
             self._solver = osqp.OSQP()
             s = self.settings
             self._solver.setup(

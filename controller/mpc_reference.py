@@ -83,17 +83,13 @@ class MpcReference:
         self.feet_world = np.array([s.foot_positions for s in samples])
         self.contact = np.array([s.contact for s in samples], dtype=bool)
         self.forces = static_forces(body, self.states.com, self.feet_world, self.contact)
-        self.terrain_height = np.array(
-            [[terrain.height_at(foot[:2]) for foot in feet] for feet in self.feet_world]
-        )
-        boxes = terrain.steppable_boxes()
-        self.box = np.full(self.contact.shape, -1, dtype=int)
-        for g, i in zip(*np.nonzero(self.contact), strict=True):
-            xy = self.feet_world[g, i, :2]
-            for index, box in boxes:
-                if box.contains_xy(xy):
-                    self.box[g, i] = index
-                    break
+        # As Terrain.height_at and the first steppable box containing the foot, for every sample at once.
+        inside = terrain.footprints_contain(self.feet_world.reshape(-1, 3)).reshape(*self.contact.shape, -1)
+        tops = np.array([box.top_z for box in terrain.boxes])
+        self.terrain_height = np.max(np.where(inside, tops, -np.inf), axis=-1, initial=terrain.ground_height)
+        on_steppable = inside & np.array([box.steppable for box in terrain.boxes], dtype=bool)
+        first = np.argmax(on_steppable, axis=-1) if terrain.boxes else np.zeros(self.contact.shape, dtype=int)
+        self.box = np.where(on_steppable.any(axis=-1) & self.contact, first, -1)
 
     def indices(self, times_s: np.ndarray) -> np.ndarray:
         """The grid index nearest to each time (held at the ends)."""

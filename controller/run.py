@@ -114,24 +114,17 @@ def check_motion_fits(motion: Motion, scenario: Scenario, robot: RobotModel) -> 
 
 
 class _SteppableTops:
-    """The steppable top faces of a terrain as arrays, to test four feet against all of them at once."""
+    """The steppable top faces of a terrain, to test four feet against all of them at once."""
 
     def __init__(self, terrain) -> None:
-        boxes = [box for _, box in terrain.steppable_boxes()]
-        self.ground_steppable = terrain.ground_steppable
-        self.centre = np.array([box.center[:2] for box in boxes]).reshape(-1, 2)
-        self.cos = np.cos([box.yaw for box in boxes])
-        self.sin = np.sin([box.yaw for box in boxes])
-        self.half = np.array([box.half_extents_xy for box in boxes]).reshape(-1, 2)
+        self.terrain = terrain
+        self.steppable = np.array([box.steppable for box in terrain.boxes], dtype=bool)
 
     def unsupported(self, feet_world: np.ndarray, stance: np.ndarray) -> np.ndarray:
         """Which feet the motion has in stance stand over no steppable top (nor a steppable ground)."""
-        if self.ground_steppable or not stance.any():
+        if self.terrain.ground_steppable or not stance.any():
             return np.zeros(4, dtype=bool)
-        d = feet_world[:, None, :2] - self.centre[None]  # (4, boxes, 2)
-        local_x = self.cos * d[..., 0] + self.sin * d[..., 1]
-        local_y = -self.sin * d[..., 0] + self.cos * d[..., 1]
-        inside = (np.abs(local_x) <= self.half[:, 0]) & (np.abs(local_y) <= self.half[:, 1])
+        inside = self.terrain.footprints_contain(feet_world)[:, self.steppable]
         return np.asarray(stance, dtype=bool) & ~inside.any(axis=1)
 
 

@@ -82,13 +82,8 @@ class Sensor:
         """
         if not self._history:
             raise ValueError("Sensor.measure: no state recorded; reset the simulator first")
-        now = self._history[-1].time
+        # record() keeps exactly one state at least delay_s old, first (or the oldest one, early on).
         state = self._history[0]
-        for candidate in self._history:
-            if candidate.time <= now - self.delay_s + _TIME_EPS:
-                state = candidate
-            else:
-                break
         if self.noise is None:
             return state
         return self._noisy(state)

@@ -33,6 +33,7 @@ profile, scenario, seed and duration give the same disturbances.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 import zlib
@@ -341,8 +342,6 @@ def _draw(value: Any, name: str, rng: np.random.Generator, scenario: Scenario, d
 
 def apply_profile(scenario: Scenario, profile: Profile, seed: int, duration_s: float) -> Scenario:
     """The scenario with a profile's drawn disturbances added to its own."""
-    import dataclasses
-
     drawn = resolve_profile(profile, scenario, seed, duration_s)
     try:
         return dataclasses.replace(scenario, disturbances=(*scenario.disturbances, *drawn))

@@ -240,6 +240,27 @@ class Terrain:
         tops = [box.top_z for box in self.boxes if box.contains_xy(xy)]
         return max([self.ground_height, *tops])
 
+    def footprints_contain(self, xy: np.ndarray) -> np.ndarray:
+        """Which box footprints contain which points, for many points at once (as :meth:`Box.contains_xy`).
+
+        Args:
+            xy: Points, world frame, shape (M, 2) [m]; further columns are ignored.
+
+        Returns:
+            Shape (M, number of boxes), boundary included.
+        """
+        xy = np.asarray(xy, dtype=float).reshape(-1, np.shape(xy)[-1])[:, :2]
+        if not self.boxes:
+            return np.zeros((len(xy), 0), dtype=bool)
+        centre = np.array([box.center[:2] for box in self.boxes])
+        cos = np.cos([box.yaw for box in self.boxes])
+        sin = np.sin([box.yaw for box in self.boxes])
+        half = np.array([box.half_extents_xy for box in self.boxes])
+        d = xy[:, None, :] - centre[None]
+        local_x = cos * d[..., 0] + sin * d[..., 1]
+        local_y = -sin * d[..., 0] + cos * d[..., 1]
+        return (np.abs(local_x) <= half[:, 0]) & (np.abs(local_y) <= half[:, 1])
+
     def max_height_along_segment(self, a_xy: np.ndarray, b_xy: np.ndarray, radius: float = 0.0) -> float:
         """The highest terrain under a horizontal segment swept by a disc.
 

@@ -8,13 +8,13 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from library.cli import main
 from library.service import free_loopback_port
+from library.store import Library
 
 from .conftest import scenario_text
 
@@ -149,7 +149,6 @@ def test_bad_input_files_exit_2_before_anything_runs(short_scenario, tmp_path, c
 
 def test_an_unreachable_scheduler_exits_2(short_scenario, tmp_path, capsys):
     port = free_loopback_port()
-    began = time.perf_counter()
     code = main(
         [
             "batch",
@@ -163,4 +162,5 @@ def test_an_unreachable_scheduler_exits_2(short_scenario, tmp_path, capsys):
         ]
     )
     assert code == 2 and "cannot reach the Dask scheduler" in capsys.readouterr().err
-    assert time.perf_counter() - began < 60
+    with Library() as library:  # it failed before planning anything
+        assert library.list() == []

@@ -172,3 +172,13 @@ def test_settings_are_checked():
     with pytest.raises(ValueError, match="f_min"):
         MpcSettings(f_min=10.0, f_max=5.0)
     assert MpcSettings().dt == pytest.approx(0.05)
+
+
+def test_the_reference_grid_has_the_terrain_height_and_stone_of_every_foot(mpc, platform):
+    reference, terrain = mpc.reference, platform.terrain
+    for g in range(0, len(reference.contact), 7):
+        for i in range(4):
+            foot = reference.feet_world[g, i]
+            assert reference.terrain_height[g, i] == terrain.height_at(foot[:2])
+            expected = 0 if reference.contact[g, i] and terrain.boxes[0].contains_xy(foot) else -1
+            assert reference.box[g, i] == expected

@@ -242,3 +242,18 @@ def test_polygon_overlap() -> None:
     assert not convex_polygons_overlap(a, Box((1.6, 0.0, 0.0), (1.0, 1.0, 1.0), yaw=0.3).corners_xy())
     # rotated 45 degrees near a corner: separated only along the rotated box's own edge normal
     assert not convex_polygons_overlap(a, Box((1.2, 1.2, 0.0), (0.5, 0.5, 1.0), yaw=math.pi / 4).corners_xy())
+
+
+def test_footprints_contain_agrees_with_each_boxs_own_test():
+    terrain = Terrain(
+        ground_height=-0.5,
+        ground_steppable=False,
+        boxes=(
+            Box(center=(0.0, 0.0, 0.0), size=(0.4, 0.2, 0.1)),
+            Box(center=(0.3, 0.1, 0.0), size=(0.3, 0.3, 0.2), yaw=0.7, steppable=False),
+        ),
+    )
+    points = np.random.default_rng(0).uniform(-0.5, 0.7, (500, 2))
+    expected = np.array([[box.contains_xy(p) for box in terrain.boxes] for p in points])
+    np.testing.assert_array_equal(terrain.footprints_contain(points), expected)
+    assert Terrain(ground_height=0.0, ground_steppable=True).footprints_contain(points).shape == (500, 0)
