@@ -4,7 +4,8 @@ The simulator owns one :class:`Sensor` built from the scenario's disturbances. I
 the simulator reached (one per :meth:`Sensor.record`, i.e. per control tick) and answers with the newest
 one that is at least ``delay`` old, then adds zero-mean Gaussian noise drawn from its own seeded
 generator. The returned state keeps the time at which it was true, so a controller that knows its clock
-can tell how old it is (the MPC starts its horizon there).
+can tell how old it is (the MPC starts its horizon there). The feet's contact estimate
+(``SimState.foot_contact``) comes with the state it belongs to: as late, and not noisy.
 
 With several ``latency`` disturbances the delays add; with several ``sensor_noise`` disturbances the
 variances add and the first one's seed is used.
@@ -100,4 +101,4 @@ class Sensor:
         v[3:6] += rotation.T @ rng.normal(0.0, n["base_angular_velocity_std"], 3)
         q[7:] += rng.normal(0.0, n["joint_position_std"], 12)
         v[6:] += rng.normal(0.0, n["joint_velocity_std"], 12)
-        return type(state)(time=state.time, q=q, v=v)
+        return type(state)(time=state.time, q=q, v=v, foot_contact=state.foot_contact)

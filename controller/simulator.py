@@ -31,6 +31,9 @@ TOP_FACE_TOLERANCE = 0.03
 """How far below a box's top face [m] a contact point may lie and still count as on the top face."""
 TOP_FACE_MIN_NORMAL_Z = 0.7
 """The least upward component of a contact's normal (terrain to robot) on a top face (about 45 deg)."""
+CONTACT_MIN_NORMAL_FORCE = 10.0
+"""The normal force [N] from which a foot counts as in contact (``SimState.foot_contact``): about a fiftieth
+of the robot's weight, above what a grazing swing foot transmits."""
 
 RobotPart = Literal["foot", "torso", "leg"]
 Surface = Literal["ground", "box"]
@@ -54,17 +57,27 @@ class SimState:
             joint_names order) [rad]]``, shape (19,).
         v: Velocity ``[base linear velocity (3, base frame) [m/s], base angular velocity (3, base frame)
             [rad/s], joint velocities (12) [rad/s]]``, shape (18,).
+        foot_contact: Per foot (``robot.foot_names`` order), whether it presses on the terrain with at least
+            :data:`CONTACT_MIN_NORMAL_FORCE` (a contact estimator's output), shape (4,); ``None`` when not
+            sensed.
     """
 
     time: float
     q: np.ndarray
     v: np.ndarray
+    foot_contact: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.time):
             raise ValueError(f"time: expected a finite number, got {self.time}")
         object.__setattr__(self, "q", _frozen_array(self.q, (19,), "q"))
         object.__setattr__(self, "v", _frozen_array(self.v, (18,), "v"))
+        if self.foot_contact is not None:
+            contact = np.array(self.foot_contact, dtype=bool)
+            if contact.shape != (4,):
+                raise ValueError(f"foot_contact: expected shape (4,), got {contact.shape}")
+            contact.setflags(write=False)
+            object.__setattr__(self, "foot_contact", contact)
 
     @property
     def base_position(self) -> np.ndarray:
@@ -324,7 +337,27 @@ class Simulator:
             time=float(self.data.time),
             q=self.world.pin_from_mj_q(qpos),
             v=self.world.pin_from_mj_v(qpos, qvel),
+            foot_contact=self._feet_pressing(),
         )
+
+    def _feet_pressing(self) -> np.ndarray:
+        """Per foot, whether the terrain pushes on its sphere with at least ``CONTACT_MIN_NORMAL_FORCE``."""
+        world, model, data = self.world, self.world.mjmodel, self.data
+        normal = np.zeros(4)
+        wrench = np.zeros(6)
+        for i in range(data.ncon):
+            contact = data.contact[i]
+            if contact.exclude != 0 or contact.efc_address < 0:
+                continue
+            g1, g2 = int(contact.geom1), int(contact.geom2)
+            foot = world.foot_of_geom(g1)
+            if foot is None:
+                foot = world.foot_of_geom(g2)
+            if foot is None or not (world.is_terrain_geom(g1) or world.is_terrain_geom(g2)):
+                continue
+            mujoco.mj_contactForce(model, data, i, wrench)
+            normal[foot] += wrench[0]  # the normal component, in the contact frame
+        return normal >= CONTACT_MIN_NORMAL_FORCE
 
     def step(self, torques: np.ndarray, n_substeps: int = 1) -> SimState:
         """Applies joint torques for ``n_substeps`` physics steps (time advances ``n_substeps * timestep``).

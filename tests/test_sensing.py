@@ -70,3 +70,17 @@ def test_noise_has_the_given_standard_deviations_and_repeats_with_its_seed():
 def test_measuring_before_a_reset_is_an_error():
     with pytest.raises(ValueError, match="reset"):
         Sensor(()).measure()
+
+
+def test_the_contact_estimate_is_as_late_as_the_state_and_not_noisy():
+    sensor = Sensor((Latency(delay=0.01), SensorNoise(base_position_std=0.01, seed=3)))
+    q = np.zeros(19)
+    q[6] = 1.0
+    sensor.reset(SimState(time=0.0, q=q, v=np.zeros(18), foot_contact=[True] * 4))
+    for k in range(1, 9):
+        contact = [True, True, True, k < 4]  # the fourth foot is off from 10 ms
+        sensor.record(SimState(time=k * 0.0025, q=q, v=np.zeros(18), foot_contact=contact))
+    state = sensor.measure()
+    assert state.time == pytest.approx(0.01)
+    assert state.foot_contact.tolist() == [True, True, True, False]
+    assert state.q[0] != 0.0  # noisy position, exact contacts

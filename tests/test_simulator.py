@@ -271,3 +271,23 @@ def test_push_while_standing_moves_the_torso_sideways(robot, flat_world) -> None
         state = simulator.step(pd_torques(robot, state))
     velocity = state.base_linear_velocity_world
     assert velocity[1] > 0.05 and abs(velocity[1]) > abs(velocity[0])
+
+
+def test_foot_contact_is_sensed_for_feet_that_bear_weight(robot, flat_world) -> None:
+    simulator = Simulator(flat_world)
+    state = stand(robot, simulator, clearance=0.05)  # every foot 5 cm up
+    assert state.foot_contact.tolist() == [False] * 4
+    for _ in range(600):
+        state = simulator.step(pd_torques(robot, state))
+    assert state.foot_contact.tolist() == [True] * 4  # landed, standing
+    forces = simulator.contacts().foot_forces
+    assert np.all(forces[:, 2] > 10.0)
+
+
+def test_sim_state_checks_the_foot_contact_shape() -> None:
+    q = np.zeros(19)
+    q[6] = 1.0
+    with pytest.raises(ValueError, match="foot_contact"):
+        SimState(time=0.0, q=q, v=np.zeros(18), foot_contact=np.zeros(3, dtype=bool))
+    state = SimState(time=0.0, q=q, v=np.zeros(18), foot_contact=[1, 0, 0, 1])
+    assert state.foot_contact.dtype == bool and not state.foot_contact.flags.writeable
