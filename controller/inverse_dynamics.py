@@ -33,15 +33,16 @@ keeps an OSQP instance with a fixed sparsity pattern, updates it and warm starts
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import osqp
 import pinocchio as pin
 from scipy import sparse
 
-from controller.errors import ControllerError
+from controller.errors import ControllerError, ControllerInputError
 from library.robot import RobotModel
 
 N_V = 18
@@ -70,6 +71,37 @@ class Gains:
     friction: float = 0.6
     f_min: float = 5.0
     f_max: float = 600.0
+    full_gain_age_s: float = 0.015
+
+    def for_measurement_age(self, age_s: float) -> Gains:
+        """The gains for a measured state ``age_s`` [s] old.
+
+        Feedback on a late state loses phase in proportion to the loop's bandwidth times the delay; the
+        swing-foot loop (about 60 rad/s) has none left at 30 ms. Up to ``full_gain_age_s`` the gains apply
+        as set; beyond it every loop's bandwidth scales by ``s = full_gain_age_s / age_s`` (``kd`` by ``s``,
+        ``kp`` by ``s**2``, the damping ratio kept), so bandwidth times delay stays what it is at
+        ``full_gain_age_s``.
+
+        Raises:
+            ControllerInputError: On a negative or non-finite age.
+        """
+        if not (math.isfinite(age_s) and age_s >= 0.0):
+            raise ControllerInputError(f"measurement age: expected >= 0 s, got {age_s}")
+        if age_s <= self.full_gain_age_s:
+            return self
+        s = self.full_gain_age_s / age_s
+        return replace(
+            self,
+            kp_base=self.kp_base * s**2,
+            kd_base=self.kd_base * s,
+            kp_orientation=self.kp_orientation * s**2,
+            kd_orientation=self.kd_orientation * s,
+            kp_swing=self.kp_swing * s**2,
+            kd_swing=self.kd_swing * s,
+            kp_posture=self.kp_posture * s**2,
+            kd_posture=self.kd_posture * s,
+            kd_stance=self.kd_stance * s,
+        )
 
 
 @dataclass(frozen=True)
@@ -379,13 +411,17 @@ class WholeBodyController:
         kin.extra["joint_positions"] = q[7:]
         return kin
 
-    def solve(self, q: np.ndarray, v: np.ndarray, targets: Targets) -> Solution:
+    def solve(
+        self, q: np.ndarray, v: np.ndarray, targets: Targets, *, measurement_age_s: float = 0.0
+    ) -> Solution:
         """Torques that realize the targets as well as the constraints allow.
 
         Args:
             q: Configuration, Pinocchio convention, (19,).
             v: Velocity, Pinocchio convention, (18,).
             targets: The controller's targets.
+            measurement_age_s: How old ``q, v`` are [s]; past ``Gains.full_gain_age_s`` the feedback gains
+                are lowered (:meth:`Gains.for_measurement_age`).
 
         Returns:
             The solution.
@@ -396,7 +432,7 @@ class WholeBodyController:
         began = time.perf_counter()
         kin = self.kinematics(q, v)
         kinematics_done = time.perf_counter()
-        qp = build_qp(self.robot, kin, v, targets, self.gains)
+        qp = build_qp(self.robot, kin, v, targets, self.gains.for_measurement_age(measurement_age_s))
         built = time.perf_counter()
         try:
             if self._solver is None or self._pattern_A.shape != qp.A.shape:

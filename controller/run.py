@@ -34,6 +34,7 @@ from controller.mpc import MpcController
 from controller.mpc_problem import MpcSettings
 from controller.reference import MotionReference
 from controller.simulator import Simulator
+from controller.touchdown import TouchdownHandler
 from controller.tracking import Controller, TrackingController
 from controller.world import build_world
 from library.errors import MotionMismatchError
@@ -186,6 +187,7 @@ def run_motion(
     first = reference.at(0.0)
     sim.reset(first.base_position, first.base_quaternion_xyzw, first.joint_positions)
     wbc = WholeBodyController(robot, gains)
+    touchdown = TouchdownHandler()
     record = RunRecord()
     failure, detail = None, None
     dt = PHYSICS_DT * CONTROL_SUBSTEPS
@@ -210,7 +212,10 @@ def run_motion(
             tick_began = time.perf_counter()
             targets = policy.targets(t, measured)
             record.time_s["controller"] += time.perf_counter() - tick_began
-            solution = wbc.solve(measured.q, measured.v, targets)
+            targets = touchdown.adjust(t, targets, measured)
+            solution = wbc.solve(
+                measured.q, measured.v, targets, measurement_age_s=max(t - measured.time, 0.0)
+            )
         except ControllerError as error:
             failure, detail = "controller_error", f"at t = {t:.3f} s: {error}"
             break
@@ -306,6 +311,10 @@ def run_motion(
             "foot_position_rmse_m": round(float(np.sqrt(np.mean(np.sum((feet - ref_feet) ** 2, axis=2)))), 5),
         },
         "leg_contacts": record.leg_contact_ticks,
+        "late_touchdowns": {
+            "count": touchdown.stats.late,
+            "longest_s": round(float(touchdown.stats.longest_late_s), 4),
+        },
         "timing": {
             "inverse_dynamics": {
                 "rate_hz": round(1.0 / dt),

@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controller.errors import ControllerError
+from controller.errors import ControllerError, ControllerInputError
 from controller.inverse_dynamics import N_V, Gains, Targets, WholeBodyController, build_qp
 from library.robot import rpy_to_quaternion_xyzw
 
@@ -123,3 +123,26 @@ def test_torque_limits_that_cannot_be_met_are_relaxed_and_the_torques_clipped(ro
     assert solution.torque_limits_relaxed
     assert np.all(np.abs(solution.torques) <= weak.effort_limit + 1e-12)
     assert np.any(np.isclose(np.abs(solution.torques), weak.effort_limit))
+
+
+def test_gains_for_a_late_state_keep_bandwidth_times_delay():
+    gains = Gains()
+    assert gains.for_measurement_age(0.0) is gains
+    assert gains.for_measurement_age(gains.full_gain_age_s) is gains
+    late = gains.for_measurement_age(2 * gains.full_gain_age_s)
+    for name in ("base", "orientation", "swing", "posture"):
+        kp, kd = getattr(gains, f"kp_{name}"), getattr(gains, f"kd_{name}")
+        assert getattr(late, f"kd_{name}") == pytest.approx(kd / 2)
+        assert getattr(late, f"kp_{name}") == pytest.approx(kp / 4)
+        # The damping ratio kd / (2 sqrt(kp)) is kept.
+        assert getattr(late, f"kd_{name}") / np.sqrt(getattr(late, f"kp_{name}")) == pytest.approx(
+            kd / np.sqrt(kp)
+        )
+    assert late.kd_stance == pytest.approx(gains.kd_stance / 2)
+    assert late.w_base == gains.w_base and late.friction == gains.friction
+
+
+@pytest.mark.parametrize("age", [-0.001, float("nan"), float("inf")])
+def test_a_bad_measurement_age_is_refused(age):
+    with pytest.raises(ControllerInputError, match="measurement age"):
+        Gains().for_measurement_age(age)

@@ -15,6 +15,7 @@ from library.motion import Motion, save_motion
 from library.service import free_loopback_port
 from planner.pipeline import effective_settings, plan
 from scenarios.disturbances import Push
+from scenarios.profiles import apply_profile, load_suite
 from scenarios.reader import parse_scenario
 from scenarios.writer import scenario_to_toml
 
@@ -222,6 +223,18 @@ def test_the_mpc_walks_the_reference_scenario_and_recovers_from_a_push(reference
     during = (t > 12.0) & (t < 13.0)
     assert np.abs(lateral[during]).max() > 0.01
     assert np.abs(lateral[t > 16.0]).max() < 0.02
+
+
+@pytest.mark.parametrize(("profile", "seed"), [("sensor_noise", 1), ("latency_30ms", 0)])
+def test_the_mpc_walks_the_reference_scenario_under_estimator_noise_or_latency(
+    reference_scenario, reference_motion, profile, seed
+):
+    # Both failed before late touchdowns were handled and the gains scaled with the measurement's age.
+    scenario = apply_profile(reference_scenario, load_suite().get(profile), seed, reference_motion.duration)
+    report = run_motion(scenario, reference_motion, "mpc").report
+    assert report["success"], report["failure_detail"]
+    assert report["late_touchdowns"]["count"] > 0  # some feet did land late, and were let down
+    assert report["late_touchdowns"]["longest_s"] < 0.1
 
 
 @pytest.mark.parametrize("rate", ["0", "-5", "fast", "1000"])

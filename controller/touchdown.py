@@ -1,0 +1,123 @@
+"""Late touchdowns: a foot the schedule has in stance that has not touched the terrain keeps stepping down.
+
+The motion's contact schedule says when each foot lands. On the robot a foot can be late: it swung a little
+high, the stone is lower than the map has it, the state it was placed by was noisy or old. Taking the
+schedule at its word then asks the inverse dynamics for a contact force on a foot in the air; the torque
+that would have been the ground's reaction instead throws the light leg sideways, and it lands centimetres
+from its foothold, often off a stone's edge.
+
+:class:`TouchdownHandler` sits between a controller and the inverse dynamics. It latches, per foot and per
+stance phase, whether the foot has pressed on the terrain since the schedule put it in stance
+(``SimState.foot_contact``, the contact estimator's output, as late as the rest of the measured state). Until
+then the foot stays a swing foot of the inverse dynamics: no force, its horizontal target kept, and its
+target moving down at ``search_velocity`` from ``search_depth`` below the controller's target, until it
+touches. A foot in stance at the start counts as landed. Early touchdowns are left to the controller (the
+swing task presses the foot on what it hit).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from controller.errors import ControllerInputError
+from controller.inverse_dynamics import Targets
+from controller.simulator import SimState
+
+
+@dataclass(frozen=True)
+class TouchdownSettings:
+    """How a late foot looks for the terrain.
+
+    Attributes:
+        search_velocity: The downward speed of its target [m/s], > 0.
+        search_depth: How far below the controller's target its target starts [m], >= 0.
+    """
+
+    search_velocity: float = 0.3
+    search_depth: float = 0.02
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.search_velocity) and self.search_velocity > 0.0):
+            raise ControllerInputError(f"search_velocity: expected > 0 m/s, got {self.search_velocity}")
+        if not (math.isfinite(self.search_depth) and self.search_depth >= 0.0):
+            raise ControllerInputError(f"search_depth: expected >= 0 m, got {self.search_depth}")
+
+
+@dataclass
+class TouchdownStats:
+    """What the handler saw over a run.
+
+    Attributes:
+        late: How many stance phases began with the foot in the air.
+        longest_late_s: The longest a foot took to touch down after its scheduled touchdown [s].
+    """
+
+    late: int = 0
+    longest_late_s: float = 0.0
+
+
+@dataclass
+class TouchdownHandler:
+    """Turns scheduled-stance feet that have not touched down into swing feet that step down."""
+
+    settings: TouchdownSettings = field(default_factory=TouchdownSettings)
+    stats: TouchdownStats = field(default_factory=TouchdownStats)
+    _schedule: np.ndarray | None = None
+    _landed: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=bool))
+    _late_since: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))
+
+    def adjust(self, time_s: float, targets: Targets, measured: SimState) -> Targets:
+        """The targets with every late foot made a swing foot that steps down.
+
+        Args:
+            time_s: The current time [s].
+            targets: The controller's targets (``contact`` is the schedule).
+            measured: The measured state; without ``foot_contact`` the targets are returned unchanged.
+
+        Returns:
+            The targets for the inverse dynamics.
+        """
+        schedule = np.asarray(targets.contact, dtype=bool)
+        sensed = measured.foot_contact
+        if sensed is None:
+            return targets
+        if self._schedule is None:
+            # The first stance is the robot standing where it was put.
+            self._landed = schedule.copy()
+        else:
+            began = schedule & ~self._schedule
+            self._landed = np.where(began, sensed, self._landed | sensed) & schedule
+            self.stats.late += int(np.count_nonzero(began & ~sensed))
+            self._late_since[began & ~sensed] = time_s
+        self._schedule = schedule.copy()
+        landing = ~np.isnan(self._late_since) & (self._landed | ~schedule)
+        for i in np.flatnonzero(landing):
+            self.stats.longest_late_s = max(self.stats.longest_late_s, time_s - self._late_since[i])
+        self._late_since[landing] = np.nan
+        late = schedule & ~self._landed
+        if not late.any():
+            return targets
+        s = self.settings
+        waited = np.nan_to_num(time_s - self._late_since, nan=0.0)
+        positions = np.array(targets.foot_positions)
+        velocities = np.array(targets.foot_velocities)
+        accelerations = np.array(targets.foot_accelerations)
+        positions[late, 2] -= s.search_depth + s.search_velocity * waited[late]
+        velocities[late] = 0.0
+        velocities[late, 2] = -s.search_velocity
+        accelerations[late] = 0.0
+        forces = None
+        if targets.contact_forces is not None:
+            forces = np.array(targets.contact_forces)
+            forces[late] = 0.0
+        return replace(
+            targets,
+            foot_positions=positions,
+            foot_velocities=velocities,
+            foot_accelerations=accelerations,
+            contact=schedule & ~late,
+            contact_forces=forces,
+        )
