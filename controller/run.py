@@ -196,8 +196,8 @@ def run_motion(
     tick = 0
     off_ticks = np.zeros(4, dtype=int)
     tops = _SteppableTops(world.terrain)
+    state = sim.state()
     while True:
-        state = sim.state()
         t = state.time
         if t >= end:
             break
@@ -225,10 +225,10 @@ def run_motion(
         record.time_s["osqp"] += solution.osqp_s
         record.time_s["qp_build"] += solution.solve_time_s - solution.pinocchio_s - solution.osqp_s
         step_began = time.perf_counter()
-        sim.step(solution.torques, CONTROL_SUBSTEPS)
+        after = sim.step(solution.torques, CONTROL_SUBSTEPS)
         record.time_s["mujoco"] += time.perf_counter() - step_began
         tick += 1
-        after = sim.state()
+        state = after
         sample = reference.at(after.time)
         record.t.append(after.time)
         record.base_position.append(after.base_position.copy())
