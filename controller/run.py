@@ -268,7 +268,7 @@ def run_motion(
             name = robot.foot_names[leg]
             detail = f"at t = {after.time:.3f} s foot {name} is off every steppable top at {position}"
             break
-        height = after.base_position[2] - world.terrain.height_at(after.base_position[:2])
+        height = after.base_position[2] - world.terrain.heights_at(after.base_position[None, :2])[0]
         if height < FALL_HEIGHT:
             failure, detail = (
                 "fell",

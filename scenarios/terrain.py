@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -240,6 +241,30 @@ class Terrain:
         tops = [box.top_z for box in self.boxes if box.contains_xy(xy)]
         return max([self.ground_height, *tops])
 
+    @cached_property
+    def _footprints(self) -> tuple[np.ndarray, ...]:
+        """The boxes' footprint centres, yaw cosines and sines, half extents and top heights, as arrays."""
+        return (
+            np.array([box.center[:2] for box in self.boxes], dtype=float).reshape(-1, 2),
+            np.cos([box.yaw for box in self.boxes]),
+            np.sin([box.yaw for box in self.boxes]),
+            np.array([box.half_extents_xy for box in self.boxes], dtype=float).reshape(-1, 2),
+            np.array([box.top_z for box in self.boxes], dtype=float),
+        )
+
+    def heights_at(self, xy: np.ndarray) -> np.ndarray:
+        """:meth:`height_at` for many points at once.
+
+        Args:
+            xy: Points, world frame, shape (M, 2) [m]; further columns are ignored.
+
+        Returns:
+            Shape (M,) [m].
+        """
+        inside = self.footprints_contain(xy)
+        tops = np.where(inside, self._footprints[4][None], -np.inf)
+        return np.maximum(tops.max(axis=1, initial=-np.inf), self.ground_height)
+
     def footprints_contain(self, xy: np.ndarray) -> np.ndarray:
         """Which box footprints contain which points, for many points at once (as :meth:`Box.contains_xy`).
 
@@ -252,10 +277,7 @@ class Terrain:
         xy = np.asarray(xy, dtype=float).reshape(-1, np.shape(xy)[-1])[:, :2]
         if not self.boxes:
             return np.zeros((len(xy), 0), dtype=bool)
-        centre = np.array([box.center[:2] for box in self.boxes])
-        cos = np.cos([box.yaw for box in self.boxes])
-        sin = np.sin([box.yaw for box in self.boxes])
-        half = np.array([box.half_extents_xy for box in self.boxes])
+        centre, cos, sin, half, _ = self._footprints
         d = xy[:, None, :] - centre[None]
         local_x = cos * d[..., 0] + sin * d[..., 1]
         local_y = -sin * d[..., 0] + cos * d[..., 1]

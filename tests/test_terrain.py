@@ -257,3 +257,20 @@ def test_footprints_contain_agrees_with_each_boxs_own_test():
     expected = np.array([[box.contains_xy(p) for box in terrain.boxes] for p in points])
     np.testing.assert_array_equal(terrain.footprints_contain(points), expected)
     assert Terrain(ground_height=0.0, ground_steppable=True).footprints_contain(points).shape == (500, 0)
+
+
+def test_heights_at_agrees_with_height_at_point_by_point():
+    terrain = Terrain(
+        ground_height=-0.5,
+        ground_steppable=False,
+        boxes=(
+            Box(center=(0.0, 0.0, 0.0), size=(0.4, 0.2, 0.1)),
+            Box(center=(0.3, 0.1, 0.05), size=(0.3, 0.3, 0.2), yaw=0.7, steppable=False),
+        ),
+    )
+    points = np.random.default_rng(1).uniform(-0.5, 0.7, (500, 2))
+    expected = np.array([terrain.height_at(p) for p in points])
+    np.testing.assert_array_equal(terrain.heights_at(points), expected)
+    assert set(np.round(expected, 6)) == {-0.5, 0.05, 0.15}  # ground, the first top, the higher second top
+    flat = Terrain(ground_height=0.2, ground_steppable=True)
+    np.testing.assert_array_equal(flat.heights_at(points[:3]), [0.2, 0.2, 0.2])
