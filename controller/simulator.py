@@ -340,23 +340,35 @@ class Simulator:
             foot_contact=self._feet_pressing(),
         )
 
-    def _feet_pressing(self) -> np.ndarray:
-        """Per foot, whether the terrain pushes on its sphere with at least ``CONTACT_MIN_NORMAL_FORCE``."""
-        world, model, data = self.world, self.world.mjmodel, self.data
-        normal = np.zeros(4)
-        wrench = np.zeros(6)
+    def _terrain_contacts(self):
+        """The active robot-terrain contacts: ``(index, contact, robot geom, terrain geom, robot is geom2)``.
+
+        Raises:
+            SimulationError: On a contact between two robot geoms or two terrain geoms.
+        """
+        world, data = self.world, self.data
         for i in range(data.ncon):
             contact = data.contact[i]
             if contact.exclude != 0 or contact.efc_address < 0:
                 continue
             g1, g2 = int(contact.geom1), int(contact.geom2)
-            foot = world.foot_of_geom(g1)
-            if foot is None:
-                foot = world.foot_of_geom(g2)
-            if foot is None or not (world.is_terrain_geom(g1) or world.is_terrain_geom(g2)):
-                continue
-            mujoco.mj_contactForce(model, data, i, wrench)
-            normal[foot] += wrench[0]  # the normal component, in the contact frame
+            if world.is_terrain_geom(g1) == world.is_terrain_geom(g2):
+                raise SimulationError(
+                    f"unexpected contact between {world.geom_name(g1)!r} and {world.geom_name(g2)!r}"
+                )
+            robot_is_second = world.is_terrain_geom(g1)
+            terrain_geom, robot_geom = (g1, g2) if robot_is_second else (g2, g1)
+            yield i, contact, robot_geom, terrain_geom, robot_is_second
+
+    def _feet_pressing(self) -> np.ndarray:
+        """Per foot, whether the terrain pushes on its sphere with at least ``CONTACT_MIN_NORMAL_FORCE``."""
+        normal = np.zeros(4)
+        wrench = np.zeros(6)
+        for i, _, robot_geom, _, _ in self._terrain_contacts():
+            foot = self.world.foot_of_geom(robot_geom)
+            if foot is not None:
+                mujoco.mj_contactForce(self.world.mjmodel, self.data, i, wrench)
+                normal[foot] += wrench[0]  # the normal component, in the contact frame
         return normal >= CONTACT_MIN_NORMAL_FORCE
 
     def step(self, torques: np.ndarray, n_substeps: int = 1) -> SimState:
@@ -449,20 +461,10 @@ class Simulator:
             SimulationError: On a contact between two robot geoms or two terrain geoms (the contact groups
                 exclude them; it would be a bug in the world).
         """
-        world, model, data = self.world, self.world.mjmodel, self.data
+        model, data = self.world.mjmodel, self.data
         result = []
         wrench = np.zeros(6)
-        for i in range(data.ncon):
-            contact = data.contact[i]
-            if contact.exclude != 0 or contact.efc_address < 0:
-                continue
-            g1, g2 = int(contact.geom1), int(contact.geom2)
-            if world.is_terrain_geom(g1) == world.is_terrain_geom(g2):
-                raise SimulationError(
-                    f"unexpected contact between {world.geom_name(g1)!r} and {world.geom_name(g2)!r}"
-                )
-            robot_is_second = world.is_terrain_geom(g1)
-            terrain_geom, robot_geom = (g1, g2) if robot_is_second else (g2, g1)
+        for i, contact, robot_geom, terrain_geom, robot_is_second in self._terrain_contacts():
             mujoco.mj_contactForce(model, data, i, wrench)
             frame = contact.frame.reshape(3, 3)  # rows: normal (geom1 -> geom2), tangents
             sign = 1.0 if robot_is_second else -1.0

@@ -244,15 +244,19 @@ def test_polygon_overlap() -> None:
     assert not convex_polygons_overlap(a, Box((1.2, 1.2, 0.0), (0.5, 0.5, 1.0), yaw=math.pi / 4).corners_xy())
 
 
-def test_footprints_contain_agrees_with_each_boxs_own_test():
-    terrain = Terrain(
+def _two_overlapping_boxes(second_z: float = 0.0) -> Terrain:
+    return Terrain(
         ground_height=-0.5,
         ground_steppable=False,
         boxes=(
             Box(center=(0.0, 0.0, 0.0), size=(0.4, 0.2, 0.1)),
-            Box(center=(0.3, 0.1, 0.0), size=(0.3, 0.3, 0.2), yaw=0.7, steppable=False),
+            Box(center=(0.3, 0.1, second_z), size=(0.3, 0.3, 0.2), yaw=0.7, steppable=False),
         ),
     )
+
+
+def test_footprints_contain_agrees_with_each_boxs_own_test():
+    terrain = _two_overlapping_boxes()
     points = np.random.default_rng(0).uniform(-0.5, 0.7, (500, 2))
     expected = np.array([[box.contains_xy(p) for box in terrain.boxes] for p in points])
     np.testing.assert_array_equal(terrain.footprints_contain(points), expected)
@@ -260,14 +264,7 @@ def test_footprints_contain_agrees_with_each_boxs_own_test():
 
 
 def test_heights_at_agrees_with_height_at_point_by_point():
-    terrain = Terrain(
-        ground_height=-0.5,
-        ground_steppable=False,
-        boxes=(
-            Box(center=(0.0, 0.0, 0.0), size=(0.4, 0.2, 0.1)),
-            Box(center=(0.3, 0.1, 0.05), size=(0.3, 0.3, 0.2), yaw=0.7, steppable=False),
-        ),
-    )
+    terrain = _two_overlapping_boxes(second_z=0.05)
     points = np.random.default_rng(1).uniform(-0.5, 0.7, (500, 2))
     expected = np.array([terrain.height_at(p) for p in points])
     np.testing.assert_array_equal(terrain.heights_at(points), expected)
