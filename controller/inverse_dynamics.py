@@ -73,14 +73,18 @@ class Gains:
     f_max: float = 600.0
     full_gain_age_s: float = 0.015
 
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.full_gain_age_s) and self.full_gain_age_s > 0.0):
+            raise ControllerInputError(f"full_gain_age_s: expected > 0 s, got {self.full_gain_age_s}")
+
     def for_measurement_age(self, age_s: float) -> Gains:
         """The gains for a measured state ``age_s`` [s] old.
 
         Feedback on a late state loses phase in proportion to the loop's bandwidth times the delay; the
-        swing-foot loop (about 60 rad/s) has none left at 30 ms. Up to ``full_gain_age_s`` the gains apply
-        as set; beyond it every loop's bandwidth scales by ``s = full_gain_age_s / age_s`` (``kd`` by ``s``,
-        ``kp`` by ``s**2``, the damping ratio kept), so bandwidth times delay stays what it is at
-        ``full_gain_age_s``.
+        swing-foot loop (about 30 rad/s, critically damped) oscillated at 30 ms. Up to ``full_gain_age_s``
+        the gains apply as set; beyond it every loop's bandwidth scales by ``s = full_gain_age_s / age_s``
+        (``kd`` by ``s``, ``kp`` by ``s**2``, the damping ratio kept), so bandwidth times delay stays what
+        it is at ``full_gain_age_s``.
 
         Raises:
             ControllerInputError: On a negative or non-finite age.

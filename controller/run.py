@@ -314,6 +314,7 @@ def run_motion(
         "late_touchdowns": {
             "count": touchdown.stats.late,
             "longest_s": round(float(touchdown.stats.longest_late_s), 4),
+            "missed": touchdown.stats.missed,
         },
         "timing": {
             "inverse_dynamics": {

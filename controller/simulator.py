@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -331,7 +332,11 @@ class Simulator:
         return state
 
     def state(self) -> SimState:
-        """The current state in Pinocchio's conventions."""
+        """The current state in Pinocchio's conventions, with the feet's contact estimate.
+
+        Raises:
+            SimulationError: On a contact between two robot geoms or two terrain geoms (a bug in the world).
+        """
         qpos, qvel = self.data.qpos, self.data.qvel
         return SimState(
             time=float(self.data.time),
@@ -340,7 +345,7 @@ class Simulator:
             foot_contact=self._feet_pressing(),
         )
 
-    def _terrain_contacts(self):
+    def _terrain_contacts(self) -> Iterator[tuple[int, mujoco.MjContact, int, int, bool]]:
         """The active robot-terrain contacts: ``(index, contact, robot geom, terrain geom, robot is geom2)``.
 
         Raises:

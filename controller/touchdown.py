@@ -50,13 +50,19 @@ class TouchdownSettings:
 class TouchdownStats:
     """What the handler saw over a run.
 
+    The contact estimate is as old as the measured state, so every touchdown is late by at least the
+    measurement's age, and a foot that reaches the planned contact height on time presses with 10 N a few
+    milliseconds later: ``late`` counts those too.
+
     Attributes:
-        late: How many stance phases began with the foot in the air.
-        longest_late_s: The longest a foot took to touch down after its scheduled touchdown [s].
+        late: How many stance phases began before the contact estimate had the foot down.
+        longest_late_s: The longest a late foot took to touch down after its scheduled touchdown [s].
+        missed: How many stance phases ended with the foot never down.
     """
 
     late: int = 0
     longest_late_s: float = 0.0
+    missed: int = 0
 
 
 @dataclass
@@ -65,9 +71,9 @@ class TouchdownHandler:
 
     settings: TouchdownSettings = field(default_factory=TouchdownSettings)
     stats: TouchdownStats = field(default_factory=TouchdownStats)
-    _schedule: np.ndarray | None = None
-    _landed: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=bool))
-    _late_since: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))
+    _schedule: np.ndarray | None = field(default=None, init=False, repr=False)
+    _landed: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=bool), init=False, repr=False)
+    _late_since: np.ndarray = field(default_factory=lambda: np.full(4, np.nan), init=False, repr=False)
 
     def adjust(self, time_s: float, targets: Targets, measured: SimState) -> Targets:
         """The targets with every late foot made a swing foot that steps down.
@@ -93,10 +99,13 @@ class TouchdownHandler:
             self.stats.late += int(np.count_nonzero(began & ~sensed))
             self._late_since[began & ~sensed] = time_s
         self._schedule = schedule.copy()
-        landing = ~np.isnan(self._late_since) & (self._landed | ~schedule)
-        for i in np.flatnonzero(landing):
-            self.stats.longest_late_s = max(self.stats.longest_late_s, time_s - self._late_since[i])
-        self._late_since[landing] = np.nan
+        waiting = ~np.isnan(self._late_since)
+        landed = waiting & self._landed
+        for i in np.flatnonzero(landed):
+            self.stats.longest_late_s = max(self.stats.longest_late_s, float(time_s - self._late_since[i]))
+        missed = waiting & ~schedule
+        self.stats.missed += int(np.count_nonzero(missed))
+        self._late_since[landed | missed] = np.nan
         late = schedule & ~self._landed
         if not late.any():
             return targets

@@ -146,3 +146,9 @@ def test_gains_for_a_late_state_keep_bandwidth_times_delay():
 def test_a_bad_measurement_age_is_refused(age):
     with pytest.raises(ControllerInputError, match="measurement age"):
         Gains().for_measurement_age(age)
+
+
+@pytest.mark.parametrize("value", [0.0, -0.01, float("nan")])
+def test_a_full_gain_age_that_is_not_positive_is_refused(value):
+    with pytest.raises(ControllerInputError, match="full_gain_age_s"):
+        Gains(full_gain_age_s=value)

@@ -233,8 +233,10 @@ def test_the_mpc_walks_the_reference_scenario_under_estimator_noise_or_latency(
     scenario = apply_profile(reference_scenario, load_suite().get(profile), seed, reference_motion.duration)
     report = run_motion(scenario, reference_motion, "mpc").report
     assert report["success"], report["failure_detail"]
-    assert report["late_touchdowns"]["count"] > 0  # some feet did land late, and were let down
-    assert report["late_touchdowns"]["longest_s"] < 0.1
+    late = report["late_touchdowns"]
+    delay = sum(d["delay"] for d in report["disturbances"] if d["kind"] == "latency")
+    # Every foot was down within 0.1 s of its scheduled touchdown, and no later than the estimate allows.
+    assert late["missed"] == 0 and delay <= late["longest_s"] < delay + 0.1
 
 
 @pytest.mark.parametrize("rate", ["0", "-5", "fast", "1000"])

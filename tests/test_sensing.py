@@ -78,9 +78,9 @@ def test_the_contact_estimate_is_as_late_as_the_state_and_not_noisy():
     q[6] = 1.0
     sensor.reset(SimState(time=0.0, q=q, v=np.zeros(18), foot_contact=[True] * 4))
     for k in range(1, 9):
-        contact = [True, True, True, k < 4]  # the fourth foot is off from 10 ms
+        contact = [True, True, True, k == 4]  # the fourth foot is down only at 10 ms
         sensor.record(SimState(time=k * 0.0025, q=q, v=np.zeros(18), foot_contact=contact))
     state = sensor.measure()
     assert state.time == pytest.approx(0.01)
-    assert state.foot_contact.tolist() == [True, True, True, False]
+    assert state.foot_contact.tolist() == [True, True, True, True]  # the 10 ms state's, not the newest
     assert state.q[0] != 0.0  # noisy position, exact contacts

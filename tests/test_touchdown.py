@@ -92,6 +92,31 @@ def test_a_foot_that_touches_on_time_is_not_late_and_a_new_stance_phase_latches_
     assert handler.stats.late == 1
 
 
+def test_a_stance_that_ends_with_the_foot_never_down_is_missed_not_landed():
+    handler = TouchdownHandler()
+    handler.adjust(0.0, _targets(THREE), _measured(0.0, THREE))
+    handler.adjust(1.0, _targets(FOUR), _measured(1.0, THREE))
+    handler.adjust(1.5, _targets(THREE), _measured(1.5, THREE))  # lift-off, never touched
+    assert handler.stats.late == 1 and handler.stats.missed == 1
+    assert handler.stats.longest_late_s == 0.0
+
+
+def test_two_late_feet_step_down_each_from_its_own_scheduled_touchdown():
+    settings = TouchdownSettings(search_velocity=0.3, search_depth=0.02)
+    handler = TouchdownHandler(settings)
+    two = [True, True, False, False]
+    handler.adjust(0.0, _targets(two), _measured(0.0, two))
+    handler.adjust(1.0, _targets(THREE), _measured(1.0, two))
+    out = handler.adjust(1.05, _targets(FOUR), _measured(1.05, two))
+    assert out.contact.tolist() == two
+    assert out.foot_positions[2, 2] == pytest.approx(-0.02 - 0.3 * 0.05)
+    assert out.foot_positions[3, 2] == pytest.approx(-0.02)
+    out = handler.adjust(1.1, _targets(FOUR), _measured(1.1, THREE))  # the third foot is down
+    assert out.contact.tolist() == THREE
+    assert out.foot_positions[3, 2] == pytest.approx(-0.02 - 0.3 * 0.05)
+    assert handler.stats.late == 2 and handler.stats.longest_late_s == pytest.approx(0.1)
+
+
 def test_forces_none_stay_none():
     handler = TouchdownHandler()
     handler.adjust(0.0, _targets(THREE, forces=False), _measured(0.0, THREE))
