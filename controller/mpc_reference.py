@@ -83,10 +83,10 @@ class MpcReference:
         self.feet_world = np.array([s.foot_positions for s in samples])
         self.contact = np.array([s.contact for s in samples], dtype=bool)
         self.forces = static_forces(body, self.states.com, self.feet_world, self.contact)
-        # As Terrain.height_at and the first steppable box containing the foot, for every sample at once.
-        inside = terrain.footprints_contain(self.feet_world.reshape(-1, 3)).reshape(*self.contact.shape, -1)
-        tops = np.array([box.top_z for box in terrain.boxes])
-        self.terrain_height = np.max(np.where(inside, tops, -np.inf), axis=-1, initial=terrain.ground_height)
+        feet_xy = self.feet_world.reshape(-1, 3)
+        self.terrain_height = terrain.heights_at(feet_xy).reshape(self.contact.shape)
+        # The first steppable box containing each stance foot, for every sample at once.
+        inside = terrain.footprints_contain(feet_xy).reshape(*self.contact.shape, -1)
         on_steppable = inside & np.array([box.steppable for box in terrain.boxes], dtype=bool)
         first = np.argmax(on_steppable, axis=-1) if terrain.boxes else np.zeros(self.contact.shape, dtype=int)
         self.box = np.where(on_steppable.any(axis=-1) & self.contact, first, -1)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -251,6 +250,7 @@ class Simulator:
         self._pushes: list[_Push] = []
         self._placement_offset = 0.0
         self.sensor = Sensor(world.scenario.disturbances if world.use_disturbances else ())
+        self._contacts: ContactReport | None = None  # of the current data, until it changes
         mujoco.mj_forward(world.mjmodel, self.data)
 
     @property
@@ -327,6 +327,7 @@ class Simulator:
             self._placement_offset = clearance - float(min(gaps))
             data.qpos[2] += self._placement_offset
         mujoco.mj_forward(model, data)
+        self._contacts = None
         state = self.state()
         self.sensor.reset(state)
         return state
@@ -345,35 +346,11 @@ class Simulator:
             foot_contact=self._feet_pressing(),
         )
 
-    def _terrain_contacts(self) -> Iterator[tuple[int, mujoco.MjContact, int, int, bool]]:
-        """The active robot-terrain contacts: ``(index, contact, robot geom, terrain geom, robot is geom2)``.
-
-        Raises:
-            SimulationError: On a contact between two robot geoms or two terrain geoms.
-        """
-        world, data = self.world, self.data
-        for i in range(data.ncon):
-            contact = data.contact[i]
-            if contact.exclude != 0 or contact.efc_address < 0:
-                continue
-            g1, g2 = int(contact.geom1), int(contact.geom2)
-            if world.is_terrain_geom(g1) == world.is_terrain_geom(g2):
-                raise SimulationError(
-                    f"unexpected contact between {world.geom_name(g1)!r} and {world.geom_name(g2)!r}"
-                )
-            robot_is_second = world.is_terrain_geom(g1)
-            terrain_geom, robot_geom = (g1, g2) if robot_is_second else (g2, g1)
-            yield i, contact, robot_geom, terrain_geom, robot_is_second
-
     def _feet_pressing(self) -> np.ndarray:
         """Per foot, whether the terrain pushes on its sphere with at least ``CONTACT_MIN_NORMAL_FORCE``."""
         normal = np.zeros(4)
-        wrench = np.zeros(6)
-        for i, _, robot_geom, _, _ in self._terrain_contacts():
-            foot = self.world.foot_of_geom(robot_geom)
-            if foot is not None:
-                mujoco.mj_contactForce(self.world.mjmodel, self.data, i, wrench)
-                normal[foot] += wrench[0]  # the normal component, in the contact frame
+        for c in self.contacts().foot_contacts:
+            normal[c.foot] += float(c.force @ c.normal)
         return normal >= CONTACT_MIN_NORMAL_FORCE
 
     def step(self, torques: np.ndarray, n_substeps: int = 1) -> SimState:
@@ -411,6 +388,7 @@ class Simulator:
             )
         # Positions, contacts and forces of the data at the new state (mj_step leaves those of the old one).
         mujoco.mj_forward(model, data)
+        self._contacts = None
         state = self.state()
         self.sensor.record(state)
         return state
@@ -457,7 +435,7 @@ class Simulator:
         return np.array([data.geom_xpos[g] - height * data.geom_xmat[g].reshape(3, 3)[:, 2] for g in ids])
 
     def contacts(self) -> ContactReport:
-        """Classifies every active robot-terrain contact at the current state.
+        """Classifies every active robot-terrain contact at the current state (once per state).
 
         Returns:
             The report.
@@ -466,10 +444,22 @@ class Simulator:
             SimulationError: On a contact between two robot geoms or two terrain geoms (the contact groups
                 exclude them; it would be a bug in the world).
         """
-        model, data = self.world.mjmodel, self.data
+        if self._contacts is not None:
+            return self._contacts
+        world, model, data = self.world, self.world.mjmodel, self.data
         result = []
         wrench = np.zeros(6)
-        for i, contact, robot_geom, terrain_geom, robot_is_second in self._terrain_contacts():
+        for i in range(data.ncon):
+            contact = data.contact[i]
+            if contact.exclude != 0 or contact.efc_address < 0:
+                continue
+            g1, g2 = int(contact.geom1), int(contact.geom2)
+            if world.is_terrain_geom(g1) == world.is_terrain_geom(g2):
+                raise SimulationError(
+                    f"unexpected contact between {world.geom_name(g1)!r} and {world.geom_name(g2)!r}"
+                )
+            robot_is_second = world.is_terrain_geom(g1)
+            terrain_geom, robot_geom = (g1, g2) if robot_is_second else (g2, g1)
             mujoco.mj_contactForce(model, data, i, wrench)
             frame = contact.frame.reshape(3, 3)  # rows: normal (geom1 -> geom2), tangents
             sign = 1.0 if robot_is_second else -1.0
@@ -483,7 +473,8 @@ class Simulator:
                     penetration=-float(contact.dist),
                 )
             )
-        return ContactReport(time=float(data.time), contacts=tuple(result))
+        self._contacts = ContactReport(time=float(data.time), contacts=tuple(result))
+        return self._contacts
 
     def _classify(
         self,
