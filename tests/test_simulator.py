@@ -291,3 +291,15 @@ def test_sim_state_checks_the_foot_contact_shape() -> None:
         SimState(time=0.0, q=q, v=np.zeros(18), foot_contact=np.zeros(3, dtype=bool))
     state = SimState(time=0.0, q=q, v=np.zeros(18), foot_contact=[1, 0, 0, 1])
     assert state.foot_contact.dtype == bool and not state.foot_contact.flags.writeable
+
+
+def test_the_contact_report_is_computed_once_per_state(robot, flat_world) -> None:
+    simulator = Simulator(flat_world)
+    state = stand(robot, simulator)
+    first = simulator.contacts()
+    assert simulator.contacts() is first
+    simulator.step(pd_torques(robot, state))
+    second = simulator.contacts()
+    assert second is not first and second.time > first.time
+    stand(robot, simulator)
+    assert simulator.contacts().time == 0.0
