@@ -8,6 +8,13 @@ velocities]`` (Pinocchio's conventions).
 Joint order is the model's: ``LF, LH, RF, RH`` legs, each ``HAA, HFE, KFE``. Foot order is the motion
 format's: ``LF_FOOT, RF_FOOT, LH_FOOT, RH_FOOT``. A ``*_FOOT`` frame sits at the sole: the contact
 sphere (radius 3 cm) is centred 2.25 cm above it along the frame's z axis.
+
+Collision shapes (the URDF's ``<collision>`` elements, as coal geometries): ``torso_shapes`` are those fixed
+to the base, ``leg_shapes`` those of the legs, each labelled with its leg and *link group*
+(:data:`LINK_GROUPS`): ``hip`` (the HFE drive on the hip), ``thigh`` (the HFE output flange and the thigh
+bar), ``knee`` (the KFE drive at the thigh's lower end and the shank's knee flange, both about the KFE
+axis), ``shank`` (the shank's bracket below the knee and the foot adapter tube, whose lower end lies inside
+the foot sphere) and ``foot`` (the contact sphere).
 """
 
 from __future__ import annotations
@@ -26,6 +33,8 @@ from library.errors import RobotModelError
 FOOT_NAMES: tuple[str, ...] = ("LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT")
 LEG_NAMES: tuple[str, ...] = ("LF", "RF", "LH", "RH")
 KNOWN_ROBOTS: tuple[str, ...] = ("anymal_c",)
+LINK_GROUPS: tuple[str, ...] = ("hip", "thigh", "knee", "shank", "foot")
+"""The link groups of the leg collision shapes, from the base outwards; ``foot`` is the contact shape."""
 
 _URDF_SUFFIX = {"anymal_c": "example-robot-data/robots/anymal_c_simple_description/urdf/anymal.urdf"}
 
@@ -48,6 +57,20 @@ _STANDING = {
 }
 _STANDING_BASE_HEIGHT = {"anymal_c": 0.528}
 _FOOT_SPHERE = {"anymal_c": (0.03, 0.0225)}  # radius [m], centre height above the foot frame [m]
+# The link group of each leg collision shape, by its name without the leg prefix (Pinocchio names a
+# collision element ``<link>_<index>``, e.g. ``LF_KFE_0``).
+_LEG_SHAPE_GROUPS = {
+    "anymal_c": {
+        "HFE_0": "hip",  # the HFE drive, fixed to the hip (moves with HAA)
+        "thigh_fixed_0": "thigh",  # the HFE output flange (cylinder about the HFE axis)
+        "thigh_fixed_1": "thigh",  # the thigh bar (box)
+        "KFE_0": "knee",  # the KFE drive at the thigh's lower end (cylinder about the KFE axis)
+        "shank_fixed_0": "knee",  # the shank's knee flange (cylinder about the KFE axis)
+        "shank_fixed_1": "shank",  # the shank's bracket from the knee to the foot adapter (box)
+        "FOOT_0": "shank",  # the foot adapter tube, the lower shank (cylinder, lower end inside the sphere)
+        "FOOT_1": "foot",  # the contact sphere
+    }
+}
 
 
 @dataclass(frozen=True)
@@ -63,6 +86,49 @@ class TorsoShape:
     name: str
     geometry: coal.CollisionGeometry
     placement_base: pin.SE3
+
+
+@dataclass(frozen=True)
+class LegShape:
+    """One collision shape of a leg, fixed to one of its links.
+
+    Attributes:
+        name: The URDF collision name as Pinocchio gives it (e.g. ``LF_KFE_0``).
+        leg: The leg, one of :data:`LEG_NAMES`.
+        group: The link group, one of :data:`LINK_GROUPS`.
+        geometry: The coal geometry (shared with the collision model; not to be mutated but for its AABB).
+        parent_joint: The Pinocchio joint id the shape moves with.
+        parent_frame: The Pinocchio frame id of the link it belongs to.
+        placement_joint: Its pose in the parent joint's frame (what forward kinematics composes with).
+        placement_frame: Its pose in the parent frame.
+    """
+
+    name: str
+    leg: str
+    group: str
+    geometry: coal.CollisionGeometry
+    parent_joint: int
+    parent_frame: int
+    placement_joint: pin.SE3
+    placement_frame: pin.SE3
+
+    def __post_init__(self) -> None:
+        if self.leg not in LEG_NAMES:
+            raise ValueError(f"LegShape.leg: expected one of {', '.join(LEG_NAMES)}, got {self.leg!r}")
+        if self.group not in LINK_GROUPS:
+            raise ValueError(f"LegShape.group: expected one of {', '.join(LINK_GROUPS)}, got {self.group!r}")
+        if not isinstance(self.geometry, coal.CollisionGeometry):
+            raise ValueError(
+                f"LegShape.geometry: expected a coal geometry, got {type(self.geometry).__name__}"
+            )
+        for name in ("placement_joint", "placement_frame"):
+            if not isinstance(getattr(self, name), pin.SE3):
+                raise ValueError(f"LegShape.{name}: expected a pinocchio SE3")
+
+    @property
+    def is_foot(self) -> bool:
+        """Whether this is the foot's contact shape (allowed to touch the terrain while the foot stands)."""
+        return self.group == "foot"
 
 
 class RobotModel:
@@ -106,6 +172,7 @@ class RobotModel:
             for g in self.collision_model.geometryObjects
             if g.parentJoint == 1
         )
+        self.leg_shapes: tuple[LegShape, ...] = _leg_shapes(robot_id, model, self.collision_model)
         self._data = model.createData()
         q = self.configuration(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), self.standing_joint_positions)
         self.standing_foot_positions_base: np.ndarray = self.foot_positions(q)
@@ -150,6 +217,49 @@ class RobotModel:
         """The whole-body centre of mass in the world frame [m], shape (3,)."""
         data = self._data if data is None else data
         return np.array(pin.centerOfMass(self.model, data, q))
+
+
+def _leg_shapes(robot_id: str, model: pin.Model, collision_model: pin.GeometryModel) -> tuple[LegShape, ...]:
+    """The collision shapes of the legs, in the collision model's order.
+
+    Raises:
+        RobotModelError: When a leg shape has no known link group, or a leg has no single foot sphere of
+            the expected radius and height.
+    """
+    groups = _LEG_SHAPE_GROUPS[robot_id]
+    radius, height = _FOOT_SPHERE[robot_id]
+    shapes = []
+    for g in collision_model.geometryObjects:
+        if g.parentJoint <= 1:
+            continue
+        leg = model.names[g.parentJoint].split("_")[0]
+        suffix = g.name.removeprefix(f"{leg}_")
+        if leg not in LEG_NAMES or suffix not in groups:
+            raise RobotModelError(f"{robot_id}: leg collision shape {g.name!r} has no known link group")
+        frame = model.frames[g.parentFrame]
+        shapes.append(
+            LegShape(
+                name=g.name,
+                leg=leg,
+                group=groups[suffix],
+                geometry=g.geometry,
+                parent_joint=int(g.parentJoint),
+                parent_frame=int(g.parentFrame),
+                placement_joint=pin.SE3(g.placement),
+                placement_frame=frame.placement.inverse() * g.placement,
+            )
+        )
+    for leg in LEG_NAMES:
+        feet = [s for s in shapes if s.leg == leg and s.is_foot]
+        ok = len(feet) == 1 and isinstance(feet[0].geometry, coal.Sphere)
+        ok = ok and abs(feet[0].geometry.radius - radius) < 1e-9
+        ok = ok and np.allclose(feet[0].placement_frame.translation, [0.0, 0.0, height], atol=1e-9)
+        ok = ok and model.frames[feet[0].parent_frame].name == f"{leg}_FOOT"
+        if not ok:
+            raise RobotModelError(
+                f"{robot_id}: expected one foot sphere of radius {radius} m, {height} m above {leg}_FOOT"
+            )
+    return tuple(shapes)
 
 
 def urdf_path(robot_id: str) -> Path:

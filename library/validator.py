@@ -23,6 +23,11 @@ runs at every sample and is reported by name:
     Joint positions lie within the robot model's limits.
 ``torso_collision``
     The torso's collision shapes keep ``torso_clearance_m`` from every box and from the ground plane.
+``leg_clearance``
+    The legs' collision shapes but the feet (hip, thigh, knee and shank groups) keep ``min_leg_clearance``
+    from every box and from the ground plane (``library.leg_clearance``). Swing feet are measured and
+    reported (group ``foot``) but not held to a threshold (they touch the terrain at touchdown); the feet
+    in contact are not measured.
 ``start``
     The first sample's torso pose is the scenario's start.
 ``goal``
@@ -35,15 +40,16 @@ Geometric checks use the feet of the forward kinematics (what the joints say), n
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import coal
 import numpy as np
 import pinocchio as pin
 
+from library.leg_clearance import GROUND, LegClearanceProfile, LegTerrainClearance
 from library.motion import Motion
-from library.robot import RobotModel, load_robot, quaternion_xyzw_to_rpy
+from library.robot import LEG_NAMES, LINK_GROUPS, RobotModel, load_robot, quaternion_xyzw_to_rpy
 from scenarios.model import Scenario
 
 CHECK_NAMES: tuple[str, ...] = (
@@ -55,6 +61,7 @@ CHECK_NAMES: tuple[str, ...] = (
     "foothold",
     "joint_limits",
     "torso_collision",
+    "leg_clearance",
     "start",
     "goal",
 )
@@ -67,6 +74,7 @@ _KINEMATIC_CHECKS = (
     "foothold",
     "joint_limits",
     "torso_collision",
+    "leg_clearance",
 )
 
 
@@ -87,6 +95,8 @@ class ValidatorSettings:
         torso_clearance_m: The smallest distance of the torso shapes to any box or the ground [m].
         torso_prefilter_m: Box-torso pairs whose bounding boxes are farther apart than this are not handed to
             coal [m]; must be >= ``torso_clearance_m``.
+        min_leg_clearance: The smallest distance of the leg shapes but the feet (hip, thigh, knee and shank
+            groups) to any box or the ground [m].
         foot_position_tolerance_m: The largest distance between a declared foot position and its forward
             kinematics [m].
         start_position_tolerance_m: The largest distance of the first torso position to the start [m].
@@ -102,6 +112,7 @@ class ValidatorSettings:
     joint_limit_tolerance_rad: float = 1e-6
     torso_clearance_m: float = 0.0
     torso_prefilter_m: float = 0.25
+    min_leg_clearance: float = 0.01
     foot_position_tolerance_m: float = 1e-3
     start_position_tolerance_m: float = 0.01
     start_yaw_tolerance_rad: float = 0.02
@@ -120,6 +131,7 @@ class ValidatorSettings:
             "joint_limit_tolerance_rad",
             "torso_clearance_m",
             "torso_prefilter_m",
+            "min_leg_clearance",
             "foot_position_tolerance_m",
             "start_position_tolerance_m",
             "start_yaw_tolerance_rad",
@@ -182,6 +194,11 @@ class ValidationReport:
         sample_times_s: Each sample's time [s] (for messages), length ``n_samples``.
         motion: The motion's name.
         scenario: The scenario's name.
+        min_leg_clearance_m: The smallest distance of a leg shape but the feet (groups hip, thigh, knee,
+            shank) to the terrain over the samples [m], or ``None`` when not measured.
+        leg_clearance_by_group_m: The smallest distance to the terrain per link group over the samples and
+            legs [m] (``library.robot.LINK_GROUPS``; ``foot`` over swing feet only, absent when no foot
+            swings); empty when not measured.
     """
 
     valid: bool
@@ -192,8 +209,21 @@ class ValidationReport:
     sample_times_s: tuple[float, ...] = ()
     motion: str = ""
     scenario: str = ""
+    min_leg_clearance_m: float | None = None
+    leg_clearance_by_group_m: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        groups = dict(self.leg_clearance_by_group_m)
+        unknown = sorted(set(groups) - set(LINK_GROUPS))
+        if unknown:
+            raise ValueError(
+                f"ValidationReport.leg_clearance_by_group_m: unknown link groups {unknown} "
+                f"(expected some of {', '.join(LINK_GROUPS)})"
+            )
+        ordered = {name: float(groups[name]) for name in LINK_GROUPS if name in groups}
+        object.__setattr__(self, "leg_clearance_by_group_m", ordered)
+        if self.min_leg_clearance_m is not None:
+            object.__setattr__(self, "min_leg_clearance_m", float(self.min_leg_clearance_m))
         checks = tuple(self.checks)
         if not all(isinstance(check, CheckResult) for check in checks):
             raise ValueError("ValidationReport.checks: expected CheckResult values")
@@ -255,6 +285,12 @@ class ValidationReport:
                     f" and {more} more" if more > 0 else ""
                 )
             lines.append(line)
+        if self.leg_clearance_by_group_m:
+            groups = ", ".join(
+                f"{name}{' (swing feet)' if name == 'foot' else ''} {value:.4f}"
+                for name, value in self.leg_clearance_by_group_m.items()
+            )
+            lines.append(f"  leg clearance by link group [m]: {groups}")
         return "\n".join(lines)
 
     def to_dict(self, max_samples: int = 50) -> dict[str, Any]:
@@ -273,6 +309,10 @@ class ValidationReport:
             "n_samples": self.n_samples,
             "min_com_margin_m": _finite_or_none(self.min_com_margin_m),
             "min_torso_clearance_m": _finite_or_none(self.min_torso_clearance_m),
+            "min_leg_clearance_m": _finite_or_none(self.min_leg_clearance_m),
+            "leg_clearance_by_group_m": {
+                name: _finite_or_none(value) for name, value in self.leg_clearance_by_group_m.items()
+            },
             "checks": [
                 {
                     "name": check.name,
@@ -322,6 +362,8 @@ def validate_motion(
     results: dict[str, CheckResult] = {"robot": robot_check}
     min_margin: float | None = None
     min_clearance: float | None = None
+    min_leg: float | None = None
+    leg_groups: dict[str, float] = {}
     if mapping is not None:
         foot_order = mapping
         q = motion.configurations(robot)
@@ -336,6 +378,7 @@ def validate_motion(
         results["foothold"] = _check_foothold(contact, feet, scenario, settings)
         results["joint_limits"] = _check_joint_limits(q[:, 7:], robot, settings)
         results["torso_collision"], min_clearance = _check_torso(q, robot, scenario, settings)
+        results["leg_clearance"], min_leg, leg_groups = _check_legs(q, contact, robot, scenario, settings)
     else:
         results["support"] = _check_support(motion.contact, settings)
     results["start"] = _check_start(motion, scenario, settings)
@@ -350,6 +393,8 @@ def validate_motion(
         sample_times_s=tuple(motion.t.tolist()),
         motion=motion.name,
         scenario=scenario.name,
+        min_leg_clearance_m=min_leg,
+        leg_clearance_by_group_m=leg_groups,
     )
 
 
@@ -666,6 +711,54 @@ def _check_torso(
         ),
         worst,
     )
+
+
+def _check_legs(
+    q: np.ndarray, contact: np.ndarray, robot: RobotModel, scenario: Scenario, settings: ValidatorSettings
+) -> tuple[CheckResult, float | None, dict[str, float]]:
+    """The ``leg_clearance`` check, the smallest non-foot leg distance [m] and the distance per link group."""
+    threshold = settings.min_leg_clearance
+    profile = LegTerrainClearance(robot, scenario.terrain).profile(q, contact, exact_below=threshold)
+    by_group = profile.by_group()
+    worst = profile.min_non_foot
+    if math.isnan(worst):
+        return (
+            CheckResult("leg_clearance", True, (), None, "no leg shape but the feet to measure"),
+            None,
+            by_group,
+        )
+    per_sample = profile.non_foot_per_sample()
+    failing = per_sample < threshold
+    detail = ""
+    if failing.any():
+        first, lowest = int(np.flatnonzero(failing)[0]), int(np.nanargmin(per_sample))
+        detail = (
+            f"; first at sample {first} ({_leg_detail(profile, first)}), "
+            f"worst at sample {lowest} ({_leg_detail(profile, lowest)})"
+        )
+    groups = ", ".join(f"{name} {value:.4f}" for name, value in by_group.items() if name != "foot")
+    swing = f"; swing feet {by_group['foot']:.4f} m (not held to it)" if "foot" in by_group else ""
+    return (
+        _result(
+            "leg_clearance",
+            failing,
+            worst,
+            f"smallest distance of a leg link to the terrain {worst:.4f} m (required {threshold:g} m; "
+            f"by group {groups}){swing}{detail}",
+        ),
+        worst,
+        by_group,
+    )
+
+
+def _leg_detail(profile: LegClearanceProfile, index: int) -> str:
+    """Names the leg, link group and obstacle of a sample's smallest non-foot distance, and the distance."""
+    distances = np.where(np.isnan(profile.distances[index]), np.inf, profile.distances[index])
+    distances[:, LINK_GROUPS.index("foot")] = np.inf
+    leg, group = np.unravel_index(int(np.argmin(distances)), distances.shape)
+    obstacle = int(profile.nearest[index, leg, group])
+    where = "the ground" if obstacle == GROUND else f"terrain.boxes[{obstacle}]"
+    return f"{LEG_NAMES[leg]} {LINK_GROUPS[group]} {distances[leg, group]:.4g} m from {where}"
 
 
 def _yaw(quaternion_xyzw: np.ndarray) -> float:

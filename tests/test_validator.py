@@ -191,6 +191,11 @@ def test_crafted_motion_passes_every_check(valid_motion, scenario, robot):
     assert report.n_samples == 60
     assert 0.05 < report.min_com_margin_m < 0.15  # three-foot support while RF swings
     assert 0.3 < report.min_torso_clearance_m < 0.5  # the torso over the platform
+    assert 0.015 < report.min_leg_clearance_m < 0.03  # the stance shank adapters over the top face
+    assert list(report.leg_clearance_by_group_m) == ["hip", "thigh", "knee", "shank", "foot"]
+    assert report.min_leg_clearance_m == min(
+        v for k, v in report.leg_clearance_by_group_m.items() if k != "foot"
+    )
     assert report.summary().splitlines()[0].endswith("VALID, 60 samples")
     json.dumps(report.to_dict())
 
@@ -257,7 +262,9 @@ def test_foothold_height_band(valid_motion, scenario, robot, top_offset, fails):
     report = validate_motion(valid_motion, _with_boxes(scenario, moved, keep_platform=False), robot)
     failed = _failed(report)
     if fails:
-        assert set(failed) == {"foothold"} and failed["foothold"] == tuple(range(60))
+        # Feet sunk 12.5 mm into the top (offset 0.02) also bring the shank adapters within 1 cm of it.
+        expected = {"foothold", "leg_clearance"} if top_offset > 0.0 else {"foothold"}
+        assert set(failed) == expected and failed["foothold"] == tuple(range(60))
     else:
         assert report.valid, report.summary()
 
