@@ -5,12 +5,13 @@ of each leg) is measured against every terrain box and the ground plane; the res
 group (:data:`library.robot.LINK_GROUPS`), the smallest signed distance [m] (negative: penetration depth).
 
 Exclusions: the ``foot`` shape (the contact sphere) of a foot in contact is not measured; a swing foot's
-sphere is, under the group ``foot``. Every other shape is always measured, also on a stance leg: the foot
-adapter tube (group ``shank``) ends inside the foot sphere, 5.2 mm above its centre, so while the sphere
-touches a surface the tube keeps at least 11.7 mm from it whenever the shank rises from the foot (28 mm
-in the standing pose with the spheres on flat ground, 17 mm at the SRDF's base height, which sinks the
-feet by 4 mm); what a stance shank comes close to is the edge or riser of another box, which is what the
-clearance is for.
+sphere is, under the group ``foot``. Every other shape is measured, also on a stance leg, with one
+exception: the foot adapter tube (group ``shank``, the shape that ends inside the foot sphere, 5.2 mm
+above its centre) of a foot in contact is not measured against the top it stands on (the box whose
+footprint holds the sphere's centre with its top within ``SUPPORT_BAND`` of the sphere's bottom, or the
+ground). The tube is part of the foot assembly: a shank tilted by 40 degrees brings its rim within
+8 mm of that top, which is no collision to guard against. What a stance shank must clear is the edge or
+riser of another box, and that is measured.
 
 Broadphase: for each shape and obstacle a lower bound of their distance is computed for all samples at
 once: the largest gap between their projections on the obstacle's face normals (for the ground, the exact
@@ -37,6 +38,8 @@ NOT_CHECKED: int = -2
 """The obstacle index of a cell with no measured shape (the foot of a foot in contact)."""
 
 _FOOT_GROUP = LINK_GROUPS.index("foot")
+SUPPORT_BAND = 0.02
+"""How far a top may lie from a contact sphere's bottom and still be the top that foot stands on [m]."""
 
 
 def _check_distances(distances: np.ndarray, nearest: np.ndarray, leading: int, owner: str) -> None:
@@ -218,6 +221,22 @@ class LegTerrainClearance:
         self._leg = np.array([LEG_NAMES.index(s.leg) for s in shapes])
         self._group = np.array([LINK_GROUPS.index(s.group) for s in shapes])
         self._is_foot = np.array([s.is_foot for s in shapes])
+        # Per leg: its foot sphere and the shape whose centre lies nearest it (the adapter tube).
+        self._sphere_of_leg = np.full(len(LEG_NAMES), -1)
+        self._tube_of_leg = np.full(len(LEG_NAMES), -1)
+        for leg in range(len(LEG_NAMES)):
+            spheres = np.flatnonzero((self._leg == leg) & self._is_foot)
+            others = np.flatnonzero(
+                (self._leg == leg) & ~self._is_foot & (self._joint_of == self._joint_of[spheres[0]])
+            )
+            if len(spheres) == 1 and len(others):
+                self._sphere_of_leg[leg] = spheres[0]
+                gaps = np.linalg.norm(self._translation[others] - self._translation[spheres[0]], axis=1)
+                self._tube_of_leg[leg] = others[int(np.argmin(gaps))]
+        self._sphere_radius = np.array(
+            [float(shapes[i].geometry.radius) if i >= 0 else 0.0 for i in self._sphere_of_leg]
+        )
+        self._terrain = terrain
         self._cells = [
             [np.flatnonzero((self._leg == leg) & (self._group == group)) for group in range(len(LINK_GROUPS))]
             for leg in range(len(LEG_NAMES))
@@ -450,6 +469,7 @@ class LegTerrainClearance:
         rotation, center = self._shape_poses(q)
         bounds = self._lower_bounds(rotation, center)  # (N, S, O)
         bounds[self._is_foot[None, :] & contact[:, self._leg]] = np.inf  # the feet in contact
+        self._exclude_support(bounds, center, contact)
         n, legs, groups = len(q), len(LEG_NAMES), len(LINK_GROUPS)
         distances = np.full((n, legs, groups), math.nan)
         nearest = np.full((n, legs, groups), NOT_CHECKED)
@@ -474,6 +494,24 @@ class LegTerrainClearance:
                         break
                     best = min(best, self._exact_cell(i, shapes, cell[i], rotation, center, column))
         return LegClearanceProfile(distances, nearest, exact)
+
+    def _exclude_support(self, bounds: np.ndarray, center: np.ndarray, contact: np.ndarray) -> None:
+        """Drops each stance foot's adapter tube against the top the foot stands on (see the module)."""
+        terrain = self._terrain
+        for leg in range(len(LEG_NAMES)):
+            sphere, tube = self._sphere_of_leg[leg], self._tube_of_leg[leg]
+            if sphere < 0 or tube < 0 or not np.any(contact[:, leg]):
+                continue
+            samples = np.flatnonzero(contact[:, leg])
+            bottom = center[samples, sphere, 2] - self._sphere_radius[leg]
+            if terrain.boxes:
+                inside = terrain.footprints_contain(center[samples, sphere, :2])  # (M, B)
+                tops = np.array([box.top_z for box in terrain.boxes])
+                on_top = inside & (np.abs(tops[None, :] - bottom[:, None]) <= SUPPORT_BAND)
+                rows, boxes = np.nonzero(on_top)
+                bounds[samples[rows], tube, boxes + 1] = np.inf
+            on_ground = np.abs(bottom - terrain.ground_height) <= SUPPORT_BAND
+            bounds[samples[on_ground], tube, 0] = np.inf
 
     def _exact_cell(
         self,

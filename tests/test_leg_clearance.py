@@ -47,12 +47,24 @@ def _brute_force(robot, terrain, q, contact):
     ]
     out = np.full((len(LEG_NAMES), len(LINK_GROUPS)), np.nan)
     request, result = coal.DistanceRequest(), coal.DistanceResult()
-    for shape, pose in zip(robot.leg_shapes, _shape_poses(robot, q), strict=True):
+    poses = _shape_poses(robot, q)
+    spheres = {s.leg: p.translation for s, p in zip(robot.leg_shapes, poses, strict=True) if s.is_foot}
+
+    def supports(leg, index):  # whether obstacle ``index`` (0 ground, k + 1 box k) is the top a foot is on
+        bottom = spheres[leg][2] - 0.03
+        if index == 0:
+            return abs(bottom - terrain.ground_height) <= 0.02
+        box = terrain.boxes[index - 1]
+        return box.contains_xy(spheres[leg][:2]) and abs(box.top_z - bottom) <= 0.02
+
+    for shape, pose in zip(robot.leg_shapes, poses, strict=True):
         leg, group = LEG_NAMES.index(shape.leg), LINK_GROUPS.index(shape.group)
         if shape.is_foot and contact[leg]:
             continue
         tf = coal.Transform3s(pose.rotation, pose.translation)
-        for geometry, obstacle_tf in obstacles:
+        for index, (geometry, obstacle_tf) in enumerate(obstacles):
+            if shape.name.endswith("_FOOT_0") and contact[leg] and supports(shape.leg, index):
+                continue  # a stance foot's adapter tube against the top it stands on
             result.clear()
             d = coal.distance(shape.geometry, tf, geometry, obstacle_tf, request, result)
             out[leg, group] = np.fmin(out[leg, group], d)
@@ -133,17 +145,17 @@ def test_standing_on_flat_ground(robot):
     assert groups["hip"] == pytest.approx(0.4699, abs=1e-3)
     assert groups["thigh"] == pytest.approx(0.2745, abs=1e-3)
     assert groups["knee"] == pytest.approx(0.2290, abs=1e-3)
-    assert groups["shank"] == pytest.approx(0.0170, abs=1e-3)  # the foot adapter tube, ends in the sphere
-    assert clearance.min_non_foot == groups["shank"]
+    # The shank bracket: the stance feet's adapter tubes are not measured against the ground they stand on.
+    assert groups["shank"] == pytest.approx(0.2567, abs=1e-3)
+    assert clearance.min_non_foot == groups["knee"]
     assert np.all(clearance.nearest[:, :FOOT] == GROUND) and np.all(clearance.nearest[:, FOOT] == NOT_CHECKED)
     for leg in LEG_NAMES:  # a symmetric pose: every leg alike
         assert clearance.leg(leg) == pytest.approx(clearance.leg("LF"), abs=1e-9)
     assert np.allclose(clearance.distances, _brute_force(robot, FLAT, q, ALL_DOWN), atol=1e-9, equal_nan=True)
-    # Raised until the sphere touches: the shanks keep 2.8 cm, the standing pose is far from the 1 cm limit.
-    higher = LegTerrainClearance(robot, FLAT).clearance(
-        _standing(robot, robot.standing_base_height + 0.0115), ALL_DOWN
-    )
-    assert higher.group("shank") == pytest.approx(0.0284, abs=1e-3)
+    # The feet in the air: their adapter tubes are measured against the ground too (1.7 cm), and the sphere.
+    lifted = LegTerrainClearance(robot, FLAT).clearance(q, np.zeros(4, dtype=bool))
+    assert lifted.group("shank") == pytest.approx(0.0170, abs=1e-3)
+    assert np.isfinite(lifted.group("foot"))
 
 
 def test_ground_distance_agrees_with_the_support_function(robot):
@@ -390,3 +402,16 @@ def test_report_fields_and_settings_check_their_values():
     report = ValidationReport(True, (), None, None, 0, leg_clearance_by_group_m={"shank": 0.02, "hip": 0.4})
     assert list(report.leg_clearance_by_group_m) == ["hip", "shank"] and report.min_leg_clearance_m is None
     assert report.to_dict()["min_leg_clearance_m"] is None
+
+
+def test_a_stance_foots_tube_is_measured_against_a_riser_beside_it(robot):
+    q = _standing(robot)
+    lf = robot.foot_positions(q)[0]
+    # A 20 cm riser 2 cm in front of the LF foot's sphere: the tube of the standing foot must see it.
+    riser = Box(center=(lf[0] + 0.03 + 0.02 + 0.1, lf[1], FLAT.ground_height + 0.1), size=(0.2, 0.2, 0.2))
+    terrain = Terrain(ground_height=FLAT.ground_height, ground_steppable=True, boxes=(riser,))
+    clearance = LegTerrainClearance(robot, terrain).clearance(q, ALL_DOWN)
+    assert clearance.nearest[LEG_NAMES.index("LF"), LINK_GROUPS.index("shank")] == 0
+    assert clearance.leg("LF")["shank"] < 0.05  # the tube (1.75 cm) is inset from the sphere (3 cm)
+    brute = _brute_force(robot, terrain, q, ALL_DOWN)
+    assert np.allclose(clearance.distances, brute, atol=1e-9, equal_nan=True)
