@@ -1,5 +1,9 @@
 """The ``cairn scenario`` subcommands: ``check``, ``generate`` and ``list``.
 
+``generate`` knows the seeded generators' kinds (``stones``, ``curved``, ``overhead``, each at a difficulty)
+and the generalization benchmark's families (:mod:`scenarios.families`) as ``bench-<family>`` kinds, whose
+``--seed`` is the family index.
+
 Registered on the ``cairn`` command line through the ``cairn.commands`` entry point (see
 :mod:`library.cli`). Handlers return the exit code; bad input raises
 :class:`~scenarios.errors.ScenarioError`, which the dispatcher turns into exit code 2.
@@ -12,10 +16,17 @@ import sys
 from pathlib import Path
 
 from scenarios.errors import ScenarioError
+from scenarios.families import FAMILIES, INFEASIBLE
 from scenarios.generator import DIFFICULTIES, KINDS, generate
 from scenarios.model import Scenario
 from scenarios.reader import packaged_scenario_names, resolve_scenario
 from scenarios.writer import scenario_to_toml
+
+FAMILY_PREFIX = "bench-"
+"""The prefix of the benchmark families' kinds: ``bench-steps`` is the ``steps`` family."""
+
+FAMILY_KINDS: tuple[str, ...] = tuple(FAMILY_PREFIX + name for name in (*FAMILIES, *INFEASIBLE))
+"""The ``generate`` kinds of the benchmark families."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -34,10 +45,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     check.set_defaults(func=check_command)
 
-    gen = commands.add_parser("generate", help="generate a scenario as TOML")
-    gen.add_argument("kind", metavar="KIND", choices=KINDS, help="one of: " + ", ".join(KINDS))
-    gen.add_argument("--seed", type=int, required=True, help="the random seed (>= 0)")
-    gen.add_argument("--difficulty", choices=DIFFICULTIES, default="moderate", help="default: moderate")
+    gen = commands.add_parser(
+        "generate",
+        help="generate a scenario as TOML",
+        description="Generate a seeded scenario: a generator kind at a difficulty, or a scenario of one of "
+        "the generalization benchmark's families (bench-<family>, --seed is its index; see "
+        "scenarios/families.py for the families' parameter ranges).",
+    )
+    gen.add_argument(
+        "kind",
+        metavar="KIND",
+        choices=(*KINDS, *FAMILY_KINDS),
+        help="a generator kind, one of: "
+        + ", ".join(KINDS)
+        + "; or a benchmark family, one of: "
+        + ", ".join(FAMILY_KINDS),
+    )
+    gen.add_argument(
+        "--seed", type=int, required=True, help="the random seed (>= 0); a benchmark family's index"
+    )
+    gen.add_argument("--difficulty", choices=DIFFICULTIES, help="default: moderate (generator kinds only)")
     gen.add_argument("--out", type=Path, metavar="FILE.toml", help="write here instead of to stdout")
     gen.set_defaults(func=generate_command)
 
@@ -65,15 +92,16 @@ def generate_command(args: argparse.Namespace) -> int:
     """Generates a scenario and writes its TOML to stdout or to ``--out``.
 
     Args:
-        args: ``kind``, ``seed``, ``difficulty`` and ``out`` (a path or ``None``).
+        args: ``kind``, ``seed``, ``difficulty`` (``None`` for the default) and ``out`` (a path or ``None``).
 
     Returns:
         0.
 
     Raises:
-        ScenarioError: On a bad seed, or when the output file cannot be written.
+        ScenarioError: On a bad seed, a difficulty for a benchmark family, or when the output file cannot
+            be written.
     """
-    text = scenario_to_toml(generate(args.kind, args.seed, args.difficulty))
+    text = scenario_to_toml(generated(args.kind, args.seed, args.difficulty))
     if args.out is None:
         sys.stdout.write(text)
         return 0
@@ -83,6 +111,42 @@ def generate_command(args: argparse.Namespace) -> int:
         raise ScenarioError(f"cannot write: {error.strerror or error}", source=str(args.out)) from error
     print(f"wrote {args.out}", file=sys.stderr)
     return 0
+
+
+def generated(kind: str, seed: int, difficulty: str | None = None) -> Scenario:
+    """The scenario of a ``generate`` kind.
+
+    Args:
+        kind: A generator kind (:data:`scenarios.generator.KINDS`) or a benchmark family's kind
+            (:data:`FAMILY_KINDS`).
+        seed: The seed, or the family index.
+        difficulty: The generator's difficulty (``moderate`` when ``None``); must be ``None`` for a family.
+
+    Returns:
+        The scenario.
+
+    Raises:
+        ScenarioError: On an unknown kind or difficulty, a bad seed, or a difficulty for a family.
+    """
+    if not kind.startswith(FAMILY_PREFIX):
+        return generate(kind, seed, difficulty or "moderate")
+    family = kind.removeprefix(FAMILY_PREFIX)
+    families = {**FAMILIES, **INFEASIBLE}
+    if family not in families:
+        raise ScenarioError(
+            f"unknown kind {kind!r}",
+            source="<generator>",
+            key="kind",
+            expected="one of: " + ", ".join(FAMILY_KINDS),
+        )
+    if difficulty is not None:
+        raise ScenarioError(
+            f"a benchmark family takes no difficulty, got {difficulty!r}",
+            source="<generator>",
+            key="difficulty",
+            expected="no --difficulty with a bench-<family> kind",
+        )
+    return families[family](seed)
 
 
 def list_command(args: argparse.Namespace) -> int:

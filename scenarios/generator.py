@@ -390,6 +390,36 @@ def generate(kind: str, seed: int, difficulty: str = "moderate") -> Scenario:
     return GENERATORS[kind](seed, name=f"{kind}_{difficulty}_seed{seed}", **PRESETS[kind][difficulty])
 
 
+def validated(scenario: Scenario) -> Scenario:
+    """The scenario written as TOML and read back, as every generator here returns it.
+
+    For generators in other modules (:mod:`scenarios.families`): the result is a valid ``cairn.scenario/1``
+    document by construction, with ``source`` and ``content_sha256`` set.
+
+    Args:
+        scenario: The scenario.
+
+    Returns:
+        The equal scenario read back from its TOML text.
+
+    Raises:
+        ScenarioError: When the scenario does not read back (it cannot be written as a valid document).
+    """
+    return _validated(scenario)
+
+
+def rounded(value: float) -> float:
+    """A coordinate rounded as the generators here round them: to :data:`DECIMALS` decimals, -0.0 as 0.0.
+
+    Args:
+        value: A coordinate [m] or angle [rad].
+
+    Returns:
+        The rounded value, same unit.
+    """
+    return _r(value)
+
+
 def _rng(seed: int) -> np.random.Generator:
     _require(
         isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0, "seed", seed, "an integer >= 0"
