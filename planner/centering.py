@@ -18,10 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.sampler import PoseValidity, densify_path
+from planner.sampler import PoseValidity, lifted_path
 from planner.workspace import yaw_rotation
 
-_ITERATIONS = 12
+_ITERATIONS = 6
 _GAIN = 0.5
 _SPACING = 0.05  # [m] between the poses moved
 _METRIC = np.array([0.45, 0.08])  # [m] along and across the heading
@@ -73,7 +73,8 @@ def center_path(poses: np.ndarray, validity: PoseValidity, resolution: float) ->
             proposal[[0, 1, 3]] = (0.5 * proposal + 0.25 * (coarse[i - 1] + coarse[i + 1]))[[0, 1, 3]]
             if np.linalg.norm(proposal[:2] - original[i, :2]) > _MAX_SHIFT:
                 continue
-            segment = densify_path(np.array([coarse[i - 1], proposal, coarse[i + 1]]), resolution)
+            proposal = validity.lift(proposal)[0]
+            segment = lifted_path(np.array([coarse[i - 1], proposal, coarse[i + 1]]), validity, resolution)
             if all(validity(pose) for pose in segment[1:-1]):
                 coarse[i] = proposal
-    return densify_path(coarse, resolution)
+    return lifted_path(coarse, validity, resolution)

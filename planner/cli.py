@@ -55,7 +55,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--time-limit",
         type=positive_seconds,
         metavar="S",
-        help="time allowed to each search stage [s] (default 10)",
+        help="wall-clock cap on the whole plan [s] (default 60); the searches are bounded by work, so the "
+        "cap only cuts a plan short on a slow or busy machine, and the failure then says so",
     )
     parser.add_argument("--out", type=output_file(".json"), metavar="FILE.json", help="write the motion here")
     parser.add_argument("--plot", type=output_file(".png"), metavar="FILE.png", help="draw the plan here")
@@ -186,6 +187,13 @@ def summary_table(motion: Motion, scenario_name: str) -> Table:
     if "planning_time_s" in provenance:
         table.add_row("time: total", f"{provenance['planning_time_s']:.2f} s")
     table.add_row("steps", str(provenance.get("steps", "?")))
+    attempts = provenance.get("attempts", [])
+    if attempts:
+        failed = [a for a in attempts if a.get("outcome") != "valid"]
+        detail = ", ".join(f"seed {a['seed']} ended in {a['stage']}" for a in failed)
+        table.add_row("attempts", f"{len(attempts)}" + (f" ({detail})" if detail else ""))
+    if "stances" in provenance:
+        table.add_row("crawl search", f"{provenance['stances'].get('expansions', '?')} steps tested")
     table.add_row("duration", f"{motion.duration:.2f} s")
     table.add_row("samples", f"{motion.n_samples}, at most {float(np.max(np.diff(motion.t))):.3f} s apart")
     validation = provenance.get("validation", {})
@@ -193,4 +201,7 @@ def summary_table(motion: Motion, scenario_name: str) -> Table:
         table.add_row("min stability margin", f"{validation['min_com_margin_m'] * 100:.1f} cm")
     if "min_torso_clearance_m" in validation:
         table.add_row("min torso clearance", f"{validation['min_torso_clearance_m'] * 100:.1f} cm")
+    for group, value in validation.get("leg_clearance_by_group_m", {}).items():
+        label = "min swing-foot clearance" if group == "foot" else f"min {group} clearance"
+        table.add_row(label, f"{value * 100:.1f} cm")
     return table

@@ -22,11 +22,18 @@ class PlanningError(PlannerError):
     Attributes:
         stage: The stage that failed: ``pose_path``, ``stances``, ``refinement`` or ``validation``.
         reason: Why, in words.
+        cut_short: Whether the plan's wall-clock cap (``time_limit``), not a work budget, ended the search:
+            on a faster or idler machine the same request might succeed.
+        attempts: What each attempt (pose path and crawl) before the last one ended with, in words.
     """
 
     exit_code = 3
 
-    def __init__(self, stage: str, reason: str) -> None:
+    def __init__(
+        self, stage: str, reason: str, cut_short: bool = False, attempts: tuple[str, ...] = ()
+    ) -> None:
         self.stage = stage
         self.reason = reason
+        self.cut_short = cut_short
+        self.attempts = attempts
         super().__init__(f"planning failed in stage {stage!r}: {reason}")

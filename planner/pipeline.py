@@ -18,14 +18,16 @@ from importlib.metadata import PackageNotFoundError, version
 import numpy as np
 
 from library.motion import Motion
-from library.robot import RobotModel, load_robot
+from library.robot import LEG_NAMES, RobotModel, load_robot
 from library.validator import ValidationReport, validate_motion
+from planner.budget import WallClock
 from planner.centering import center_path
 from planner.errors import PlanningError
+from planner.footholds import region_components
 from planner.refinement import build_refinement, solve_refinement
 from planner.sampler import PosePath, PoseValidity, plan_pose_path
 from planner.schedule import build_schedule
-from planner.settings import PlannerSettings
+from planner.settings import MAX_SEED, PlannerSettings
 from planner.stances import StanceSequence, StanceSequencer
 from planner.trajectory import densify
 from scenarios.model import Scenario
@@ -43,7 +45,8 @@ class PlanResult:
         report: The validator's report (valid).
         sequence: The stance sequence behind it.
         pose_path: Torso poses ``(x, y, z, yaw)`` of the sampled path, shape (M, 4).
-        stage_times_s: Wall time per stage [s].
+        stage_times_s: Wall time per stage over all attempts [s].
+        attempts: The attempts, the last one the plan's.
     """
 
     motion: Motion
@@ -51,6 +54,7 @@ class PlanResult:
     sequence: StanceSequence
     pose_path: np.ndarray
     stage_times_s: dict[str, float]
+    attempts: tuple[Attempt, ...] = ()
 
     @property
     def total_time_s(self) -> float:
@@ -75,6 +79,33 @@ def effective_settings(scenario: Scenario, overrides: dict | None = None) -> Pla
     return settings.replace(overrides or {}, source="options")
 
 
+def attempt_seed(seed: int, attempt: int) -> int:
+    """The seed of attempt ``attempt`` (0 is the user's own): derived, so every attempt is reproducible."""
+    if attempt == 0:
+        return seed
+    state = np.random.SeedSequence([seed, attempt]).generate_state(1, dtype=np.uint64)[0]
+    return int(state % (MAX_SEED + 1))
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One attempt of a plan: a pose path with its own seed, and how far it got.
+
+    Attributes:
+        seed: The attempt's seed.
+        stage: The stage it ended in (``validation`` for the attempt that gave the plan).
+        outcome: ``valid``, or why it failed.
+    """
+
+    seed: int
+    stage: str
+    outcome: str
+
+    def to_dict(self) -> dict[str, object]:
+        """The attempt as a JSON-able dict."""
+        return {"seed": self.seed, "stage": self.stage, "outcome": self.outcome}
+
+
 def plan(
     scenario: Scenario,
     settings: PlannerSettings,
@@ -83,6 +114,11 @@ def plan(
     progress: Callable[[str, str], None] | None = None,
 ) -> PlanResult:
     """Plans a validated, statically stable motion for a scenario.
+
+    Each attempt samples a pose path (attempt ``k`` with :func:`attempt_seed` of the settings' seed),
+    sequences a crawl along it (the path centred over the stones first, then the sampled one) and refines
+    and validates it; a failed attempt is followed by the next until ``settings.attempts`` are spent or
+    the wall-clock cap ``settings.time_limit`` passes.
 
     Args:
         scenario: The scenario.
@@ -95,11 +131,13 @@ def plan(
         The plan.
 
     Raises:
-        PlanningError: With the stage that failed and why.
+        PlanningError: With the stage that failed and why (the last attempt's), the earlier attempts in
+            ``attempts``, and ``cut_short`` when the wall-clock cap ended it.
     """
     robot = robot or load_robot(scenario.robot)
     report_progress = progress or (lambda stage, event: None)
-    times: dict[str, float] = {}
+    times: dict[str, float] = dict.fromkeys(STAGES, 0.0)
+    clock = WallClock.start(settings.time_limit)
 
     def stage(label: str, work: Callable):
         report_progress(label, "start")
@@ -107,13 +145,96 @@ def plan(
         try:
             return work()
         finally:
-            times[label] = time.perf_counter() - began
+            times[label] += time.perf_counter() - began
             report_progress(label, "done")
 
     validity = PoseValidity(robot, scenario, settings)
+    start = np.array([scenario.start.x, scenario.start.y, scenario.start.z, scenario.start.yaw])
+    goal_base = scenario.goal.base
+    goal = np.array([goal_base.x, goal_base.y, goal_base.z, goal_base.yaw])
+    for label, pose in (("start", start), ("goal", goal)):
+        reason = validity.reason_invalid(pose)
+        if reason is not None:
+            raise PlanningError(
+                "pose_path", f"the {label} pose {pose.round(3).tolist()} is not valid: {reason}"
+            )
+
+    _check_terrain_connected(validity, start, goal)
+    attempts: list[Attempt] = []
+    failure: PlanningError | None = None
+    for index in range(settings.attempts):
+        attempt_settings = dataclasses.replace(settings, seed=attempt_seed(settings.seed, index))
+        try:
+            result = _attempt(robot, scenario, attempt_settings, settings, validity, clock, stage, name)
+        except PlanningError as error:
+            failure = error
+            attempts.append(Attempt(attempt_settings.seed, error.stage, error.reason))
+            if error.cut_short or clock.expired():
+                break
+            continue
+        attempts.append(Attempt(attempt_settings.seed, "validation", "valid"))
+        motion, report, sequence, path = result
+        motion.provenance["attempts"] = [attempt.to_dict() for attempt in attempts]
+        motion.provenance["timings_s"] = {key: round(value, 4) for key, value in times.items()}
+        motion.provenance["planning_time_s"] = round(sum(times.values()), 4)
+        return PlanResult(motion, report, sequence, path.poses, times, tuple(attempts))
+    if failure is None:  # pragma: no cover - settings.attempts >= 1
+        raise PlanningError("pose_path", "no attempt was made")
+    cut = failure.cut_short or clock.expired()
+    tried = f"{len(attempts)} attempt{'s' if len(attempts) != 1 else ''}"
+    why = (
+        f"{failure.reason} (the last of {tried}; the wall-clock cap of {clock.limit_s:g} s ended the plan)"
+        if cut and len(attempts) < settings.attempts
+        else f"{failure.reason} (the last of {tried})"
+    )
+    raise PlanningError(failure.stage, why, cut_short=cut, attempts=tuple(a.outcome for a in attempts))
+
+
+def _check_terrain_connected(validity: PoseValidity, start: np.ndarray, goal: np.ndarray) -> None:
+    """Fails at once when a foot cannot get from the tops it reaches at the start to those at the goal.
+
+    A necessary condition of any crawl: tops further apart than one step (the reach ellipse's diameter)
+    cannot be crossed, so every leg needs a chain of tops, each within a step of the next, from one of
+    the tops it reaches at the start pose to one it reaches at the goal pose.
+
+    Raises:
+        PlanningError: Stage ``stances``, naming the leg and the step length.
+    """
+    regions = validity.regions
+    if regions.ground_height is not None or regions.polygons_xy.shape[0] == 0:
+        return
+    workspace = validity.workspace
+    max_step = 2.0 * float(workspace.reach_xy.max())
+    labels = region_components(regions, max_step)
+    at_start, _ = workspace.region_distances(start, regions)
+    at_goal, _ = workspace.region_distances(goal, regions)
+    for leg in range(4):
+        start_groups = set(labels[at_start[leg] <= 1.0].tolist())
+        goal_groups = set(labels[at_goal[leg] <= 1.0].tolist())
+        if start_groups and goal_groups and not start_groups & goal_groups:
+            raise PlanningError(
+                "stances",
+                f"no crawl exists at this resolution: the steppable tops the {LEG_NAMES[leg]} foot reaches "
+                f"at the start and those it reaches at the goal are separated by gaps wider than one step "
+                f"({max_step:.2f} m, the reach ellipse's diameter, footholds {validity.edge_margin:g} m from "
+                "the edges)",
+            )
+
+
+def _attempt(
+    robot: RobotModel,
+    scenario: Scenario,
+    settings: PlannerSettings,
+    user_settings: PlannerSettings,
+    validity: PoseValidity,
+    clock: WallClock,
+    stage: Callable,
+    name: str | None,
+) -> tuple[Motion, ValidationReport, StanceSequence, PosePath]:
+    """One attempt: a pose path with the attempt's seed, a crawl, the refinement and the validation."""
 
     def pose_paths() -> tuple[PosePath, PosePath]:
-        found = plan_pose_path(robot, scenario, settings)
+        found = plan_pose_path(robot, scenario, settings, clock)
         return found, dataclasses.replace(
             found, poses=center_path(found.poses, validity, settings.path_resolution)
         )
@@ -123,13 +244,15 @@ def plan(
     def stances() -> tuple[StanceSequence, PosePath]:
         # The path centred over the stones first; the sampled path when no crawl follows the centred one.
         try:
-            return StanceSequencer(robot, validity, settings).sequence(centred), centred
+            return StanceSequencer(robot, validity, settings).sequence(centred, clock), centred
         except PlanningError as first:
-            if np.array_equal(centred.poses, sampled.poses):
+            if np.array_equal(centred.poses, sampled.poses) or first.cut_short:
                 raise
             try:
-                return StanceSequencer(robot, validity, settings).sequence(sampled), sampled
-            except PlanningError:
+                return StanceSequencer(robot, validity, settings).sequence(sampled, clock), sampled
+            except PlanningError as second:
+                if second.cut_short:
+                    raise
                 raise first from None
 
     sequence, path = stage("stances", stances)
@@ -137,15 +260,17 @@ def plan(
     def refine() -> Motion:
         schedule = build_schedule(sequence, scenario.terrain, settings)
         problem = build_refinement(robot, scenario, schedule, settings)
-        refined = solve_refinement(problem, settings)
+        refined = solve_refinement(problem, settings, clock)
         provenance = {
             "planner": f"cairn sampling+optimization ({settings.planner} + crawl + ipopt refinement)",
-            "settings": settings.to_dict(),
-            "seed": settings.seed,
+            "settings": user_settings.to_dict(),
+            "seed": user_settings.seed,
+            "attempt_seed": settings.seed,
             "scenario_sha256": scenario.content_sha256,
             "steps": len(sequence.steps),
             "knots": schedule.n_knots,
             "pose_path": {"states": int(path.poses.shape[0]), "validity_checks": path.validity_checks},
+            "stances": {"expansions": sequence.expansions},
             "nlp": {
                 "status": refined.status,
                 "iterations": refined.iterations,
@@ -160,13 +285,15 @@ def plan(
 
     motion = stage("refinement", refine)
     report = stage("validation", lambda: validate_motion(motion, scenario, robot))
-    motion.provenance["timings_s"] = {key: round(value, 4) for key, value in times.items()}
-    motion.provenance["planning_time_s"] = round(sum(times.values()), 4)
     motion.provenance["validation"] = {
         "valid": report.valid,
         "min_com_margin_m": report.min_com_margin_m,
         "min_torso_clearance_m": report.min_torso_clearance_m,
+        "min_leg_clearance_m": report.min_leg_clearance_m,
+        "leg_clearance_by_group_m": {
+            group: round(value, 4) for group, value in report.leg_clearance_by_group_m.items()
+        },
     }
     if not report.valid:
         raise PlanningError("validation", report.summary())
-    return PlanResult(motion, report, sequence, path.poses, times)
+    return motion, report, sequence, path

@@ -82,11 +82,30 @@ def intersect(polygon: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if len(polygon) < 3:
         return np.zeros((0, 2))
     violated = np.flatnonzero(np.any(polygon @ a.T - b > 0.0, axis=0))
-    for i in violated:
-        polygon = clip(polygon, a[i], b[i])
-        if len(polygon) < 3:
+    if len(violated) == 0:
+        return _proper(polygon)
+    corners = polygon.tolist()
+    for (ax, ay), bound in zip(a[violated].tolist(), b[violated].tolist(), strict=True):
+        corners = _clip_list(corners, ax, ay, bound)
+        if len(corners) < 3:
             return np.zeros((0, 2))
-    return _proper(polygon)
+    return _proper(np.array(corners, dtype=float))
+
+
+def _clip_list(corners: list, ax: float, ay: float, bound: float) -> list:
+    """:func:`clip` on a list of ``[x, y]`` corners, in plain Python (the polygons here are small)."""
+    values = [ax * x + ay * y - bound for x, y in corners]
+    n = len(corners)
+    out = []
+    for i in range(n):
+        p, q = corners[i], corners[(i + 1) % n]
+        vp, vq = values[i], values[(i + 1) % n]
+        if vp <= 0:
+            out.append(p)
+        if (vp < 0 < vq) or (vq < 0 < vp):
+            f = vp / (vp - vq)
+            out.append([p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1])])
+    return out
 
 
 def _proper(polygon: np.ndarray) -> np.ndarray:

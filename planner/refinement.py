@@ -23,6 +23,7 @@ level, at the guessed height and near the guessed torso and swing-foot positions
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -32,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from library.robot import RobotModel, rpy_to_quaternion_xyzw
+from planner.budget import WallClock
 from planner.errors import PlanningError
 from planner.inverse_kinematics import LegIK
 from planner.kinematics import kinematics_function_rpy, rotation_rpy
@@ -314,12 +316,15 @@ def _variable_bounds(robot: RobotModel, scenario: Scenario, n: int) -> tuple[np.
     return lower.ravel(), upper.ravel()
 
 
-def solve_refinement(problem: RefinementProblem, settings: PlannerSettings) -> RefinementResult:
+def solve_refinement(
+    problem: RefinementProblem, settings: PlannerSettings, clock: WallClock | None = None
+) -> RefinementResult:
     """Solves a refinement NLP with IPOPT.
 
     Args:
         problem: The problem from :func:`build_refinement`.
-        settings: IPOPT's iteration limit and tolerance.
+        settings: IPOPT's iteration limit (the work budget) and tolerance.
+        clock: The plan's wall-clock cap, passed to IPOPT as ``max_wall_time`` (none when ``None``).
 
     Returns:
         The refined knots.
@@ -338,6 +343,8 @@ def solve_refinement(problem: RefinementProblem, settings: PlannerSettings) -> R
         "ipopt.sb": "yes",
         "print_time": False,
     }
+    if clock is not None and math.isfinite(clock.limit_s):
+        options["ipopt.max_wall_time"] = max(clock.remaining_s(), 1e-3)
     began = time.perf_counter()
     try:
         solver = ca.nlpsol("refinement", "ipopt", problem.nlp, options)
@@ -351,6 +358,12 @@ def solve_refinement(problem: RefinementProblem, settings: PlannerSettings) -> R
     violations = problem.violations(x)
     worst = int(np.argmax(violations)) if violations.size else 0
     max_violation = float(violations[worst]) if violations.size else 0.0
+    if status == "Maximum_WallTime_Exceeded":
+        raise PlanningError(
+            "refinement",
+            f"the wall-clock cap cut the NLP short after {stats.get('iter_count', 0)} IPOPT iterations",
+            cut_short=True,
+        )
     if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level") or max_violation > 1e-5:
         group, knot = problem.constraint_labels[worst] if violations.size else ("none", -1)
         raise PlanningError(

@@ -1,9 +1,16 @@
-"""Torso-pose sampling: an OMPL planner over ``(x, y, z, yaw)`` with coal collision and reach checks.
+"""Torso-pose sampling: an OMPL planner over ``(x, y, yaw)`` with coal collision and reach checks.
 
-A pose is valid when the torso's collision shapes keep ``torso_clearance`` from every box and the
-ground (coal, ``library.collision``) and each of the four legs reaches a steppable point from it
-(``planner.workspace``). The planner (RRT-Connect by default) must find an *exact* solution within the
-time limit; the path is then simplified (seeded, so deterministic) and densified.
+The torso's height is not sampled: it follows the terrain (``PoseValidity.torso_height``:
+``base_height`` over the mean height of the steppable points nearest the standing feet) and ducks under
+overhead obstacles as far as the legs allow, so that a bar with a few centimetres to spare is no narrow
+passage for the sampler. A pose ``(x, y, z, yaw)`` is valid when the torso's collision shapes keep
+``torso_clearance`` from every box and the ground (coal, ``library.collision``) and each of the four legs
+reaches a steppable point from it (``planner.workspace``; the height range widened by what a torso tilt
+of ``max_torso_tilt`` adds at the leg's hip, since the crawl tilts the torso with the terrain).
+
+The planner (RRT-Connect by default) must find an *exact* solution within its work budget,
+``pose_path_checks`` poses checked (so a seed gives the same path on any machine), and the plan's
+wall-clock cap; the path is then simplified (seeded, so deterministic), regularized and densified.
 """
 
 from __future__ import annotations
@@ -21,9 +28,10 @@ from ompl import util as ou
 
 from library.collision import TorsoTerrainDistance
 from library.robot import LEG_NAMES, RobotModel
+from planner.budget import WallClock
 from planner.errors import PlanningError
 from planner.settings import PlannerSettings
-from planner.workspace import FOOT_FRAME_HEIGHT, LegWorkspace, SteppableRegions
+from planner.workspace import FOOT_FRAME_HEIGHT, LegWorkspace, SteppableRegions, yaw_rotation
 from scenarios.model import Scenario
 
 _PLANNERS = {"rrtconnect": og.RRTConnect, "rrt": og.RRT, "rrtstar": og.RRTstar}
@@ -57,7 +65,10 @@ class PosePath:
 
 
 YAW_LENGTH = 0.3  # [m per rad]: how a change of heading counts in path lengths
-_REGULARIZE_PASSES = 3
+_REGULARIZE_PASSES = 1
+Z_SLOPE = 0.3
+"""The steepest the torso's height changes along the pose path [m per m]."""
+_DUCK_EXTRA = 0.003  # [m] lowered beyond the clearance under an obstacle above
 
 
 def _rotation_z(yaw: float) -> np.ndarray:
@@ -65,22 +76,96 @@ def _rotation_z(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def _rotation_y(pitch: float) -> np.ndarray:
+    c, s = math.cos(pitch), math.sin(pitch)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rotation_x(roll: float) -> np.ndarray:
+    c, s = math.cos(roll), math.sin(roll)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
 class PoseValidity:
     """The validity test of a torso pose, with the reason a pose is invalid for diagnostics."""
 
     def __init__(self, robot: RobotModel, scenario: Scenario, settings: PlannerSettings) -> None:
+        self.terrain = scenario.terrain
         self.distance = TorsoTerrainDistance(robot, scenario.terrain)
         self.workspace = LegWorkspace.from_settings(robot, settings)
         self.regions = SteppableRegions.from_terrain(scenario.terrain, settings.edge_margin)
         self.clearance = settings.torso_clearance
+        self.edge_margin = settings.edge_margin
+        self.base_height = settings.base_height
+        self.height_slack = np.abs(self.workspace.standing_feet_base_xy[:, 0]) * math.sin(
+            settings.max_torso_tilt
+        )
+        # Points on the top faces of the torso shapes' bounding boxes, base frame, and the torso's bottom.
+        tops, bottom = [], 0.0
+        for shape in robot.torso_shapes:
+            shape.geometry.computeLocalAABB()
+            aabb = shape.geometry.aabb_local
+            low, high = np.array(aabb.min_), np.array(aabb.max_)
+            gx, gy = np.meshgrid(np.linspace(low[0], high[0], 5), np.linspace(low[1], high[1], 3))
+            for corner in np.column_stack([gx.ravel(), gy.ravel(), np.full(gx.size, high[2])]):
+                tops.append(shape.placement_base.act(corner))
+            bottom = min(bottom, float(shape.placement_base.act(low)[2]))
+        self._top_points_base = np.array(tops)
+        self._torso_bottom_base = bottom
+        self._box_bottoms = np.array([box.bottom_z for box in scenario.terrain.boxes])
+        self._distance_cache: tuple | None = None
         self.checks = 0
+
+    def torso_height(self, pose: np.ndarray) -> float:
+        """The torso height at ``(x, y, ., yaw)``: over the terrain, ducking under obstacles above [m].
+
+        ``base_height`` over the mean height of the steppable points nearest the standing feet; lowered
+        where the top of the torso (points on its shapes' bounding boxes) would come closer than
+        ``torso_clearance`` to the bottom of a box above it, but never below the lowest height at which
+        the legs still reach those points.
+        """
+        tops = self.workspace.nearest_top_heights(pose, self.regions, self._distances(pose))
+        if tops is None:
+            return float(pose[2])
+        z = float(np.mean(tops) + FOOT_FRAME_HEIGHT + self.base_height)
+        floor = float(max(tops) + FOOT_FRAME_HEIGHT + self.workspace.height_min - self.height_slack.max())
+        return float(max(floor, min(z, self._ceiling(pose, z))))
+
+    def _ceiling(self, pose: np.ndarray, z: float) -> float:
+        """The highest base height at which the torso's top keeps the clearance from boxes above it [m]."""
+        if not len(self._box_bottoms):
+            return math.inf
+        above = self._box_bottoms > z + self._torso_bottom_base  # boxes above the torso's bottom
+        if not np.any(above):
+            return math.inf
+        rotation = yaw_rotation(pose[3])
+        points = pose[:2] + self._top_points_base[:, :2] @ rotation.T  # (P, 2)
+        inside = self.terrain.footprints_contain_grown(points, self.clearance) & above[None, :]  # (P, B)
+        if not np.any(inside):
+            return math.inf
+        heights = np.where(inside, self._box_bottoms[None, :] - self._top_points_base[:, 2:3], np.inf)
+        return float(heights.min() - self.clearance - _DUCK_EXTRA)
+
+    def _distances(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The legs' distances to the steppable tops at a pose, cached for the last ``(x, y, yaw)``."""
+        key = (float(pose[0]), float(pose[1]), float(pose[3]))
+        if self._distance_cache is None or self._distance_cache[0] != key:
+            self._distance_cache = (key, self.workspace.region_distances(pose, self.regions))
+        return self._distance_cache[1]
+
+    def lift(self, poses: np.ndarray) -> np.ndarray:
+        """Poses ``(x, y, ., yaw)`` with their height set by :meth:`torso_height`, shape (N, 4)."""
+        out = np.array(poses, dtype=float, copy=True).reshape(-1, 4)
+        for pose in out:
+            pose[2] = self.torso_height(pose)
+        return out
 
     def reason_invalid(self, pose: np.ndarray) -> str | None:
         """Why a pose ``(x, y, z, yaw)`` is invalid, or ``None`` when it is valid."""
         self.checks += 1
-        for leg in range(4):
-            if not self.workspace.leg_can_reach(pose, self.regions, leg):
-                return f"leg {LEG_NAMES[leg]} reaches no steppable surface"
+        reach = self.workspace.legs_can_reach(pose, self.regions, self.height_slack, self._distances(pose))
+        if not np.all(reach):
+            return f"leg {LEG_NAMES[int(np.argmin(reach))]} reaches no steppable surface"
         d = self.distance.min_distance(pose[:3], _rotation_z(pose[3]), stop_below=self.clearance)
         if d < self.clearance:
             return f"the torso is {d:.3f} m from the terrain (clearance {self.clearance} m)"
@@ -121,13 +206,16 @@ def pose_bounds(scenario: Scenario, settings: PlannerSettings) -> np.ndarray:
     )
 
 
-def plan_pose_path(robot: RobotModel, scenario: Scenario, settings: PlannerSettings) -> PosePath:
+def plan_pose_path(
+    robot: RobotModel, scenario: Scenario, settings: PlannerSettings, clock: WallClock | None = None
+) -> PosePath:
     """Finds a torso-pose path from the scenario's start to its goal.
 
     Args:
         robot: The robot model.
         scenario: The scenario.
-        settings: Planner settings (planner, seed, time limit, clearances, reach).
+        settings: Planner settings (planner, seed, work budget, clearances, reach).
+        clock: The plan's wall-clock cap (none when ``None``).
 
     Returns:
         The simplified, densified path.
@@ -147,7 +235,14 @@ def plan_pose_path(robot: RobotModel, scenario: Scenario, settings: PlannerSetti
                 "pose_path", f"the {label} pose {pose.round(3).tolist()} is not valid: {reason}"
             )
     try:
-        poses, solve_time = _solve(validity, start, goal, pose_bounds(scenario, settings), settings)
+        poses, solve_time = _solve(
+            validity,
+            start,
+            goal,
+            pose_bounds(scenario, settings)[[0, 1, 3]],
+            settings,
+            clock or WallClock.unlimited(),
+        )
     finally:
         gc.collect()  # frees the OMPL objects' reference cycles through the Python validity callback
     return PosePath(
@@ -156,7 +251,12 @@ def plan_pose_path(robot: RobotModel, scenario: Scenario, settings: PlannerSetti
 
 
 def _solve(
-    validity: PoseValidity, start: np.ndarray, goal: np.ndarray, bounds: np.ndarray, settings: PlannerSettings
+    validity: PoseValidity,
+    start: np.ndarray,
+    goal: np.ndarray,
+    bounds: np.ndarray,
+    settings: PlannerSettings,
+    clock: WallClock,
 ) -> tuple[np.ndarray, float]:
     previous_level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_NONE)
@@ -164,46 +264,76 @@ def _solve(
         # OMPL reads seed 0 as "do not reseed": cairn's seed N is OMPL's N + 1, so every seed is
         # deterministic, whatever was planned before in this process.
         ou.RNG.setSeed(settings.seed + 1)
-        space = ob.RealVectorStateSpace(4)
-        ompl_bounds = ob.RealVectorBounds(4)
+        space = ob.RealVectorStateSpace(3)  # x, y, yaw; the height follows (torso_height)
+        ompl_bounds = ob.RealVectorBounds(3)
         for i, (low, high) in enumerate(bounds):
             ompl_bounds.setLow(i, float(low))
             ompl_bounds.setHigh(i, float(high))
         space.setBounds(ompl_bounds)
         info = ob.SpaceInformation(space)
         info.setStateValidityChecker(
-            lambda state: validity(np.array([state[0], state[1], state[2], state[3]]))
+            lambda state: validity(validity.lift([state[0], state[1], 0.0, state[2]])[0])
         )
         info.setStateValidityCheckingResolution(settings.path_resolution / space.getMaximumExtent())
         info.setup()
         setup = og.SimpleSetup(info)
         start_state, goal_state = space.allocState(), space.allocState()
-        for i in range(4):
-            start_state[i] = float(start[i])
-            goal_state[i] = float(goal[i])
+        for i, j in enumerate((0, 1, 3)):
+            start_state[i] = float(start[j])
+            goal_state[i] = float(goal[j])
         setup.setStartAndGoalStates(start_state, goal_state, 1e-3)
         setup.setPlanner(_PLANNERS[settings.planner](info))
+        budget = validity.checks + settings.pose_path_checks
+        # Evaluated by the planner between its iterations, in this thread: the work budget decides, the
+        # wall clock only caps.
+        termination = ob.PlannerTerminationCondition(lambda: validity.checks >= budget or clock.expired())
         began = time.perf_counter()
         try:
-            status = setup.solve(settings.time_limit)
+            status = setup.solve(termination)
         except RuntimeError as error:
             raise PlanningError("pose_path", f"OMPL failed: {error}") from error
         solve_time = time.perf_counter() - began
         # A PlannerStatus is truthy for approximate solutions too: only an exact one will do.
         if status.getStatus() != ob.PlannerStatus.EXACT_SOLUTION or not setup.haveExactSolutionPath():
+            if validity.checks < budget and clock.expired():
+                raise PlanningError(
+                    "pose_path",
+                    f"the wall-clock cap of {clock.limit_s:g} s cut the torso-pose search short "
+                    f"({validity.checks} poses checked)",
+                    cut_short=True,
+                )
             raise PlanningError(
                 "pose_path",
-                f"no collision-free torso-pose path within the time limit of {settings.time_limit} s "
-                f"({status.asString().lower()}, {validity.checks} poses checked)",
+                f"no collision-free torso-pose path within the work budget of {settings.pose_path_checks} "
+                f"poses checked ({status.asString().lower()})",
             )
         path = setup.getSolutionPath()
         og.PathSimplifier(info).simplifyMax(path)
-        waypoints = np.array([[path.getState(i)[j] for j in range(4)] for i in range(path.getStateCount())])
+        states = [path.getState(i) for i in range(path.getStateCount())]
+        waypoints = validity.lift([[state[0], state[1], 0.0, state[2]] for state in states])
     finally:
         ou.setLogLevel(previous_level)
     waypoints[0], waypoints[-1] = start, goal
     waypoints = regularize(waypoints, validity, settings)
-    return densify_path(waypoints, settings.path_resolution), solve_time
+    return lifted_path(waypoints, validity, settings.path_resolution), solve_time
+
+
+def lifted_path(waypoints: np.ndarray, validity: PoseValidity, resolution: float) -> np.ndarray:
+    """:func:`densify_path` with the poses between the ends at :meth:`PoseValidity.torso_height`.
+
+    The heights are then lowered where needed so that they change by at most ``Z_SLOPE`` per metre
+    along the path: the torso ducks ahead of a bar and lowers ahead of a step down, instead of jumping.
+    """
+    poses = densify_path(waypoints, resolution)
+    if len(poses) > 2:
+        poses[1:-1] = validity.lift(poses[1:-1])
+        steps = np.linalg.norm(np.diff(poses, axis=0) * np.array([1.0, 1.0, 0.0, YAW_LENGTH]), axis=1)
+        z = poses[:, 2]
+        for i in range(1, len(z)):  # no faster rise than the slope, going forwards ...
+            z[i] = min(z[i], z[i - 1] + Z_SLOPE * steps[i - 1])
+        for i in range(len(z) - 2, -1, -1):  # ... nor backwards
+            z[i] = min(z[i], z[i + 1] + Z_SLOPE * steps[i])
+    return poses
 
 
 def densify_path(waypoints: np.ndarray, resolution: float) -> np.ndarray:
@@ -218,21 +348,20 @@ def densify_path(waypoints: np.ndarray, resolution: float) -> np.ndarray:
 
 
 def _segment_valid(validity: PoseValidity, a: np.ndarray, b: np.ndarray, resolution: float) -> bool:
-    return all(validity(pose) for pose in densify_path(np.array([a, b]), resolution))
+    return all(validity(pose) for pose in lifted_path(np.array([a, b]), validity, resolution))
 
 
 def regularize(waypoints: np.ndarray, validity: PoseValidity, settings: PlannerSettings) -> np.ndarray:
-    """Removes the sampler's arbitrary heading and height from the intermediate waypoints.
+    """Removes the sampler's arbitrary heading from the intermediate waypoints.
 
-    A sampled waypoint's yaw and height are random within the valid set. Each intermediate waypoint
-    is moved, where the path stays valid, to the yaw interpolated between start and goal along the
-    path and to the preferred height ``base_height`` over the footholds below its standing feet
-    (else only one of the two, else it stays).
+    A sampled waypoint's yaw is random within the valid set. Each intermediate waypoint is turned, where
+    the path stays valid, to the yaw interpolated between start and goal along the path (all at once
+    first, then one by one, fully or part of the way); its height follows (``torso_height``).
 
     Args:
         waypoints: The simplified path's waypoints, shape (M, 4).
         validity: The pose validity test.
-        settings: ``base_height`` and ``path_resolution``.
+        settings: ``path_resolution``.
 
     Returns:
         The waypoints, shape (M, 4).
@@ -240,41 +369,29 @@ def regularize(waypoints: np.ndarray, validity: PoseValidity, settings: PlannerS
     out = waypoints.copy()
     if len(out) <= 2:
         return out
-    # First all intermediate waypoints at once: heading interpolated along the path, preferred height.
-    xy_length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(out[:, :2], axis=0), axis=1))])
-    fraction = xy_length / max(xy_length[-1], 1e-9)
-    for columns in ((2, 3), (3,), (2,)):
-        trial = out.copy()
-        trial[1:-1, 3] = out[0, 3] + fraction[1:-1] * (out[-1, 3] - out[0, 3])
-        trial[1:-1, 2] = [preferred_height(pose, validity, settings) for pose in trial[1:-1]]
-        candidate = out.copy()
-        candidate[1:-1, list(columns)] = trial[1:-1, list(columns)]
-        if all(validity(pose) for pose in densify_path(candidate, settings.path_resolution)):
-            out = candidate
-            break
+
+    def interpolated_yaw(poses: np.ndarray) -> np.ndarray:
+        length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1))])
+        return poses[0, 3] + length / max(length[-1], 1e-9) * (poses[-1, 3] - poses[0, 3])
+
+    trial = out.copy()
+    trial[1:-1, 3] = interpolated_yaw(out)[1:-1]
+    trial[1:-1] = validity.lift(trial[1:-1])
+    if all(validity(pose) for pose in lifted_path(trial, validity, settings.path_resolution)):
+        out = trial
     for _ in range(_REGULARIZE_PASSES):
-        xy_length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(out[:, :2], axis=0), axis=1))])
-        fraction = xy_length / max(xy_length[-1], 1e-9)
+        target = interpolated_yaw(out)
         for i in range(1, len(out) - 1):
-            yaw = out[0, 3] + fraction[i] * (out[-1, 3] - out[0, 3])
-            height = preferred_height(out[i], validity, settings)
             for alpha in (1.0, 0.5, 0.25):
-                new_yaw = out[i, 3] + alpha * (yaw - out[i, 3])
-                new_height = out[i, 2] + alpha * (height - out[i, 2])
-                candidates = ((new_height, new_yaw), (out[i, 2], new_yaw), (new_height, out[i, 3]))
-                moved = False
-                for candidate in candidates:
-                    trial = out[i].copy()
-                    trial[2], trial[3] = candidate
-                    if (
-                        validity(trial)
-                        and _segment_valid(validity, out[i - 1], trial, settings.path_resolution)
-                        and _segment_valid(validity, trial, out[i + 1], settings.path_resolution)
-                    ):
-                        out[i] = trial
-                        moved = True
-                        break
-                if moved:
+                candidate = out[i].copy()
+                candidate[3] += alpha * (target[i] - out[i, 3])
+                candidate = validity.lift(candidate)[0]
+                if (
+                    validity(candidate)
+                    and _segment_valid(validity, out[i - 1], candidate, settings.path_resolution)
+                    and _segment_valid(validity, candidate, out[i + 1], settings.path_resolution)
+                ):
+                    out[i] = candidate
                     break
         out = shortcut(out, validity, settings.path_resolution)
     return out
@@ -291,18 +408,3 @@ def shortcut(waypoints: np.ndarray, validity: PoseValidity, resolution: float) -
         kept.append(waypoints[j])
         i = j
     return np.array(kept)
-
-
-def preferred_height(pose: np.ndarray, validity: PoseValidity, settings: PlannerSettings) -> float:
-    """``base_height`` over the mean height of the footholds nearest a pose's standing feet [m]."""
-    feet = validity.workspace.nominal_feet_xy(pose)
-    heights = []
-    for leg in range(4):
-        _, region_heights, distances = validity.regions.closest_points(
-            feet[leg], pose[3], validity.workspace.reach_xy
-        )
-        if len(distances):
-            heights.append(region_heights[int(np.argmin(distances))])
-    if not heights:
-        return float(pose[2])
-    return float(np.mean(heights) + FOOT_FRAME_HEIGHT + settings.base_height)

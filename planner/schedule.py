@@ -80,8 +80,9 @@ class KnotSchedule:
         return int(self.times.shape[0])
 
 
-def _pose6(pose4: np.ndarray) -> np.ndarray:
-    return np.array([pose4[0], pose4[1], pose4[2], 0.0, 0.0, pose4[3]])
+def _pose6(pose4: np.ndarray, tilt: np.ndarray | None = None) -> np.ndarray:
+    roll, pitch = (0.0, 0.0) if tilt is None else (float(tilt[0]), float(tilt[1]))
+    return np.array([pose4[0], pose4[1], pose4[2], roll, pitch, pose4[3]])
 
 
 def _support(footholds: np.ndarray, contact: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
@@ -140,7 +141,7 @@ def build_schedule(sequence: StanceSequence, terrain: Terrain, settings: Planner
     add(0.0, all_down, footholds, _pose6(sequence.start_pose), "start", -1)
     t = 0.0
     for k, step in enumerate(sequence.steps):
-        pose = _pose6(step.torso_pose)
+        pose = _pose6(step.torso_pose, step.torso_tilt)
         t += settings.shift_duration
         lift, land = step.footholds_before[step.leg], step.foothold
         others = all_down.copy()

@@ -15,6 +15,14 @@ from typing import Any
 from planner.errors import PlannerSettingsError
 
 PLANNERS: tuple[str, ...] = ("rrtconnect", "rrt", "rrtstar")
+MAX_SEED = 2**31 - 2
+"""The largest seed: OMPL takes a 32-bit seed and reads 0 as "do not reseed", so cairn's N is its N + 1."""
+_INT_RANGES = {  # the largest value of each integer setting: bounds the work one plan can take
+    "pose_path_checks": 1_000_000,
+    "stance_expansions": 200_000,
+    "attempts": 32,
+    "nlp_max_iterations": 10_000,
+}
 
 
 @dataclass(frozen=True)
@@ -23,8 +31,19 @@ class PlannerSettings:
 
     Attributes:
         planner: The OMPL planner of the torso-pose path: ``rrtconnect``, ``rrt`` or ``rrtstar``.
-        seed: Seed of every random choice (OMPL's sampler and path simplifier).
-        time_limit: Time allowed to the pose-path search [s]; RRT* uses all of it.
+        seed: Seed of every random choice (OMPL's sampler and path simplifier); attempt ``k`` after the
+            first uses a seed derived from it (``planner.pipeline.attempt_seed``).
+        time_limit: Wall-clock cap on the whole plan [s]. An outer cap only: the work budgets below decide
+            the result, so a seed plans the same on any machine unless the cap cuts it short (the
+            failure then says so).
+        pose_path_checks: Work budget of one pose-path search: torso poses OMPL may check (RRT* uses
+            all of it, refining).
+        stance_expansions: Work budget of one crawl search: steps it may test.
+        attempts: Pose paths tried, each with a derived seed, before planning fails.
+        foothold_resolution: Spacing of the crawl search's candidate footholds on the steppable tops [m].
+        stance_weight: Weight of the crawl search's cost-to-go (weighted A*; 1 finds the cheapest crawl).
+        max_torso_tilt: Largest roll and pitch the crawl gives the torso to follow the terrain's slope
+            under it [rad], at most the NLP's 0.35 rad.
         torso_clearance: Distance the torso's collision shapes keep from every box in the pose path [m].
         edge_margin: Distance a foothold keeps from the edges of its top face [m].
         reach_forward: Semi-axis of a leg's reachable ellipse along the heading, about the standing
@@ -48,7 +67,13 @@ class PlannerSettings:
 
     planner: str = "rrtconnect"
     seed: int = 0
-    time_limit: float = 10.0
+    time_limit: float = 60.0
+    pose_path_checks: int = 20000
+    stance_expansions: int = 1500
+    attempts: int = 4
+    foothold_resolution: float = 0.05
+    stance_weight: float = 5.0
+    max_torso_tilt: float = 0.25
     torso_clearance: float = 0.03
     edge_margin: float = 0.05
     reach_forward: float = 0.26
@@ -72,8 +97,8 @@ class PlannerSettings:
             raise PlannerSettingsError(
                 f"planner: unknown planner {self.planner!r} (expected one of {', '.join(PLANNERS)})"
             )
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise PlannerSettingsError(f"seed: expected a non-negative integer, got {self.seed!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= MAX_SEED:
+            raise PlannerSettingsError(f"seed: expected an integer in 0..{MAX_SEED}, got {self.seed!r}")
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
             if field.type == "float" and (not math.isfinite(value) or value <= 0.0):
@@ -86,8 +111,20 @@ class PlannerSettings:
             raise PlannerSettingsError("base_height: expected between leg_height_min and leg_height_max")
         if self.com_margin < 0.02:
             raise PlannerSettingsError("com_margin: expected at least the validator's 0.02 m")
-        if self.nlp_max_iterations < 1:
-            raise PlannerSettingsError("nlp_max_iterations: expected a positive integer")
+        for name, high in _INT_RANGES.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
+                raise PlannerSettingsError(f"{name}: expected an integer in 1..{high}, got {value!r}")
+        if not 0.01 <= self.foothold_resolution <= 0.2:
+            raise PlannerSettingsError(
+                f"foothold_resolution: expected 0.01 to 0.2 m, got {self.foothold_resolution}"
+            )
+        if not self.max_torso_tilt <= 0.35:
+            raise PlannerSettingsError(
+                f"max_torso_tilt: expected at most 0.35 rad, got {self.max_torso_tilt}"
+            )
+        if not 1.0 <= self.stance_weight <= 10.0:
+            raise PlannerSettingsError(f"stance_weight: expected 1 to 10, got {self.stance_weight}")
 
     def replace(self, overrides: Mapping[str, Any], source: str = "settings") -> PlannerSettings:
         """Returns these settings with some fields replaced, each checked by name and type.

@@ -1,53 +1,88 @@
 """Stance sequencing: from a torso-pose path to a crawl, one leg stepping at a time.
 
-Each step has two phases: a *shift*, all four feet down, in which the torso moves along the path and
-over the triangle of the three feet that stay; and a *swing* of the one leg to its new foothold. The
-legs step in the order left-hind, left-front, right-hind, right-front; a leg whose best foothold is the
-one it stands on does not step.
+Each step has two phases: a *shift*, all four feet down, in which the torso moves to where it stands
+during the step; and a *swing* of one leg to its new foothold.
 
-The sequence is found by a beam search over leg turns (a narrow beam first, then wider ones), ranking nodes
-by the progress of their most lagging foot (how far along the path the torso would stand for that
-foot's foothold to be its standing position) and then of the torso:
+**The graph.** A stance is the four footholds and the leg that stepped last. Footholds are candidates
+of ``planner.footholds``: a grid of ``foothold_resolution`` on the steppable tops, ``edge_margin`` from
+their edges, along each leg's track. A step moves one leg, any leg, at most ``2 reach_forward`` (the
+reach ellipse's diameter), to the candidate nearest, on each top face, to that leg's standing position
+at each of ``LOOKAHEADS`` (a quarter to one stride further along the path than the stance) and at the
+goal. Its cost is 1, plus ``STEP_LENGTH_COST`` for its length, ``TRACK_COST`` for the foothold's
+distance from the leg's track, ``ORDER_PENALTY`` when the leg is not the crawl order's next (left-hind,
+left-front, right-hind, right-front) and ``REPEAT_PENALTY`` when it steps twice in a row: the regular
+crawl where it works, another order where it blocks (turns, step downs).
 
-* the torso advances along the path by up to a quarter of the stride;
-* candidate footholds of the stepping leg are the steppable points (away from edges) nearest to where
-  the leg would stand a quarter, a half and three quarters of a stride further along the path;
-* for each candidate, the torso's horizontal position during the swing is the point nearest the path
-  in the region where the centre of mass lies over the triangle of the three other feet (with a
-  margin) and every leg reaches its foothold (old and new; ``planner.workspace``): an intersection of
-  convex polygons. A candidate without such a position, or whose torso would come too close to the
-  terrain, is dropped.
+**The transition test.** A step is feasible when a torso pose exists, at the heading and, within the
+legs' height range, the height of the path pose that fits the stance best, whose horizontal position
 
-A node whose leg cannot step lets the torso advance alone as far as every foot stays comfortably
-within reach. The search ends when the torso is at the goal and no leg needs to step.
+* keeps the centre of mass over the triangle of the three standing feet (the NLP's COM margin plus a
+  little), so the shift before the swing ends statically stable and the swing stays so;
+* lets every leg reach its foothold, old and new (``planner.workspace``): an intersection of convex
+  polygons;
+* keeps the torso ``torso_clearance`` from the terrain (coal), there and halfway through the shift.
+
+The goal is a stance whose four feet the goal pose reaches within ``GOAL_SLACK`` of the reach ellipse,
+with the centre of mass inside their support polygon.
+
+**The search.** Weighted A* (``stance_weight``) with an admissible cost-to-go: a step costs at least 1
+and moves one foot at most ``2 reach_forward``, so no crawl needs fewer steps than the sum over the legs
+of each foot's distance to its goal region over that length (at least one step for a foot outside it).
+Steps are tested lazily, when they leave the queue. The search is complete over this graph: when the
+queue empties, no crawl exists at this resolution; before searching, a leg whose candidates along the
+path fall apart into groups further apart than one step fails at once. The crawl found costs at most
+``stance_weight`` times the cheapest. The work is bounded by ``stance_expansions`` (steps tested), with
+the wall clock as an outer cap only.
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass
+import heapq
+import itertools
+from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from library.robot import LEG_NAMES, RobotModel
+from planner.budget import WallClock
 from planner.errors import PlanningError
+from planner.footholds import foothold_grid
 from planner.polygons import closest_point, convex_hull_ccw, ellipse_polygon, half_planes, intersect
-from planner.sampler import PosePath, PoseValidity, _rotation_z
+from planner.sampler import PosePath, PoseValidity, _rotation_x, _rotation_y, _rotation_z
 from planner.settings import PlannerSettings
 from planner.workspace import FOOT_FRAME_HEIGHT, yaw_rotation
 
 CRAWL_ORDER: tuple[int, ...] = (2, 0, 3, 1)  # LH, LF, RH, RF in FOOT_NAMES order
+ORDER_PENALTY = 3.0
+"""Added cost of a step by a leg that is not the crawl order's next."""
+REPEAT_PENALTY = 1.0
+"""Added cost of a leg stepping twice in a row."""
+GOAL_SLACK = 0.6
+"""Scale of the reach ellipse within which the goal pose must have every foot."""
+STEP_LENGTH_COST = 2.0
+"""Cost of a step of the largest length, on top of its 1: ``STEP_LENGTH_COST (length / max_step)^2``."""
+TRACK_COST = 0.5
+"""Cost of a foothold one lateral reach off its leg's track: ``TRACK_COST (offset / reach_lateral)^2``."""
+PER_REGION = None
+LAG_FREE = 1.0
+LAG_COST = 20.0
+LAG_HARD = None
+LOOKAHEADS = (0.25, 0.5, 0.75, 1.0)
+"""How far ahead of the stance along the path, in strides, the standing positions lie that a step aims at."""
+PER_REGION = 1
+"""Candidates per top face a step may go to for each lookahead: the nearest to its standing position."""
+MIN_FOOT_SEPARATION = 0.12
+"""Horizontal distance two feet keep from each other [m]."""
+
 _STEP_TOLERANCE = 0.02  # [m]: a new foothold this close to the old one is no step
-_MAX_OPTIONS = 6
-_LOOKAHEADS = (0.5, 0.75, 0.25)  # in strides
-_NEAREST_REGIONS = 3
 _COM_EXTRA_MARGIN = 0.005  # [m] added to the NLP's margin for the guess
 _INTERIOR_MARGIN = 0.03  # [m] kept from the edges of the torso's feasible region where possible
-_BEAM_WIDTHS = (8, 20)  # tried in turn: the narrower first, the wider when it fails
-_MAX_EXPANSIONS = 6000  # over all beams: the search's budget, independent of the machine's speed
-_DISTINCT = 0.03  # [m]: footholds closer than this make the same stance in the beam
 _ELLIPSE_CORNERS = 12  # corners of the polygon inscribed in a reach ellipse
 _COMFORT = 0.8  # scale of the standing legs' reach preferred for the torso during a swing
+_HEIGHT_MARGIN = 0.01  # [m] kept from the legs' height limits when the torso height is adjusted
 
 
 @dataclass(frozen=True)
@@ -60,6 +95,7 @@ class Step:
         footholds_before: The four footholds before the step, world frame [m], shape (4, 3).
         foothold: The stepping leg's new foothold, world frame [m], shape (3,).
         region: Index of the foothold's steppable region (-1 for the ground).
+        torso_tilt: The torso's roll and pitch during the swing [rad], shape (2,).
     """
 
     leg: int
@@ -67,8 +103,11 @@ class Step:
     footholds_before: np.ndarray
     foothold: np.ndarray
     region: int
+    torso_tilt: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
     def __post_init__(self) -> None:
+        if self.torso_tilt.shape != (2,):
+            raise ValueError("Step expects a tilt (roll, pitch) of shape (2,)")
         if (
             self.torso_pose.shape != (4,)
             or self.footholds_before.shape != (4, 3)
@@ -95,12 +134,14 @@ class StanceSequence:
         start_footholds: The footholds at the start, world frame [m], shape (4, 3).
         steps: The steps in order.
         goal_pose: The torso's final pose.
+        expansions: Steps the search tested to find it.
     """
 
     start_pose: np.ndarray
     start_footholds: np.ndarray
     steps: tuple[Step, ...]
     goal_pose: np.ndarray
+    expansions: int = 0
 
     @property
     def final_footholds(self) -> np.ndarray:
@@ -110,11 +151,16 @@ class StanceSequence:
 
 @dataclass(frozen=True)
 class _Node:
-    index: int
-    footholds: np.ndarray
-    order_position: int
-    steps: tuple[Step, ...]
-    idle: int
+    """A reached stance: its parent's key, the step into it and the torso pose of that step."""
+
+    parent: tuple | None
+    step: Step | None
+    pose: np.ndarray
+    cost: float
+
+
+def _next_in_order(leg: int) -> int:
+    return CRAWL_ORDER[(CRAWL_ORDER.index(leg) + 1) % 4]
 
 
 class StanceSequencer:
@@ -125,26 +171,14 @@ class StanceSequencer:
         self.validity = validity
         self.workspace = validity.workspace
         self.regions = validity.regions
+        self.terrain = validity.terrain
         self.settings = settings
         q = robot.configuration(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), robot.standing_joint_positions)
         self.com_offset_base_xy = robot.center_of_mass(q)[:2]
         self.com_margin = settings.com_margin + _COM_EXTRA_MARGIN
+        self.max_step = 2.0 * float(self.workspace.reach_xy.max())
         self.expansions = 0
         self._ellipses: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
-
-    def foothold_candidates(
-        self, pose: np.ndarray, leg: int, target_xy: np.ndarray
-    ) -> list[tuple[np.ndarray, int]]:
-        """Steppable footholds nearest a target, nearest first, roughly reachable from ``pose``."""
-        points, heights, _ = self.regions.closest_points(target_xy, pose[3], self.workspace.reach_xy)
-        order = np.argsort(np.linalg.norm(points - target_xy, axis=1), kind="stable")[:_NEAREST_REGIONS]
-        out = []
-        for index in order:
-            foothold = np.array([points[index, 0], points[index, 1], heights[index] + FOOT_FRAME_HEIGHT])
-            trial = np.repeat(foothold[None], 4, axis=0)
-            if self.workspace.reaches(pose, trial, legs=(leg,), slack=1.35):
-                out.append((foothold, int(index) if index < len(self.regions.heights) else -1))
-        return out
 
     def com_xy(self, pose: np.ndarray) -> np.ndarray:
         """The expected horizontal centre of mass at a torso pose, standing posture [m], shape (2,)."""
@@ -162,37 +196,35 @@ class StanceSequencer:
             self._ellipses[key] = half_planes(polygon)
         return self._ellipses[key]
 
-    def torso_position(
+    def torso_region(
         self,
-        pose: np.ndarray,
+        yaw: float,
         footholds: np.ndarray,
         support: tuple[int, ...],
         com_margin: float,
         reach_scale: np.ndarray | None = None,
-    ) -> np.ndarray | None:
-        """The torso pose nearest ``pose`` that reaches ``footholds`` with the COM over ``support``.
+    ) -> np.ndarray:
+        """The torso positions at a heading that reach ``footholds`` with the COM over ``support``.
 
-        Only the horizontal position changes; height and yaw stay.
+        Heights are not checked here (see :meth:`torso_position`).
 
         Args:
-            pose: The preferred torso pose ``(x, y, z, yaw)``.
+            yaw: The torso's heading [rad].
             footholds: Footholds to reach, rows ``(leg, x, y, z)`` [m], shape (M, 4).
             support: Indices into ``footholds`` of the feet supporting the centre of mass.
             com_margin: The COM's distance from the support polygon's edges [m].
             reach_scale: Per row of ``footholds``, a scale (at most 1) of the reach ellipse.
 
         Returns:
-            The pose, or ``None`` when no horizontal position satisfies everything.
+            A convex CCW polygon of horizontal base positions, world frame [m], shape (K, 2); empty
+            (shape (0, 2)) when no position satisfies everything.
         """
-        yaw = pose[3]
-        heights = pose[2] - footholds[:, 3]
-        if np.any(heights < self.workspace.height_min) or np.any(heights > self.workspace.height_max):
-            return None
+        empty = np.zeros((0, 2))
         rotation = yaw_rotation(yaw)
         com_offset = rotation @ self.com_offset_base_xy
         hull = convex_hull_ccw(footholds[list(support), 1:3])
         if len(hull) < 3:
-            return None
+            return empty
         scales = np.ones(len(footholds)) if reach_scale is None else reach_scale
         centers = (
             footholds[:, 1:3] - self.workspace.standing_feet_base_xy[footholds[:, 0].astype(int)] @ rotation.T
@@ -207,180 +239,454 @@ class StanceSequencer:
         )
         low, high = np.max(centers - half, axis=0), np.min(centers + half, axis=0)
         if np.any(low >= high):
-            return None  # the legs' reach boxes do not even overlap
+            return empty  # the legs' reach boxes do not even overlap
         region = np.array([[low[0], low[1]], [high[0], low[1]], [high[0], high[1]], [low[0], high[1]]])
         a, b = half_planes(hull - com_offset, com_margin)
-        region = intersect(region, a, b)
-        if len(region) < 3:
-            return None
+        planes_a, planes_b = [a], [b]
         for center, scale in zip(centers, scales, strict=True):
             ea, eb = self._ellipse_half_planes(float(scale), float(yaw))
-            region = intersect(region, ea, eb + ea @ center)
-            if len(region) < 3:
-                return None
+            planes_a.append(ea)
+            planes_b.append(eb + ea @ center)
+        region = intersect(region, np.vstack(planes_a), np.concatenate(planes_b))
+        if len(region) < 3:
+            return empty
+        return region
+
+    def torso_position(
+        self,
+        pose: np.ndarray,
+        footholds: np.ndarray,
+        support: tuple[int, ...],
+        com_margin: float,
+        reach_scale: np.ndarray | None = None,
+        tilt: np.ndarray | None = None,
+    ) -> np.ndarray | None:
+        """The torso pose nearest ``pose`` that reaches ``footholds`` with the COM over ``support``.
+
+        Only the horizontal position changes; height and yaw stay. The torso keeps
+        ``torso_clearance`` from the terrain.
+
+        Args:
+            pose: The preferred torso pose ``(x, y, z, yaw)``.
+            footholds: Footholds to reach, rows ``(leg, x, y, z)`` [m], shape (M, 4).
+            support: Indices into ``footholds`` of the feet supporting the centre of mass.
+            com_margin: The COM's distance from the support polygon's edges [m].
+            reach_scale: Per row of ``footholds``, a scale (at most 1) of the reach ellipse.
+            tilt: The torso's roll and pitch [rad], shape (2,); level when ``None``.
+
+        Returns:
+            The pose, or ``None`` when no horizontal position satisfies everything.
+        """
+        heights = self.workspace.leg_heights(pose, footholds[:, 1:], footholds[:, 0].astype(int), tilt)
+        if np.any(heights < self.workspace.height_min) or np.any(heights > self.workspace.height_max):
+            return None
+        region = self.torso_region(float(pose[3]), footholds, support, com_margin, reach_scale)
+        if len(region) < 3:
+            return None
         # Keep away from the region's edges where it is wide enough: a torso at the limit of one leg's
         # reach or of the support triangle leaves the next steps no room.
         ra, rb = half_planes(region, _INTERIOR_MARGIN)
         interior = intersect(region, ra, rb)
         shifted = pose.copy()
         shifted[:2] = closest_point(interior if len(interior) >= 3 else region, pose[:2])
-        clearance = self.validity.distance.min_distance(
-            shifted[:3], _rotation_z(yaw), stop_below=self.settings.torso_clearance
-        )
-        return shifted if clearance >= self.settings.torso_clearance else None
+        if not self._torso_clear(shifted, tilt):
+            return None
+        return shifted
 
-    def sequence(self, path: PosePath) -> StanceSequence:
+    def _torso_clear(self, pose: np.ndarray, tilt: np.ndarray | None = None) -> bool:
+        rotation = _rotation_z(pose[3])
+        if tilt is not None:
+            rotation = rotation @ _rotation_y(float(tilt[1])) @ _rotation_x(float(tilt[0]))
+        clearance = self.validity.distance.min_distance(
+            pose[:3], rotation, stop_below=self.settings.torso_clearance
+        )
+        return clearance >= self.settings.torso_clearance
+
+    def torso_tilt(self, rows: np.ndarray) -> np.ndarray:
+        """The roll and pitch that level the legs' hips over footholds ``(leg, x, y, z)`` [rad], shape (2,).
+
+        A plane fitted to the footholds' heights over the legs' base-frame positions gives the slope
+        under the torso; the tilt follows it, within ``max_torso_tilt``.
+        """
+        xy = self.workspace.standing_feet_base_xy[rows[:, 0].astype(int)]
+        design = np.column_stack([np.ones(len(rows)), xy])
+        (_, slope_x, slope_y), *_ = np.linalg.lstsq(design, rows[:, 3], rcond=None)
+        limit = np.sin(self.settings.max_torso_tilt)
+        pitch = -np.arcsin(np.clip(slope_x, -limit, limit))
+        roll = np.arcsin(np.clip(slope_y, -limit, limit))
+        return np.array([roll, pitch])
+
+    def start_footholds(self, start: np.ndarray) -> np.ndarray:
+        """The footholds at the start pose: the steppable points nearest each leg's standing position."""
+        nominal = self.workspace.nominal_feet_xy(start)
+        footholds = np.zeros((4, 3))
+        for leg in range(4):
+            points, heights, _ = self.regions.closest_points(nominal[leg], start[3], self.workspace.reach_xy)
+            order = np.argsort(np.linalg.norm(points - nominal[leg], axis=1), kind="stable")
+            for index in order:
+                foothold = np.array([points[index, 0], points[index, 1], heights[index] + FOOT_FRAME_HEIGHT])
+                trial = np.repeat(foothold[None], 4, axis=0)
+                if self.workspace.reaches(start, trial, legs=(leg,)):
+                    footholds[leg] = foothold
+                    break
+            else:
+                raise PlanningError("stances", f"leg {LEG_NAMES[leg]} reaches no foothold at the start pose")
+        return footholds
+
+    def sequence(self, path: PosePath, clock: WallClock | None = None) -> StanceSequence:
         """Builds the crawl along a pose path.
 
         Args:
             path: The torso-pose path.
+            clock: The plan's wall-clock cap (none when ``None``).
 
         Returns:
             The stance sequence.
 
         Raises:
-            PlanningError: Stage ``stances``, naming how far the search got.
+            PlanningError: Stage ``stances``: no crawl exists at this resolution, or the expansion budget
+                (or the wall-clock cap) was spent first, naming how far the search got.
         """
-        poses, arc = path.poses, path.arc_length()
-        start = poses[0]
-        nominal = self.workspace.nominal_feet_xy(start)
-        start_footholds = np.zeros((4, 3))
+        search = _CrawlSearch(self, path, clock or WallClock.unlimited())
+        return search.run()
+
+
+class _CrawlSearch:
+    """One weighted-A* search of a crawl along one pose path (see the module docstring)."""
+
+    def __init__(self, sequencer: StanceSequencer, path: PosePath, clock: WallClock) -> None:
+        self.s = sequencer
+        self.settings = sequencer.settings
+        self.workspace = sequencer.workspace
+        self.clock = clock
+        self.poses = path.poses
+        self.arc = path.arc_length()
+        self.start = path.poses[0]
+        self.goal = path.poses[-1]
+        self.tracks = np.stack([self.workspace.nominal_feet_xy(p) for p in self.poses], axis=1)  # (4, N, 2)
+        start_footholds = sequencer.start_footholds(self.start)
+        try:
+            grid = foothold_grid(
+                sequencer.terrain,
+                sequencer.regions,
+                self.workspace,
+                self.poses,
+                self.settings.foothold_resolution,
+            )
+        except ValueError as error:
+            raise PlanningError("stances", str(error)) from error
+        self.grid = grid
+        # Each leg's candidates, its start foothold appended last.
+        self.points = [np.vstack([grid.points[leg], start_footholds[leg]]) for leg in range(4)]
+        self.labels = [
+            np.append(grid.regions[leg], self._region_of(start_footholds[leg])) for leg in range(4)
+        ]
+        self.trees = [cKDTree(points[:, :2]) for points in self.points]
+        self.to_go = [self._steps_to_goal(leg, self.points[leg][:, :2]) for leg in range(4)]
+        # Per leg and candidate: the cost of standing off the leg's track along the path, and how far
+        # along the path the torso stands when that foot is at its standing position (its progress).
+        self.off_track, self.progress = [], []
         for leg in range(4):
-            found = self.foothold_candidates(start, leg, nominal[leg])
-            if not found:
-                raise PlanningError("stances", f"leg {LEG_NAMES[leg]} reaches no foothold at the start pose")
-            start_footholds[leg] = found[0][0]
-        deadline = time.perf_counter() + self.settings.time_limit
-        root = _Node(0, start_footholds, 0, (), 0)
-        ideal = self._ideal_torso_arcs(poses, arc)
-        best = root
-        for width in _BEAM_WIDTHS:
-            found, reached = self._beam_search(poses, arc, root, width, ideal, deadline)
-            if found is not None:
-                return StanceSequence(start, start_footholds, found.steps, poses[-1])
-            if reached.index > best.index:
-                best = reached
-            if time.perf_counter() > deadline:
-                break
-        raise PlanningError(
-            "stances",
-            f"no crawl found: the search got to torso pose {poses[best.index].round(3).tolist()} "
-            f"({arc[best.index]:.2f} m of {arc[-1]:.2f} m along the path, {len(best.steps)} steps, "
-            f"{self.expansions} expansions); no leg could step to a reachable foothold from there",
+            distance, index = cKDTree(self.tracks[leg]).query(self.points[leg][:, :2])
+            self.off_track.append(TRACK_COST * (distance / self.workspace.reach_xy[1]) ** 2)
+            self.progress.append(self.arc[index])
+        self.root = (*tuple(len(points) - 1 for points in self.points), -1)
+        self.expansions = 0
+        self.best_key = self.root
+
+    def _region_of(self, foothold: np.ndarray) -> int:
+        regions = self.s.regions
+        for index, polygon in enumerate(regions.polygons_xy):
+            a, b = half_planes(polygon)
+            if (
+                np.all(a @ foothold[:2] <= b + 1e-9)
+                and abs(regions.heights[index] + FOOT_FRAME_HEIGHT - foothold[2]) < 1e-9
+            ):
+                return index
+        return -1
+
+    def _steps_to_goal(self, leg: int, points_xy: np.ndarray) -> np.ndarray:
+        """A lower bound on the steps a foot needs from each point to its goal region, shape (P,).
+
+        The goal region is the leg's reach ellipse at the goal pose scaled by ``GOAL_SLACK``; one step
+        moves a foot at most ``max_step``, and a foot outside the region needs at least one. The
+        Euclidean distance to that ellipse is at least the larger of ``|d| - slack a`` and
+        ``b (rho - slack)``, with ``a >= b`` its semi-axes, ``d`` the offset from its centre and ``rho``
+        that offset in units of the semi-axes.
+        """
+        centre = self.workspace.nominal_feet_xy(self.goal)[leg]
+        semi = self.workspace.reach_xy
+        offset = points_xy - centre
+        rho = np.linalg.norm(offset @ yaw_rotation(float(self.goal[3])) / semi, axis=1)
+        distance = np.maximum(
+            np.linalg.norm(offset, axis=1) - GOAL_SLACK * semi.max(), semi.min() * (rho - GOAL_SLACK)
+        )
+        steps = np.maximum(distance, 0.0) / self.s.max_step
+        # A foot outside its goal region needs at least one step, however close it is.
+        return np.where(distance > 1e-9, np.maximum(steps, 1.0), 0.0)
+
+    def footholds(self, key: tuple) -> np.ndarray:
+        """The four footholds of a stance key, world frame [m], shape (4, 3)."""
+        return np.array([self.points[leg][key[leg]] for leg in range(4)])
+
+    def heuristic(self, key: tuple) -> float:
+        """The admissible number of steps still needed from a stance."""
+        return float(sum(self.to_go[leg][key[leg]] for leg in range(4)))
+
+    def run(self) -> StanceSequence:
+        self._check_connected()
+        nodes: dict[tuple, _Node] = {self.root: _Node(None, None, self.start, 0.0)}
+        if self._is_goal(self.root, self.start):
+            return self._sequence(self.root, nodes)
+        queue = _Queue()
+        self._push_successors(queue, self.root, nodes[self.root])
+        budget = self.settings.stance_expansions
+        while queue:
+            if self.expansions >= budget:
+                raise self._failure(
+                    f"the crawl search spent its budget of {budget} tested steps (stance_expansions)", nodes
+                )
+            if self.clock.expired():
+                raise self._failure(
+                    f"the wall-clock cap of {self.clock.limit_s:g} s cut the crawl search short",
+                    nodes,
+                    cut=True,
+                )
+            parent_key, leg, target, cost = queue.pop()
+            child_key = (*parent_key[:leg], target, *parent_key[leg + 1 : 4], leg)
+            if child_key in nodes:
+                continue
+            self.expansions += 1
+            step = self._test_step(parent_key, nodes[parent_key].pose, leg, target)
+            if step is None:
+                continue
+            node = _Node(parent_key, step, step.torso_pose, cost)
+            nodes[child_key] = node
+            if self._lagging(child_key) > self._lagging(self.best_key):
+                self.best_key = child_key
+            if self._is_goal(child_key, step.torso_pose):
+                return self._sequence(child_key, nodes)
+            self._push_successors(queue, child_key, node)
+        raise self._failure(
+            "no crawl exists at this resolution (footholds on a "
+            f"{self.settings.foothold_resolution:g} m grid of the steppable tops, "
+            f"{self.settings.edge_margin:g} m "
+            "from their edges): every reachable stance was tried",
+            nodes,
         )
 
-    def _ideal_torso_arcs(self, poses: np.ndarray, arc: np.ndarray):
-        """A function giving, per leg, how far along the path a foothold is that leg's standing position."""
-        nominal = np.stack([self.workspace.nominal_feet_xy(pose) for pose in poses])  # (N, 4, 2)
+    def _lagging(self, key: tuple) -> float:
+        """How far along the path the stance's most lagging foot has come [m]."""
+        return float(min(self.progress[leg][key[leg]] for leg in range(4)))
 
-        def ideal(footholds: np.ndarray) -> np.ndarray:
-            distances = np.linalg.norm(nominal - footholds[None, :, :2], axis=2)  # (N, 4)
-            return arc[np.argmin(distances, axis=0)]
+    # -- the graph ---------------------------------------------------------------------------------
 
-        return ideal
+    def _check_connected(self) -> None:
+        """Fails at once when some leg's candidates cannot carry its foot from the start to the goal."""
+        goal_radius = GOAL_SLACK * float(self.workspace.reach_xy.max())
+        goal_feet = self.workspace.nominal_feet_xy(self.goal)
+        for leg in range(4):
+            points = self.points[leg][:, :2]
+            at_goal = np.flatnonzero(np.linalg.norm(points - goal_feet[leg], axis=1) <= goal_radius)
+            if len(at_goal) == 0:
+                raise PlanningError(
+                    "stances",
+                    f"no crawl exists at this resolution: leg {LEG_NAMES[leg]} has no candidate foothold "
+                    f"within {goal_radius:.2f} m of its standing position at the goal",
+                )
+            pairs = self.trees[leg].query_pairs(self.s.max_step, output_type="ndarray")
+            n = len(points)
+            graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+            _, labels = connected_components(graph, directed=False)
+            if not np.any(labels[at_goal] == labels[n - 1]):
+                reached = points[labels == labels[n - 1]]
+                furthest = reached[np.argmin(np.linalg.norm(reached - goal_feet[leg], axis=1))]
+                raise PlanningError(
+                    "stances",
+                    f"no crawl exists at this resolution: the {LEG_NAMES[leg]} foot cannot get from its "
+                    f"start to the goal; from {furthest.round(3).tolist()} the next steppable candidate is "
+                    f"more than one step ({self.s.max_step:.2f} m) away",
+                )
 
-    def _score(self, node: _Node, arc: np.ndarray, ideal) -> float:
-        """How promising a node is: the progress of its most lagging foot, then of the torso."""
-        return float(np.min(ideal(node.footholds)) + 0.25 * arc[node.index] - 0.01 * len(node.steps))
+    def _stance_pose_index(self, footholds_xy: np.ndarray) -> int:
+        """The path pose whose standing feet fit the given four foot positions best."""
+        return int(np.argmin(np.sum((self.tracks - footholds_xy[:, None, :]) ** 2, axis=(0, 2))))
 
-    def _beam_search(self, poses, arc, root: _Node, width: int, ideal, deadline: float):
-        """A beam search of the crawl, one leg turn per level.
+    def _push_successors(self, queue: _Queue, key: tuple, node: _Node) -> None:
+        """Queues the steps out of a stance that pass the cheap part of the transition test."""
+        weight = self.settings.stance_weight
+        footholds = self.footholds(key)
+        stance_index = self._stance_pose_index(footholds[:, :2])
+        stance_arc = float(self.arc[stance_index])
+        pose = self.poses[stance_index]
+        yaw = float(pose[3])
+        rotation = yaw_rotation(yaw)
+        # Maps a horizontal offset to the reach ellipse's unit disc.
+        to_unit = rotation / self.workspace.reach_xy[None, :]  # rows: x . axis / semi-axis after transposing
+        standing = self.workspace.standing_feet_base_xy @ rotation.T  # (4, 2)
+        h_parent = self.heuristic(key)
+        last = key[4]
+        height_min, height_max = self.workspace.height_min, self.workspace.height_max
+        tilt_slack = float(np.abs(self.workspace.standing_feet_base_xy).sum(axis=1).max()) * np.sin(
+            self.settings.max_torso_tilt
+        )
+        for leg in range(4):
+            others = [j for j in range(4) if j != leg]
+            rows = np.column_stack([[*others, leg], footholds[[*others, leg]]])
+            region = self.s.torso_region(yaw, rows, (0, 1, 2), self.s.com_margin)
+            if len(region) < 3:
+                continue
+            # Heights: a tilt within max_torso_tilt can raise or lower a hip by up to ``slack``.
+            z_low = rows[:, 3].max() + height_min + _HEIGHT_MARGIN - tilt_slack
+            z_high = rows[:, 3].min() + height_max - _HEIGHT_MARGIN + tilt_slack
+            if z_low > z_high:
+                continue
+            near = np.array(self.trees[leg].query_ball_point(footholds[leg, :2], self.s.max_step), dtype=int)
+            if len(near) == 0:
+                continue
+            points = self.points[leg][near]
+            step_length = np.linalg.norm(points[:, :2] - footholds[leg, :2], axis=1)
+            gaps = np.linalg.norm(points[:, None, :2] - footholds[None, others, :2], axis=2)
+            separate = np.all(gaps >= MIN_FOOT_SEPARATION, axis=1)
+            heights_ok = np.maximum(z_low, points[:, 2] + height_min - tilt_slack) <= np.minimum(
+                z_high, points[:, 2] + height_max + tilt_slack
+            )
+            keep = separate & heights_ok & (step_length >= _STEP_TOLERANCE)
+            if not np.any(keep):
+                continue
+            # Reachable from some torso position of the region: the new foothold's ideal torso position
+            # lies within one reach ellipse of the region (a unit disc after the map).
+            ideal = (points[keep, :2] - standing[leg]) @ to_unit
+            reach = _distance_to_polygon(ideal, region @ to_unit) <= 1.0
+            targets = near[keep][reach]
+            if len(targets) == 0:
+                continue
+            chosen = self._lookahead_choice(leg, targets, stance_arc)
+            lengths = step_length[keep][reach][chosen]
+            targets = targets[chosen]
+            penalty = 0.0 if last < 0 or leg == _next_in_order(last) else ORDER_PENALTY
+            if leg == last:
+                penalty += REPEAT_PENALTY
+            length = lengths / self.s.max_step
+            costs = node.cost + 1.0 + penalty + STEP_LENGTH_COST * length**2 + self.off_track[leg][targets]
+            h = h_parent - self.to_go[leg][key[leg]] + self.to_go[leg][targets]
+            for target, h_child, cost in zip(targets.tolist(), h.tolist(), costs.tolist(), strict=True):
+                queue.push(cost + weight * h_child, -cost, (key, leg, target, cost))
 
-        Returns:
-            ``(goal node or None, furthest node reached)``.
-        """
-        last = len(poses) - 1
-        beam = [root]
-        furthest = root
-        while beam and time.perf_counter() <= deadline and self.expansions < _MAX_EXPANSIONS:
-            done = [node for node in beam if node.idle >= 4 and node.index == last]
-            if done:
-                return min(done, key=lambda node: len(node.steps)), furthest
-            children: dict[tuple, tuple[float, int, _Node]] = {}
-            for node in beam:
-                if node.idle >= 4 or len(node.steps) > _step_budget(arc[node.index], self.settings.stride):
-                    continue
-                self.expansions += 1
-                for child in self._options(poses, arc, node):
-                    # Nodes on the same footholds differ only by a few centimetres of torso: keep the
-                    # most promising one, so that the beam holds different stances.
-                    key = (child.order_position, child.idle, *np.round(child.footholds / _DISTINCT).ravel())
-                    score = self._score(child, arc, ideal)
-                    if key not in children or score > children[key][0]:
-                        children[key] = (score, len(children), child)
-            ranked = [
-                entry[2] for entry in sorted(children.values(), key=lambda entry: (-entry[0], entry[1]))
-            ]
-            beam = ranked[:width]
-            for node in beam:
-                if node.index > furthest.index:
-                    furthest = node
-        return None, furthest
+    def _lookahead_choice(self, leg: int, targets: np.ndarray, stance_arc: float) -> np.ndarray:
+        """Indices into ``targets`` of the candidates a step may go to (see the module docstring)."""
+        points = self.points[leg][targets, :2]
+        labels = self.labels[leg][targets]
+        chosen = []
+        last = len(self.arc) - 1
+        arcs = stance_arc + np.array(LOOKAHEADS) * self.settings.stride
+        targets_xy = list(self.tracks[leg, np.minimum(np.searchsorted(self.arc, arcs), last)])
+        # and the leg's standing position at the goal, so that every foot can step into its goal region
+        for target in [*targets_xy, self.tracks[leg, -1]]:
+            distance = np.linalg.norm(points - target, axis=1)
+            order = np.lexsort((distance, labels))
+            sorted_labels = labels[order]
+            rank = np.arange(len(order)) - np.searchsorted(sorted_labels, sorted_labels)
+            chosen.append(order[rank < PER_REGION])
+        return np.unique(np.concatenate(chosen))
 
-    def _options(self, poses: np.ndarray, arc: np.ndarray, node: _Node) -> list[_Node]:
-        """The successors of a search node, best first."""
-        last = len(poses) - 1
-        leg = CRAWL_ORDER[node.order_position]
-        next_position = (node.order_position + 1) % 4
-        footholds = node.footholds
-        stride = self.settings.stride
-        limit = int(np.searchsorted(arc, arc[node.index] + stride / 4.0, side="right") - 1)
-        limit = min(limit, last)
-        indices = sorted({round(i) for i in np.linspace(node.index, limit, 4)}, reverse=True)
-        labelled = np.column_stack([np.arange(4), footholds])
-        others = tuple(i for i in range(4) if i != leg)
-        options: list = []
-        seen: set[tuple] = set()
-        needs_step = False
-        for index in indices:
-            pose = poses[index]
-            for lookahead in _LOOKAHEADS:
-                ahead = int(np.searchsorted(arc, arc[index] + lookahead * stride, side="right") - 1)
-                target = self.workspace.nominal_feet_xy(poses[min(ahead, last)])[leg]
-                for foothold, region in self.foothold_candidates(pose, leg, target):
-                    if np.linalg.norm(foothold - footholds[leg]) < _STEP_TOLERANCE:
-                        continue
-                    # A step must bring the foot closer to where it should stand: no steps back and forth.
-                    old_gap = np.linalg.norm(footholds[leg, :2] - target)
-                    if np.linalg.norm(foothold[:2] - target) > old_gap - _STEP_TOLERANCE:
-                        continue
-                    if lookahead == _LOOKAHEADS[0]:
-                        needs_step = True
-                    key = (index, *np.round(foothold, 2))
-                    if key in seen:
-                        continue
-                    seen.add(key)
-                    rows = np.vstack([labelled, [leg, *foothold]])
-                    # Prefer a torso that leaves the standing legs room (they step next), else any.
-                    comfort = np.where(np.arange(5) == leg, 1.0, _COMFORT)
-                    comfort[4] = 1.0
-                    shifted = self.torso_position(pose, rows, others, self.com_margin, comfort)
-                    comfortable = shifted is not None
-                    if shifted is None:
-                        shifted = self.torso_position(pose, rows, others, self.com_margin)
-                    if shifted is None:
-                        continue
-                    step = Step(leg, shifted, footholds.copy(), foothold, region)
-                    node_after = _Node(index, step.footholds_after, next_position, (*node.steps, step), 0)
-                    options.append((not comfortable, len(options), node_after))
-                    if len(options) >= _MAX_OPTIONS:
-                        break
-                if len(options) >= _MAX_OPTIONS:
-                    break
-        options = [entry[2] for entry in sorted(options, key=lambda entry: entry[:2])]
-        # Not stepping: the torso may still advance as far as all four feet allow.
-        for index in indices:
-            if self.workspace.reaches(poses[index], footholds, slack=_COMFORT) or index == node.index:
-                idle = node.idle + 1 if index == node.index else 0
-                skip = _Node(index, footholds, next_position, node.steps, idle)
-                if needs_step and options:
-                    options.append(skip)
-                else:
-                    options.insert(0, skip)
-                break
-        return options
+    # -- the transition test -----------------------------------------------------------------------
+
+    def _test_step(self, parent_key: tuple, parent_pose: np.ndarray, leg: int, target: int) -> Step | None:
+        """The step of ``leg`` to candidate ``target`` from a stance, or ``None`` when it is infeasible."""
+        before = self.footholds(parent_key)
+        foothold = self.points[leg][target]
+        others = [j for j in range(4) if j != leg]
+        rows = np.vstack([np.column_stack([others, before[others]]), [leg, *before[leg]], [leg, *foothold]])
+        pose = self.poses[self._stance_pose_index(before[:, :2])].copy()
+        tilt = self.s.torso_tilt(rows)
+        # The heights the hips stand over the footholds at that tilt bound the base height.
+        level = rows[:, 3] - self.workspace.hip_offsets(rows[:, 0].astype(int), tilt)
+        z_low = level.max() + self.workspace.height_min + _HEIGHT_MARGIN
+        z_high = level.min() + self.workspace.height_max - _HEIGHT_MARGIN
+        if z_low > z_high:
+            return None
+        pose[2] = float(np.clip(pose[2], z_low, z_high))
+        comfort = np.full(5, _COMFORT)
+        comfort[3:] = 1.0
+        shifted = self.s.torso_position(pose, rows, (0, 1, 2), self.s.com_margin, comfort, tilt)
+        if shifted is None:
+            shifted = self.s.torso_position(pose, rows, (0, 1, 2), self.s.com_margin, tilt=tilt)
+        if shifted is None or not self.s._torso_clear(0.5 * (parent_pose + shifted), 0.5 * tilt):
+            return None
+        return Step(leg, shifted, before, foothold.copy(), int(self.labels[leg][target]), tilt)
+
+    def _is_goal(self, key: tuple, pose: np.ndarray) -> bool:
+        footholds = self.footholds(key)
+        if not self.workspace.reaches(self.goal, footholds, slack=GOAL_SLACK):
+            return False
+        hull = convex_hull_ccw(footholds[:, :2])
+        if len(hull) < 3:
+            return False
+        a, b = half_planes(hull, self.s.com_margin)
+        if np.any(a @ self.s.com_xy(self.goal) > b):
+            return False
+        return self.s._torso_clear(0.5 * (pose + self.goal))
+
+    # -- results -----------------------------------------------------------------------------------
+
+    def _sequence(self, key: tuple, nodes: dict[tuple, _Node]) -> StanceSequence:
+        steps = []
+        while nodes[key].step is not None:
+            steps.append(nodes[key].step)
+            key = nodes[key].parent
+        self.s.expansions += self.expansions
+        return StanceSequence(
+            self.start, self.footholds(self.root), tuple(reversed(steps)), self.goal.copy(), self.expansions
+        )
+
+    def _failure(self, why: str, nodes: dict[tuple, _Node], cut: bool = False) -> PlanningError:
+        self.s.expansions += self.expansions
+        best = nodes[self.best_key]
+        progress = self.arc[self._stance_pose_index(self.footholds(self.best_key)[:, :2])]
+        steps = 0
+        key = self.best_key
+        while nodes[key].parent is not None:
+            steps += 1
+            key = nodes[key].parent
+        return PlanningError(
+            "stances",
+            f"{why}; the furthest stance reached stands the torso at {best.pose.round(3).tolist()} "
+            f"({progress:.2f} m of {self.arc[-1]:.2f} m along the path, {steps} steps, "
+            f"{self.expansions} steps tested)",
+            cut_short=cut,
+        )
 
 
-def _step_budget(distance: float, stride: float) -> float:
-    """The most steps a crawl may take to cover ``distance`` [m]: twice a regular crawl's, plus slack."""
-    return 2.0 * 4.0 * distance / stride + 16.0
+def _distance_to_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Euclidean distance of points (P, 2) to a convex polygon (K, 2) of either orientation, 0 inside."""
+    a = polygon
+    edge = np.roll(polygon, -1, axis=0) - a  # (K, 2)
+    rel = points[:, None, :] - a[None]  # (P, K, 2)
+    cross = edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0]
+    inside = np.all(cross >= 0.0, axis=1) | np.all(cross <= 0.0, axis=1)
+    t = np.clip(
+        np.einsum("pkj,kj->pk", rel, edge) / np.maximum(np.einsum("kj,kj->k", edge, edge), 1e-18), 0, 1
+    )
+    nearest = a[None] + t[..., None] * edge[None]
+    distance = np.min(np.linalg.norm(points[:, None, :] - nearest, axis=2), axis=1)
+    return np.where(inside, 0.0, distance)
+
+
+class _Queue:
+    """The open list: least ``f`` first, then the deeper entry (least ``tie``), then the older one."""
+
+    def __init__(self) -> None:
+        self._heap: list = []
+        self._count = itertools.count()
+
+    def __bool__(self) -> bool:
+        return bool(self._heap)
+
+    def push(self, f: float, tie: float, item: tuple) -> None:
+        """Adds an entry."""
+        heapq.heappush(self._heap, (f, tie, next(self._count), item))
+
+    def pop(self) -> tuple:
+        """Removes and returns the first entry's item."""
+        return heapq.heappop(self._heap)[3]

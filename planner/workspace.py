@@ -6,7 +6,10 @@
 * its horizontal offset from the leg's standing foot position (``RobotModel.standing_foot_positions_base``
   turned by ``yaw`` and moved to ``(x, y)``) lies inside an ellipse with semi-axes ``reach_forward``
   along the heading and ``reach_lateral`` across it, and
-* the base is ``leg_height_min`` to ``leg_height_max`` above it (``z - f_z``).
+* the base is ``leg_height_min`` to ``leg_height_max`` above it (``z - f_z``); with the torso tilted by
+  roll ``phi`` and pitch ``theta`` the height is measured at the leg's hip,
+  ``z - x_l sin(theta) + y_l sin(phi) - f_z``, with ``(x_l, y_l)`` the leg's standing foot position in
+  the base frame (``leg_heights``).
 
 The defaults (0.26 m, 0.17 m, 0.35 m to 0.55 m) were derived from ANYmal C's leg kinematics: every point
 of that region is reached by inverse kinematics within the planner's joint ranges
@@ -195,12 +198,35 @@ class LegWorkspace:
         offsets = (footholds[:, :2] - self.nominal_feet_xy(pose)) @ yaw_rotation(pose[3])
         return np.linalg.norm(offsets / self.reach_xy, axis=1)
 
+    def hip_offsets(self, legs: np.ndarray, tilt: np.ndarray) -> np.ndarray:
+        """How much higher each leg's hip stands for a torso tilt ``(roll, pitch)`` [m], shape like ``legs``.
+
+        Args:
+            legs: Leg indices.
+            tilt: Roll and pitch [rad], shape (2,).
+        """
+        x, y = self.standing_feet_base_xy[legs, 0], self.standing_feet_base_xy[legs, 1]
+        return -x * np.sin(tilt[1]) + y * np.sin(tilt[0])
+
+    def leg_heights(self, pose: np.ndarray, footholds: np.ndarray, legs: np.ndarray, tilt=None) -> np.ndarray:
+        """The base-to-foothold heights of legs at a torso pose and tilt [m] (see the module docstring).
+
+        Args:
+            pose: Torso pose ``(x, y, z, yaw)`` [m, rad].
+            footholds: The legs' footholds, world frame [m], shape (M, 3).
+            legs: Each foothold's leg index, shape (M,).
+            tilt: Roll and pitch [rad], shape (2,); level when ``None``.
+        """
+        heights = pose[2] - footholds[:, 2]
+        return heights if tilt is None else heights + self.hip_offsets(legs, np.asarray(tilt, dtype=float))
+
     def reaches(
         self,
         pose: np.ndarray,
         footholds: np.ndarray,
         legs: tuple[int, ...] = (0, 1, 2, 3),
         slack: float = 1.0,
+        tilt: np.ndarray | None = None,
     ) -> bool:
         """Whether a torso pose reaches the given footholds of the given legs.
 
@@ -209,15 +235,84 @@ class LegWorkspace:
             footholds: One foothold per leg, world frame [m], shape (4, 3).
             legs: The legs to check.
             slack: Scale of the ellipse (1: the model's; below 1: stricter).
+            tilt: The torso's roll and pitch [rad], shape (2,); level when ``None``.
 
         Returns:
             True when every chosen leg reaches its foothold.
         """
         idx = list(legs)
-        heights = pose[2] - footholds[idx, 2]
+        heights = self.leg_heights(pose, footholds[idx], np.array(idx, dtype=int), tilt)
         if np.any(heights < self.height_min) or np.any(heights > self.height_max):
             return False
         return bool(np.all(self.scaled_offsets(pose, footholds)[idx] <= slack))
+
+    def region_distances(self, pose: np.ndarray, regions: SteppableRegions) -> tuple[np.ndarray, np.ndarray]:
+        """Each leg's distance to each steppable top, in reach-ellipse units about its standing position.
+
+        Args:
+            pose: Torso pose ``(x, y, ., yaw)`` [m, rad]; the height is not used.
+            regions: The steppable regions.
+
+        Returns:
+            ``(distances (4, R), heights (R,) [m])`` over the R regions, the ground (when steppable) last
+            at distance 0.
+        """
+        targets = self.nominal_feet_xy(pose)
+        n = regions.polygons_xy.shape[0]
+        heights = regions.heights
+        if n:
+            rot = yaw_rotation(pose[3])
+            local = (regions.polygons_xy[None] - targets[:, None, None, :]) @ rot / self.reach_xy
+            _, distances = _closest_polygon_points_to_origin(local.reshape(4 * n, 4, 2))
+            distances = distances.reshape(4, n)
+        else:
+            distances = np.zeros((4, 0))
+        if regions.ground_height is not None:
+            distances = np.column_stack([distances, np.zeros(4)])
+            heights = np.append(heights, regions.ground_height)
+        return distances, heights
+
+    def legs_can_reach(
+        self,
+        pose: np.ndarray,
+        regions: SteppableRegions,
+        height_slack: np.ndarray | None = None,
+        distances: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> np.ndarray:
+        """Whether each leg reaches some steppable point from a torso pose, shape (4,) bool.
+
+        Args:
+            pose: Torso pose ``(x, y, z, yaw)`` [m, rad].
+            regions: The steppable regions.
+            height_slack: Per leg, how far the height range is widened at both ends [m], shape (4,).
+            distances: :meth:`region_distances` of the pose, when already known.
+        """
+        slack = np.zeros(4) if height_slack is None else np.asarray(height_slack, dtype=float)
+        scaled, heights = distances if distances is not None else self.region_distances(pose, regions)
+        foot_heights = pose[2] - (heights + FOOT_FRAME_HEIGHT)
+        low, high = self.height_min - slack[:, None], self.height_max + slack[:, None]
+        height_ok = (foot_heights[None] >= low) & (foot_heights[None] <= high)
+        return np.any((scaled <= 1.0) & height_ok, axis=1)
+
+    def nearest_top_heights(
+        self,
+        pose: np.ndarray,
+        regions: SteppableRegions,
+        distances: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> np.ndarray | None:
+        """Per leg, the height of the steppable top nearest its standing position [m], shape (4,).
+
+        Nearest in the reach ellipse's metric; ``None`` when there is no steppable surface.
+
+        Args:
+            pose: Torso pose ``(x, y, ., yaw)`` [m, rad].
+            regions: The steppable regions.
+            distances: :meth:`region_distances` of the pose, when already known.
+        """
+        scaled, heights = distances if distances is not None else self.region_distances(pose, regions)
+        if scaled.shape[1] == 0:
+            return None
+        return heights[np.argmin(scaled, axis=1)]
 
     def leg_can_reach(self, pose: np.ndarray, regions: SteppableRegions, leg: int) -> bool:
         """Whether one leg reaches some steppable point from a torso pose."""

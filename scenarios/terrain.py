@@ -283,6 +283,25 @@ class Terrain:
         local_y = -sin * d[..., 0] + cos * d[..., 1]
         return (np.abs(local_x) <= half[:, 0]) & (np.abs(local_y) <= half[:, 1])
 
+    def footprints_contain_grown(self, xy: np.ndarray, margin: float) -> np.ndarray:
+        """:meth:`footprints_contain` with every footprint grown by ``margin`` on each side [m].
+
+        Args:
+            xy: Points, world frame, shape (M, 2) [m]; further columns are ignored.
+            margin: How far each footprint is grown (a rectangle, corners not rounded) [m].
+
+        Returns:
+            Shape (M, number of boxes).
+        """
+        xy = np.asarray(xy, dtype=float).reshape(-1, np.shape(xy)[-1])[:, :2]
+        if not self.boxes:
+            return np.zeros((len(xy), 0), dtype=bool)
+        centre, cos, sin, half, _ = self._footprints
+        d = xy[:, None, :] - centre[None]
+        local_x = cos * d[..., 0] + sin * d[..., 1]
+        local_y = -sin * d[..., 0] + cos * d[..., 1]
+        return (np.abs(local_x) <= half[:, 0] + margin) & (np.abs(local_y) <= half[:, 1] + margin)
+
     def max_height_along_segment(self, a_xy: np.ndarray, b_xy: np.ndarray, radius: float = 0.0) -> float:
         """The highest terrain under a horizontal segment swept by a disc.
 

@@ -27,6 +27,11 @@ def reference_scenario():
 
 
 @pytest.fixture(scope="session")
+def step_up_down_scenario():
+    return load_scenario(SCENARIOS / "step_up_down.toml")
+
+
+@pytest.fixture(scope="session")
 def flat_scenario():
     return load_scenario(SCENARIOS / "flat.toml")
 

@@ -5,8 +5,9 @@ import time
 import numpy as np
 import pytest
 
+from planner.budget import WallClock
 from planner.errors import PlanningError
-from planner.sampler import PoseValidity, densify_path, plan_pose_path, pose_bounds
+from planner.sampler import Z_SLOPE, PoseValidity, densify_path, plan_pose_path, pose_bounds
 from planner.settings import PlannerSettings
 
 from .conftest import PLATFORM, make_scenario
@@ -22,8 +23,11 @@ def test_path_runs_from_start_to_goal_densely(reference_path, reference_scenario
     start, goal = reference_scenario.start, reference_scenario.goal.base
     np.testing.assert_allclose(poses[0], [start.x, start.y, start.z, start.yaw])
     np.testing.assert_allclose(poses[-1], [goal.x, goal.y, goal.z, goal.yaw])
-    steps = np.linalg.norm(np.diff(poses[:, :3], axis=0), axis=1)
+    # Spaced at most the resolution apart along the ground; the height follows the terrain, at most
+    # Z_SLOPE per metre.
+    steps = np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1)
     assert steps.max() <= PlannerSettings().path_resolution + 1e-9
+    assert np.all(np.abs(np.diff(poses[:, 2])) <= Z_SLOPE * np.maximum(steps, 1e-9) + 1e-9)
 
 
 def test_every_pose_of_the_path_is_valid(robot, reference_scenario, reference_path):
@@ -55,22 +59,35 @@ def test_goal_with_nothing_steppable_near_fails_at_once(robot):
     assert time.perf_counter() - began < 2.0
 
 
-def test_unreachable_island_times_out_within_the_limit(robot):
-    island = (
-        PLATFORM
-        + """
+ISLAND = (
+    PLATFORM
+    + """
 [[terrain.boxes]]
 center = [4.0, 0.0, -0.15]
 size = [1.4, 1.2, 0.3]
 """
-    )
-    scenario = make_scenario(boxes=island, goal="[4.0, 0, 0.5, 0]")
-    began = time.perf_counter()
-    with pytest.raises(
-        PlanningError, match=r"no collision-free torso-pose path within the time limit of 1\.0 s"
-    ):
-        plan_pose_path(robot, scenario, PlannerSettings(time_limit=1.0))
-    assert time.perf_counter() - began < 3.0
+)
+
+
+def test_an_unreachable_island_spends_the_work_budget(robot):
+    scenario = make_scenario(boxes=ISLAND, goal="[4.0, 0, 0.5, 0]")
+    with pytest.raises(PlanningError, match=r"within the work budget of 500 poses checked") as error:
+        plan_pose_path(robot, scenario, PlannerSettings(pose_path_checks=500))
+    assert not error.value.cut_short
+
+
+def test_the_wall_clock_cap_cuts_the_search_short_and_says_so(robot):
+    scenario = make_scenario(boxes=ISLAND, goal="[4.0, 0, 0.5, 0]")
+    spent = WallClock(1e-3, time.monotonic() - 1.0)
+    with pytest.raises(PlanningError, match=r"wall-clock cap of 0\.001 s cut the torso-pose search") as error:
+        plan_pose_path(robot, scenario, PlannerSettings(), spent)
+    assert error.value.cut_short
+
+
+def test_the_same_seed_gives_the_same_path(robot, reference_scenario, reference_path):
+    again = plan_pose_path(robot, reference_scenario, PlannerSettings())
+    np.testing.assert_array_equal(again.poses, reference_path.poses)
+    assert again.validity_checks == reference_path.validity_checks
 
 
 def test_start_inside_the_reach_of_nothing_is_reported(robot):

@@ -1,16 +1,18 @@
 """Stance sequencing: a crawl, one leg at a time, every stance reachable and balanced."""
 
 import dataclasses
+import time
 
 import numpy as np
 import pytest
 
+from planner.budget import WallClock
 from planner.centering import center_path
 from planner.errors import PlanningError
 from planner.polygons import convex_hull_ccw, polygon_margin
 from planner.sampler import PosePath, PoseValidity, plan_pose_path
 from planner.settings import PlannerSettings
-from planner.stances import CRAWL_ORDER, StanceSequencer, Step
+from planner.stances import CRAWL_ORDER, GOAL_SLACK, StanceSequencer, Step, _CrawlSearch
 
 from .conftest import make_scenario
 
@@ -25,18 +27,21 @@ def reference_crawl(robot, reference_scenario):
     return sequencer, sequencer.sequence(path), validity
 
 
-def test_one_leg_moves_per_step_in_crawl_order(reference_crawl):
-    _, sequence, _ = reference_crawl
+def test_one_leg_moves_per_step_mostly_in_crawl_order(reference_crawl):
+    sequencer, sequence, _ = reference_crawl
     footholds = sequence.start_footholds
-    previous = None
+    previous, in_order = None, 0
     for step in sequence.steps:
         np.testing.assert_array_equal(step.footholds_before, footholds)
         moved = np.flatnonzero(np.linalg.norm(step.footholds_after - footholds, axis=1) > 0)
         assert list(moved) == [step.leg]
-        if previous is not None:  # legs keep the crawl order, skipping legs that need not step
-            assert CRAWL_ORDER.index(step.leg) != CRAWL_ORDER.index(previous) or len(sequence.steps) == 1
+        assert np.linalg.norm(step.foothold[:2] - footholds[step.leg, :2]) <= sequencer.max_step + 1e-9
+        if previous is not None:
+            in_order += step.leg == CRAWL_ORDER[(CRAWL_ORDER.index(previous) + 1) % 4]
         previous = step.leg
         footholds = step.footholds_after
+    assert in_order >= 0.8 * (len(sequence.steps) - 1)  # the order is chosen per step, the crawl's mostly
+    assert 0 < sequence.expansions <= PlannerSettings().stance_expansions
 
 
 def test_every_swing_pose_reaches_its_footholds_with_the_com_over_the_triangle(reference_crawl):
@@ -83,9 +88,79 @@ size = [1.4, 1.2, 0.3]
     validity = PoseValidity(robot, scenario, settings)
     line = np.linspace(0.0, 1.0, 106)[:, None]
     path = PosePath(np.array([0, 0, 0.5, 0]) + line * np.array([2.1, 0, 0, 0]), "rrtconnect", 0.0, 0)
-    with pytest.raises(PlanningError, match="no crawl found") as error:
-        StanceSequencer(robot, validity, settings).sequence(path)
-    assert error.value.stage == "stances"
+    sequencer = StanceSequencer(robot, validity, settings)
+    with pytest.raises(PlanningError, match="no crawl exists at this resolution: the LF foot") as error:
+        sequencer.sequence(path)
+    assert error.value.stage == "stances" and not error.value.cut_short
+    assert sequencer.expansions == 0  # known before any step is tested
+
+
+def test_the_search_is_bounded_by_work_and_says_how_far_it_got(robot, reference_scenario):
+    settings = PlannerSettings(stance_expansions=20)
+    validity = PoseValidity(robot, reference_scenario, settings)
+    path = plan_pose_path(robot, reference_scenario, settings)
+    sequencer = StanceSequencer(robot, validity, settings)
+    with pytest.raises(PlanningError, match="spent its budget of 20 tested steps") as error:
+        sequencer.sequence(path)
+    assert sequencer.expansions == 20
+    assert "along the path" in error.value.reason and not error.value.cut_short
+
+
+def test_a_spent_wall_clock_cuts_the_search_short_and_says_so(robot, reference_scenario):
+    settings = PlannerSettings()
+    validity = PoseValidity(robot, reference_scenario, settings)
+    path = plan_pose_path(robot, reference_scenario, settings)
+    clock = WallClock(1e-6, time.monotonic() - 1.0)
+    with pytest.raises(PlanningError, match="wall-clock cap") as error:
+        StanceSequencer(robot, validity, settings).sequence(path, clock)
+    assert error.value.cut_short
+
+
+def test_the_same_path_gives_the_same_crawl(robot, reference_scenario, reference_crawl):
+    _, sequence, validity = reference_crawl
+    settings = PlannerSettings()
+    path = plan_pose_path(robot, reference_scenario, settings)
+    path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))
+    again = StanceSequencer(robot, PoseValidity(robot, reference_scenario, settings), settings).sequence(path)
+    assert len(again.steps) == len(sequence.steps)
+    for a, b in zip(again.steps, sequence.steps, strict=True):
+        assert a.leg == b.leg
+        np.testing.assert_array_equal(a.foothold, b.foothold)
+        np.testing.assert_array_equal(a.torso_pose, b.torso_pose)
+
+
+def test_the_cost_to_go_never_overestimates(robot, reference_scenario, reference_crawl):
+    """Per foot, the bound is at most the distance to the goal ellipse over the longest step, or 1."""
+    sequencer, _sequence, validity = reference_crawl
+    settings = PlannerSettings()
+    path = plan_pose_path(robot, reference_scenario, settings)
+    search = _CrawlSearch(sequencer, path, WallClock.unlimited())
+    goal = path.poses[-1]
+    angles = np.linspace(0.0, 2.0 * np.pi, 720, endpoint=False)
+    rng = np.random.default_rng(3)
+    for leg in range(4):
+        centre = validity.workspace.nominal_feet_xy(goal)[leg]
+        semi = GOAL_SLACK * validity.workspace.reach_xy
+        ellipse = centre + np.column_stack([semi[0] * np.cos(angles), semi[1] * np.sin(angles)]) @ np.array(
+            [[np.cos(goal[3]), np.sin(goal[3])], [-np.sin(goal[3]), np.cos(goal[3])]]
+        )
+        points = centre + rng.uniform(-2.0, 2.0, (200, 2))
+        bound = search._steps_to_goal(leg, points)
+        distance = np.min(np.linalg.norm(points[:, None] - ellipse[None], axis=2), axis=1)
+        inside = (
+            np.linalg.norm(
+                (points - centre)
+                @ np.array([[np.cos(goal[3]), -np.sin(goal[3])], [np.sin(goal[3]), np.cos(goal[3])]])
+                / semi,
+                axis=1,
+            )
+            <= 1.0
+        )
+        assert np.all(bound[inside] == 0.0)
+        outside = ~inside
+        assert np.all(
+            bound[outside] <= np.maximum(np.ceil(distance[outside] / sequencer.max_step - 1e-9), 1.0)
+        )
 
 
 def test_step_checks_its_shapes():
