@@ -142,6 +142,9 @@ def build_schedule(sequence: StanceSequence, terrain: Terrain, settings: Planner
     t = 0.0
     for k, step in enumerate(sequence.steps):
         pose = _pose6(step.torso_pose, step.torso_tilt)
+        landing = pose.copy()
+        if step.touchdown_height is not None:
+            landing[2] = step.touchdown_height
         t += settings.shift_duration
         lift, land = step.footholds_before[step.leg], step.foothold
         others = all_down.copy()
@@ -161,9 +164,11 @@ def build_schedule(sequence: StanceSequence, terrain: Terrain, settings: Planner
             heights[step.leg] = apex - (0.0 if fraction == 0.5 else 0.02)
             boxes = np.zeros(4)
             boxes[step.leg] = half
-            add(t + fraction * settings.swing_duration, in_air, f, pose, "swing", k, heights, boxes)
+            swing_pose = pose.copy()  # the torso's height moves from lift-off's to touchdown's
+            swing_pose[2] = pose[2] + fraction * (landing[2] - pose[2])
+            add(t + fraction * settings.swing_duration, in_air, f, swing_pose, "swing", k, heights, boxes)
         t += settings.swing_duration
-        add(t, all_down, step.footholds_after, pose, "touchdown", k, support=others)
+        add(t, all_down, step.footholds_after, landing, "touchdown", k, support=others)
         footholds = step.footholds_after
     t += settings.final_duration
     add(t, all_down, footholds, _pose6(sequence.goal_pose), "goal", -1)

@@ -8,10 +8,11 @@ of ``planner.footholds``: a grid of ``foothold_resolution`` on the steppable top
 their edges, along each leg's track. A step moves one leg, any leg, at most ``2 reach_forward`` (the
 reach ellipse's diameter), to the candidate nearest, on each top face, to that leg's standing position
 at each of ``LOOKAHEADS`` (a quarter to one stride further along the path than the stance) and at the
-goal. Its cost is 1, plus ``STEP_LENGTH_COST`` for its length, ``TRACK_COST`` for the foothold's
-distance from the leg's track, ``ORDER_PENALTY`` when the leg is not the crawl order's next (left-hind,
-left-front, right-hind, right-front) and ``REPEAT_PENALTY`` when it steps twice in a row: the regular
-crawl where it works, another order where it blocks (turns, step downs).
+goal that passes the transition test (of the ``ALTERNATES`` nearest, tried in turn). Its cost is 1,
+plus ``STEP_LENGTH_COST`` for its length, ``TRACK_COST`` for the foothold's distance from the leg's
+track, ``ORDER_PENALTY`` when the leg is not the crawl order's next (left-hind, left-front, right-hind,
+right-front) and ``REPEAT_PENALTY`` when it steps twice in a row: the regular crawl where it works,
+another order where it blocks (turns, step downs).
 
 **The transition test.** A step is feasible when a torso pose exists, at the heading and, within the
 legs' height range, the height of the path pose that fits the stance best, whose horizontal position
@@ -21,6 +22,9 @@ legs' height range, the height of the path pose that fits the stance best, whose
 * lets every leg reach its foothold, old and new (``planner.workspace``): an intersection of convex
   polygons;
 * keeps the torso ``torso_clearance`` from the terrain (coal), there and halfway through the shift.
+
+The torso may stand at another height at touchdown than at lift-off (a step down lowers it during the
+swing), each within the legs' height range over the feet down then.
 
 The goal is a stance whose four feet the goal pose reaches within ``GOAL_SLACK`` of the reach ellipse,
 with the centre of mass inside their support polygon.
@@ -72,8 +76,8 @@ LAG_COST = 20.0
 LAG_HARD = None
 LOOKAHEADS = (0.25, 0.5, 0.75, 1.0)
 """How far ahead of the stance along the path, in strides, the standing positions lie that a step aims at."""
-PER_REGION = 1
-"""Candidates per top face a step may go to for each lookahead: the nearest to its standing position."""
+ALTERNATES = 6
+"""Candidates per top face and aim a step may go to: the nearest to the aim first, the next when it fails."""
 MIN_FOOT_SEPARATION = 0.12
 """Horizontal distance two feet keep from each other [m]."""
 
@@ -96,6 +100,8 @@ class Step:
         foothold: The stepping leg's new foothold, world frame [m], shape (3,).
         region: Index of the foothold's steppable region (-1 for the ground).
         torso_tilt: The torso's roll and pitch during the swing [rad], shape (2,).
+        touchdown_height: The torso's height at touchdown [m] (its height at lift-off is
+            ``torso_pose[2]``); ``None`` for the same.
     """
 
     leg: int
@@ -104,6 +110,7 @@ class Step:
     foothold: np.ndarray
     region: int
     torso_tilt: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    touchdown_height: float | None = None
 
     def __post_init__(self) -> None:
         if self.torso_tilt.shape != (2,):
@@ -260,6 +267,7 @@ class StanceSequencer:
         com_margin: float,
         reach_scale: np.ndarray | None = None,
         tilt: np.ndarray | None = None,
+        check_heights: bool = True,
     ) -> np.ndarray | None:
         """The torso pose nearest ``pose`` that reaches ``footholds`` with the COM over ``support``.
 
@@ -273,12 +281,15 @@ class StanceSequencer:
             com_margin: The COM's distance from the support polygon's edges [m].
             reach_scale: Per row of ``footholds``, a scale (at most 1) of the reach ellipse.
             tilt: The torso's roll and pitch [rad], shape (2,); level when ``None``.
+            check_heights: Whether every foothold must be within the legs' height range at the pose's
+                height (else the caller has checked the heights).
 
         Returns:
             The pose, or ``None`` when no horizontal position satisfies everything.
         """
         heights = self.workspace.leg_heights(pose, footholds[:, 1:], footholds[:, 0].astype(int), tilt)
-        if np.any(heights < self.workspace.height_min) or np.any(heights > self.workspace.height_max):
+        low, high = self.workspace.height_min, self.workspace.height_max
+        if check_heights and (np.any(heights < low) or np.any(heights > high)):
             return None
         region = self.torso_region(float(pose[3]), footholds, support, com_margin, reach_scale)
         if len(region) < 3:
@@ -452,13 +463,15 @@ class _CrawlSearch:
                     nodes,
                     cut=True,
                 )
-            parent_key, leg, target, cost = queue.pop()
+            parent_key, leg, target, cost, group, position, penalty = queue.pop()
             child_key = (*parent_key[:leg], target, *parent_key[leg + 1 : 4], leg)
             if child_key in nodes:
                 continue
             self.expansions += 1
             step = self._test_step(parent_key, nodes[parent_key].pose, leg, target)
             if step is None:
+                if position + 1 < len(group):  # the group's next-nearest candidate instead
+                    self._push_edge(queue, parent_key, nodes[parent_key], leg, group, position + 1, penalty)
                 continue
             node = _Node(parent_key, step, step.torso_pose, cost)
             nodes[child_key] = node
@@ -514,7 +527,6 @@ class _CrawlSearch:
 
     def _push_successors(self, queue: _Queue, key: tuple, node: _Node) -> None:
         """Queues the steps out of a stance that pass the cheap part of the transition test."""
-        weight = self.settings.stance_weight
         footholds = self.footholds(key)
         stance_index = self._stance_pose_index(footholds[:, :2])
         stance_arc = float(self.arc[stance_index])
@@ -524,7 +536,6 @@ class _CrawlSearch:
         # Maps a horizontal offset to the reach ellipse's unit disc.
         to_unit = rotation / self.workspace.reach_xy[None, :]  # rows: x . axis / semi-axis after transposing
         standing = self.workspace.standing_feet_base_xy @ rotation.T  # (4, 2)
-        h_parent = self.heuristic(key)
         last = key[4]
         height_min, height_max = self.workspace.height_min, self.workspace.height_max
         tilt_slack = float(np.abs(self.workspace.standing_feet_base_xy).sum(axis=1).max()) * np.sin(
@@ -548,9 +559,12 @@ class _CrawlSearch:
             step_length = np.linalg.norm(points[:, :2] - footholds[leg, :2], axis=1)
             gaps = np.linalg.norm(points[:, None, :2] - footholds[None, others, :2], axis=2)
             separate = np.all(gaps >= MIN_FOOT_SEPARATION, axis=1)
-            heights_ok = np.maximum(z_low, points[:, 2] + height_min - tilt_slack) <= np.minimum(
-                z_high, points[:, 2] + height_max + tilt_slack
-            )
+            # At touchdown the torso may stand at another height than at lift-off: the new foothold
+            # needs a height range shared with the three standing feet only.
+            standing_z = footholds[others, 2]
+            land_low = np.maximum(standing_z.max(), points[:, 2]) + height_min + _HEIGHT_MARGIN - tilt_slack
+            land_high = np.minimum(standing_z.min(), points[:, 2]) + height_max - _HEIGHT_MARGIN + tilt_slack
+            heights_ok = land_low <= land_high
             keep = separate & heights_ok & (step_length >= _STEP_TOLERANCE)
             if not np.any(keep):
                 continue
@@ -561,34 +575,54 @@ class _CrawlSearch:
             targets = near[keep][reach]
             if len(targets) == 0:
                 continue
-            chosen = self._lookahead_choice(leg, targets, stance_arc)
-            lengths = step_length[keep][reach][chosen]
-            targets = targets[chosen]
             penalty = 0.0 if last < 0 or leg == _next_in_order(last) else ORDER_PENALTY
             if leg == last:
                 penalty += REPEAT_PENALTY
-            length = lengths / self.s.max_step
-            costs = node.cost + 1.0 + penalty + STEP_LENGTH_COST * length**2 + self.off_track[leg][targets]
-            h = h_parent - self.to_go[leg][key[leg]] + self.to_go[leg][targets]
-            for target, h_child, cost in zip(targets.tolist(), h.tolist(), costs.tolist(), strict=True):
-                queue.push(cost + weight * h_child, -cost, (key, leg, target, cost))
+            for group in self._lookahead_groups(leg, targets, stance_arc):
+                self._push_edge(queue, key, node, leg, group, 0, penalty)
 
-    def _lookahead_choice(self, leg: int, targets: np.ndarray, stance_arc: float) -> np.ndarray:
-        """Indices into ``targets`` of the candidates a step may go to (see the module docstring)."""
+    def _push_edge(
+        self,
+        queue: _Queue,
+        key: tuple,
+        node: _Node,
+        leg: int,
+        group: np.ndarray,
+        position: int,
+        penalty: float,
+    ) -> None:
+        """Queues the step of ``leg`` to candidate ``group[position]`` (its cost and cost-to-go)."""
+        target = int(group[position])
+        length = float(np.linalg.norm(self.points[leg][target, :2] - self.points[leg][key[leg], :2]))
+        cost = node.cost + 1.0 + penalty + STEP_LENGTH_COST * (length / self.s.max_step) ** 2
+        cost += float(self.off_track[leg][target])
+        h = self.heuristic(key) - self.to_go[leg][key[leg]] + self.to_go[leg][target]
+        queue.push(
+            cost + self.settings.stance_weight * h, -cost, (key, leg, target, cost, group, position, penalty)
+        )
+
+    def _lookahead_groups(self, leg: int, targets: np.ndarray, stance_arc: float) -> list[np.ndarray]:
+        """The candidates a step may go to, in groups (see the module docstring).
+
+        One group per top face and aim (a lookahead's standing position, or the goal's): that face's
+        candidates among ``targets``, nearest the aim first, at most ``ALTERNATES``. The search tries a
+        group's first candidate, and its next one only when a candidate fails the transition test.
+        """
         points = self.points[leg][targets, :2]
         labels = self.labels[leg][targets]
-        chosen = []
+        groups = []
         last = len(self.arc) - 1
         arcs = stance_arc + np.array(LOOKAHEADS) * self.settings.stride
-        targets_xy = list(self.tracks[leg, np.minimum(np.searchsorted(self.arc, arcs), last)])
+        aims = list(self.tracks[leg, np.minimum(np.searchsorted(self.arc, arcs), last)])
         # and the leg's standing position at the goal, so that every foot can step into its goal region
-        for target in [*targets_xy, self.tracks[leg, -1]]:
-            distance = np.linalg.norm(points - target, axis=1)
+        for aim in [*aims, self.tracks[leg, -1]]:
+            distance = np.linalg.norm(points - aim, axis=1)
             order = np.lexsort((distance, labels))
             sorted_labels = labels[order]
-            rank = np.arange(len(order)) - np.searchsorted(sorted_labels, sorted_labels)
-            chosen.append(order[rank < PER_REGION])
-        return np.unique(np.concatenate(chosen))
+            starts = np.flatnonzero(np.r_[True, sorted_labels[1:] != sorted_labels[:-1]])
+            for begin, end in zip(starts, [*starts[1:], len(order)], strict=True):
+                groups.append(targets[order[begin : min(end, begin + ALTERNATES)]])
+        return groups
 
     # -- the transition test -----------------------------------------------------------------------
 
@@ -600,21 +634,31 @@ class _CrawlSearch:
         rows = np.vstack([np.column_stack([others, before[others]]), [leg, *before[leg]], [leg, *foothold]])
         pose = self.poses[self._stance_pose_index(before[:, :2])].copy()
         tilt = self.s.torso_tilt(rows)
-        # The heights the hips stand over the footholds at that tilt bound the base height.
+        # The heights the hips stand over the footholds at that tilt bound the base height, at lift-off
+        # (the three standing feet and the old foothold) and at touchdown (the three and the new one).
         level = rows[:, 3] - self.workspace.hip_offsets(rows[:, 0].astype(int), tilt)
-        z_low = level.max() + self.workspace.height_min + _HEIGHT_MARGIN
-        z_high = level.min() + self.workspace.height_max - _HEIGHT_MARGIN
-        if z_low > z_high:
-            return None
-        pose[2] = float(np.clip(pose[2], z_low, z_high))
+        heights = []
+        for phase in ([0, 1, 2, 3], [0, 1, 2, 4]):
+            z_low = level[phase].max() + self.workspace.height_min + _HEIGHT_MARGIN
+            z_high = level[phase].min() + self.workspace.height_max - _HEIGHT_MARGIN
+            if z_low > z_high:
+                return None
+            heights.append(float(np.clip(pose[2], z_low, z_high)))
+        pose[2] = heights[0]
         comfort = np.full(5, _COMFORT)
         comfort[3:] = 1.0
-        shifted = self.s.torso_position(pose, rows, (0, 1, 2), self.s.com_margin, comfort, tilt)
+        shifted = self.s.torso_position(pose, rows, (0, 1, 2), self.s.com_margin, comfort, tilt, False)
         if shifted is None:
-            shifted = self.s.torso_position(pose, rows, (0, 1, 2), self.s.com_margin, tilt=tilt)
-        if shifted is None or not self.s._torso_clear(0.5 * (parent_pose + shifted), 0.5 * tilt):
+            shifted = self.s.torso_position(pose, rows, (0, 1, 2), self.s.com_margin, None, tilt, False)
+        if shifted is None:
             return None
-        return Step(leg, shifted, before, foothold.copy(), int(self.labels[leg][target]), tilt)
+        landing = shifted.copy()
+        landing[2] = heights[1]
+        if not self.s._torso_clear(landing, tilt) or not self.s._torso_clear(
+            0.5 * (parent_pose + shifted), 0.5 * tilt
+        ):
+            return None
+        return Step(leg, shifted, before, foothold.copy(), int(self.labels[leg][target]), tilt, heights[1])
 
     def _is_goal(self, key: tuple, pose: np.ndarray) -> bool:
         footholds = self.footholds(key)
