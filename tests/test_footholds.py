@@ -89,3 +89,12 @@ def test_the_grid_checks_its_shapes():
         FootholdGrid((np.zeros((2, 2)),) * 4, (np.zeros(2, dtype=int),) * 4, 0.05)
     with pytest.raises(ValueError):
         FootholdGrid((np.zeros((2, 3)),) * 4, (np.zeros(2, dtype=int),) * 4, 0.0)
+
+
+def test_a_bar_overhead_is_no_riser(robot):
+    walkway = Box(center=(1.0, 0.0, -0.15), size=(3.0, 1.2, 0.3))
+    bar = Box(center=(1.0, 0.0, 0.65), size=(0.2, 1.4, 0.1), steppable=False)  # bottom 0.6 m up
+    terrain = Terrain(ground_height=-0.6, ground_steppable=False, boxes=(walkway, bar))
+    grid, _, _ = _grid(robot, terrain, _line(0.0, 2.0))
+    under = [np.sum(np.abs(points[:, 0] - 1.0) < 0.1) for points in grid.points]
+    assert all(count > 0 for count in under)  # the feet may stand under the bar

@@ -6,7 +6,8 @@ import pytest
 from library.motion import motion_to_dict
 from library.validator import validate_motion
 from planner.errors import PlanningError
-from planner.pipeline import STAGES, effective_settings, plan
+from planner.pipeline import STAGES, attempt_seed, effective_settings, plan
+from planner.settings import MAX_SEED
 from scenarios.generator import generate
 from scenarios.reader import load_scenario
 
@@ -78,6 +79,58 @@ def test_overhead_bar_makes_the_torso_duck():
     under = np.abs(result.motion.base_position[:, 0] - bar.center[0]) < 0.1
     assert result.motion.base_position[under, 2].max() < bar.bottom_z - 0.19
     assert result.report.valid
+
+
+def test_a_gap_wider_than_a_step_fails_at_once_with_that_reason():
+    gap = """
+[[terrain.boxes]]
+center = [0.0, 0.0, -0.15]
+size = [1.4, 1.2, 0.3]
+
+[[terrain.boxes]]
+center = [2.1, 0.0, -0.15]
+size = [1.4, 1.2, 0.3]
+"""
+    scenario = make_scenario(boxes=gap, goal="[2.1, 0, 0.5, 0]")
+    with pytest.raises(PlanningError, match="no crawl exists at this resolution") as error:
+        plan(scenario, effective_settings(scenario))
+    assert error.value.stage == "stances" and not error.value.cut_short and error.value.attempts == ()
+
+
+def test_attempts_are_recorded_and_a_failed_plan_names_them():
+    island = (
+        PLATFORM
+        + """
+[[terrain.boxes]]
+center = [1.6, 0.0, -0.15]
+size = [0.3, 1.2, 0.3]
+steppable = false
+"""
+    )
+    scenario = make_scenario(boxes=island, goal="[1.0, 0, 0.5, 0]")
+    settings = effective_settings(scenario, {"attempts": 2, "pose_path_checks": 300, "stance_expansions": 5})
+    with pytest.raises(PlanningError, match=r"\(the last of 2 attempts\)") as error:
+        plan(scenario, settings)
+    assert len(error.value.attempts) == 2
+
+
+def test_the_plan_records_its_attempts_and_leg_clearances(reference_plan):
+    provenance = reference_plan.motion.provenance
+    assert provenance["attempts"][-1] == {
+        "seed": provenance["attempt_seed"],
+        "stage": "validation",
+        "outcome": "valid",
+    }
+    assert [a.to_dict() for a in reference_plan.attempts] == provenance["attempts"]
+    assert provenance["validation"]["min_leg_clearance_m"] >= 0.01
+    assert set(provenance["validation"]["leg_clearance_by_group_m"]) >= {"hip", "thigh", "knee", "shank"}
+    assert 0 < provenance["stances"]["expansions"] <= provenance["settings"]["stance_expansions"]
+
+
+def test_attempt_seeds_are_derived_deterministically():
+    seeds = [attempt_seed(7, k) for k in range(6)]
+    assert seeds[0] == 7 and len(set(seeds)) == 6 and seeds == [attempt_seed(7, k) for k in range(6)]
+    assert all(0 <= seed <= MAX_SEED for seed in seeds)
 
 
 def test_impossible_goal_names_the_stage():

@@ -83,3 +83,22 @@ def test_schedule_checks_shapes():
             phase=("start", "goal"),
             step_of_knot=np.zeros(2, int),
         )
+
+
+def test_the_torso_moves_to_its_touchdown_height_during_a_swing(flat_crawl, flat_scenario):
+    import dataclasses
+
+    sequence, settings = flat_crawl
+    lowered = [
+        dataclasses.replace(step, touchdown_height=float(step.torso_pose[2]) - 0.05)
+        for step in sequence.steps
+    ]
+    schedule = build_schedule(
+        dataclasses.replace(sequence, steps=tuple(lowered)), flat_scenario.terrain, settings
+    )
+    for k, step in enumerate(lowered):
+        knots = np.flatnonzero(schedule.step_of_knot == k)
+        z = schedule.base_guess[knots, 2]
+        assert z[0] == pytest.approx(step.torso_pose[2])  # lift-off
+        assert z[-1] == pytest.approx(step.touchdown_height)  # touchdown
+        assert np.all(np.diff(z) <= 1e-12)  # lowered through the swing

@@ -35,6 +35,16 @@ def test_replace_applies_and_converts_integers_to_floats():
         ({"base_height": 0.9}, "base_height"),
         ({"com_margin": 0.01}, "com_margin"),
         ({"nlp_max_iterations": 0}, "nlp_max_iterations"),
+        ({"seed": 2**31 - 1}, "seed: expected an integer in 0..2147483646"),
+        ({"seed": 18446744073709551616}, "seed"),
+        ({"pose_path_checks": 0}, "pose_path_checks: expected an integer in 1..1000000"),
+        ({"pose_path_checks": 10**7}, "pose_path_checks"),
+        ({"stance_expansions": 10**6}, "stance_expansions"),
+        ({"attempts": 0}, "attempts"),
+        ({"attempts": 2.0}, "expected an integer"),
+        ({"foothold_resolution": 0.001}, "foothold_resolution: expected 0.01 to 0.2 m"),
+        ({"stance_weight": 0.5}, "stance_weight: expected 1 to 10"),
+        ({"max_torso_tilt": 0.5}, "max_torso_tilt: expected at most 0.35 rad"),
     ],
 )
 def test_bad_overrides_name_the_key(overrides, message):
