@@ -25,7 +25,7 @@ from planner.centering import center_path
 from planner.errors import PlanningError
 from planner.footholds import region_components
 from planner.refinement import build_refinement, solve_refinement
-from planner.sampler import PosePath, PoseValidity, plan_pose_path
+from planner.sampler import PosePath, PoseValidity, plan_pose_path, valid_endpoints
 from planner.schedule import build_schedule
 from planner.settings import MAX_SEED, PlannerSettings
 from planner.stances import StanceSequence, StanceSequencer
@@ -149,15 +149,7 @@ def plan(
             report_progress(label, "done")
 
     validity = PoseValidity(robot, scenario, settings)
-    start = np.array([scenario.start.x, scenario.start.y, scenario.start.z, scenario.start.yaw])
-    goal_base = scenario.goal.base
-    goal = np.array([goal_base.x, goal_base.y, goal_base.z, goal_base.yaw])
-    for label, pose in (("start", start), ("goal", goal)):
-        reason = validity.reason_invalid(pose)
-        if reason is not None:
-            raise PlanningError(
-                "pose_path", f"the {label} pose {pose.round(3).tolist()} is not valid: {reason}"
-            )
+    start, goal = valid_endpoints(validity, scenario)
 
     _check_terrain_connected(validity, start, goal)
     attempts: list[Attempt] = []

@@ -58,19 +58,8 @@ def clip(polygon: np.ndarray, a: np.ndarray, b: float) -> np.ndarray:
     """Clips a convex polygon by the half-plane ``a . x <= b`` (Sutherland-Hodgman), shape (K', 2)."""
     if len(polygon) == 0:
         return polygon
-    values = (polygon @ a - b).tolist()
-    corners = polygon.tolist()
-    out = []
-    n = len(corners)
-    for i in range(n):
-        p, q = corners[i], corners[(i + 1) % n]
-        vp, vq = values[i], values[(i + 1) % n]
-        if vp <= 0:
-            out.append(p)
-        if (vp < 0 < vq) or (vq < 0 < vp):
-            f = vp / (vp - vq)
-            out.append([p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1])])
-    return np.array(out, dtype=float).reshape(-1, 2)
+    corners = _clip_list(np.asarray(polygon, dtype=float).tolist(), float(a[0]), float(a[1]), float(b))
+    return np.array(corners, dtype=float).reshape(-1, 2)
 
 
 def intersect(polygon: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -206,6 +206,24 @@ def pose_bounds(scenario: Scenario, settings: PlannerSettings) -> np.ndarray:
     )
 
 
+def valid_endpoints(validity: PoseValidity, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The scenario's start and goal torso poses ``(x, y, z, yaw)``, each checked for validity.
+
+    Raises:
+        PlanningError: Stage ``pose_path``, naming the pose and why it is invalid.
+    """
+    start = np.array([scenario.start.x, scenario.start.y, scenario.start.z, scenario.start.yaw])
+    goal_base = scenario.goal.base
+    goal = np.array([goal_base.x, goal_base.y, goal_base.z, goal_base.yaw])
+    for label, pose in (("start", start), ("goal", goal)):
+        reason = validity.reason_invalid(pose)
+        if reason is not None:
+            raise PlanningError(
+                "pose_path", f"the {label} pose {pose.round(3).tolist()} is not valid: {reason}"
+            )
+    return start, goal
+
+
 def plan_pose_path(
     robot: RobotModel, scenario: Scenario, settings: PlannerSettings, clock: WallClock | None = None
 ) -> PosePath:
@@ -225,15 +243,7 @@ def plan_pose_path(
             solution within the time limit.
     """
     validity = PoseValidity(robot, scenario, settings)
-    start = np.array([scenario.start.x, scenario.start.y, scenario.start.z, scenario.start.yaw])
-    goal_base = scenario.goal.base
-    goal = np.array([goal_base.x, goal_base.y, goal_base.z, goal_base.yaw])
-    for label, pose in (("start", start), ("goal", goal)):
-        reason = validity.reason_invalid(pose)
-        if reason is not None:
-            raise PlanningError(
-                "pose_path", f"the {label} pose {pose.round(3).tolist()} is not valid: {reason}"
-            )
+    start, goal = valid_endpoints(validity, scenario)
     try:
         poses, solve_time = _solve(
             validity,

@@ -274,14 +274,7 @@ class Terrain:
         Returns:
             Shape (M, number of boxes), boundary included.
         """
-        xy = np.asarray(xy, dtype=float).reshape(-1, np.shape(xy)[-1])[:, :2]
-        if not self.boxes:
-            return np.zeros((len(xy), 0), dtype=bool)
-        centre, cos, sin, half, _ = self._footprints
-        d = xy[:, None, :] - centre[None]
-        local_x = cos * d[..., 0] + sin * d[..., 1]
-        local_y = -sin * d[..., 0] + cos * d[..., 1]
-        return (np.abs(local_x) <= half[:, 0]) & (np.abs(local_y) <= half[:, 1])
+        return self.footprints_contain_grown(xy, 0.0)
 
     def footprints_contain_grown(self, xy: np.ndarray, margin: float) -> np.ndarray:
         """:meth:`footprints_contain` with every footprint grown by ``margin`` on each side [m].
