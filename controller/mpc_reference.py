@@ -59,7 +59,8 @@ class MpcReference:
         feet_world: (G, 4, 3) [m].
         contact: (G, 4) bool.
         forces: Static force distribution (G, 4, 3) [N].
-        terrain_height: Terrain height under each foot (G, 4) [m] (planned terrain).
+        terrain_height: Terrain height under each foot (G, 4) [m] (planned terrain; tops above the
+            planned foot, such as a bar it passes under, do not count).
         box: The planned steppable box index under each foot, -1 for none (G, 4).
     """
 
@@ -84,7 +85,8 @@ class MpcReference:
         self.contact = np.array([s.contact for s in samples], dtype=bool)
         self.forces = static_forces(body, self.states.com, self.feet_world, self.contact)
         feet_xy = self.feet_world.reshape(-1, 3)
-        self.terrain_height = terrain.heights_at(feet_xy).reshape(self.contact.shape)
+        # The terrain under each planned foot: a bar the foot passes under is not under it.
+        self.terrain_height = terrain.heights_below(feet_xy).reshape(self.contact.shape)
         # The first steppable box containing each stance foot, for every sample at once.
         inside = terrain.footprints_contain(feet_xy).reshape(*self.contact.shape, -1)
         on_steppable = inside & np.array([box.steppable for box in terrain.boxes], dtype=bool)

@@ -268,7 +268,8 @@ def run_motion(
             name = robot.foot_names[leg]
             detail = f"at t = {after.time:.3f} s foot {name} is off every steppable top at {position}"
             break
-        height = after.base_position[2] - world.terrain.heights_at(after.base_position[None, :2])[0]
+        # Height over the terrain under the torso: a bar the torso passes under is not under it.
+        height = after.base_position[2] - world.terrain.heights_below(after.base_position[None, :])[0]
         if height < FALL_HEIGHT:
             failure, detail = (
                 "fell",

@@ -265,6 +265,26 @@ class Terrain:
         tops = np.where(inside, self._footprints[4][None], -np.inf)
         return np.maximum(tops.max(axis=1, initial=-np.inf), self.ground_height)
 
+    def heights_below(self, points: np.ndarray, tolerance: float = 0.02) -> np.ndarray:
+        """The terrain height under many points, counting only tops at most ``tolerance`` above them.
+
+        Unlike :meth:`heights_at`, a box whose top is above the point (a bar the point passes under)
+        does not count.
+
+        Args:
+            points: Points, world frame, shape (M, 3) [m].
+            tolerance: How far above a point a top may be and still count [m].
+
+        Returns:
+            The highest counted top, never below ``ground_height``, shape (M,) [m].
+        """
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        inside = self.footprints_contain(points)
+        tops = self._footprints[4][None] if self.boxes else np.zeros((1, 0))
+        counted = inside & (tops <= points[:, 2:3] + tolerance)
+        tops = np.where(counted, tops, -np.inf)
+        return np.maximum(tops.max(axis=1, initial=-np.inf), self.ground_height)
+
     def footprints_contain(self, xy: np.ndarray) -> np.ndarray:
         """Which box footprints contain which points, for many points at once (as :meth:`Box.contains_xy`).
 

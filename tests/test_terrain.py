@@ -271,3 +271,14 @@ def test_heights_at_agrees_with_height_at_point_by_point():
     assert set(np.round(expected, 6)) == {-0.5, 0.05, 0.15}  # ground, the first top, the higher second top
     flat = Terrain(ground_height=0.2, ground_steppable=True)
     np.testing.assert_array_equal(flat.heights_at(points[:3]), [0.2, 0.2, 0.2])
+
+
+def test_heights_below_skip_a_bar_over_the_point():
+    from scenarios.model import Box, Terrain
+
+    walkway = Box(center=(0.0, 0.0, -0.15), size=(2.0, 1.0, 0.3))
+    bar = Box(center=(0.0, 0.0, 0.75), size=(0.2, 1.2, 0.1), steppable=False)
+    terrain = Terrain(ground_height=-0.6, ground_steppable=False, boxes=(walkway, bar))
+    points = np.array([[0.0, 0.0, 0.1], [0.0, 0.0, 0.9], [5.0, 0.0, 0.1], [0.5, 0.0, -0.01]])
+    np.testing.assert_allclose(terrain.heights_below(points), [0.0, 0.8, -0.6, 0.0])
+    np.testing.assert_allclose(terrain.heights_at(points[:, :2])[:2], [0.8, 0.8])  # heights_at counts the bar
