@@ -116,7 +116,7 @@ class ServiceClient:
             packaged: Instead of ``scenario``, the name of a packaged scenario.
             seed: The seed; the scenario's or 0 when ``None``.
             planner: The OMPL planner.
-            time_limit: The time limit of each search stage [s].
+            time_limit: The wall-clock cap on the whole plan [s] (the searches are bounded by work).
             name: The name to store the motion under.
             timeout: How long to wait for the answer [s]; planning takes a few seconds.
 
