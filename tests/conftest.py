@@ -72,6 +72,18 @@ size = [3.0, 1.2, 0.3]
 """
 
 
+GAP_07 = """
+[[terrain.boxes]]
+center = [0.0, 0.0, -0.15]
+size = [1.4, 1.2, 0.3]
+
+[[terrain.boxes]]
+center = [2.1, 0.0, -0.15]
+size = [1.4, 1.2, 0.3]
+"""
+"""Two platforms 0.7 m apart: wider than any step (the reach ellipse's diameter is 0.52 m)."""
+
+
 def make_scenario(**kwargs):
     """Parses :func:`scenario_text` into a Scenario."""
     return parse_scenario(scenario_text(**kwargs), source="<test>")

@@ -11,7 +11,7 @@ from planner.settings import MAX_SEED
 from scenarios.generator import generate
 from scenarios.reader import load_scenario
 
-from .conftest import PLATFORM, SCENARIOS, make_scenario
+from .conftest import GAP_07, PLATFORM, SCENARIOS, make_scenario
 
 pytestmark = pytest.mark.slow
 
@@ -82,16 +82,7 @@ def test_overhead_bar_makes_the_torso_duck():
 
 
 def test_a_gap_wider_than_a_step_fails_at_once_with_that_reason():
-    gap = """
-[[terrain.boxes]]
-center = [0.0, 0.0, -0.15]
-size = [1.4, 1.2, 0.3]
-
-[[terrain.boxes]]
-center = [2.1, 0.0, -0.15]
-size = [1.4, 1.2, 0.3]
-"""
-    scenario = make_scenario(boxes=gap, goal="[2.1, 0, 0.5, 0]")
+    scenario = make_scenario(boxes=GAP_07, goal="[2.1, 0, 0.5, 0]")
     with pytest.raises(PlanningError, match="no crawl exists at this resolution") as error:
         plan(scenario, effective_settings(scenario))
     assert error.value.stage == "stances" and not error.value.cut_short and error.value.attempts == ()

@@ -14,7 +14,7 @@ from planner.sampler import PosePath, PoseValidity, plan_pose_path
 from planner.settings import PlannerSettings
 from planner.stances import CRAWL_ORDER, GOAL_SLACK, StanceSequencer, Step, _CrawlSearch
 
-from .conftest import make_scenario
+from .conftest import GAP_07, make_scenario
 
 
 @pytest.fixture(scope="module")
@@ -74,16 +74,7 @@ def test_the_crawl_ends_at_the_goal(reference_crawl, reference_scenario):
 def test_a_gap_wider_than_a_step_fails_in_the_stances_stage(robot):
     # 0.7 m between two platforms; no leg can step that far with a reach window of 2 x 0.26 m. The
     # sampler finds no pose path here, so the crawl is given a straight one.
-    gap = """
-[[terrain.boxes]]
-center = [0.0, 0.0, -0.15]
-size = [1.4, 1.2, 0.3]
-
-[[terrain.boxes]]
-center = [2.1, 0.0, -0.15]
-size = [1.4, 1.2, 0.3]
-"""
-    scenario = make_scenario(boxes=gap, goal="[2.1, 0, 0.5, 0]")
+    scenario = make_scenario(boxes=GAP_07, goal="[2.1, 0, 0.5, 0]")
     settings = PlannerSettings(time_limit=5.0)
     validity = PoseValidity(robot, scenario, settings)
     line = np.linspace(0.0, 1.0, 106)[:, None]
