@@ -70,10 +70,6 @@ STEP_LENGTH_COST = 2.0
 """Cost of a step of the largest length, on top of its 1: ``STEP_LENGTH_COST (length / max_step)^2``."""
 TRACK_COST = 0.5
 """Cost of a foothold one lateral reach off its leg's track: ``TRACK_COST (offset / reach_lateral)^2``."""
-PER_REGION = None
-LAG_FREE = 1.0
-LAG_COST = 20.0
-LAG_HARD = None
 LOOKAHEADS = (0.25, 0.5, 0.75, 1.0)
 """How far ahead of the stance along the path, in strides, the standing positions lie that a step aims at."""
 ALTERNATES = 6
@@ -386,7 +382,6 @@ class _CrawlSearch:
             )
         except ValueError as error:
             raise PlanningError("stances", str(error)) from error
-        self.grid = grid
         # Each leg's candidates, its start foothold appended last.
         self.points = [np.vstack([grid.points[leg], start_footholds[leg]]) for leg in range(4)]
         self.labels = [

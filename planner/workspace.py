@@ -315,9 +315,5 @@ class LegWorkspace:
         return heights[np.argmin(scaled, axis=1)]
 
     def leg_can_reach(self, pose: np.ndarray, regions: SteppableRegions, leg: int) -> bool:
-        """Whether one leg reaches some steppable point from a torso pose."""
-        target = self.nominal_feet_xy(pose)[leg]
-        _, heights, distances = regions.closest_points(target, pose[3], self.reach_xy)
-        foot_heights = pose[2] - (heights + FOOT_FRAME_HEIGHT)
-        ok = (distances <= 1.0) & (foot_heights >= self.height_min) & (foot_heights <= self.height_max)
-        return bool(np.any(ok))
+        """Whether one leg reaches some steppable point from a torso pose (see :meth:`legs_can_reach`)."""
+        return bool(self.legs_can_reach(pose, regions)[leg])
