@@ -55,7 +55,7 @@ def run_demo(args: argparse.Namespace) -> int:
     endpoint = f"tcp/127.0.0.1:{free_loopback_port()}"
     console.rule("1. plan the reference scenario (reused when already stored)")
     service = subprocess.Popen(
-        [*cairn, "serve", "--listen", endpoint], env=env, stderr=subprocess.PIPE, text=True
+        [*cairn, "serve", "--listen", endpoint, "--allow-store"], env=env, stderr=subprocess.PIPE, text=True
     )
     try:
         planned = subprocess.run(

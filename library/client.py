@@ -3,7 +3,10 @@
 A client opens its own zenoh session (peer mode, multicast scouting off, connecting to the given
 endpoints) and closes it explicitly (:meth:`ServiceClient.close`, or use it as a context manager).
 Each call first waits, within its timeout, until a service's liveliness token is visible, then sends
-its query once, so a plan request is never sent twice. Errors the service answers are raised as
+its query once, so a plan request is never sent twice. Replies are taken only from the zenoh sessions
+whose ``cairn/service/<zenoh id>`` tokens were found (another peer answering the same key expressions is
+ignored), and a plan request tells the service how long the client waits (``timeout=S``), so the
+service drops it unplanned when the client has given up. Errors the service answers are raised as
 exceptions: bad input (``RemoteInputError``, exit code 2), no plan (``RemotePlanningError``, exit 3),
 others as ``ServiceError``; no service within the timeout is ``ServiceUnavailableError`` (exit 2).
 """
@@ -11,6 +14,7 @@ others as ``ServiceError``; no service within the timeout is ``ServiceUnavailabl
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -37,31 +41,51 @@ from library.service import (
 from library.store import parse_reference
 from scenarios.errors import InputError
 
-_INPUT_CODES = frozenset({"unknown_motion", "bad_selector", "bad_scenario", "bad_request"})
+CONFIG_ENVIRONMENT = "CAIRN_ZENOH_CONFIG"
+"""The environment variable naming a zenoh configuration file for clients (TLS, credentials)."""
+_INPUT_CODES = frozenset({"unknown_motion", "bad_selector", "bad_scenario", "bad_request", "forbidden"})
 _POLL_S = 0.05
 
 
 class ServiceClient:
     """A connection to a cairn service over zenoh."""
 
-    def __init__(self, connect: Sequence[str] = (DEFAULT_LISTEN,), timeout: float = 10.0) -> None:
+    def __init__(
+        self,
+        connect: Sequence[str] | None = (DEFAULT_LISTEN,),
+        timeout: float = 10.0,
+        config_path: str | Path | None = None,
+    ) -> None:
         """Opens a zenoh session connecting to ``connect``.
 
         Args:
-            connect: zenoh endpoints of the service or of a router.
+            connect: zenoh endpoints of the service or of a router; ``None`` or empty: the
+                configuration file's (else ``DEFAULT_LISTEN``).
             timeout: Default timeout of each call [s].
+            config_path: A zenoh configuration file (JSON5) to start from, for TLS or credentials;
+                ``None``: the ``CAIRN_ZENOH_CONFIG`` environment variable's, if set.
 
         Raises:
-            InputError: For a malformed endpoint or a timeout that is not positive.
+            InputError: For a malformed endpoint, a bad configuration file or a timeout that is not
+                positive.
             ServiceUnavailableError: When zenoh cannot open a session.
         """
-        self.endpoints = tuple(check_endpoint(endpoint) for endpoint in connect)
+        if config_path is None and os.environ.get(CONFIG_ENVIRONMENT):
+            config_path = os.environ[CONFIG_ENVIRONMENT]
+        if config_path is not None and not Path(config_path).is_file():
+            raise InputError(f"no such zenoh configuration file: {config_path}")
+        if not connect and config_path is None:
+            connect = (DEFAULT_LISTEN,)
+        self.endpoints = tuple(check_endpoint(endpoint) for endpoint in connect or ())
         if not timeout > 0:
             raise InputError(f"timeout must be positive, got {timeout!r}")
         self.timeout = float(timeout)
-        self._seen = False  # whether a service's liveliness token was seen since the last unanswered query
+        self._services: set[str] = set()  # zenoh ids of the services whose tokens were found
+        self.ignored_replies = 0
+        """Replies from sessions that hold no service token (ignored)."""
+        config = zenoh_config((), self.endpoints, scouting=False, base_path=config_path)
         try:
-            self._session = zenoh.open(zenoh_config((), self.endpoints, scouting=False))
+            self._session = zenoh.open(config)
         except zenoh.ZError as error:
             raise ServiceUnavailableError(f"cannot open a zenoh session: {error}") from error
 
@@ -80,9 +104,9 @@ class ServiceClient:
     # -- calls -------------------------------------------------------------------------------------------
 
     def services(self, timeout: float | None = None) -> list[str]:
-        """The ids of the services whose liveliness tokens are visible now."""
+        """The ids (zenoh ids) of the services whose liveliness tokens are visible now."""
         replies = self._live().liveliness().get(f"{KEY_SERVICE_PREFIX}/*", timeout=timeout or self.timeout)
-        return sorted(str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok is not None)
+        return sorted(_token_id(r) for r in replies if r.ok is not None)
 
     def list(self, timeout: float | None = None) -> list[dict[str, Any]]:
         """The service's library entries (name, version, scenario, duration, created, ...)."""
@@ -141,6 +165,10 @@ class ServiceClient:
             if not path.is_file():
                 raise InputError(f"no such scenario file: {path}")
             payload = path.read_bytes()
+        wait = self.timeout if timeout is None else float(timeout)
+        if not 0 < wait <= 3600:
+            raise InputError(f"timeout must be in (0, 3600] s, got {timeout!r}")
+        parameters["timeout"] = f"{wait:.3f}"
         query = ";".join(f"{key}={value}" for key, value in parameters.items() if value is not None)
         selector = KEY_PLAN + (f"?{query}" if query else "")
         text = self._query(selector, payload, timeout)
@@ -159,33 +187,55 @@ class ServiceClient:
         session = self._live()
         resend = not selector.startswith(KEY_PLAN)  # a plan request is sent once only
         while True:
-            while not self._seen and not self._service_visible(session, deadline):
+            while not self._services and not self._find_services(session, deadline):
                 if time.monotonic() >= deadline:
+                    where = ", ".join(self.endpoints) or "the configured endpoints"
                     raise ServiceUnavailableError(
-                        f"no cairn service answered at {', '.join(self.endpoints)} within {timeout:g} s"
+                        f"no cairn service answered at {where} within {timeout:g} s"
                     )
                 time.sleep(_POLL_S)
-            self._seen = True
             remaining = max(0.001, deadline - time.monotonic())
             try:
-                replies = list(session.get(selector, payload=payload, timeout=remaining))
+                # Every queryable gets the query and every reply comes back: only the service's count.
+                replies = list(
+                    session.get(
+                        selector,
+                        payload=payload,
+                        timeout=remaining,
+                        target=zenoh.QueryTarget.ALL,
+                        consolidation=zenoh.ConsolidationMode.NONE,
+                    )
+                )
             except zenoh.ZError as error:
-                raise ServiceError("internal", f"zenoh query {selector!r} failed: {error}") from error
+                raise ServiceError("internal", f"zenoh query {selector[:200]!r} failed: {error}") from error
             for reply in replies:
+                replier = reply.replier_id
+                if replier is None or str(replier.zid) not in self._services:
+                    self.ignored_replies += 1
+                    continue
                 if reply.ok is not None:
                     return reply.ok.payload.to_string()
                 raise _remote_error(reply.err.payload.to_string())
-            self._seen = False  # the service went away, or never got the query
+            self._services = set()  # the service went away, or never got the query
             if not resend or time.monotonic() >= deadline:
                 raise ServiceError("timeout", f"{selector.split('?')[0]} got no answer within {timeout:g} s")
 
-    def _service_visible(self, session: zenoh.Session, deadline: float) -> bool:
+    def _find_services(self, session: zenoh.Session, deadline: float) -> bool:
+        """Looks for service tokens; remembers their zenoh ids. Whether one was found."""
         remaining = min(1.0, max(0.01, deadline - time.monotonic()))
         replies = session.liveliness().get(f"{KEY_SERVICE_PREFIX}/*", timeout=remaining)
-        return any(reply.ok is not None for reply in replies)
+        self._services = {_token_id(reply) for reply in replies if reply.ok is not None}
+        return bool(self._services)
+
+
+def _token_id(reply: zenoh.Reply) -> str:
+    """The service id (its session's zenoh id) a liveliness token's key names."""
+    return str(reply.ok.key_expr).rsplit("/", 1)[-1]
 
 
 def _remote_error(text: str) -> ServiceError:
+    if text == "Timeout":  # zenoh's own error reply when the query's timeout passed
+        return ServiceError("timeout", "the query got no answer within its timeout")
     try:
         document = json.loads(text)
         code, message = str(document["error"]), str(document["message"])

@@ -24,9 +24,18 @@ class PlannerUnavailableError(LibraryError):
     exit_code = 2
 
 
+UNKEYED_SETTINGS = frozenset({"time_limit"})
+"""Settings that do not change a plan, only whether it finishes: not part of its cache key (the
+planner's searches are bounded by work; the time limit is an outer wall-clock cap)."""
+
+
 def plan_key(scenario_sha256: str, settings: dict[str, Any]) -> str:
-    """The cache key of a plan: the scenario's content and the effective settings, seed included."""
-    text = json.dumps({"scenario_sha256": scenario_sha256, "settings": settings}, sort_keys=True)
+    """The cache key of a plan: the scenario's content and the effective settings, seed included.
+
+    Settings in ``UNKEYED_SETTINGS`` are left out: the same plan under another time limit is the same.
+    """
+    keyed = {name: value for name, value in settings.items() if name not in UNKEYED_SETTINGS}
+    text = json.dumps({"scenario_sha256": scenario_sha256, "settings": keyed}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
 

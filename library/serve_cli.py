@@ -9,7 +9,14 @@ import threading
 
 from library.cli import endpoint
 from library.planning import default_planner_backend
-from library.service import DEFAULT_LISTEN, PlanService, ServiceConfig
+from library.service import (
+    DEFAULT_LISTEN,
+    DEFAULT_TIME_LIMIT_S,
+    LIMIT_CEILING_S,
+    MAX_TIME_LIMIT_S,
+    PlanService,
+    ServiceConfig,
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -44,32 +51,106 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="zenoh endpoint (a router or peer) to connect to, repeatable",
     )
     parser.add_argument("--scouting", action="store_true", help="turn zenoh multicast scouting on")
+    parser.add_argument(
+        "--allow-store",
+        action="store_true",
+        help="store the plans it makes in the library and allow name= on plan requests (off: plans are "
+        "answered and kept in memory only, name= is refused)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=_count(1, 16),
+        default=1,
+        metavar="N",
+        help="planner processes, each planning one request at a time (1..16, default 1)",
+    )
+    parser.add_argument(
+        "--queue-size",
+        type=_count(1, 1024),
+        default=16,
+        metavar="N",
+        help="plan requests that may wait for a planner; more are answered busy (default 16)",
+    )
+    parser.add_argument(
+        "--time-limit",
+        type=_seconds,
+        default=DEFAULT_TIME_LIMIT_S,
+        metavar="S",
+        help=f"wall-clock cap of a plan request without time_limit [s] (default {DEFAULT_TIME_LIMIT_S:g})",
+    )
+    parser.add_argument(
+        "--max-time-limit",
+        type=_seconds,
+        default=MAX_TIME_LIMIT_S,
+        metavar="S",
+        help=f"the largest time_limit a request may ask for [s] (default {MAX_TIME_LIMIT_S:g}, at most "
+        f"{LIMIT_CEILING_S:g})",
+    )
+    parser.add_argument(
+        "--zenoh-config",
+        metavar="FILE.json5",
+        help="a zenoh configuration file to start from (TLS, access control: see docs/service.md); "
+        "--listen, --connect and --scouting apply over it",
+    )
     parser.set_defaults(func=run_serve)
 
 
+def _count(low: int, high: int):
+    def parse(text: str) -> int:
+        if not (text.isascii() and text.isdigit()) or not low <= int(text) <= high:
+            raise argparse.ArgumentTypeError(f"expected an integer in {low}..{high}, got {text!r}")
+        return int(text)
+
+    return parse
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value <= LIMIT_CEILING_S:
+        raise argparse.ArgumentTypeError(f"expected seconds in (0, {LIMIT_CEILING_S:g}], got {text!r}")
+    return value
+
+
 def run_serve(args: argparse.Namespace) -> int:
-    """Runs the service until a signal; returns 0 after a clean shutdown."""
-    config = ServiceConfig(
-        library_path=args.library,
-        listen=tuple(args.listen or (DEFAULT_LISTEN,)),
-        connect=tuple(args.connect),
-        scouting=args.scouting,
-    )
-    service = PlanService(config, backend=default_planner_backend())
-    service.log = lambda message: print(f"cairn serve: {message}", file=sys.stderr, flush=True)
+    """Runs the service until SIGINT or SIGTERM; returns 0 after a clean shutdown (within 2 s).
+
+    Raises:
+        InputError: For a bad option combination or zenoh configuration file (exit code 2).
+        ServiceError: When the session cannot be opened (exit code 2).
+    """
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    service.start()
-    print(
-        f"cairn serve: service {service.id} up, library {service.library.path}, listening on "
-        f"{', '.join(config.listen)}"
-        + (f", connected to {', '.join(config.connect)}" if config.connect else ""),
-        file=sys.stderr,
-        flush=True,
+    listen = tuple(args.listen) if args.listen else (None if args.zenoh_config else (DEFAULT_LISTEN,))
+    config = ServiceConfig(
+        library_path=args.library,
+        listen=listen,
+        connect=tuple(args.connect),
+        scouting=args.scouting,
+        plan_queue_size=args.queue_size,
+        planner_workers=args.workers,
+        allow_store=args.allow_store,
+        default_time_limit=min(args.time_limit, args.max_time_limit),
+        max_time_limit=args.max_time_limit,
+        zenoh_config_path=args.zenoh_config,
     )
+    service = PlanService(config, backend=default_planner_backend())
+    service.log = lambda message: print(f"cairn serve: {message}", file=sys.stderr, flush=True)
+    service.start()
     try:
-        while not stop.wait(0.2):
+        print(
+            f"cairn serve: service {service.id} up, library {service.library.path}"
+            + (f", listening on {', '.join(listen)}" if listen else "")
+            + (f", connected to {', '.join(config.connect)}" if config.connect else "")
+            + f", {config.planner_workers} planner worker(s), storing "
+            + ("on" if config.allow_store else "off (--allow-store)"),
+            file=sys.stderr,
+            flush=True,
+        )
+        while not stop.wait(0.1):
             pass
     finally:
         service.stop()

@@ -6,22 +6,39 @@ Key expressions:
 * ``cairn/library/motion/<name>``, selector parameter ``version=N`` optional: the ``cairn.motion/1``
   JSON, encoding ``application/json``.
 * ``cairn/planner/plan``: the query's payload is a scenario (TOML text), or the selector names a packaged
-  scenario (``scenario=stepping_stones``); optional parameters ``seed``, ``planner``, ``time_limit`` and
-  ``name``. The reply is the stored motion. The same scenario content with the same effective settings
-  (seed included) is answered from the library without planning again.
-* a liveliness token ``cairn/service/<id>`` while the service is up.
+  scenario (``scenario=stepping_stones``); optional parameters ``seed``, ``planner``, ``time_limit``,
+  ``timeout`` (how long the client waits [s]) and ``name``. The reply is the motion. The same scenario
+  content with the same effective settings (seed included, the time limit not: the searches are bounded
+  by work) is answered from the library, or from the last ``RECENT_PLANS`` plans kept in memory,
+  without planning again.
+* a liveliness token ``cairn/service/<zenoh id>`` while the service is up: clients take replies only from
+  the session that holds it.
 
 Every failure is a ``reply_err`` whose payload is JSON ``{"error": CODE, "message": TEXT, ...}``.
 
+**Bounded work.** A plan request's work is bounded three ways: the scenario's size (``scenarios.reader``
+limits, a payload of at most 1 MB), the planner's work budgets (settings within documented ranges), and
+one wall-clock deadline: the request's ``time_limit`` (default ``default_time_limit``, at most
+``max_time_limit``), and never past the client's ``timeout``. The plan runs in a worker process
+(``library.plan_workers``) that is killed when the deadline passes or the service stops, so a plan can
+always be stopped. A request still waiting when its client's timeout has passed is dropped unplanned.
+A request the library (or the memory of recent plans) answers never waits for a planner.
+
+**Writes are opt-in.** Plans are stored in the library only with ``allow_store`` (``cairn serve
+--allow-store``); without it a plan request is planned and answered but stored nowhere but in memory,
+and ``name=`` (storing under a chosen name) is refused with ``forbidden``.
+
 Threads: zenoh calls the queryables' callbacks on its own threads; a callback only puts the query on a
-queue and returns (it never blocks). Library queries are answered by a small pool of threads; plan
-requests by one planning worker, in the order they came, at most ``plan_queue_size`` waiting (more
-are answered ``busy``). The session is opened in :meth:`PlanService.start`, in the process that serves
-(after any fork), and closed explicitly in :meth:`PlanService.stop`.
+queue and returns (it never blocks). Library queries, and the first part of plan requests (parsing,
+settings, the cache), are answered by a small pool of threads; a plan that must be made waits in a
+queue of at most ``plan_queue_size`` (more are answered ``busy``) for one of ``planner_workers``
+dispatcher threads, each driving one worker process. The session is opened in
+:meth:`PlanService.start`, in the process that serves, and closed explicitly in :meth:`PlanService.stop`.
 """
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import json
 import math
@@ -29,15 +46,16 @@ import queue
 import socket
 import threading
 import time
-import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import zenoh
 
 from library.errors import MotionNotFoundError, ReferenceFormatError, ServiceError
-from library.planning import plan_or_fetch
+from library.plan_workers import PlanCancelledError, PlanJob, WorkerPool
+from library.planning import plan_key
 from library.store import Library, check_name, format_reference
 from scenarios.errors import CairnError, InputError
 from scenarios.reader import packaged_scenario_path, parse_scenario
@@ -48,8 +66,20 @@ KEY_PLAN = "cairn/planner/plan"
 KEY_SERVICE_PREFIX = "cairn/service"
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 JSON = zenoh.Encoding.APPLICATION_JSON
-_PLAN_PARAMETERS = frozenset({"scenario", "seed", "planner", "time_limit", "name"})
+_PLAN_PARAMETERS = frozenset({"scenario", "seed", "planner", "time_limit", "timeout", "name"})
 _MAX_SCENARIO_BYTES = 1_000_000
+_MAX_DIGITS = 12  # of a seed or version in a selector
+DEFAULT_TIME_LIMIT_S = 60.0
+"""The wall-clock cap of a plan request that gives no ``time_limit`` [s]."""
+MAX_TIME_LIMIT_S = 300.0
+"""The largest ``time_limit`` a service accepts by default [s] (``ServiceConfig.max_time_limit``)."""
+LIMIT_CEILING_S = 3600.0
+"""The largest ``max_time_limit`` and client ``timeout`` there are [s]."""
+KILL_GRACE_S = 2.0
+"""How long past its time limit a plan may run before its worker is killed [s]: the planner stops itself
+at its time limit (and says so); the kill is the backstop."""
+RECENT_PLANS = 64
+"""Plans kept in memory when the service does not store (``allow_store`` off)."""
 
 
 class RequestError(CairnError):
@@ -71,25 +101,60 @@ class ServiceConfig:
 
     Attributes:
         library_path: The library file (``None``: ``CAIRN_LIBRARY`` or the per-user default).
-        listen: zenoh endpoints to listen on.
+        listen: zenoh endpoints to listen on (``None``: the zenoh config file's, else ``DEFAULT_LISTEN``).
         connect: zenoh endpoints (routers, peers) to connect to.
         scouting: Whether multicast scouting is on (off unless asked for).
-        plan_queue_size: Plan requests that may wait; more are answered ``busy``.
-        library_threads: Threads answering list and get queries.
+        plan_queue_size: Plan requests that may wait for a planner; more are answered ``busy``.
+        library_threads: Threads answering list and get queries and preparing plan requests.
+        planner_workers: Planner processes, each planning one request at a time (1 to 16).
+        allow_store: Whether plans are stored in the library and ``name=`` is allowed.
+        default_time_limit: The wall-clock cap of a request without ``time_limit`` [s].
+        max_time_limit: The largest ``time_limit`` accepted [s] (at most ``LIMIT_CEILING_S``).
+        zenoh_config_path: A zenoh configuration file (JSON5: TLS, access control, ...) to start from;
+            ``listen``, ``connect`` and ``scouting`` are applied over it when given.
     """
 
     library_path: str | None = None
-    listen: tuple[str, ...] = (DEFAULT_LISTEN,)
+    listen: tuple[str, ...] | None = (DEFAULT_LISTEN,)
     connect: tuple[str, ...] = ()
     scouting: bool = False
     plan_queue_size: int = 16
     library_threads: int = 2
+    planner_workers: int = 1
+    allow_store: bool = False
+    default_time_limit: float = DEFAULT_TIME_LIMIT_S
+    max_time_limit: float = MAX_TIME_LIMIT_S
+    zenoh_config_path: str | None = None
 
     def __post_init__(self) -> None:
-        for endpoint in (*self.listen, *self.connect):
+        for endpoint in (*(self.listen or ()), *self.connect):
             check_endpoint(endpoint)
-        if self.plan_queue_size < 1 or self.library_threads < 1:
-            raise InputError("plan_queue_size and library_threads must be positive")
+        for name, value, high in (
+            ("plan_queue_size", self.plan_queue_size, 1024),
+            ("library_threads", self.library_threads, 64),
+            ("planner_workers", self.planner_workers, 16),
+        ):
+            if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= high:
+                raise InputError(f"{name} must be an integer in 1..{high}, got {value!r}")
+        for name, value in (
+            ("default_time_limit", self.default_time_limit),
+            ("max_time_limit", self.max_time_limit),
+        ):
+            if (
+                not isinstance(value, (int, float))
+                or isinstance(value, bool)
+                or not 0 < value <= LIMIT_CEILING_S
+            ):
+                raise InputError(
+                    f"{name} must be a number of seconds in (0, {LIMIT_CEILING_S:g}], got {value!r}"
+                )
+        if self.default_time_limit > self.max_time_limit:
+            raise InputError(
+                f"default_time_limit ({self.default_time_limit:g} s) must not exceed max_time_limit "
+                f"({self.max_time_limit:g} s)"
+            )
+        if self.zenoh_config_path is not None and not Path(self.zenoh_config_path).is_file():
+            raise InputError(f"no such zenoh configuration file: {self.zenoh_config_path}")
 
 
 def check_endpoint(endpoint: str) -> str:
@@ -114,23 +179,40 @@ def free_loopback_port() -> int:
 
 
 def zenoh_config(
-    listen: Sequence[str], connect: Sequence[str], scouting: bool, mode: str = "peer"
+    listen: Sequence[str] | None,
+    connect: Sequence[str],
+    scouting: bool,
+    mode: str = "peer",
+    base_path: str | Path | None = None,
 ) -> zenoh.Config:
     """A zenoh configuration with explicit endpoints, multicast scouting as asked.
 
     Args:
-        listen: Endpoints to listen on.
-        connect: Endpoints to connect to (retried in the background when not yet reachable).
+        listen: Endpoints to listen on; ``None`` keeps the base file's (none without one).
+        connect: Endpoints to connect to (retried in the background when not yet reachable); with a
+            base file, an empty list keeps the file's.
         scouting: Multicast scouting on or off.
         mode: ``peer`` or ``client``.
+        base_path: A zenoh configuration file (JSON5) to start from: TLS, access control, ...
 
     Returns:
         The configuration.
+
+    Raises:
+        InputError: When the base file cannot be read as a zenoh configuration.
     """
-    config = zenoh.Config()
-    config.insert_json5("mode", json.dumps(mode))
-    config.insert_json5("listen/endpoints", json.dumps(list(listen)))
-    config.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    if base_path is not None:
+        try:
+            config = zenoh.Config.from_file(str(base_path))
+        except (zenoh.ZError, OSError, ValueError) as error:
+            raise InputError(f"bad zenoh configuration file {base_path}: {error}") from error
+    else:
+        config = zenoh.Config()
+        config.insert_json5("mode", json.dumps(mode))
+    if listen is not None or base_path is None:
+        config.insert_json5("listen/endpoints", json.dumps(list(listen or ())))
+    if connect or base_path is None:
+        config.insert_json5("connect/endpoints", json.dumps(list(connect)))
     config.insert_json5("scouting/multicast/enabled", json.dumps(bool(scouting)))
     config.insert_json5("connect/exit_on_failure", "false")
     config.insert_json5("connect/timeout_ms", "200")
@@ -144,14 +226,45 @@ def _parameters(query: zenoh.Query) -> dict[str, str]:
     return {str(key): str(value) for key, value in query.parameters}
 
 
+def _count(text: str, what: str) -> int:
+    """A non-negative decimal integer of a selector (ASCII digits only, at most ``_MAX_DIGITS``)."""
+    if not (text.isascii() and text.isdigit()) or len(text) > _MAX_DIGITS:
+        raise RequestError(
+            "bad_selector",
+            f"{what} must be a non-negative integer of at most {_MAX_DIGITS} digits, got {text[:40]!r}",
+        )
+    return int(text)
+
+
+def _seconds(text: str, what: str, high: float) -> float:
+    """A positive, finite number of seconds of a selector, at most ``high``."""
+    try:
+        value = float(text) if text.isascii() and len(text) <= 32 else math.nan
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value) or value <= 0:
+        raise RequestError("bad_selector", f"{what} must be a positive number of seconds, got {text[:40]!r}")
+    if value > high:
+        raise RequestError(
+            "bad_selector", f"{what} must be at most {high:g} s on this service, got {text[:40]!r}"
+        )
+    return value
+
+
 @dataclass
-class _PlanRequest:
+class _PlanTask:
+    """A plan request that must be planned: prepared, waiting for a planner."""
+
     query: zenoh.Query
+    scenario_name: str
+    job: PlanJob
+    key: str
+    deadline: float
     received: float = field(default_factory=time.monotonic)
 
 
 class PlanService:
-    """The running service: a zenoh session, its queryables, a token and the worker threads."""
+    """The running service: a zenoh session, its queryables, a token, threads and planner processes."""
 
     def __init__(
         self, config: ServiceConfig, backend: Any | None = None, library: Library | None = None
@@ -159,75 +272,114 @@ class PlanService:
         self.config = config
         self.backend = backend
         self.library = library if library is not None else Library(config.library_path)
-        self.id = uuid.uuid4().hex[:12]
+        self.id = ""
         self._session: zenoh.Session | None = None
         self._declared: list[Any] = []
         self._library_queue: queue.Queue = queue.Queue()
         self._plan_queue: queue.Queue = queue.Queue(maxsize=config.plan_queue_size)
         self._threads: list[threading.Thread] = []
         self._accepting = threading.Event()
+        self._stopping = threading.Event()
+        self._pool = WorkerPool(config.planner_workers) if backend is not None else None
+        self._recent: collections.OrderedDict[str, str] = collections.OrderedDict()
+        self._recent_lock = threading.Lock()
+        self.dropped = 0
+        """Plan requests dropped unplanned because their client's timeout had passed."""
         self.log: Callable[[str], None] = lambda message: None
 
     # -- life cycle -------------------------------------------------------------------------------------
 
     def start(self) -> None:
-        """Opens the session and declares the queryables and the liveliness token.
+        """Starts the planner processes, opens the session, declares the queryables and the token.
 
         Raises:
             ServiceError: When zenoh cannot open the session (e.g. the listen endpoint is taken).
+            InputError: When the zenoh configuration file is bad.
         """
+        if self._pool is not None:
+            self._pool.start(self._stopping)
+        config = zenoh_config(
+            self.config.listen,
+            self.config.connect,
+            self.config.scouting,
+            base_path=self.config.zenoh_config_path,
+        )
         try:
-            self._session = zenoh.open(
-                zenoh_config(self.config.listen, self.config.connect, self.config.scouting)
-            )
+            self._session = zenoh.open(config)
         except zenoh.ZError as error:
+            if self._pool is not None:
+                self._pool.stop()
             raise ServiceError("unavailable", f"cannot open a zenoh session: {error}") from error
+        self.id = str(self._session.zid())
         self._accepting.set()
         for i in range(self.config.library_threads):
             self._spawn(f"cairn-library-{i}", self._library_worker)
-        self._spawn("cairn-planner", self._plan_worker)
+        for i in range(self.config.planner_workers):
+            self._spawn(f"cairn-planner-{i}", self._plan_worker)
         session = self._session
         self._declared = [
-            session.declare_queryable(KEY_MOTIONS, self._enqueue_library),
-            session.declare_queryable(f"{KEY_MOTION_PREFIX}/**", self._enqueue_library),
-            session.declare_queryable(KEY_PLAN, self._enqueue_plan),
+            session.declare_queryable(KEY_MOTIONS, self._enqueue),
+            session.declare_queryable(f"{KEY_MOTION_PREFIX}/**", self._enqueue),
+            session.declare_queryable(KEY_PLAN, self._enqueue),
             session.liveliness().declare_token(f"{KEY_SERVICE_PREFIX}/{self.id}"),
         ]
 
-    def stop(self, timeout: float = 30.0) -> None:
-        """Stops: rejects waiting plan requests, finishes what is in flight, closes the session.
+    def stop(self, timeout: float = 1.5) -> None:
+        """Stops within about ``timeout``: cancels the plans in flight, answers what waits, closes.
 
-        While the plan in flight finishes, list and get queries are still answered and new plan
-        requests are answered ``shutting_down``; then the queryables and the token are undeclared, the
-        library workers answer what they hold, and the session is closed.
+        Plans in flight are stopped (their worker processes killed) and answered ``shutting_down``, as
+        are the requests still waiting; list and get queries already received are answered; then the
+        queryables and the token are undeclared and the session is closed. The library is never left
+        half-written: a worker never writes to it, and a store in progress finishes (a transaction).
 
         Args:
-            timeout: How long to wait for in-flight work [s].
+            timeout: How long to wait for the threads [s].
         """
         self._accepting.clear()
-        while True:
-            try:
-                request = self._plan_queue.get_nowait()
-            except queue.Empty:
-                break
-            self._reply_error(request.query, RequestError("shutting_down", "the service is shutting down"))
-            self._plan_queue.task_done()
+        self._stopping.set()
+        if self._pool is not None:
+            self._pool.stop()
         deadline = time.monotonic() + timeout
-        planners = [thread for thread in self._threads if thread.name == "cairn-planner"]
-        self._plan_queue.put(None)
-        for thread in planners:
-            thread.join(max(0.0, deadline - time.monotonic()))
+        for _ in range(self.config.planner_workers):
+            self._put_stop(self._plan_queue)
+        for thread in self._threads:
+            if thread.name.startswith("cairn-planner"):
+                thread.join(max(0.0, deadline - time.monotonic()))
+        self._reject_waiting()
         for declared in reversed(self._declared):
-            declared.undeclare()
+            with contextlib.suppress(zenoh.ZError):
+                declared.undeclare()
         self._declared = []
         for _ in range(self.config.library_threads):
             self._library_queue.put(None)
         for thread in self._threads:
             thread.join(max(0.0, deadline - time.monotonic()))
+        self._reject_waiting()
         if self._session is not None:
             self._session.close()
             self._session = None
         self.library.close()
+
+    def _put_stop(self, target: queue.Queue) -> None:
+        while True:
+            try:
+                target.put_nowait(None)
+                return
+            except queue.Full:
+                self._reject_waiting()
+
+    def _reject_waiting(self) -> None:
+        while True:
+            try:
+                task = self._plan_queue.get_nowait()
+            except queue.Empty:
+                return
+            if task is not None:
+                self._finish(task.query, RequestError("shutting_down", "the service is shutting down"))
+            else:
+                with contextlib.suppress(queue.Full):
+                    self._plan_queue.put_nowait(None)
+                return
 
     def _spawn(self, name: str, target: Callable[[], None]) -> None:
         thread = threading.Thread(target=target, name=name, daemon=True)
@@ -236,69 +388,48 @@ class PlanService:
 
     # -- zenoh callbacks: never block ----------------------------------------------------------------------
 
-    def _enqueue_library(self, query: zenoh.Query) -> None:
+    def _enqueue(self, query: zenoh.Query) -> None:
         self._library_queue.put_nowait(query)
-
-    def _enqueue_plan(self, query: zenoh.Query) -> None:
-        if not self._accepting.is_set():
-            self._library_queue.put_nowait(
-                ("reject", query, RequestError("shutting_down", "the service is stopping"))
-            )
-            return
-        try:
-            self._plan_queue.put_nowait(_PlanRequest(query))
-        except queue.Full:
-            busy = RequestError(
-                "busy", f"{self.config.plan_queue_size} plan requests are waiting; try again later"
-            )
-            self._library_queue.put_nowait(("reject", query, busy))
 
     # -- workers ---------------------------------------------------------------------------------------------
 
     def _library_worker(self) -> None:
         while True:
-            item = self._library_queue.get()
-            if item is None:
+            query = self._library_queue.get()
+            if query is None:
                 return
-            if isinstance(item, tuple):
-                _, query, error = item
-                self._reply_error(query, error)
-                continue
-            self._answer(item, self._library_answer)
+            if str(query.key_expr) == KEY_PLAN:
+                self._prepare_plan(query)
+            else:
+                self._answer(query, self._library_answer)
 
     def _plan_worker(self) -> None:
         while True:
-            request = self._plan_queue.get()
-            if request is None:
+            task = self._plan_queue.get()
+            if task is None:
                 return
-            try:
-                self._answer(request.query, self._plan_answer)
-            finally:
-                self._plan_queue.task_done()
+            self._run_plan(task)
 
     def _answer(self, query: zenoh.Query, work: Callable[[zenoh.Query], str]) -> None:
         try:
             payload = work(query)
-            query.reply(query.key_expr, payload, encoding=JSON)
-        except RequestError as error:
-            self._reply_error(query, error)
-        except MotionNotFoundError as error:
-            self._reply_error(query, RequestError("unknown_motion", str(error)))
-        except InputError as error:
-            self._reply_error(query, RequestError("bad_request", str(error)))
-        except CairnError as error:
-            code = "planning_failed" if getattr(error, "stage", None) else "internal"
-            details = {"stage": error.stage, "reason": error.reason} if code == "planning_failed" else {}
-            self._reply_error(query, RequestError(code, str(error), **details))
         except Exception as error:  # the service must answer, and survive, any query
-            self._reply_error(query, RequestError("internal", f"{type(error).__name__}: {error}"))
-        finally:
-            query.drop()
+            self._finish(query, _as_request_error(error))
+            return
+        self._finish(query, payload)
 
-    def _reply_error(self, query: zenoh.Query, error: RequestError) -> None:
-        with contextlib.suppress(zenoh.ZError):  # the querier is gone (timed out): nothing to answer
-            query.reply_err(json.dumps(error.document()), encoding=JSON)
-        self.log(f"error {error.code}: {error}")
+    def _finish(self, query: zenoh.Query, answer: str | RequestError) -> None:
+        """Replies (an error as ``reply_err``) and drops the query; a gone querier is not an error."""
+        try:
+            with contextlib.suppress(zenoh.ZError):  # the querier is gone (timed out): nothing to answer
+                if isinstance(answer, RequestError):
+                    query.reply_err(json.dumps(answer.document()), encoding=JSON)
+                    self.log(f"error {answer.code}: {answer}")
+                else:
+                    query.reply(query.key_expr, answer, encoding=JSON)
+        finally:
+            with contextlib.suppress(zenoh.ZError):
+                query.drop()
 
     # -- answers --------------------------------------------------------------------------------------------
 
@@ -308,85 +439,162 @@ class PlanService:
         if key == KEY_MOTIONS:
             if parameters:
                 raise RequestError(
-                    "bad_selector", f"{KEY_MOTIONS} takes no parameters, got {sorted(parameters)}"
+                    "bad_selector", f"{KEY_MOTIONS} takes no parameters, got {sorted(parameters)[:10]}"
                 )
             return json.dumps([entry.to_dict() for entry in self.library.list()])
         prefix = KEY_MOTION_PREFIX + "/"
         name = key[len(prefix) :] if key.startswith(prefix) else ""
         if not name or "/" in name:
-            raise RequestError("bad_selector", f"expected {KEY_MOTION_PREFIX}/<name>, got {key!r}")
+            raise RequestError("bad_selector", f"expected {KEY_MOTION_PREFIX}/<name>, got {key[:200]!r}")
         unknown = sorted(set(parameters) - {"version"})
         if unknown:
-            raise RequestError("bad_selector", f"unknown parameters {unknown} (expected only version=N)")
+            raise RequestError("bad_selector", f"unknown parameters {unknown[:10]} (expected only version=N)")
         try:
             check_name(name)
         except ReferenceFormatError as error:
             raise RequestError("bad_selector", str(error)) from error
         version = None
         if "version" in parameters:
-            text = parameters["version"]
-            if not text.isdigit() or int(text) < 1:
-                raise RequestError("bad_selector", f"version must be a positive integer, got {text!r}")
-            version = int(text)
+            version = _count(parameters["version"], "version")
+            if version < 1:
+                raise RequestError("bad_selector", f"version must be a positive integer, got {version}")
         return self.library.get(format_reference(name, version)).motion_json
 
-    def _plan_answer(self, query: zenoh.Query) -> str:
-        if self.backend is None:
+    def _prepare_plan(self, query: zenoh.Query) -> None:
+        """The first part of a plan request, on a library thread: check, then answer from a cache or queue."""
+        received = time.monotonic()
+        if not self._accepting.is_set():
+            self._finish(query, RequestError("shutting_down", "the service is stopping"))
+            return
+        try:
+            task = self._plan_task(query, received)
+            if isinstance(task, str):
+                self._finish(query, task)
+                return
+        except Exception as error:
+            self._finish(query, _as_request_error(error))
+            return
+        try:
+            self._plan_queue.put_nowait(task)
+        except queue.Full:
+            busy = RequestError(
+                "busy", f"{self.config.plan_queue_size} plan requests are waiting; try again later"
+            )
+            self._finish(query, busy)
+
+    def _plan_task(self, query: zenoh.Query, received: float) -> _PlanTask | str:
+        """The request's plan task, or the motion JSON when a cache already has it."""
+        if self.backend is None or self._pool is None:
             raise RequestError("planning_unavailable", "no planner backend is installed (cairn.planner)")
         parameters = _parameters(query)
         unknown = sorted(set(parameters) - _PLAN_PARAMETERS)
         if unknown:
             raise RequestError(
-                "bad_selector", f"unknown parameters {unknown} (expected {sorted(_PLAN_PARAMETERS)})"
+                "bad_selector", f"unknown parameters {unknown[:10]} (expected {sorted(_PLAN_PARAMETERS)})"
             )
-        scenario, text = self._request_scenario(query, parameters)
         overrides: dict[str, Any] = {}
         if "seed" in parameters:
-            if not parameters["seed"].isdigit():
-                raise RequestError(
-                    "bad_selector", f"seed must be a non-negative integer, got {parameters['seed']!r}"
-                )
-            overrides["seed"] = int(parameters["seed"])
+            overrides["seed"] = _count(parameters["seed"], "seed")
+        limit = self.config.default_time_limit
         if "time_limit" in parameters:
-            try:
-                limit = float(parameters["time_limit"])
-            except ValueError:
-                limit = math.nan
-            if not math.isfinite(limit) or limit <= 0:
-                raise RequestError(
-                    "bad_selector", f"time_limit must be a positive number, got {parameters['time_limit']!r}"
-                )
-            overrides["time_limit"] = limit
+            limit = _seconds(parameters["time_limit"], "time_limit", self.config.max_time_limit)
+        wait = None
+        if "timeout" in parameters:
+            wait = _seconds(parameters["timeout"], "timeout", LIMIT_CEILING_S)
         if "planner" in parameters:
-            overrides["planner"] = parameters["planner"]
+            overrides["planner"] = parameters["planner"][:64]
         name = parameters.get("name")
         if name is not None:
+            if not self.config.allow_store:
+                raise RequestError(
+                    "forbidden",
+                    "this service does not store plans, so name= is refused (start it with --allow-store)",
+                )
             try:
                 check_name(name)
             except ReferenceFormatError as error:
                 raise RequestError("bad_selector", str(error)) from error
-        began = time.perf_counter()
+        scenario, text, source = self._request_scenario(query, parameters)
         try:
-            entry, cached = plan_or_fetch(self.library, self.backend, scenario, text, overrides, name)
+            settings = self.backend.settings(scenario, {**overrides, "time_limit": limit})
         except InputError as error:
             raise RequestError("bad_selector", str(error)) from error
-        if cached:
-            self.log(f"plan {scenario.name}: answered from the library ({entry.reference})")
-        else:
-            took = time.perf_counter() - began
-            self.log(f"plan {scenario.name}: planned in {took:.2f} s, stored {entry.reference}")
+        key = plan_key(scenario.content_sha256, settings)
+        cached = self._cached(key, name)
+        if cached is not None:
+            self.log(f"plan {scenario.name}: answered from {cached[1]}")
+            return cached[0]
+        # The plan's own cap: the time limit, and never past the client's wait.
+        deadline = received + limit + KILL_GRACE_S
+        if wait is not None:
+            deadline = min(deadline, received + wait)
+        return _PlanTask(query, scenario.name, PlanJob(text, source, settings, name), key, deadline, received)
+
+    def _cached(self, key: str, name: str | None) -> tuple[str, str] | None:
+        """The motion JSON of a plan made before, and where it was found (the library, or memory)."""
+        entry = self.library.find_by_plan_key(key)
+        if entry is not None and (name is None or entry.name == name):
+            return entry.motion_json, f"the library ({entry.reference})"
+        if name is None:
+            with self._recent_lock:
+                if key in self._recent:
+                    self._recent.move_to_end(key)
+                    return self._recent[key], "memory"
+        return None
+
+    def _run_plan(self, task: _PlanTask) -> None:
+        """Plans a task on a worker process, stores (or remembers) the motion and answers."""
+        if time.monotonic() >= task.deadline:
+            self.dropped += 1
+            self._finish(task.query, RequestError("timeout", "the request waited past its client's timeout"))
+            return
+        try:
+            cached = self._cached(task.key, task.job.name)  # a request before this one may have planned it
+            if cached is not None:
+                self.log(f"plan {task.scenario_name}: answered from {cached[1]}")
+                self._finish(task.query, cached[0])
+                return
+            remaining = task.deadline - time.monotonic()
+            limit = float(task.job.settings.get("time_limit", self.config.default_time_limit))
+            settings = {**task.job.settings, "time_limit": max(0.1, min(limit, remaining - KILL_GRACE_S))}
+            job = PlanJob(task.job.scenario_text, task.job.source, settings, task.job.name)
+            outcome = self._pool.run(job, task.deadline, self._stopping)
+            if outcome.motion_json is None:
+                raise _outcome_error(outcome)
+            answer = self._keep(task, outcome.motion_json)
+            self.log(f"plan {task.scenario_name}: planned in {outcome.planning_s:.2f} s")
+        except Exception as error:
+            self._finish(task.query, _as_request_error(error))
+            return
+        self._finish(task.query, answer)
+
+    def _keep(self, task: _PlanTask, motion_json: str) -> str:
+        """Stores the plan (``allow_store``) or remembers it in memory; returns the JSON to answer."""
+        if not self.config.allow_store:
+            with self._recent_lock:
+                self._recent[task.key] = motion_json
+                while len(self._recent) > RECENT_PLANS:
+                    self._recent.popitem(last=False)
+            return motion_json
+        from library.motion import motion_from_json
+
+        scenario = parse_scenario(task.job.scenario_text, source=task.job.source)
+        motion = motion_from_json(motion_json, source="planner worker")
+        entry = self.library.store(
+            motion, scenario, name=task.job.name, plan_key=task.key, scenario_text=task.job.scenario_text
+        )
+        self.log(f"plan {task.scenario_name}: stored {entry.reference}")
         return entry.motion_json
 
     def _request_scenario(self, query: zenoh.Query, parameters: dict[str, str]):
         payload = query.payload
-        has_payload = payload is not None and len(payload.to_bytes()) > 0
-        if has_payload == ("scenario" in parameters):
+        data = payload.to_bytes() if payload is not None else b""
+        if bool(data) == ("scenario" in parameters):
             raise RequestError(
                 "bad_selector",
                 "expected either a scenario (TOML text) as payload or scenario=NAME, not both or neither",
             )
-        if has_payload:
-            data = payload.to_bytes()
+        if data:
             if len(data) > _MAX_SCENARIO_BYTES:
                 raise RequestError(
                     "bad_scenario", f"the scenario is {len(data)} bytes (at most {_MAX_SCENARIO_BYTES})"
@@ -404,6 +612,38 @@ class PlanService:
             text = path.read_text(encoding="utf-8")
             source = str(path)
         try:
-            return parse_scenario(text, source=source), text
+            return parse_scenario(text, source=source), text, source
         except InputError as error:
             raise RequestError("bad_scenario", str(error)) from error
+
+
+def _outcome_error(outcome: Any) -> RequestError:
+    """The request error of a failed plan outcome."""
+    if outcome.stage is not None:
+        return RequestError(
+            "planning_failed", outcome.message, stage=outcome.stage, reason=outcome.reason or outcome.message
+        )
+    if outcome.input_error:
+        return RequestError("bad_scenario", outcome.message)
+    return RequestError("internal", f"{outcome.error_type}: {outcome.message}")
+
+
+def _as_request_error(error: BaseException) -> RequestError:
+    """The reply of an exception raised while answering."""
+    if isinstance(error, RequestError):
+        return error
+    if isinstance(error, PlanCancelledError):
+        return RequestError(
+            "timeout" if error.code == "deadline" else error.code, str(error).split(": ", 1)[-1]
+        )
+    if isinstance(error, MotionNotFoundError):
+        return RequestError("unknown_motion", str(error))
+    if isinstance(error, InputError):
+        return RequestError("bad_request", str(error))
+    if isinstance(error, CairnError):
+        if getattr(error, "stage", None):
+            return RequestError("planning_failed", str(error), stage=error.stage, reason=error.reason)
+        return RequestError("internal", str(error))
+    if isinstance(error, RecursionError | MemoryError | OverflowError | ValueError):
+        return RequestError("bad_request", f"the request could not be read: {type(error).__name__}")
+    return RequestError("internal", f"{type(error).__name__}: {error}")

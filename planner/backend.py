@@ -10,6 +10,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from library.motion import Motion
+from library.robot import load_robot
 from planner.pipeline import effective_settings, plan
 from planner.settings import PlannerSettings
 from scenarios.model import Scenario
@@ -32,6 +33,10 @@ class PlannerBackend:
             PlannerSettingsError: For an unknown key or a bad value (exit code 2).
         """
         return effective_settings(scenario, dict(overrides)).to_dict()
+
+    def warm_up(self, robot_id: str = "anymal_c") -> None:
+        """Loads the robot model (cached per process), so that a worker's first plan does not pay for it."""
+        load_robot(robot_id)
 
     def plan(self, scenario: Scenario, settings: Mapping[str, Any], name: str | None = None) -> Motion:
         """Plans a validated motion.

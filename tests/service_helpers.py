@@ -44,8 +44,15 @@ def log_path_of(library_path: str | Path, port: int) -> Path:
     return library_path.with_name(f"{library_path.stem}.serve-{port}.log")
 
 
-def start_service(library_path: str | Path, port: int) -> subprocess.Popen:
-    """Starts ``cairn serve --library PATH --listen tcp/127.0.0.1:PORT`` (does not wait for readiness).
+def start_service(
+    library_path: str | Path, port: int, extra_args: tuple[str, ...] = ("--allow-store",)
+) -> subprocess.Popen:
+    """Starts ``cairn serve --library PATH --listen tcp/127.0.0.1:PORT EXTRA...`` (does not wait for it).
+
+    Args:
+        library_path: The library file.
+        port: The loopback port to listen on.
+        extra_args: More ``cairn serve`` options; storing plans is on unless they leave it out.
 
     Returns:
         The process; its stderr is in :func:`log_path_of`.
@@ -62,6 +69,7 @@ def start_service(library_path: str | Path, port: int) -> subprocess.Popen:
                 str(library_path),
                 "--listen",
                 endpoint_of(port),
+                *extra_args,
             ],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
@@ -126,7 +134,7 @@ def kill_service(process: subprocess.Popen) -> None:
 
 @contextlib.contextmanager
 def service_process(
-    library_path: str | Path, port: int | None = None
+    library_path: str | Path, port: int | None = None, extra_args: tuple[str, ...] = ("--allow-store",)
 ) -> Iterator[tuple[subprocess.Popen, str]]:
     """A ready ``cairn serve`` subprocess: yields ``(process, endpoint)``; always stopped at exit.
 
@@ -134,7 +142,7 @@ def service_process(
     when the body succeeded, its exit code must be 0.
     """
     port = free_port() if port is None else port
-    process = start_service(library_path, port)
+    process = start_service(library_path, port, extra_args)
     endpoint = endpoint_of(port)
     try:
         wait_ready(process, endpoint)
@@ -156,12 +164,14 @@ def service_process(
 
 
 @contextlib.contextmanager
-def running_service(library_path: str | Path, port: int | None = None) -> Iterator[str]:
+def running_service(
+    library_path: str | Path, port: int | None = None, extra_args: tuple[str, ...] = ("--allow-store",)
+) -> Iterator[str]:
     """A ready ``cairn serve`` on ``port`` (a free one when ``None``): yields its endpoint.
 
     At exit the service is stopped with SIGTERM; when the body succeeded it must exit 0 within 10 s.
     """
-    with service_process(library_path, port) as (_, endpoint):
+    with service_process(library_path, port, extra_args) as (_, endpoint):
         yield endpoint
 
 

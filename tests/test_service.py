@@ -458,7 +458,8 @@ def test_signal_stops_the_service_cleanly_and_withdraws_its_token(tmp_path, sign
 
 @pytest.mark.slow
 @pytest.mark.timeout(120)
-def test_sigterm_answers_the_plan_in_flight_and_keeps_answering_until_it_is_done(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_during_a_plan_stops_within_2_s_cancels_it_and_keeps_the_library(tmp_path, signum):
     library_path = tmp_path / "library.sqlite3"
     port = free_port()
     endpoint = endpoint_of(port)
@@ -470,30 +471,27 @@ def test_sigterm_answers_the_plan_in_flight_and_keeps_answering_until_it_is_done
 
         def plan_in_flight() -> None:
             try:
-                outcome.put(motion_to_json(planner.plan(packaged="flat", seed=5)))
+                outcome.put(motion_to_json(planner.plan(packaged="stepping_stones", seed=5)))
             except Exception as error:
                 outcome.put(error)
 
-        with planner, ServiceClient([endpoint], timeout=10.0) as client:
-            assert client.list() == [] and planner.services()
+        with planner, ServiceClient([endpoint], timeout=60.0) as client:
+            stored = motion_to_json(client.plan(packaged="flat", seed=0))
             worker = threading.Thread(target=plan_in_flight, daemon=True)
             worker.start()
-            time.sleep(0.4)  # the plan request is in the planning worker (planning flat takes ~2 s)
-            process.send_signal(signal.SIGTERM)
-            time.sleep(0.4)  # the service has begun to stop
-            assert process.poll() is None, "the service did not wait for the plan in flight"
-            # Still answering library queries while the plan finishes; new plans are refused.
-            assert client.list(timeout=5.0) == []
-            with pytest.raises(ServiceError) as caught:
-                client.plan(packaged="flat", seed=6, timeout=5.0)
-            assert caught.value.code == "shutting_down"
-            worker.join(60)
+            time.sleep(1.5)  # the plan is in the planner process (stepping_stones takes seconds)
+            began = time.monotonic()
+            process.send_signal(signum)
+            assert process.wait(10) == 0, read_log(library_path, port)
+            stopped_s = time.monotonic() - began
+            worker.join(30)
             answer = outcome.get(timeout=1)
-            assert isinstance(answer, str), answer
-            assert process.wait(20) == 0
+        assert isinstance(answer, ServiceError) and answer.code == "shutting_down", answer
+        assert stopped_s < 2.0, f"the service took {stopped_s:.2f} s to stop"
+        assert "Fatal" not in read_log(library_path, port)
     finally:
         kill_service(process)
     with Library(library_path) as library:
         assert library.integrity_check() == "ok"
         assert [entry.reference for entry in library.list()] == ["flat@1"]
-        assert library.get("flat@1").motion_json == answer
+        assert library.get("flat@1").motion_json == stored

@@ -51,6 +51,7 @@ def test_client_lists_and_plans_through_a_router(tmp_path):
                 f"tcp/127.0.0.1:{free_loopback_port()}",
                 "--connect",
                 router_endpoint,
+                "--allow-store",
             ],
             env=env,
             stderr=subprocess.PIPE,
