@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner.budget import WallClock
+from planner.errors import PlanningError
 from planner.sampler import PoseValidity, lifted_path
 from planner.workspace import yaw_rotation
 
@@ -45,17 +47,24 @@ def lateral_corrections(pose: np.ndarray, validity: PoseValidity) -> tuple[float
     return float(lateral.mean()), float((front - hind) / spacing)
 
 
-def center_path(poses: np.ndarray, validity: PoseValidity, resolution: float) -> np.ndarray:
+def center_path(
+    poses: np.ndarray, validity: PoseValidity, resolution: float, clock: WallClock | None = None
+) -> np.ndarray:
     """Centres a pose path over the steppable surfaces (see the module docstring).
 
     Args:
         poses: The densified path ``(x, y, z, yaw)``, shape (N, 4).
         validity: The pose validity test.
         resolution: Spacing of the returned path [m].
+        clock: The plan's wall-clock cap (none when ``None``).
 
     Returns:
         The centred path, densified to ``resolution``, shape (M, 4).
+
+    Raises:
+        PlanningError: Stage ``pose_path``, ``cut_short``, when the wall-clock cap passes.
     """
+    clock = clock or WallClock.unlimited()
     length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1))])
     count = max(2, int(np.ceil(length[-1] / _SPACING)) + 1)
     targets = np.linspace(0.0, length[-1], count)
@@ -64,6 +73,12 @@ def center_path(poses: np.ndarray, validity: PoseValidity, resolution: float) ->
     original = coarse.copy()
     for _ in range(_ITERATIONS):
         for i in range(1, count - 1):
+            if clock.expired():
+                raise PlanningError(
+                    "pose_path",
+                    f"the wall-clock cap of {clock.limit_s:g} s cut the centring of the pose path short",
+                    cut_short=True,
+                )
             # Gauss-Seidel: each pose moves given its neighbours' current poses, and only when it and
             # both segments to its neighbours stay valid, so the path stays valid throughout.
             shift, turn = lateral_corrections(coarse[i], validity)

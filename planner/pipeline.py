@@ -154,10 +154,13 @@ def plan(
     _check_terrain_connected(validity, start, goal)
     attempts: list[Attempt] = []
     failure: PlanningError | None = None
+    searched: dict[bytes, PlanningError] = {}  # pose paths whose crawl search failed, by their poses
     for index in range(settings.attempts):
         attempt_settings = dataclasses.replace(settings, seed=attempt_seed(settings.seed, index))
         try:
-            result = _attempt(robot, scenario, attempt_settings, settings, validity, clock, stage, name)
+            result = _attempt(
+                robot, scenario, attempt_settings, settings, validity, clock, stage, name, searched
+            )
         except PlanningError as error:
             failure = error
             attempts.append(Attempt(attempt_settings.seed, error.stage, error.reason))
@@ -222,30 +225,40 @@ def _attempt(
     clock: WallClock,
     stage: Callable,
     name: str | None,
+    searched: dict[bytes, PlanningError],
 ) -> tuple[Motion, ValidationReport, StanceSequence, PosePath]:
-    """One attempt: a pose path with the attempt's seed, a crawl, the refinement and the validation."""
+    """One attempt: a pose path with the attempt's seed, a crawl, the refinement and the validation.
+
+    A pose path whose crawl search failed in an earlier attempt (``searched``, updated here) is not
+    searched again: the search is deterministic, so it would fail the same way.
+    """
 
     def pose_paths() -> tuple[PosePath, PosePath]:
         found = plan_pose_path(robot, scenario, settings, clock)
         return found, dataclasses.replace(
-            found, poses=center_path(found.poses, validity, settings.path_resolution)
+            found, poses=center_path(found.poses, validity, settings.path_resolution, clock)
         )
 
     sampled, centred = stage("pose_path", pose_paths)
 
     def stances() -> tuple[StanceSequence, PosePath]:
         # The path centred over the stones first; the sampled path when no crawl follows the centred one.
-        try:
-            return StanceSequencer(robot, validity, settings).sequence(centred, clock), centred
-        except PlanningError as first:
-            if np.array_equal(centred.poses, sampled.poses) or first.cut_short:
-                raise
+        first: PlanningError | None = None
+        for path in (centred, sampled):
+            key = path.poses.tobytes()
+            if key in searched:
+                first = first or searched[key]
+                continue
             try:
-                return StanceSequencer(robot, validity, settings).sequence(sampled, clock), sampled
-            except PlanningError as second:
-                if second.cut_short:
+                return StanceSequencer(robot, validity, settings).sequence(path, clock), path
+            except PlanningError as error:
+                if error.cut_short:
                     raise
-                raise first from None
+                searched[key] = error
+                first = first or error
+        if first is None:  # pragma: no cover - the loop sees at least one path
+            raise PlanningError("stances", "no pose path to search")
+        raise first
 
     sequence, path = stage("stances", stances)
 

@@ -319,6 +319,12 @@ def _solve(
             )
         path = setup.getSolutionPath()
         og.PathSimplifier(info).simplifyMax(path)
+        if clock.expired():
+            raise PlanningError(
+                "pose_path",
+                f"the wall-clock cap of {clock.limit_s:g} s passed while the torso-pose path was simplified",
+                cut_short=True,
+            )
         states = [path.getState(i) for i in range(path.getStateCount())]
         waypoints = validity.lift([[state[0], state[1], 0.0, state[2]] for state in states])
     finally:

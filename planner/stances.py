@@ -74,6 +74,8 @@ LOOKAHEADS = (0.25, 0.5, 0.75, 1.0)
 """How far ahead of the stance along the path, in strides, the standing positions lie that a step aims at."""
 ALTERNATES = 6
 """Candidates per top face and aim a step may go to: the nearest to the aim first, the next when it fails."""
+DUCKING_PITCHES = (-1.0, 1.0, -0.5, 0.5)
+"""Pitches tried, as fractions of ``max_torso_tilt`` added to the fitted one, when the torso collides."""
 MIN_FOOT_SEPARATION = 0.12
 """Horizontal distance two feet keep from each other [m]."""
 
@@ -264,11 +266,12 @@ class StanceSequencer:
         reach_scale: np.ndarray | None = None,
         tilt: np.ndarray | None = None,
         check_heights: bool = True,
+        check_clearance: bool = True,
     ) -> np.ndarray | None:
         """The torso pose nearest ``pose`` that reaches ``footholds`` with the COM over ``support``.
 
         Only the horizontal position changes; height and yaw stay. The torso keeps
-        ``torso_clearance`` from the terrain.
+        ``torso_clearance`` from the terrain (unless ``check_clearance`` is false).
 
         Args:
             pose: The preferred torso pose ``(x, y, z, yaw)``.
@@ -279,6 +282,7 @@ class StanceSequencer:
             tilt: The torso's roll and pitch [rad], shape (2,); level when ``None``.
             check_heights: Whether every foothold must be within the legs' height range at the pose's
                 height (else the caller has checked the heights).
+            check_clearance: Whether the torso must clear the terrain there (else the caller checks).
 
         Returns:
             The pose, or ``None`` when no horizontal position satisfies everything.
@@ -296,7 +300,7 @@ class StanceSequencer:
         interior = intersect(region, ra, rb)
         shifted = pose.copy()
         shifted[:2] = closest_point(interior if len(interior) >= 3 else region, pose[:2])
-        if not self._torso_clear(shifted, tilt):
+        if check_clearance and not self._torso_clear(shifted, tilt):
             return None
         return shifted
 
@@ -463,7 +467,7 @@ class _CrawlSearch:
             if child_key in nodes:
                 continue
             self.expansions += 1
-            step = self._test_step(parent_key, nodes[parent_key].pose, leg, target)
+            step = self._test_step(parent_key, nodes[parent_key], leg, target)
             if step is None:
                 if position + 1 < len(group):  # the group's next-nearest candidate instead
                     self._push_edge(queue, parent_key, nodes[parent_key], leg, group, position + 1, penalty)
@@ -621,14 +625,48 @@ class _CrawlSearch:
 
     # -- the transition test -----------------------------------------------------------------------
 
-    def _test_step(self, parent_key: tuple, parent_pose: np.ndarray, leg: int, target: int) -> Step | None:
-        """The step of ``leg`` to candidate ``target`` from a stance, or ``None`` when it is infeasible."""
+    def _test_step(self, parent_key: tuple, parent: _Node, leg: int, target: int) -> Step | None:
+        """The step of ``leg`` to candidate ``target`` from a stance, or ``None`` when it is infeasible.
+
+        The torso takes the tilt that follows the footholds' slope; when it does not clear the terrain
+        there (a bar it must duck under), the pitches of ``DUCKING_PITCHES`` (within ``max_torso_tilt``)
+        are tried in turn: nose up lowers the rear of the torso, nose down its front. Each tilt tried
+        counts as one tested step of the budget.
+        """
         before = self.footholds(parent_key)
         foothold = self.points[leg][target]
         others = [j for j in range(4) if j != leg]
         rows = np.vstack([np.column_stack([others, before[others]]), [leg, *before[leg]], [leg, *foothold]])
+        fitted = self.s.torso_tilt(rows)
+        step, collided = self._step_at_tilt(rows, before, parent, leg, target, fitted)
+        if step is not None or not collided:
+            return step
+        limit = self.settings.max_torso_tilt
+        for pitch in DUCKING_PITCHES:
+            tilt = np.array([fitted[0], np.clip(fitted[1] + pitch * limit, -limit, limit)])
+            if abs(tilt[1] - fitted[1]) < 1e-9:
+                continue
+            self.expansions += 1  # each tilt tried is a transition test of the budget
+            step, _ = self._step_at_tilt(rows, before, parent, leg, target, tilt)
+            if step is not None:
+                return step
+        return None
+
+    def _step_at_tilt(
+        self,
+        rows: np.ndarray,
+        before: np.ndarray,
+        parent: _Node,
+        leg: int,
+        target: int,
+        tilt: np.ndarray,
+    ) -> tuple[Step | None, bool]:
+        """The transition test at one torso tilt (see the module docstring).
+
+        Returns:
+            The step (``None`` when infeasible), and whether only the torso's clearance failed.
+        """
         pose = self.poses[self._stance_pose_index(before[:, :2])].copy()
-        tilt = self.s.torso_tilt(rows)
         # The heights the hips stand over the footholds at that tilt bound the base height, at lift-off
         # (the three standing feet and the old foothold) and at touchdown (the three and the new one).
         level = rows[:, 3] - self.workspace.hip_offsets(rows[:, 0].astype(int), tilt)
@@ -637,23 +675,32 @@ class _CrawlSearch:
             z_low = level[phase].max() + self.workspace.height_min + _HEIGHT_MARGIN
             z_high = level[phase].min() + self.workspace.height_max - _HEIGHT_MARGIN
             if z_low > z_high:
-                return None
+                return None, False
             heights.append(float(np.clip(pose[2], z_low, z_high)))
         pose[2] = heights[0]
         comfort = np.full(5, _COMFORT)
         comfort[3:] = 1.0
-        shifted = self.s.torso_position(pose, rows, (0, 1, 2), self.s.com_margin, comfort, tilt, False)
-        if shifted is None:
-            shifted = self.s.torso_position(pose, rows, (0, 1, 2), self.s.com_margin, None, tilt, False)
-        if shifted is None:
-            return None
-        landing = shifted.copy()
-        landing[2] = heights[1]
-        if not self.s._torso_clear(landing, tilt) or not self.s._torso_clear(
-            0.5 * (parent_pose + shifted), 0.5 * tilt
-        ):
-            return None
-        return Step(leg, shifted, before, foothold.copy(), int(self.labels[leg][target]), tilt, heights[1])
+        parent_tilt = np.zeros(2) if parent.step is None else parent.step.torso_tilt
+        collided = False
+        # The standing legs in comfortable reach first, at their full reach when that fails.
+        for scale in (comfort, None):
+            shifted = self.s.torso_position(
+                pose, rows, (0, 1, 2), self.s.com_margin, scale, tilt, False, check_clearance=False
+            )
+            if shifted is None:
+                continue
+            landing = shifted.copy()
+            landing[2] = heights[1]
+            if (
+                self.s._torso_clear(shifted, tilt)
+                and self.s._torso_clear(landing, tilt)
+                and self.s._torso_clear(0.5 * (parent.pose + shifted), 0.5 * (parent_tilt + tilt))
+            ):
+                foothold = self.points[leg][target].copy()
+                step = Step(leg, shifted, before, foothold, int(self.labels[leg][target]), tilt, heights[1])
+                return step, False
+            collided = True
+        return None, collided
 
     def _is_goal(self, key: tuple, pose: np.ndarray) -> bool:
         footholds = self.footholds(key)

@@ -1,9 +1,13 @@
 """Centring the pose path over the steppable surfaces."""
 
+import time
+
 import numpy as np
 import pytest
 
+from planner.budget import WallClock
 from planner.centering import center_path, lateral_corrections
+from planner.errors import PlanningError
 from planner.sampler import PoseValidity
 from planner.settings import PlannerSettings
 
@@ -26,3 +30,11 @@ def test_a_path_off_centre_between_the_stone_rows_is_moved_back(robot, reference
     np.testing.assert_allclose(centred[0], poses[0])
     np.testing.assert_allclose(centred[-1], poses[-1])
     assert all(validity(p) for p in centred)
+
+
+def test_a_spent_wall_clock_cuts_the_centring_short_and_says_so(robot, reference_scenario):
+    validity = PoseValidity(robot, reference_scenario, PlannerSettings())
+    poses = np.array([0.0, 0.0, 0.5, 0.0]) + np.linspace(0.0, 1.0, 50)[:, None] * [3.3, 0.0, 0.0, 0.0]
+    with pytest.raises(PlanningError, match="wall-clock cap") as error:
+        center_path(poses, validity, 0.02, WallClock(1e-6, time.monotonic() - 1.0))
+    assert error.value.cut_short and error.value.stage == "pose_path"

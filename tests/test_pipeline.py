@@ -135,3 +135,24 @@ def test_scenario_planner_table_overrides_defaults():
     scenario = make_scenario(boxes=PLATFORM, extra="[planner]\nseed = 7\nstride = 0.3\n")
     settings = effective_settings(scenario, {"time_limit": 3.0})
     assert settings.seed == 7 and settings.stride == 0.3 and settings.time_limit == 3.0
+
+
+def test_no_pose_path_is_searched_twice_across_attempts(monkeypatch):
+    from planner.stances import StanceSequencer
+    from scenarios.families import gaps
+
+    searched: list[bytes] = []
+    sequence = StanceSequencer.sequence
+
+    def recording(self, path, clock=None):
+        searched.append(path.poses.tobytes())
+        return sequence(self, path, clock)
+
+    monkeypatch.setattr(StanceSequencer, "sequence", recording)
+    scenario = gaps(0)  # a crawl exists but not within 40 tested steps
+    settings = effective_settings(scenario, {"attempts": 3, "stance_expansions": 40})
+    with pytest.raises(PlanningError, match="budget of 40 tested steps") as error:
+        plan(scenario, settings)
+    assert len(error.value.attempts) == 3
+    # Each attempt's centred and sampled paths, less those an earlier attempt searched already.
+    assert 2 <= len(searched) <= 6 and len(set(searched)) == len(searched)

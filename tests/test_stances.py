@@ -10,7 +10,7 @@ from planner.budget import WallClock
 from planner.centering import center_path
 from planner.errors import PlanningError
 from planner.polygons import convex_hull_ccw, polygon_margin
-from planner.sampler import PosePath, PoseValidity, plan_pose_path
+from planner.sampler import PosePath, PoseValidity, _rotation_x, _rotation_y, _rotation_z, plan_pose_path
 from planner.settings import PlannerSettings
 from planner.stances import CRAWL_ORDER, GOAL_SLACK, StanceSequencer, Step, _CrawlSearch
 
@@ -159,3 +159,27 @@ def test_step_checks_its_shapes():
         Step(0, np.zeros(3), np.zeros((4, 3)), np.zeros(3), 0)
     with pytest.raises(ValueError):
         Step(5, np.zeros(4), np.zeros((4, 3)), np.zeros(3), 0)
+
+
+@pytest.mark.slow
+def test_the_torso_pitches_to_pass_under_a_bar_the_level_torso_would_hit(robot):
+    from scenarios.families import overhead
+
+    scenario = overhead(7)  # a bar 0.56 m over flat ground: the level torso's lidar cage would touch it
+    settings = PlannerSettings()
+    validity = PoseValidity(robot, scenario, settings)
+    path = plan_pose_path(robot, scenario, settings)
+    path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))
+    sequence = StanceSequencer(robot, validity, settings).sequence(path)
+    pitches = np.array([step.torso_tilt[1] for step in sequence.steps])
+    # On flat ground the fitted tilt is level: a pitched step is a ducking one, within the setting.
+    assert np.any(np.abs(pitches) > 0.05)
+    assert np.all(np.abs(pitches) <= settings.max_torso_tilt + 1e-12)
+    for step in sequence.steps:
+        rotation = (
+            _rotation_z(step.torso_pose[3])
+            @ _rotation_y(step.torso_tilt[1])
+            @ _rotation_x(step.torso_tilt[0])
+        )
+        clearance = validity.distance.min_distance(step.torso_pose[:3], rotation)
+        assert clearance >= settings.torso_clearance - 1e-9
