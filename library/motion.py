@@ -9,6 +9,13 @@ The reader is strict: a wrong or unsupported ``format`` tag, a missing required 
 is never a number), an array of the wrong length or shape, a non-finite number, a non-unit quaternion or a
 bad time axis is a :class:`~library.errors.MotionFormatError` naming the source, the field and what was
 expected. Keys the format does not define are kept in :attr:`Motion.extra` and written back unchanged.
+
+Limits, so that a motion file bounds the work it can cause: at most :data:`MAX_MOTION_SAMPLES` (200 000)
+samples, every number of its arrays within +-1e6 (:data:`MAX_MOTION_VALUE`), at most
+:data:`MAX_MOTION_BYTES` (300 MB) of JSON, nesting at most 64 deep
+(:data:`scenarios.limits.MAX_NESTING_DEPTH`, checked on the text before the JSON parser runs, and in
+``provenance`` and ``extra``), and numbers within the float range (an integer literal of more digits than
+Python converts is an error naming its line).
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import json
 import math
 import os
 import re
+import sys
 import tempfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -27,6 +35,15 @@ import numpy as np
 
 from library.errors import MotionFormatError, MotionMismatchError
 from library.robot import RobotModel, load_robot
+from scenarios.limits import (
+    MAX_NESTING_DEPTH,
+    describe_integer,
+    json_skeleton,
+    long_integer,
+    nesting_violation,
+    read_at_most,
+    short_repr,
+)
 
 FORMAT_FAMILY = "cairn.motion"
 FORMAT_MAJOR = 1
@@ -41,6 +58,16 @@ QUATERNION_NORM_TOLERANCE = 1e-6
 
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
 """What the ``name``, ``robot`` and ``scenario`` fields must match (in full)."""
+
+MAX_MOTION_SAMPLES = 200_000
+"""The most samples of a motion: 2.2 hours at the planner's 0.04 s (the planner checks it before sampling)."""
+
+MAX_MOTION_VALUE = 1e6
+"""The largest magnitude of any number of a motion's arrays (SI units: 1000 km, 1e6 rad, 1 MN), so that no
+check overflows."""
+
+MAX_MOTION_BYTES = 300_000_000
+"""The largest motion document [bytes]: 200 000 samples with every optional array take about 270 MB."""
 
 _GAP_SLACK_S = 1e-9
 _FORMAT_TAG = re.compile(r"(?P<family>[a-z0-9_.]+)/(?P<major>[0-9]+)")
@@ -132,7 +159,7 @@ class Motion:
         scenario: The name of the scenario the motion was planned for.
         joint_names: The joint names, the column order of ``joint_positions`` and ``joint_velocities``.
         feet: The foot frame names, the order of ``contact``, ``foot_positions`` and ``contact_forces``.
-        t: Sample times [s], shape (N,), N >= 2: first 0, strictly increasing, gaps <= 0.05 s.
+        t: Sample times [s], shape (N,), 2 <= N <= 200 000: first 0, strictly increasing, gaps <= 0.05 s.
         base_position: Torso (floating-base frame) position, world frame [m], shape (N, 3).
         base_orientation: Torso orientation, unit quaternions x, y, z, w, world frame, shape (N, 4).
         joint_positions: Joint positions [rad], shape (N, J).
@@ -194,6 +221,7 @@ class Motion:
             value = getattr(self, name)
             if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
                 raise _FieldError(f"got {type(value).__name__}, expected an object with string keys", name)
+            _check_depth(value, name)
             object.__setattr__(self, name, copy.deepcopy(value))
         clash = sorted(set(self.extra) & _KNOWN_KEYS)
         if clash:
@@ -348,6 +376,12 @@ def motion_from_dict(document: Any, source: str = "<motion>") -> Motion:
             )
         values[key] = tuple(items)
     sizes = {"J": len(values["joint_names"]), "F": len(values["feet"])}
+    if isinstance(document["t"], list) and len(document["t"]) > MAX_MOTION_SAMPLES:
+        raise MotionFormatError(
+            f"has {len(document['t'])} samples, expected at most {MAX_MOTION_SAMPLES}",
+            source=source,
+            field="t",
+        )
     values["t"] = _read_array(document["t"], "t", (), None, source, boolean=False)
     n = len(values["t"])
     if n < 2:
@@ -409,18 +443,49 @@ def motion_from_json(text: str, source: str = "<motion>") -> Motion:
         The motion.
 
     Raises:
-        MotionFormatError: When the text is not JSON (``NaN`` and ``Infinity`` are rejected) or not a valid
-            motion.
+        MotionFormatError: When the text is over the limits (see the module docstring), not JSON (``NaN``
+            and ``Infinity`` are rejected) or not a valid motion.
     """
+    if len(text) > MAX_MOTION_BYTES:
+        raise MotionFormatError(
+            f"is more than {MAX_MOTION_BYTES} characters, expected at most {MAX_MOTION_BYTES} bytes",
+            source=source,
+        )
+    skeleton = json_skeleton(text)
+    line = nesting_violation(skeleton)
+    if line is not None:
+        raise MotionFormatError(
+            f"line {line}: arrays or objects nested more than {MAX_NESTING_DEPTH} deep, expected at most "
+            f"{MAX_NESTING_DEPTH} levels of nesting",
+            source=source,
+        )
     try:
         document = json.loads(text, parse_constant=_reject_constant)
     except json.JSONDecodeError as error:
         raise MotionFormatError(
             f"not valid JSON: {error.msg} at line {error.lineno} column {error.colno}", source=source
         ) from None
+    except RecursionError as error:  # the nesting check above keeps the parser from recursing this deep
+        raise MotionFormatError(
+            f"not valid JSON: nested too deeply to parse, expected at most {MAX_NESTING_DEPTH} levels",
+            source=source,
+        ) from error
     except ValueError as error:
-        raise MotionFormatError(f"not valid JSON: {error}", source=source) from None
+        raise _number_error(skeleton, error, source) from error
     return motion_from_dict(document, source)
+
+
+def _number_error(skeleton: str, error: ValueError, source: str) -> MotionFormatError:
+    """The error for a literal the JSON parser refused: ``NaN``/``Infinity``, or an integer too long."""
+    limit = sys.get_int_max_str_digits()
+    found = long_integer(skeleton, limit) if limit else None
+    if found is None:
+        return MotionFormatError(f"not valid JSON: {error}", source=source)
+    line, digits = found
+    return MotionFormatError(
+        f"line {line}: an integer of {digits} digits, expected a finite number (at most {limit} digits)",
+        source=source,
+    )
 
 
 def motion_to_json(motion: Motion) -> str:
@@ -464,18 +529,24 @@ def load_motion(path: str | Path) -> Motion:
         The motion.
 
     Raises:
-        MotionFormatError: When the file is missing or unreadable, not UTF-8, or not a valid motion.
+        MotionFormatError: When the file is missing or unreadable, larger than :data:`MAX_MOTION_BYTES`, not
+            UTF-8, or not a valid motion.
     """
     path = Path(path)
     source = str(path)
+    if not path.exists():
+        raise MotionFormatError("no such file, expected an existing motion file", source=source)
+    if path.is_dir():
+        raise MotionFormatError("is a directory, expected a motion file", source=source)
     try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise MotionFormatError("no such file, expected an existing motion file", source=source) from None
-    except IsADirectoryError:
-        raise MotionFormatError("is a directory, expected a motion file", source=source) from None
+        data = read_at_most(path, MAX_MOTION_BYTES)
     except OSError as error:
-        raise MotionFormatError(f"cannot read: {error.strerror or error}", source=source) from None
+        raise MotionFormatError(f"cannot read: {error.strerror or error}", source=source) from error
+    if data is None:
+        raise MotionFormatError(
+            f"the file is larger than {MAX_MOTION_BYTES} bytes, expected a motion file of at most that",
+            source=source,
+        )
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as error:
@@ -568,8 +639,10 @@ def _check_nested(item: Any, shape: tuple[int, ...], key: str, leaf: str, source
         ok = isinstance(item, bool) if leaf == "a boolean" else _is_number(item)
         if not ok:
             raise MotionFormatError(f"got {_kind(item)}, expected {leaf}", source=source, field=key)
-        if not isinstance(item, bool) and not math.isfinite(item):
-            raise MotionFormatError(f"got {item!r}, expected a finite number", source=source, field=key)
+        if not isinstance(item, bool) and not _is_finite(item):
+            raise MotionFormatError(
+                f"got {short_repr(item)}, expected a finite number", source=source, field=key
+            )
         return
     if not isinstance(item, list) or len(item) != shape[0]:
         got = f"{len(item)} elements" if isinstance(item, list) else _kind(item)
@@ -585,6 +658,27 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
+def _is_finite(value: int | float) -> bool:
+    """Whether a number is finite as a float (an integer beyond the float range is not)."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
+def _check_depth(value: dict[str, Any], key: str) -> None:
+    """Rejects a free-form object (``provenance``, ``extra``) nested more than the limit deep."""
+    stack: list[tuple[Any, int]] = [(value, 1)]
+    while stack:
+        item, depth = stack.pop()
+        if depth > MAX_NESTING_DEPTH:
+            raise _FieldError(f"is nested more than {MAX_NESTING_DEPTH} deep, expected at most that", key)
+        if isinstance(item, dict):
+            stack.extend((inner, depth + 1) for inner in item.values() if isinstance(inner, dict | list))
+        elif isinstance(item, list | tuple):
+            stack.extend((inner, depth + 1) for inner in item if isinstance(inner, dict | list | tuple))
+
+
 def _kind(value: Any) -> str:
     if value is None:
         return "null"
@@ -595,8 +689,10 @@ def _kind(value: Any) -> str:
     if isinstance(value, dict):
         return "an object"
     if isinstance(value, str):
-        return f"string {value!r}"
-    return f"{type(value).__name__} {value!r}"
+        return f"string {short_repr(value)}"
+    if isinstance(value, int) and abs(value) >= 10**20:
+        return describe_integer(value)
+    return f"{type(value).__name__} {short_repr(value)}"
 
 
 def _reject_constant(name: str) -> float:
@@ -618,6 +714,8 @@ def _time_axis(value: Any) -> np.ndarray:
     t = _array(value, "t", None, boolean=False)
     if t.ndim != 1 or len(t) < 2:
         raise _FieldError(f"got shape {t.shape}, expected a vector of at least 2 sample times", "t")
+    if len(t) > MAX_MOTION_SAMPLES:
+        raise _FieldError(f"has {len(t)} samples, expected at most {MAX_MOTION_SAMPLES}", "t")
     if t[0] != 0.0:
         raise _FieldError(f"starts at {t[0]!r}, expected 0", "t[0]")
     gaps = np.diff(t)
@@ -654,6 +752,12 @@ def _array(value: Any, key: str, shape: tuple[int, ...] | None, *, boolean: bool
         index = tuple(int(i) for i in np.argwhere(~np.isfinite(array))[0])
         raise _FieldError(
             f"got {array[index]!r}, expected finite numbers", key + "".join(f"[{i}]" for i in index)
+        )
+    elif array.size and np.abs(array).max() > MAX_MOTION_VALUE:
+        index = tuple(int(i) for i in np.argwhere(np.abs(array) > MAX_MOTION_VALUE)[0])
+        raise _FieldError(
+            f"got {float(array[index])!r}, expected numbers within +-{MAX_MOTION_VALUE:g}",
+            key + "".join(f"[{i}]" for i in index),
         )
     array.flags.writeable = False
     return array

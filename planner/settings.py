@@ -1,7 +1,43 @@
-"""The planner's settings: every knob, its unit and its default, in one frozen dataclass.
+"""The planner's settings: every knob, its unit, its default and its range, in one frozen dataclass.
 
 Settings come from three places, later ones winning: these defaults, the scenario's ``[planner]``
-table, and the command line. Unknown keys and wrong types are errors that name the key.
+table, and the command line. Unknown keys, wrong types (a boolean is not a number) and values out of
+their range are errors that name the key and the range.
+
+Every setting has a range that bounds the work one plan can take (the plan service caps ``time_limit``
+lower itself):
+
+=================== ================== ==================================================
+setting             range              why
+=================== ================== ==================================================
+planner             rrtconnect, rrt,   the OMPL planners cairn drives
+                    rrtstar
+seed                0 .. 2**31 - 2     OMPL's 32-bit seed (cairn's N is its N + 1)
+pose_path_checks    1 .. 1 000 000     the pose-path search's work
+stance_expansions   1 .. 200 000       the crawl search's work
+attempts            1 .. 32
+nlp_max_iterations  1 .. 10 000
+time_limit          (0, 3600] s
+foothold_resolution [0.01, 0.2] m      candidate footholds grow with its inverse square
+stance_weight       [1, 10]
+max_torso_tilt      (0, 0.35] rad      the NLP's tilt bound
+torso_clearance     (0, 0.5] m
+edge_margin         (0, 0.5] m
+reach_forward       (0, 1] m
+reach_lateral       (0, 1] m
+leg_height_min      (0, 1] m           below leg_height_max
+leg_height_max      (0, 1] m
+base_height         (0, 1] m           between leg_height_min and leg_height_max
+stride              [0.05, 1] m        the number of steps grows with its inverse
+shift_duration      [0.1, 10] s
+swing_duration      [0.1, 10] s
+final_duration      [0.1, 10] s
+swing_clearance     (0, 0.5] m
+com_margin          [0.02, 0.2] m      at least the validator's 0.02 m
+sample_dt           [0.005, 0.05] s    the motion's samples grow with its inverse
+nlp_tolerance       [1e-10, 0.01]
+path_resolution     [0.005, 0.5] m     the densified path and its checks grow with its inverse
+=================== ================== ==================================================
 """
 
 from __future__ import annotations
@@ -10,19 +46,72 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from planner.errors import PlannerSettingsError
+from scenarios.limits import short_repr
 
 PLANNERS: tuple[str, ...] = ("rrtconnect", "rrt", "rrtstar")
 MAX_SEED = 2**31 - 2
 """The largest seed: OMPL takes a 32-bit seed and reads 0 as "do not reseed", so cairn's N is its N + 1."""
+MAX_TIME_LIMIT_S = 3600.0
+"""The largest ``time_limit`` of the library and the command line [s]; the plan service caps it lower."""
 _INT_RANGES = {  # the largest value of each integer setting: bounds the work one plan can take
     "pose_path_checks": 1_000_000,
     "stance_expansions": 200_000,
     "attempts": 32,
     "nlp_max_iterations": 10_000,
 }
+
+
+class FloatRange(NamedTuple):
+    """The allowed values of a float setting.
+
+    Attributes:
+        low: The smallest value; excluded when ``open_low``.
+        high: The largest value (included).
+        unit: The unit, for errors (empty when dimensionless).
+        open_low: Whether ``low`` itself is excluded.
+    """
+
+    low: float
+    high: float
+    unit: str = ""
+    open_low: bool = False
+
+    def contains(self, value: float) -> bool:
+        """Tells whether a finite value is in the range."""
+        return (self.low < value if self.open_low else self.low <= value) and value <= self.high
+
+    def __str__(self) -> str:
+        text = f"{'(' if self.open_low else '['}{self.low:g}, {self.high:g}]"
+        return f"{text} {self.unit}" if self.unit else text
+
+
+FLOAT_RANGES: dict[str, FloatRange] = {
+    "time_limit": FloatRange(0.0, MAX_TIME_LIMIT_S, "s", open_low=True),
+    "foothold_resolution": FloatRange(0.01, 0.2, "m"),
+    "stance_weight": FloatRange(1.0, 10.0),
+    "max_torso_tilt": FloatRange(0.0, 0.35, "rad", open_low=True),
+    "torso_clearance": FloatRange(0.0, 0.5, "m", open_low=True),
+    "edge_margin": FloatRange(0.0, 0.5, "m", open_low=True),
+    "reach_forward": FloatRange(0.0, 1.0, "m", open_low=True),
+    "reach_lateral": FloatRange(0.0, 1.0, "m", open_low=True),
+    "leg_height_min": FloatRange(0.0, 1.0, "m", open_low=True),
+    "leg_height_max": FloatRange(0.0, 1.0, "m", open_low=True),
+    "base_height": FloatRange(0.0, 1.0, "m", open_low=True),
+    "stride": FloatRange(0.05, 1.0, "m"),
+    "shift_duration": FloatRange(0.1, 10.0, "s"),
+    "swing_duration": FloatRange(0.1, 10.0, "s"),
+    "final_duration": FloatRange(0.1, 10.0, "s"),
+    "swing_clearance": FloatRange(0.0, 0.5, "m", open_low=True),
+    "com_margin": FloatRange(0.02, 0.2, "m"),
+    "sample_dt": FloatRange(0.005, 0.05, "s"),
+    "nlp_tolerance": FloatRange(1e-10, 1e-2),
+    "path_resolution": FloatRange(0.005, 0.5, "m"),
+}
+"""The range of every float setting (the module docstring's table)."""
+_NOTES = {"com_margin": " (at least the validator's 0.02 m)"}
 
 
 @dataclass(frozen=True)
@@ -33,9 +122,9 @@ class PlannerSettings:
         planner: The OMPL planner of the torso-pose path: ``rrtconnect``, ``rrt`` or ``rrtstar``.
         seed: Seed of every random choice (OMPL's sampler and path simplifier); attempt ``k`` after the
             first uses a seed derived from it (``planner.pipeline.attempt_seed``).
-        time_limit: Wall-clock cap on the whole plan [s]. An outer cap only: the work budgets below decide
-            the result, so a seed plans the same on any machine unless the cap cuts it short (the
-            failure then says so).
+        time_limit: Wall-clock cap on the whole plan [s], at most 3600. An outer cap only: the work
+            budgets below decide the result, so a seed plans the same on any machine unless the cap cuts
+            it short (the failure then says so).
         pose_path_checks: Work budget of one pose-path search: torso poses OMPL may check (RRT* uses
             all of it, refining).
         stance_expansions: Work budget of one crawl search: steps it may test.
@@ -59,7 +148,7 @@ class PlannerSettings:
         swing_clearance: Height of a swing foot over the highest terrain along its step [m].
         com_margin: Margin of the centre of mass inside the support polygon in the NLP [m]; above the
             validator's 2 cm so that the samples between knots keep it too.
-        sample_dt: Time between two samples of the output motion [s], at most 0.05.
+        sample_dt: Time between two samples of the output motion [s], 0.005 to 0.05.
         nlp_max_iterations: IPOPT's iteration limit.
         nlp_tolerance: IPOPT's convergence tolerance.
         path_resolution: Spacing of the densified torso-pose path and of its motion checks [m].
@@ -93,38 +182,40 @@ class PlannerSettings:
     path_resolution: float = 0.02
 
     def __post_init__(self) -> None:
-        if self.planner not in PLANNERS:
+        if not isinstance(self.planner, str) or self.planner not in PLANNERS:
             raise PlannerSettingsError(
-                f"planner: unknown planner {self.planner!r} (expected one of {', '.join(PLANNERS)})"
+                f"planner: unknown planner {short_repr(self.planner)} (expected one of {', '.join(PLANNERS)})"
             )
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= MAX_SEED:
-            raise PlannerSettingsError(f"seed: expected an integer in 0..{MAX_SEED}, got {self.seed!r}")
-        for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            if field.type == "float" and (not math.isfinite(value) or value <= 0.0):
-                raise PlannerSettingsError(f"{field.name}: expected a positive number, got {value!r}")
-        if self.sample_dt > 0.05:
-            raise PlannerSettingsError(f"sample_dt: expected at most 0.05 s, got {self.sample_dt}")
+        self._check_integer("seed", 0, MAX_SEED)
+        for name, high in _INT_RANGES.items():
+            self._check_integer(name, 1, high)
+        for name, allowed in FLOAT_RANGES.items():
+            self._check_float(name, allowed)
         if self.leg_height_min >= self.leg_height_max:
             raise PlannerSettingsError("leg_height_min: expected less than leg_height_max")
         if not self.leg_height_min <= self.base_height <= self.leg_height_max:
             raise PlannerSettingsError("base_height: expected between leg_height_min and leg_height_max")
-        if self.com_margin < 0.02:
-            raise PlannerSettingsError("com_margin: expected at least the validator's 0.02 m")
-        for name, high in _INT_RANGES.items():
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
-                raise PlannerSettingsError(f"{name}: expected an integer in 1..{high}, got {value!r}")
-        if not 0.01 <= self.foothold_resolution <= 0.2:
+
+    def _check_integer(self, name: str, low: int, high: int) -> None:
+        value = getattr(self, name)
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
             raise PlannerSettingsError(
-                f"foothold_resolution: expected 0.01 to 0.2 m, got {self.foothold_resolution}"
+                f"{name}: expected an integer in {low}..{high}, got {short_repr(value)}"
             )
-        if not self.max_torso_tilt <= 0.35:
-            raise PlannerSettingsError(
-                f"max_torso_tilt: expected at most 0.35 rad, got {self.max_torso_tilt}"
-            )
-        if not 1.0 <= self.stance_weight <= 10.0:
-            raise PlannerSettingsError(f"stance_weight: expected 1 to 10, got {self.stance_weight}")
+
+    def _check_float(self, name: str, allowed: FloatRange) -> None:
+        """Checks a float setting, storing an integer given for it as a float."""
+        value = getattr(self, name)
+        expected = f"{name}: expected a number in {allowed}{_NOTES.get(name, '')}"
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise PlannerSettingsError(f"{expected}, got {short_repr(value)}")
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond the float range
+            raise PlannerSettingsError(f"{expected}, got {short_repr(value)}") from None
+        if not math.isfinite(number) or not allowed.contains(number):
+            raise PlannerSettingsError(f"{expected}, got {short_repr(value)}")
+        object.__setattr__(self, name, number)
 
     def replace(self, overrides: Mapping[str, Any], source: str = "settings") -> PlannerSettings:
         """Returns these settings with some fields replaced, each checked by name and type.
@@ -149,15 +240,17 @@ class PlannerSettings:
                     f"{source}: unknown planner setting {key!r} (expected one of {', '.join(sorted(fields))})"
                 )
             kind = fields[key].type
+            shown = short_repr(value)
             if kind == "float":
                 if isinstance(value, bool) or not isinstance(value, int | float):
-                    raise PlannerSettingsError(f"{source}: {key}: expected a number, got {value!r}")
-                value = float(value)
+                    raise PlannerSettingsError(
+                        f"{source}: {key}: expected a number in {FLOAT_RANGES[key]}, got {shown}"
+                    )
             elif kind == "int":
                 if isinstance(value, bool) or not isinstance(value, int):
-                    raise PlannerSettingsError(f"{source}: {key}: expected an integer, got {value!r}")
+                    raise PlannerSettingsError(f"{source}: {key}: expected an integer, got {shown}")
             elif kind == "str" and not isinstance(value, str):
-                raise PlannerSettingsError(f"{source}: {key}: expected a string, got {value!r}")
+                raise PlannerSettingsError(f"{source}: {key}: expected a string, got {shown}")
             changes[key] = value
         try:
             return dataclasses.replace(self, **changes)

@@ -5,15 +5,18 @@ interpolation in time, which never overshoots the knots. A stance foot stays exa
 a swing foot follows a PCHIP curve through its five swing knots (lift-off, raised, apex, lowered,
 touchdown). The joint positions at every sample are found by leg inverse kinematics for those foot
 positions, started from the knots' joints interpolated linearly, so the stance feet do not slide
-between knots. Samples are ``sample_dt`` apart, plus the knot times themselves.
+between knots. Samples are ``sample_dt`` apart, plus the knot times themselves; a motion has at most
+:data:`~library.motion.MAX_MOTION_SAMPLES` (200 000) of them, checked before any is computed.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from library.motion import Motion
+from library.motion import MAX_MOTION_SAMPLES, Motion
 from library.robot import RobotModel, rpy_to_quaternion_xyzw
 from planner.errors import PlanningError
 from planner.inverse_kinematics import LegIK
@@ -23,15 +26,41 @@ from planner.schedule import KnotSchedule
 _IK_TOLERANCE = 1e-5  # [m]
 
 
-def sample_times(knot_times: np.ndarray, dt: float) -> np.ndarray:
+def sample_times(knot_times: np.ndarray, dt: float, max_samples: int = MAX_MOTION_SAMPLES) -> np.ndarray:
     """A time grid ``dt`` apart that contains every knot time [s].
 
-    Grid points closer than ``dt / 5`` to a knot are dropped, so no gap exceeds ``1.2 dt``.
+    Grid points closer than ``dt / 5`` to a knot are dropped, so no gap exceeds ``1.2 dt``. The number of
+    samples is checked before anything is allocated, and each grid point's nearest knot is found by
+    bisection, so the work grows with the samples (times the log of the knots), not with their product.
+
+    Args:
+        knot_times: The knot times, sorted, first 0 [s].
+        dt: The spacing [s], > 0.
+        max_samples: The most samples the grid may have.
+
+    Returns:
+        The sorted sample times [s].
+
+    Raises:
+        PlanningError: Stage ``refinement`` when the grid would have more than ``max_samples`` samples.
     """
-    end = float(knot_times[-1])
+    knots = np.sort(np.asarray(knot_times, dtype=float))
+    end = float(knots[-1])
+    estimate = math.ceil(end / dt) + len(knots)
+    if not math.isfinite(end / dt) or estimate > max_samples:
+        raise PlanningError(
+            "refinement",
+            f"a {end:.1f} s motion sampled every {dt:g} s would have about {estimate} samples, more than "
+            f"{max_samples}: raise sample_dt or plan a shorter crossing",
+        )
     grid = np.arange(0.0, end, dt)
-    keep = np.min(np.abs(grid[:, None] - knot_times[None, :]), axis=1) > 0.2 * dt
-    return np.unique(np.concatenate([grid[keep], knot_times]))
+    after = np.clip(np.searchsorted(knots, grid), 1, len(knots) - 1) if len(knots) > 1 else None
+    if after is None:
+        nearest = np.abs(grid - knots[0])
+    else:
+        nearest = np.minimum(np.abs(grid - knots[after - 1]), np.abs(grid - knots[after]))
+    keep = nearest > 0.2 * dt
+    return np.unique(np.concatenate([grid[keep], knots]))
 
 
 def densify(
@@ -58,7 +87,8 @@ def densify(
         The motion; its foot positions are Pinocchio's forward kinematics of its configurations.
 
     Raises:
-        PlanningError: Stage ``refinement`` when a sample's feet cannot be reached.
+        PlanningError: Stage ``refinement`` when the motion would have more than
+            :data:`~library.motion.MAX_MOTION_SAMPLES` samples or a sample's feet cannot be reached.
     """
     times = schedule.times
     t = sample_times(times, dt)

@@ -4,15 +4,21 @@
 and the generalization benchmark's families (:mod:`scenarios.families`) as ``bench-<family>`` kinds, whose
 ``--seed`` is the family index.
 
+``check`` reads the file within the reader's limits (:mod:`scenarios.reader`) and, when the scenario has a
+``[planner]`` table and a planner is installed (the ``cairn.planner`` entry point), checks those settings'
+names and ranges as planning would.
+
 Registered on the ``cairn`` command line through the ``cairn.commands`` entry point (see
 :mod:`library.cli`). Handlers return the exit code; bad input raises
-:class:`~scenarios.errors.ScenarioError`, which the dispatcher turns into exit code 2.
+:class:`~scenarios.errors.InputError` (a :class:`~scenarios.errors.ScenarioError`, or the planner's
+settings error), which the dispatcher turns into exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from importlib.metadata import entry_points
 from pathlib import Path
 
 from scenarios.errors import ScenarioError
@@ -83,9 +89,37 @@ def check_command(args: argparse.Namespace) -> int:
 
     Raises:
         ScenarioError: When the scenario cannot be read or is invalid.
+        InputError: When its ``[planner]`` table holds a setting the installed planner refuses.
     """
-    print(summary(resolve_scenario(args.scenario)))
+    scenario = resolve_scenario(args.scenario)
+    check_planner_settings(scenario)
+    print(summary(scenario))
     return 0
+
+
+def check_planner_settings(scenario: Scenario) -> bool:
+    """Checks a scenario's ``[planner]`` table with the installed planner, as planning would.
+
+    The planner is found through the ``cairn.planner`` entry point (this package never imports it), and
+    only loaded when the table is not empty.
+
+    Args:
+        scenario: The scenario.
+
+    Returns:
+        Whether the settings were checked: False when the table is empty or no planner is installed.
+
+    Raises:
+        InputError: For an unknown setting or a value of the wrong type or out of its range (the planner's
+            ``PlannerSettingsError``, naming the file, the setting and its range).
+    """
+    if not scenario.planner:
+        return False
+    for entry in entry_points(group="cairn.planner"):
+        if entry.name == "default":
+            entry.load()().settings(scenario, {})
+            return True
+    return False
 
 
 def generate_command(args: argparse.Namespace) -> int:

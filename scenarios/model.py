@@ -29,6 +29,7 @@ from scenarios.disturbances import (
     SensorNoise,
 )
 from scenarios.errors import FieldError
+from scenarios.limits import INT64_MAX, INT64_MIN, MAX_COORDINATE_M, MAX_DISTURBANCES
 from scenarios.terrain import Box, Terrain
 
 __all__ = [
@@ -64,10 +65,11 @@ class BasePose:
     """A torso pose: position and heading, world frame.
 
     Attributes:
-        x: Torso position x [m].
-        y: Torso position y [m].
-        z: Torso position z [m].
-        yaw: Heading, the rotation about z [rad].
+        x: Torso position x [m], within +-1000 m (:data:`~scenarios.limits.MAX_COORDINATE_M`).
+        y: Torso position y [m], within +-1000 m.
+        z: Torso position z [m], within +-1000 m.
+        yaw: Heading, the rotation about z [rad]; any finite angle, normalised into (-pi, pi] (an angle in
+            that range is kept as it is).
     """
 
     x: float
@@ -76,8 +78,12 @@ class BasePose:
     yaw: float
 
     def __post_init__(self) -> None:
-        for name in ("x", "y", "z", "yaw"):
-            object.__setattr__(self, name, _checks.number(getattr(self, name), name))
+        for name in ("x", "y", "z"):
+            value = _checks.number(
+                getattr(self, name), name, minimum=-MAX_COORDINATE_M, maximum=MAX_COORDINATE_M, unit="m"
+            )
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "yaw", _checks.angle(self.yaw, "yaw"))
 
     @property
     def position(self) -> np.ndarray:
@@ -117,8 +123,8 @@ class Goal:
 class PlannerSettings(Mapping[str, PlannerValue]):
     """A read-only, hashable mapping of planner setting overrides (scalar values only).
 
-    The scenario only checks the shape (string keys, int/float/str/bool values); the planner checks the keys.
-    Insertion order is kept.
+    The scenario only checks the shape (string keys, 64-bit int, finite float, str or bool values); the
+    planner checks the keys and the ranges. Insertion order is kept.
     """
 
     __slots__ = ("_items",)
@@ -169,7 +175,7 @@ def _planner_value(value: Any, key: str) -> PlannerValue:
     if isinstance(value, bool | str):
         return value
     if isinstance(value, int):
-        return value
+        return _checks.integer(value, key, minimum=INT64_MIN, maximum=INT64_MAX)
     if isinstance(value, float):
         return _checks.number(value, key)
     raise FieldError(f"got {type(value).__name__}", key=key, expected="an integer, number, string or boolean")
@@ -190,7 +196,8 @@ class Scenario:
         goal: The goal.
         terrain: The terrain.
         planner: Planner setting overrides (read-only, hashable).
-        disturbances: What the simulator applies; the planner never sees them.
+        disturbances: What the simulator applies, at most 100 (:data:`~scenarios.limits.MAX_DISTURBANCES`);
+            the planner never sees them.
         source: The file the scenario was read from, or a ``"<...>"`` description.
         content_sha256: The sha256 hex digest of the file's text (UTF-8), or ``""``.
     """
@@ -231,6 +238,12 @@ class Scenario:
         self._check_outside_boxes("goal.base", self.goal.base)
 
     def _check_disturbances(self) -> None:
+        if len(self.disturbances) > MAX_DISTURBANCES:
+            raise FieldError(
+                f"{len(self.disturbances)} disturbances",
+                key="disturbances",
+                expected=f"at most {MAX_DISTURBANCES} disturbances",
+            )
         known = tuple(DISTURBANCE_KINDS.values())
         for i, disturbance in enumerate(self.disturbances):
             if not isinstance(disturbance, known):

@@ -29,13 +29,19 @@ whose values may also be drawn, per run, from a seeded generator:
 
 :func:`resolve_profile` draws them with ``numpy.random.default_rng([seed, crc32(profile name)])``: the same
 profile, scenario, seed and duration give the same disturbances.
+
+Limits: a suite file is read as a scenario file is (at most 1 MB, nesting at most 64 deep, 64-bit
+integers: :func:`scenarios._toml_table.parse_toml`); it holds at most 1000 profiles
+(:data:`~scenarios.limits.MAX_PROFILES`), a profile at most 100 disturbances
+(:data:`~scenarios.limits.MAX_DISTURBANCES`) and a ``choice`` at most 100 values
+(:data:`~scenarios.limits.MAX_CHOICES`). A plain number is checked against its field's range
+(:data:`scenarios.disturbances.FIELD_RANGES`) when the suite is read; a drawn one when it is drawn.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 import zlib
 from dataclasses import dataclass, fields
 from importlib import resources
@@ -44,8 +50,18 @@ from typing import Any
 
 import numpy as np
 
-from scenarios.disturbances import DISTURBANCE_KINDS, BoxOffset, Disturbance, SensorNoise
+from scenarios import _checks
+from scenarios._toml_table import parse_toml
+from scenarios.disturbances import (
+    DISTURBANCE_KINDS,
+    FIELD_RANGES,
+    INTEGER_RANGES,
+    BoxOffset,
+    Disturbance,
+    SensorNoise,
+)
 from scenarios.errors import FieldError, ScenarioError
+from scenarios.limits import MAX_CHOICES, MAX_DISTURBANCES, MAX_PROFILES, MAX_SCENARIO_BYTES, read_at_most
 from scenarios.model import NAME_PATTERN, Scenario
 
 SUITE_FORMAT = "cairn.disturbances/1"
@@ -129,15 +145,27 @@ def load_suite(path: str | Path | None = None) -> ProfileSuite:
     """Reads and checks a profile suite (the packaged one when ``path`` is ``None``).
 
     Raises:
-        ScenarioError: For a missing or unreadable file, bad TOML, an unknown key or kind, or a malformed
-            value or draw, naming the file and the key.
+        ScenarioError: For a missing, unreadable or too large file, bad TOML, an unknown key or kind, or a
+            malformed value or draw, naming the file and the key.
     """
     path = Path(path) if path is not None else packaged_suite_path()
     try:
-        text = path.read_text(encoding="utf-8")
+        data = read_at_most(path, MAX_SCENARIO_BYTES)
     except OSError as error:
         raise ScenarioError(
             f"cannot read the disturbance suite: {error.strerror}", source=str(path)
+        ) from error
+    if data is None:
+        raise ScenarioError(
+            f"the file is larger than {MAX_SCENARIO_BYTES} bytes",
+            source=str(path),
+            expected=f"a suite of at most {MAX_SCENARIO_BYTES} bytes (1 MB)",
+        )
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ScenarioError(
+            f"not UTF-8 text (byte {error.start}: {error.reason})", source=str(path), expected="a UTF-8 file"
         ) from error
     return parse_suite(text, str(path))
 
@@ -148,10 +176,7 @@ def parse_suite(text: str, source: str = "<string>") -> ProfileSuite:
     Raises:
         ScenarioError: As :func:`load_suite`.
     """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ScenarioError(f"not valid TOML: {error}", source=source) from error
+    data = parse_toml(text, source, invalid="not valid TOML")
     _only(data, {"format", "description", "profiles"}, "", source)
     if data.get("format") != SUITE_FORMAT:
         raise ScenarioError(
@@ -160,6 +185,7 @@ def parse_suite(text: str, source: str = "<string>") -> ProfileSuite:
     profiles_data = data.get("profiles")
     if not isinstance(profiles_data, list) or not profiles_data:
         raise ScenarioError("no profiles", source=source, key="profiles", expected="one or more [[profiles]]")
+    _at_most(profiles_data, MAX_PROFILES, "profiles", "profiles", source)
     profiles = []
     for p, entry in enumerate(profiles_data):
         key = f"profiles[{p}]"
@@ -174,6 +200,7 @@ def parse_suite(text: str, source: str = "<string>") -> ProfileSuite:
                 key=f"{key}.disturbances",
                 expected="[[profiles.disturbances]]",
             )
+        _at_most(templates, MAX_DISTURBANCES, f"{key}.disturbances", "disturbances", source)
         for d, template in enumerate(templates):
             _check_template(template, f"{key}.disturbances[{d}]", source)
         description = entry.get("description", "")
@@ -187,6 +214,13 @@ def parse_suite(text: str, source: str = "<string>") -> ProfileSuite:
     if not isinstance(description, str):
         raise ScenarioError("not a string", source=source, key="description", expected="a string")
     return ProfileSuite(description, tuple(profiles), source)
+
+
+def _at_most(items: list, limit: int, key: str, what: str, source: str) -> None:
+    if len(items) > limit:
+        raise ScenarioError(
+            f"{len(items)} {what}", source=source, key=key, expected=f"at most {limit} {what}"
+        )
 
 
 def _only(table: dict, allowed: set[str], key: str, source: str) -> None:
@@ -254,6 +288,7 @@ def _check_value(value: Any, name: str, key: str, source: str, kind: str) -> Non
                 expected="offset or force",
             )
         if spec == "choice":
+            _at_most(args, MAX_CHOICES, key, "values", source)
             for i, item in enumerate(args):
                 _check_value(item, name, f"{key}.choice[{i}]", source, kind)
     elif isinstance(value, list):
@@ -268,6 +303,20 @@ def _check_value(value: Any, name: str, key: str, source: str, kind: str) -> Non
             )
     elif not _is_number(value):
         raise ScenarioError(f"got {value!r}", source=source, key=key, expected="a number, a vector or a draw")
+    else:
+        _check_in_range(value, name, key, source, kind)
+
+
+def _check_in_range(value: float, name: str, key: str, source: str, kind: str) -> None:
+    """Checks a plain (not drawn) number against its field's range (an element of a vector's too)."""
+    try:
+        if name in INTEGER_RANGES.get(kind, {}):
+            minimum, maximum = INTEGER_RANGES[kind][name]
+            _checks.integer(value, name, minimum=minimum, maximum=maximum)
+        elif name in FIELD_RANGES.get(kind, {}):
+            FIELD_RANGES[kind][name].check(value, name)
+    except FieldError as error:
+        raise ScenarioError(error.detail, source=source, key=key, expected=error.expected) from error
 
 
 def _is_number(value: Any) -> bool:

@@ -6,6 +6,27 @@ tolerance that is not positive, a start or goal inside a box, an unknown robot o
 unsupported ``format`` is a :class:`~scenarios.errors.ScenarioError` naming the file, the dotted key and
 what was expected.
 
+Limits: a scenario bounds the work it can cause. Beyond these, the reader raises a
+:class:`~scenarios.errors.ScenarioError` naming the file and the key or line (the constants are in
+:mod:`scenarios.limits`; ``README.md`` "Limits" and ``docs/formats.md`` repeat this list):
+
+* the file: at most 1 MB (:data:`MAX_SCENARIO_BYTES`, 1 000 000 bytes of UTF-8 text, the plan service's
+  payload limit too); arrays and tables nested at most 64 deep and dotted keys of at most 64 parts
+  (:data:`MAX_NESTING_DEPTH`, checked before the TOML parser runs); integers of 64 bits (TOML's own rule:
+  from -2**63 to 2**63 - 1; a longer literal is an error naming the line and the key);
+* the terrain: at most 2000 boxes (:data:`MAX_BOXES`); every box centre coordinate and
+  ``terrain.ground_height`` within +-1000 m (:data:`MAX_COORDINATE_M`); every box edge in (0, 100] m
+  (:data:`MAX_BOX_SIZE_M`);
+* the start and the goal: ``base`` x, y and z within +-1000 m;
+* at most 100 disturbances (:data:`MAX_DISTURBANCES`), each field within the range
+  :mod:`scenarios.disturbances` documents;
+* ``[planner]`` values: scalars, integers of 64 bits; the planner checks their names and ranges
+  (``planner/settings.py``).
+
+Angles: ``start.base`` and ``goal.base`` yaw and a box's ``yaw`` may be any finite number [rad]; they are
+normalised into (-pi, pi] when read (an angle already in that range is kept bit for bit), which keeps their
+meaning: the same heading.
+
 The scenarios shipped with cairn are the ``*.toml`` files of this package; :func:`resolve_scenario` takes
 either a path or such a name.
 """
@@ -15,15 +36,23 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import re
-import tomllib
 import typing
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
-from scenarios._toml_table import TomlTable
+from scenarios._toml_table import TomlTable, parse_toml
 from scenarios.disturbances import DISTURBANCE_KINDS
 from scenarios.errors import FieldError, ScenarioError
+from scenarios.limits import (
+    MAX_BOX_SIZE_M,
+    MAX_BOXES,
+    MAX_COORDINATE_M,
+    MAX_DISTURBANCES,
+    MAX_NESTING_DEPTH,
+    MAX_SCENARIO_BYTES,
+    read_at_most,
+)
 from scenarios.model import KNOWN_ROBOTS, BasePose, Box, Disturbance, Goal, Scenario, Terrain
 
 __all__ = [
@@ -31,6 +60,12 @@ __all__ = [
     "FORMAT_FAMILY",
     "FORMAT_MAJOR",
     "KNOWN_ROBOTS",
+    "MAX_BOXES",
+    "MAX_BOX_SIZE_M",
+    "MAX_COORDINATE_M",
+    "MAX_DISTURBANCES",
+    "MAX_NESTING_DEPTH",
+    "MAX_SCENARIO_BYTES",
     "load_scenario",
     "packaged_scenario_names",
     "packaged_scenario_path",
@@ -65,13 +100,10 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         The scenario, with ``source`` and ``content_sha256`` (the sha256 hex of ``text`` as UTF-8) set.
 
     Raises:
-        ScenarioError: When the text is not valid TOML or not a valid ``cairn.scenario/1`` document.
+        ScenarioError: When the text is over the limits (see the module docstring), not valid TOML or not a
+            valid ``cairn.scenario/1`` document.
     """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ScenarioError(f"invalid TOML: {error}", source=source, expected="a TOML document") from error
-    root = TomlTable(data, source, "")
+    root = TomlTable(parse_toml(text, source), source, "")
     _check_format(root)
     name = root.string("name")
     description = root.string("description")
@@ -82,7 +114,9 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     goal = _read_goal(root.table("goal"))
     terrain = _read_terrain(root.table("terrain"))
     planner = _read_planner(root.table("planner", required=False))
-    disturbances = tuple(_read_disturbance(table) for table in root.tables("disturbances"))
+    disturbances = tuple(
+        _read_disturbance(table) for table in _at_most(root, "disturbances", MAX_DISTURBANCES, "disturbances")
+    )
     root.finish()
     content_sha256 = hashlib.sha256(text.encode("utf-8")).hexdigest()
     return _build(
@@ -113,7 +147,8 @@ def load_scenario(path: str | Path) -> Scenario:
         The scenario, with ``source`` the path as given.
 
     Raises:
-        ScenarioError: When the file is missing, a directory, unreadable, not UTF-8, or not a valid scenario.
+        ScenarioError: When the file is missing, a directory, unreadable, larger than
+            :data:`MAX_SCENARIO_BYTES`, not UTF-8, or not a valid scenario.
     """
     path = Path(path)
     source = str(path)
@@ -122,9 +157,15 @@ def load_scenario(path: str | Path) -> Scenario:
     if path.is_dir():
         raise ScenarioError("is a directory", source=source, expected="a scenario file")
     try:
-        data = path.read_bytes()
+        data = read_at_most(path, MAX_SCENARIO_BYTES)
     except OSError as error:
         raise ScenarioError(f"cannot read: {error.strerror or error}", source=source) from error
+    if data is None:
+        raise ScenarioError(
+            f"the file is larger than {MAX_SCENARIO_BYTES} bytes",
+            source=source,
+            expected=f"a scenario file of at most {MAX_SCENARIO_BYTES} bytes (1 MB)",
+        )
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as error:
@@ -218,9 +259,18 @@ def _build(table: TomlTable, prefix: str, make: Callable[[], _T]) -> _T:
         raise error.rekeyed(table.source, prefix) from error
 
 
+_POSE_FIELDS = ("x", "y", "z", "yaw")
+
+
 def _read_pose(table: TomlTable) -> BasePose:
+    """Reads ``base`` (x, y, z, yaw); a bad element's error names it, e.g. ``goal.base[0]``."""
     x, y, z, yaw = table.vector("base", 4)
-    return BasePose(x, y, z, yaw)
+    try:
+        return BasePose(x, y, z, yaw)
+    except FieldError as error:
+        index = _POSE_FIELDS.index(error.key) if error.key in _POSE_FIELDS else None
+        key = table.path("base") + ("" if index is None else f"[{index}]")
+        raise ScenarioError(error.detail, source=table.source, key=key, expected=error.expected) from error
 
 
 def _read_start(table: TomlTable) -> BasePose:
@@ -240,9 +290,17 @@ def _read_goal(table: TomlTable) -> Goal:
 def _read_terrain(table: TomlTable) -> Terrain:
     ground_height = table.number("ground_height")
     ground_steppable = table.boolean("ground_steppable")
-    boxes = tuple(_read_box(box) for box in table.tables("boxes"))
+    boxes = tuple(_read_box(box) for box in _at_most(table, "boxes", MAX_BOXES, "boxes"))
     table.finish()
-    return Terrain(ground_height, ground_steppable, boxes)
+    return _build(table, table.key, lambda: Terrain(ground_height, ground_steppable, boxes))
+
+
+def _at_most(table: TomlTable, name: str, limit: int, what: str) -> list[TomlTable]:
+    """An array of tables, refused before any is read when it holds more than ``limit``."""
+    tables = table.tables(name)
+    if len(tables) > limit:
+        raise table.error(table.path(name), f"{len(tables)} {what}", f"at most {limit} {what}")
+    return tables
 
 
 def _read_box(table: TomlTable) -> Box:

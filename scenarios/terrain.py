@@ -24,6 +24,7 @@ from scenarios.geometry import (
     rectangle_signed_distance,
     segment_rectangle_distance,
 )
+from scenarios.limits import MAX_BOX_SIZE_M, MAX_BOXES, MAX_COORDINATE_M
 
 Vector3 = tuple[float, float, float]
 
@@ -35,9 +36,11 @@ class Box:
     """A rigid box of the terrain.
 
     Attributes:
-        center: The box centre, world frame [m].
-        size: The full edge lengths along the box's own x, y, z axes [m], each > 0.
-        yaw: The rotation of the box about the world z axis [rad].
+        center: The box centre, world frame [m], each coordinate within +-1000 m
+            (:data:`~scenarios.limits.MAX_COORDINATE_M`).
+        size: The full edge lengths along the box's own x, y, z axes [m], each in (0, 100]
+            (:data:`~scenarios.limits.MAX_BOX_SIZE_M`).
+        yaw: The rotation of the box about the world z axis [rad], normalised into (-pi, pi].
         steppable: Whether a foot may stand on its top face; ``False`` makes the box an obstacle the robot
             must keep clear of.
     """
@@ -48,9 +51,13 @@ class Box:
     steppable: bool = True
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", _checks.vector(self.center, "center", 3))
-        object.__setattr__(self, "size", _checks.vector(self.size, "size", 3, positive=True))
-        object.__setattr__(self, "yaw", _checks.number(self.yaw, "yaw"))
+        center = _checks.vector(
+            self.center, "center", 3, minimum=-MAX_COORDINATE_M, maximum=MAX_COORDINATE_M, unit="m"
+        )
+        size = _checks.vector(self.size, "size", 3, positive=True, maximum=MAX_BOX_SIZE_M, unit="m")
+        object.__setattr__(self, "center", center)
+        object.__setattr__(self, "size", size)
+        object.__setattr__(self, "yaw", _checks.angle(self.yaw, "yaw"))
         object.__setattr__(self, "steppable", _checks.boolean(self.steppable, "steppable"))
 
     @property
@@ -199,10 +206,12 @@ class Terrain:
     """A ground plane and boxes, world frame.
 
     Attributes:
-        ground_height: The height of the ground plane [m].
+        ground_height: The height of the ground plane [m], within +-1000 m
+            (:data:`~scenarios.limits.MAX_COORDINATE_M`).
         ground_steppable: Whether feet may stand on the ground; ``False`` makes it a pit floor whose every
             contact is a failure.
-        boxes: The boxes; their indices are the ``terrain.boxes`` indices of the scenario file.
+        boxes: The boxes, at most 2000 (:data:`~scenarios.limits.MAX_BOXES`); their indices are the
+            ``terrain.boxes`` indices of the scenario file.
     """
 
     ground_height: float
@@ -210,11 +219,16 @@ class Terrain:
     boxes: tuple[Box, ...] = field(default=())
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "ground_height", _checks.number(self.ground_height, "ground_height"))
+        ground_height = _checks.number(
+            self.ground_height, "ground_height", minimum=-MAX_COORDINATE_M, maximum=MAX_COORDINATE_M, unit="m"
+        )
+        object.__setattr__(self, "ground_height", ground_height)
         object.__setattr__(
             self, "ground_steppable", _checks.boolean(self.ground_steppable, "ground_steppable")
         )
         boxes = tuple(self.boxes)
+        if len(boxes) > MAX_BOXES:
+            raise FieldError(f"{len(boxes)} boxes", key="boxes", expected=f"at most {MAX_BOXES} boxes")
         for i, box in enumerate(boxes):
             if not isinstance(box, Box):
                 raise FieldError(f"got {type(box).__name__}", key=f"boxes[{i}]", expected="a Box")

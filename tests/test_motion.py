@@ -5,13 +5,17 @@ from __future__ import annotations
 import copy
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import library.motion as motion_module
 from library.errors import MotionFormatError, MotionMismatchError
 from library.motion import (
     FORMAT,
+    MAX_MOTION_SAMPLES,
+    MAX_MOTION_VALUE,
     MAX_SAMPLE_GAP_S,
     Motion,
     load_motion,
@@ -332,3 +336,125 @@ def test_provenance_must_be_json_compatible_to_be_written(tmp_path):
     with pytest.raises(ValueError, match="JSON"):
         save_motion(motion, tmp_path / "m.json")
     assert list(tmp_path.iterdir()) == []
+
+
+# --- limits: hostile and careless documents ---------------------------------------------------------------
+
+
+def _text_with(key: str, literal: str) -> str:
+    """A valid motion's JSON with ``"<key>": <literal>`` added as an extra top-level field."""
+    return motion_to_json(_motion(4))[:-2] + f',\n  "{key}": {literal}\n}}\n'
+
+
+@pytest.mark.parametrize(
+    "literal",
+    ["[" * 5000 + "]" * 5000, '{"a": ' * 5000 + "1" + "}" * 5000, "[" * 64 + "]" * 64],
+    ids=["arrays_5000", "objects_5000", "arrays_65_with_the_document"],
+)
+def test_nesting_beyond_64_is_refused_before_parsing(literal):
+    text = _text_with("deep", literal)
+    with pytest.raises(
+        MotionFormatError, match=r"^m\.json: line \d+: arrays or objects nested more than 64 deep"
+    ):
+        motion_from_json(text, source="m.json")
+
+
+def test_nesting_of_64_and_brackets_in_strings_are_accepted():
+    motion = motion_from_json(_text_with("deep", "[" * 63 + "]" * 63))  # 64 with the document's object
+    assert isinstance(motion.extra["deep"], list)
+    motion = motion_from_json(_text_with("note", json.dumps("[{" * 1000 + '\\"' + "9" * 5000)))
+    assert motion.extra["note"].startswith("[{[{")
+
+
+def test_the_json_parser_recursion_is_caught_too(monkeypatch):
+    monkeypatch.setattr(motion_module, "nesting_violation", lambda skeleton: None)
+    with pytest.raises(MotionFormatError, match="nested too deeply to parse") as error:
+        motion_from_json(_text_with("deep", "[" * 100_000 + "]" * 100_000), source="m.json")
+    assert isinstance(error.value.__cause__, RecursionError)
+
+
+def test_an_integer_of_5000_digits_names_its_line():
+    text = motion_to_json(_motion(4)).replace("0.02,", "9" * 5000 + ",", 1)
+    line = text[: text.index("9" * 5000)].count("\n") + 1
+    with pytest.raises(
+        MotionFormatError, match=rf"^m\.json: line {line}: an integer of 5000 digits"
+    ) as error:
+        motion_from_json(text, source="m.json")
+    assert "set_int_max_str_digits" not in str(error.value)
+    assert isinstance(error.value.__cause__, ValueError)
+
+
+@pytest.mark.parametrize(
+    ("path", "field"), [(("t", 1), "t[1]"), (("base_position", 0, 0), "base_position[0][0]")]
+)
+def test_an_integer_of_400_digits_in_an_array_is_named(path, field):
+    document = _document(4)
+    target = document
+    for key in path[:-1]:
+        target = target[key]
+    target[path[-1]] = 10**399
+    with pytest.raises(MotionFormatError) as error:
+        motion_from_json(json.dumps(document), source="m.json")
+    assert error.value.field == field
+    assert "got an integer of 400 digits, expected a finite number" in str(error.value)
+    assert len(str(error.value)) < 200
+
+
+def test_numbers_beyond_1e6_are_refused_naming_the_element():
+    document = _document(4)
+    document["foot_positions"][2][1][0] = 1e300
+    with pytest.raises(
+        MotionFormatError, match=r"foot_positions\[2\]\[1\]\[0\]: got 1e\+300, expected numbers"
+    ) as error:
+        motion_from_dict(document, source="m.json")
+    assert f"+-{MAX_MOTION_VALUE:g}" in str(error.value)
+    document["foot_positions"][2][1][0] = MAX_MOTION_VALUE
+    assert motion_from_dict(document).foot_positions[2, 1, 0] == MAX_MOTION_VALUE
+
+
+def test_at_most_200000_samples(monkeypatch):
+    document = _document(4)
+    document["t"] = [0.0] * (MAX_MOTION_SAMPLES + 1)
+    with pytest.raises(MotionFormatError, match=r"t: has 200001 samples, expected at most 200000"):
+        motion_from_dict(document, source="m.json")
+    fields = _fields(_motion(4))
+    monkeypatch.setattr(motion_module, "MAX_MOTION_SAMPLES", 3)
+    with pytest.raises(MotionFormatError, match=r"t: has 4 samples, expected at most 3"):
+        Motion(**fields)
+
+
+def test_the_text_and_the_file_are_bounded(monkeypatch, tmp_path):
+    text = motion_to_json(_motion(4))
+    monkeypatch.setattr(motion_module, "MAX_MOTION_BYTES", len(text) - 1)
+    with pytest.raises(MotionFormatError, match=rf"is more than {len(text) - 1} characters"):
+        motion_from_json(text, source="m.json")
+    path = tmp_path / "m.json"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(MotionFormatError, match=rf"the file is larger than {len(text) - 1} bytes"):
+        load_motion(path)
+    if Path("/dev/zero").exists():
+        with pytest.raises(MotionFormatError, match="the file is larger than"):
+            load_motion("/dev/zero")
+    monkeypatch.setattr(motion_module, "MAX_MOTION_BYTES", len(text))
+    assert load_motion(path) == motion_from_json(text)
+
+
+def test_free_form_provenance_is_bounded_in_depth_not_in_content():
+    fields = _fields(_motion(4))
+    deep: list = []
+    inner = deep
+    for _ in range(70):
+        inner.append([])
+        inner = inner[0]
+    with pytest.raises(MotionFormatError, match="provenance: is nested more than 64 deep"):
+        Motion(**{**fields, "provenance": {"x": deep}})
+    big = {"n": 10**399, "s": "[" * 1000}
+    motion = Motion(**{**fields, "provenance": big})
+    assert motion_from_json(motion_to_json(motion)).provenance == big
+
+
+def test_huge_values_are_described_not_printed():
+    document = _document(4)
+    document["name"] = 16**5000
+    with pytest.raises(MotionFormatError, match="got an integer of more than 3999 digits, expected a string"):
+        motion_from_dict(document)

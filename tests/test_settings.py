@@ -1,9 +1,13 @@
-"""Planner settings: defaults, overrides and every validation error."""
+"""Planner settings: defaults, overrides, every range and every validation error."""
+
+import dataclasses
+import re
 
 import pytest
 
+import planner.settings
 from planner.errors import PlannerSettingsError
-from planner.settings import PlannerSettings
+from planner.settings import _INT_RANGES, FLOAT_RANGES, MAX_SEED, MAX_TIME_LIMIT_S, PlannerSettings
 
 
 def test_defaults_are_valid_and_round_trip_through_a_dict():
@@ -26,14 +30,17 @@ def test_replace_applies_and_converts_integers_to_floats():
         ({"seed": True}, "expected an integer"),
         ({"time_limit": "fast"}, "expected a number"),
         ({"time_limit": True}, "expected a number"),
-        ({"time_limit": 0}, "expected a positive number"),
-        ({"time_limit": float("nan")}, "expected a positive number"),
+        ({"time_limit": 0}, r"time_limit: expected a number in \(0, 3600\] s, got 0"),
+        ({"time_limit": float("nan")}, r"time_limit: expected a number in \(0, 3600\] s, got nan"),
         ({"planner": "prm"}, "unknown planner 'prm'"),
         ({"planner": 3}, "expected a string"),
-        ({"sample_dt": 0.08}, "at most 0.05"),
+        ({"sample_dt": 0.08}, r"sample_dt: expected a number in \[0.005, 0.05\] s, got 0.08"),
         ({"leg_height_min": 0.6}, "leg_height_min"),
         ({"base_height": 0.9}, "base_height"),
-        ({"com_margin": 0.01}, "com_margin"),
+        (
+            {"com_margin": 0.01},
+            r"com_margin: expected a number in \[0.02, 0.2\] m \(at least the validator's",
+        ),
         ({"nlp_max_iterations": 0}, "nlp_max_iterations"),
         ({"seed": 2**31 - 1}, "seed: expected an integer in 0..2147483646"),
         ({"seed": 18446744073709551616}, "seed"),
@@ -42,9 +49,9 @@ def test_replace_applies_and_converts_integers_to_floats():
         ({"stance_expansions": 10**6}, "stance_expansions"),
         ({"attempts": 0}, "attempts"),
         ({"attempts": 2.0}, "expected an integer"),
-        ({"foothold_resolution": 0.001}, "foothold_resolution: expected 0.01 to 0.2 m"),
-        ({"stance_weight": 0.5}, "stance_weight: expected 1 to 10"),
-        ({"max_torso_tilt": 0.5}, "max_torso_tilt: expected at most 0.35 rad"),
+        ({"foothold_resolution": 0.001}, r"foothold_resolution: expected a number in \[0.01, 0.2\] m"),
+        ({"stance_weight": 0.5}, r"stance_weight: expected a number in \[1, 10\], got 0.5"),
+        ({"max_torso_tilt": 0.5}, r"max_torso_tilt: expected a number in \(0, 0.35\] rad"),
     ],
 )
 def test_bad_overrides_name_the_key(overrides, message):
@@ -52,3 +59,99 @@ def test_bad_overrides_name_the_key(overrides, message):
         PlannerSettings().replace(overrides, source="scenario.toml: [planner]")
     assert "scenario.toml" in str(error.value)
     assert error.value.exit_code == 2
+
+
+FLOAT_FIELDS = [f.name for f in dataclasses.fields(PlannerSettings) if f.type == "float"]
+INT_FIELDS = [f.name for f in dataclasses.fields(PlannerSettings) if f.type == "int"]
+# Settings tied to others (leg_height_min < base_height < leg_height_max): their endpoints are tested apart.
+_COUPLED = {"leg_height_min", "leg_height_max", "base_height"}
+
+
+def test_every_setting_has_a_documented_range():
+    assert set(FLOAT_FIELDS) == set(FLOAT_RANGES)
+    assert set(INT_FIELDS) == {"seed", *_INT_RANGES}
+    table = planner.settings.__doc__
+    for field in dataclasses.fields(PlannerSettings):
+        assert re.search(rf"^{field.name} ", table, re.MULTILINE), field.name
+    for name, allowed in FLOAT_RANGES.items():
+        row = re.search(rf"^{name} +(\S+, \S+)", table, re.MULTILINE).group(1)
+        assert row == str(allowed).split(" ")[0] + " " + str(allowed).split(" ")[1], name
+
+
+@pytest.mark.parametrize("name", FLOAT_FIELDS)
+def test_every_float_setting_outside_its_range_is_refused_naming_it_and_the_range(name):
+    allowed = FLOAT_RANGES[name]
+    below = allowed.low if allowed.open_low else allowed.low / 2
+    for value in (below, allowed.high * 1.5, -1.0, float("inf"), float("nan"), True, "1", 10**400):
+        with pytest.raises(PlannerSettingsError, match=rf"^options: {name}: expected a number in ") as error:
+            PlannerSettings().replace({name: value}, source="options")
+        assert str(allowed) in str(error.value)
+    with pytest.raises(PlannerSettingsError, match=rf"{name}: .*got an integer of 400 digits"):
+        PlannerSettings().replace({name: 10**399})
+
+
+@pytest.mark.parametrize("name", sorted(set(FLOAT_FIELDS) - _COUPLED))
+def test_the_ends_of_every_float_range_are_accepted(name):
+    allowed = FLOAT_RANGES[name]
+    low = allowed.low * (1.0 + 1e-9) + (1e-9 if allowed.open_low else 0.0)
+    for value in (low, allowed.high):
+        assert getattr(PlannerSettings().replace({name: value}), name) == value
+
+
+def test_coupled_leg_heights_accept_their_whole_range():
+    settings = PlannerSettings().replace({"leg_height_min": 1e-6, "base_height": 1.0, "leg_height_max": 1.0})
+    assert settings.leg_height_min == 1e-6 and settings.base_height == 1.0
+    for overrides, message in (
+        ({"leg_height_max": 1.01}, r"leg_height_max: expected a number in \(0, 1\] m"),
+        ({"base_height": 0.0}, r"base_height: expected a number in \(0, 1\] m"),
+    ):
+        with pytest.raises(PlannerSettingsError, match=message):
+            PlannerSettings().replace(overrides)
+
+
+@pytest.mark.parametrize("name", INT_FIELDS)
+def test_every_integer_setting_outside_its_range_is_refused_naming_it_and_the_range(name):
+    high = MAX_SEED if name == "seed" else _INT_RANGES[name]
+    low = 0 if name == "seed" else 1
+    assert getattr(PlannerSettings().replace({name: high}), name) == high
+    for value in (low - 1, high + 1, 10**400):
+        with pytest.raises(
+            PlannerSettingsError, match=rf"{name}: expected an integer in {low}\.\.{high}, got "
+        ):
+            PlannerSettings().replace({name: value})
+    for value in (True, 2.0, "3"):
+        with pytest.raises(PlannerSettingsError, match=rf"{name}: expected an integer"):
+            PlannerSettings().replace({name: value})
+
+
+def test_a_huge_integer_is_named_by_its_length_not_printed():
+    with pytest.raises(PlannerSettingsError, match="got an integer of more than 3999 digits") as error:
+        PlannerSettings().replace({"pose_path_checks": 16**5000})
+    assert len(str(error.value)) < 200
+
+
+def test_the_constructor_checks_types_too():
+    settings = PlannerSettings(time_limit=5, sample_dt=0.01)
+    assert settings.time_limit == 5.0 and isinstance(settings.time_limit, float)
+    assert settings == PlannerSettings().replace({"time_limit": 5, "sample_dt": 0.01})
+    with pytest.raises(PlannerSettingsError, match="time_limit: expected a number"):
+        PlannerSettings(time_limit=True)
+    with pytest.raises(PlannerSettingsError, match="sample_dt: expected a number"):
+        PlannerSettings(sample_dt=None)
+    with pytest.raises(PlannerSettingsError, match="planner: unknown planner"):
+        PlannerSettings(planner=["rrt"])
+
+
+def test_sample_dt_has_a_floor_that_bounds_the_samples():
+    for value in (1e-9, 1e-6, 0.004):
+        with pytest.raises(PlannerSettingsError, match=r"sample_dt: expected a number in \[0.005, 0.05\] s"):
+            PlannerSettings().replace({"sample_dt": value}, source="s.toml: [planner]")
+    assert PlannerSettings().replace({"sample_dt": 0.005}).sample_dt == 0.005
+
+
+def test_time_limit_is_capped_at_an_hour():
+    assert PlannerSettings().replace({"time_limit": MAX_TIME_LIMIT_S}).time_limit == 3600.0
+    with pytest.raises(
+        PlannerSettingsError, match=r"time_limit: expected a number in \(0, 3600\] s, got 3601"
+    ):
+        PlannerSettings().replace({"time_limit": 3601})

@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -177,3 +181,160 @@ def test_terminal_output_is_a_table(files):
     assert validate_cli.run_validate(args, out) == 1
     text = out.getvalue()
     assert "INVALID" in text and "torso_collision" in text and "49 (t=1.960 s)" in text
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Hostile and careless motions and scenarios: exit 2 with one line naming the file, never a traceback.
+
+
+def _motion_text(mutate=None) -> str:
+    document = json.loads(motion_to_json(_standing_motion()))
+    if mutate is not None:
+        mutate(document)
+    return json.dumps(document)
+
+
+def _set_t1(value):
+    def mutate(document):
+        document["t"][1] = value
+
+    return mutate
+
+
+def _set_foot(value):
+    def mutate(document):
+        document["foot_positions"][7][0] = value
+
+    return mutate
+
+
+# name -> (the motion file's text, fragments of the error)
+BAD_MOTIONS = {
+    "deep": (
+        _motion_text()[:-1] + ', "x": ' + "[" * 5000 + "]" * 5000 + "}",
+        ["line 1", "nested more than 64"],
+    ),
+    "deep_objects": (
+        _motion_text()[:-1] + ', "x": ' + '{"a": ' * 5000 + "1" + "}" * 5001,
+        ["nested more than 64"],
+    ),
+    "digits5000": (_motion_text().replace('"t": [0.0, 0.04', '"t": [0.0, ' + "9" * 5000, 1), ["5000 digits"]),
+    "digits400": (_motion_text(_set_t1(10**399)), ["t[1]", "400 digits", "finite"]),
+    "huge_value": (_motion_text(_set_foot([1e300, 0.0, 0.0])), ["foot_positions[7][0][0]", "within +-1e+06"]),
+    "samples": (
+        _motion_text(lambda d: d.update(t=[0.0] * 200_001)),
+        ["t: has 200001 samples", "at most 200000"],
+    ),
+}
+
+
+def _bad_scenarios() -> dict[str, tuple[str, list[str]]]:
+    text = SCENARIO_TOML.format(goal_x=0.0)
+    goal = "base = [0.0, 0, 0.54, 0]"
+    boxes = "".join(
+        f"\n[[terrain.boxes]]\ncenter = [5, {i * 0.01:.2f}, -0.1]\nsize = [0.01, 0.01, 0.2]\n"
+        for i in range(2000)
+    )
+    return {
+        "bigint400": (
+            text.replace(goal, "base = [0.0, 0, 0.54, " + "9" * 400 + "]"),
+            ["goal.base[3]", "400 digits"],
+        ),
+        "bigint5000": (
+            text.replace(goal, "base = [0.0, 0, 0.54, " + "9" * 5000 + "]"),
+            ["goal.base", "5000 digits"],
+        ),
+        "deep": (text + "deep = " + "[" * 5000 + "]" * 5000 + "\n", ["64 deep"]),
+        "far": (text.replace(goal, "base = [1e300, 0, 0.54, 0]"), ["goal.base[0]", "[-1000, 1000] m"]),
+        "boxes": (text + boxes, ["terrain.boxes", "at most 2000 boxes"]),
+        "huge_file": (text + "#" * 1_000_000 + "\n", ["larger than 1000000 bytes"]),
+    }
+
+
+def _one_line(err: str, command: str, fragments: list[str]) -> None:
+    assert "Traceback" not in err, err[-2000:]
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err[-2000:]
+    assert lines[0].startswith(f"cairn {command}: error: "), lines[0]
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+
+
+@pytest.mark.parametrize("name", sorted(BAD_MOTIONS))
+def test_validate_and_import_refuse_a_bad_motion_in_one_line(cairn, files, monkeypatch, name):
+    _, near, _, tmp_path = files
+    text, fragments = BAD_MOTIONS[name]
+    path = tmp_path / f"{name}.json"
+    path.write_text(text, encoding="utf-8")
+    monkeypatch.setenv("CAIRN_LIBRARY", str(tmp_path / "library.sqlite3"))
+    code, out, err = cairn("validate", path, near)
+    assert code == 2 and out == ""
+    _one_line(err, "validate", [f"{path}: ", *fragments])
+    code, out, err = cairn("library", "import", path, "--scenario", near)
+    assert code == 2
+    _one_line(err, "library", [f"{path}: ", *fragments])
+
+
+@pytest.mark.parametrize("name", sorted(_bad_scenarios()))
+def test_validate_and_import_refuse_a_bad_scenario_in_one_line(cairn, files, monkeypatch, name):
+    motion, _, _, tmp_path = files
+    text, fragments = _bad_scenarios()[name]
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text, encoding="utf-8")
+    monkeypatch.setenv("CAIRN_LIBRARY", str(tmp_path / "library.sqlite3"))
+    code, out, err = cairn("validate", motion, path)
+    assert code == 2 and out == ""
+    _one_line(err, "validate", [f"{path}: ", *fragments])
+    code, out, err = cairn("library", "import", motion, "--scenario", path)
+    assert code == 2
+    _one_line(err, "library", [f"{path}: ", *fragments])
+
+
+def _real_cairn(*argv, cwd):
+    """The installed ``cairn`` command line (``library.cli``) in a subprocess, with a library of its own."""
+    env = {**os.environ, "CAIRN_LIBRARY": str(cwd / "library.sqlite3")}
+    return subprocess.run(
+        [sys.executable, "-m", "library.cli", *map(str, argv)],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+
+
+@pytest.mark.parametrize("name", ["deep", "digits5000", "huge_value"])
+def test_the_real_command_refuses_a_bad_motion_in_one_line(files, name):
+    _, near, _, tmp_path = files
+    text, fragments = BAD_MOTIONS[name]
+    (tmp_path / "bad.json").write_text(text, encoding="utf-8")
+    for argv, command in (
+        (("validate", "bad.json", near), "validate"),
+        (("library", "import", "bad.json"), "library"),
+    ):
+        result = _real_cairn(*argv, cwd=tmp_path)
+        assert result.returncode == 2, result.stderr[-2000:]
+        _one_line(result.stderr, command, ["bad.json: ", *fragments])
+
+
+@pytest.mark.parametrize("name", ["bigint5000", "deep"])
+def test_the_real_command_refuses_a_bad_scenario_in_one_line(files, name):
+    motion, _, _, tmp_path = files
+    text, fragments = _bad_scenarios()[name]
+    (tmp_path / "bad.toml").write_text(text, encoding="utf-8")
+    result = _real_cairn("validate", motion, "bad.toml", cwd=tmp_path)
+    assert result.returncode == 2, result.stderr[-2000:]
+    _one_line(result.stderr, "validate", ["bad.toml: ", *fragments])
+
+
+def test_a_huge_goal_yaw_is_the_same_heading(cairn, files, tmp_path):
+    motion, *_ = files
+    turned = tmp_path / "turned.toml"
+    turned.write_text(
+        SCENARIO_TOML.format(goal_x=0.0).replace("base = [0.0, 0, 0.54, 0]", "base = [0.0, 0, 0.54, 1e12]")
+    )
+    code, out, _ = cairn("validate", motion, turned, "--json")
+    goal = next(c for c in json.loads(out)["checks"] if c["name"] == "goal")
+    yaw = math.atan2(math.sin(1e12), math.cos(1e12))  # the heading 1e12 rad is: about -0.66 rad
+    assert code == 1 and not goal["passed"] and f"{abs(yaw):.4f}" in goal["message"]
