@@ -1,4 +1,10 @@
-"""The controller's subcommands: ``cairn run`` (and ``cairn demo``)."""
+"""The controller's subcommands: ``cairn run`` (and ``cairn demo``).
+
+``cairn run --motion NAME[@V]`` fetches a library motion from the service; it first looks the entry up in the
+service's list and refuses a motion that is not checked (stored with ``cairn library import --unchecked``:
+not validated, or invalid, on its scenario) unless ``--allow-unchecked``. It then fetches exactly the version
+it looked up, so a version stored meanwhile cannot slip in.
+"""
 
 from __future__ import annotations
 
@@ -18,6 +24,8 @@ from controller.mpc_problem import MpcSettings
 from controller.run import CONTROLLERS, run_motion
 from library.cli import endpoint, output_file, positive_seconds
 from library.motion import Motion, load_motion
+from library.store import format_reference, parse_reference
+from scenarios.errors import InputError
 from scenarios.reader import resolve_scenario
 
 STATE_RATE_HZ = 50.0
@@ -38,7 +46,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("scenario", help="a scenario file (.toml) or a packaged scenario's name")
     source = parser.add_mutually_exclusive_group(required=True)
-    source.add_argument("--motion", metavar="NAME[@V]", help="a motion of the service's library")
+    source.add_argument(
+        "--motion", type=_motion_reference, metavar="NAME[@V]", help="a motion of the service's library"
+    )
     source.add_argument(
         "--motion-file", type=Path, metavar="FILE.json", help="a motion file (cairn.motion/1)"
     )
@@ -51,6 +61,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--timeout", type=positive_seconds, default=10.0, metavar="S", help="service timeout [s]"
+    )
+    parser.add_argument(
+        "--allow-unchecked",
+        action="store_true",
+        help="with --motion: run a library motion even when it is unchecked (stored with --unchecked, not "
+        "found valid on its scenario)",
     )
     parser.add_argument(
         "--controller",
@@ -91,6 +107,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     batch_cli.register(subparsers)
 
 
+def _motion_reference(text: str) -> str:
+    """An argparse type: a library motion reference, ``NAME`` or ``NAME@VERSION``."""
+    try:
+        parse_reference(text)
+    except InputError as error:
+        raise argparse.ArgumentTypeError(str(error)) from error
+    return text
+
+
 def _fetch(args: argparse.Namespace) -> Motion:
     if args.motion_file is not None:
         return load_motion(args.motion_file)
@@ -98,7 +123,43 @@ def _fetch(args: argparse.Namespace) -> Motion:
     from library.service import DEFAULT_LISTEN
 
     with ServiceClient(args.connect or [DEFAULT_LISTEN], timeout=args.timeout) as client:
-        return client.get(args.motion)
+        reference = checked_reference(client.list(), args.motion, allow_unchecked=args.allow_unchecked)
+        return client.get(reference)
+
+
+def checked_reference(entries: list[dict], reference: str, *, allow_unchecked: bool = False) -> str:
+    """The exact ``name@version`` a reference means in a library listing, refusing an unchecked motion.
+
+    Args:
+        entries: The library's listing (:meth:`~library.store.EntrySummary.to_dict` per entry, as the
+            service's ``cairn/library/motions`` answers).
+        reference: ``NAME`` (the latest version) or ``NAME@VERSION``.
+        allow_unchecked: Accept an entry that is not checked.
+
+    Returns:
+        The entry's full reference; the reference as given when the listing has no such entry (fetching it
+        then reports the unknown motion).
+
+    Raises:
+        ControllerInputError: When the entry is unchecked and not ``allow_unchecked`` (exit code 2).
+    """
+    name, version = parse_reference(reference)
+    versions = [
+        entry for entry in entries if entry.get("name") == name and version in (None, entry.get("version"))
+    ]
+    if not versions:
+        return reference
+    entry = max(versions, key=lambda item: item["version"])
+    found = format_reference(name, entry["version"])
+    # A service older than the checked flag stored only validated motions as "validated".
+    checked = entry.get("checked", entry.get("validated", False))
+    if not checked and not allow_unchecked:
+        raise ControllerInputError(
+            f"motion {found} is unchecked: it was not found valid on its scenario when it was stored "
+            "(imported with --unchecked), so it may be unsafe to execute; validate it (cairn library import "
+            "FILE.json --scenario SCENARIO) or run it anyway with --allow-unchecked"
+        )
+    return found
 
 
 def run_command(args: argparse.Namespace) -> int:

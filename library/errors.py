@@ -35,7 +35,8 @@ class MotionMismatchError(InputError, LibraryError):
 class StoreError(LibraryError):
     """The motion library's database cannot be used: not a cairn library, corrupt, locked or unwritable.
 
-    Names the database file. Exit code 1: a problem of the environment, not of the request.
+    Names the database file. Exit code 1: a problem of the environment, not of the request; the subclasses
+    for a bad path, a missing library and a write to a read-only one are bad input (exit code 2).
 
     Attributes:
         path: The database file.
@@ -44,6 +45,40 @@ class StoreError(LibraryError):
     def __init__(self, message: str, *, path: str) -> None:
         self.path = path
         super().__init__(f"motion library {path}: {message}")
+
+
+class LibraryPathError(InputError, StoreError):
+    """The library path names something that cannot be a library file, e.g. a folder (exit code 2)."""
+
+
+class LibraryNotFoundError(InputError, StoreError):
+    """No library file exists at the path, and the caller asked not to create one (exit code 2).
+
+    Reading commands (``cairn library list``, ``show``, ``export``) never create a library.
+    """
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        LibraryError.__init__(
+            self,
+            f"no library at {path}: nothing was stored there yet (cairn plan and cairn library import "
+            "create it)",
+        )
+
+
+class ReadOnlyLibraryError(InputError, StoreError):
+    """A write to a library that is open read-only: the file or its folder is not writable (exit code 2).
+
+    Attributes:
+        path: The database file.
+        why: Why the library is read-only.
+    """
+
+    def __init__(self, path: str, why: str, doing: str | None = None) -> None:
+        self.path = path
+        self.why = why
+        what = f": cannot {doing}" if doing else ""
+        LibraryError.__init__(self, f"the library at {path} is read-only ({why}){what}")
 
 
 class MotionNotFoundError(InputError, LibraryError):
@@ -75,15 +110,52 @@ class MotionRejectedError(InputError, LibraryError):
     Attributes:
         name: The name the motion was to be stored under.
         report: The validator's report (``report.valid`` is false).
+        note: What else the user should know (e.g. how to store it anyway), or ``""``.
     """
 
-    def __init__(self, name: str, report: ValidationReport) -> None:
+    def __init__(self, name: str, report: ValidationReport, note: str = "") -> None:
         self.name = name
         self.report = report
+        self.note = note
+        extra = f"; {note}" if note else ""
         super().__init__(
             f"motion {name!r} refused: it is not statically stable on scenario {report.scenario!r} "
-            f"(failed: {', '.join(report.failed)}):\n{report.summary()}"
+            f"(failed: {', '.join(report.failed)}){extra}:\n{report.summary()}"
         )
+
+
+class MotionUncheckedError(InputError, LibraryError):
+    """A motion cannot be validated because its scenario is not known, so it is not stored (exit code 2).
+
+    Only a motion stored with ``unchecked=True`` (``cairn library import --unchecked``) may skip validation;
+    it is then flagged unchecked.
+
+    Attributes:
+        name: The name the motion was to be stored under.
+        reason: Why its scenario is not known.
+        hint: How to store it after all, or ``""``.
+    """
+
+    def __init__(self, name: str, reason: str, hint: str = "") -> None:
+        self.name = name
+        self.reason = reason
+        self.hint = hint
+        super().__init__(f"motion {name!r} cannot be validated: {reason}" + (f"; {hint}" if hint else ""))
+
+
+class MotionNotStoredError(LibraryError):
+    """A motion was made (planned) but could not be kept everywhere asked: stored, or written to a file.
+
+    The message says why and where the motion was kept, if anywhere.
+
+    Attributes:
+        exit_code: That of the error that prevented keeping it (e.g. 1 for an unusable library file, 2 for a
+            read-only one or a file that cannot be written).
+    """
+
+    def __init__(self, message: str, *, exit_code: int) -> None:
+        self.exit_code = exit_code
+        super().__init__(message)
 
 
 class ReferenceFormatError(InputError, LibraryError):

@@ -1,11 +1,23 @@
 """``cairn library``: list, show, export, import and remove the motions of the library.
 
 ``cairn library [--library PATH] list | show NAME[@V] | export NAME[@V] -o FILE.json | import FILE.json
-[--scenario SCENARIO] [--name NAME] | rm NAME[@V]``. ``--library PATH`` (before or after the subcommand) picks
-the library file; without it ``$CAIRN_LIBRARY``, else the per-user location (see :mod:`library.store`).
+[--scenario SCENARIO] [--name NAME] [--unchecked] | rm NAME[@V] [--all]``. ``--library PATH`` (before or after
+the subcommand) picks the library file; without it ``$CAIRN_LIBRARY``, else the per-user location (see
+:mod:`library.store`).
+
+- The reading commands (``list``, ``show``, ``export``) open the library read-only: they never create,
+  migrate or change it, and they work on a library in a read-only folder. On a missing library ``list``
+  prints that the library is empty and ``show`` and ``export`` fail with "no library at PATH"; neither
+  creates a file or a folder. ``import`` creates a missing library, ``rm`` does not (nothing to remove).
+- ``import`` validates the motion on its scenario (``--scenario``, else the packaged scenario it names) and
+  refuses it when it is invalid or no scenario is known, unless ``--unchecked``: then it is stored flagged
+  unchecked, which ``list`` and ``show`` display and ``cairn run`` refuses without ``--allow-unchecked``.
+- ``rm NAME`` removes the latest version (a bare name means the latest everywhere), ``rm NAME@V`` that
+  version, ``rm NAME --all`` every version; it prints what it removed.
 
 Exit codes: 0 done; 2 bad input (a malformed reference or file, an unknown motion, a motion the validator
-refused); 1 when the library file cannot be used (not a cairn library, corrupt, locked).
+refused or could not validate, a missing library for reading, a write to a read-only library, a library path
+that is a folder); 1 when the library file cannot be used (not a cairn library, corrupt, locked).
 """
 
 from __future__ import annotations
@@ -20,11 +32,19 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
-from library.store import Entry, Library, parse_reference
+from library.errors import LibraryNotFoundError, MotionRejectedError, MotionUncheckedError
+from library.store import Entry, Library, check_name, format_reference, parse_reference
 from scenarios.errors import InputError
 from scenarios.reader import resolve_scenario
 
 EXIT_OK = 0
+UNCHECKED_HINT = (
+    "give its scenario with --scenario FILE.toml (or a packaged scenario's name), or store it flagged "
+    "unchecked with --unchecked"
+)
+"""What ``import`` tells the user when a motion cannot be validated."""
+REJECTED_HINT = "to store it anyway, flagged unchecked, add --unchecked"
+"""What ``import`` tells the user when the validator refused a motion."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -37,8 +57,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "library",
         help="list, show, export, import and remove stored motions",
         description="The motion library: a versioned store of validated motions. NAME@V names version V of "
-        "NAME; a bare NAME means its latest version. Exit 0: done, 2: bad input or unknown motion, 1: the "
-        "library file cannot be used.",
+        "NAME; a bare NAME means its latest version. list, show and export only read the library (a missing "
+        "one is never created). Exit 0: done, 2: bad input, unknown motion, missing or read-only library, 1: "
+        "the library file cannot be used.",
     )
     _library_option(parser, default=None)
     commands = parser.add_subparsers(dest="library_command", metavar="SUBCOMMAND", parser_class=type(parser))
@@ -80,7 +101,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "import",
         help="validate a motion file and store it",
         description="Store a cairn.motion/1 file as the next version of its name, after validating it on "
-        "its scenario (given, or the packaged scenario it was planned for).",
+        "its scenario (given, or the packaged scenario it was planned for). A motion that is invalid, or "
+        "whose scenario is not known, is refused unless --unchecked.",
     )
     importing.add_argument("file", type=Path, metavar="FILE.json", help="the motion file")
     importing.add_argument(
@@ -88,16 +110,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="SCENARIO",
         help="the scenario to validate against: a file (.toml) or a packaged scenario's name",
     )
-    importing.add_argument("--name", help="store under this name instead of the motion's own")
+    importing.add_argument("--name", type=_name, help="store under this name instead of the motion's own")
+    importing.add_argument(
+        "--unchecked",
+        action="store_true",
+        help="store it even when it cannot be validated or is invalid, flagged unchecked (cairn run then "
+        "refuses it without --allow-unchecked)",
+    )
     _library_option(importing)
     importing.set_defaults(func=run_import)
 
     remove = commands.add_parser(
         "rm",
         help="remove an entry",
-        description="Remove version V of NAME, or every version of a bare NAME. Versions are never reused.",
+        description="Remove the latest version of NAME, version V of NAME@V, or every version of NAME with "
+        "--all. Versions are never reused.",
     )
     remove.add_argument("reference", type=_reference, metavar="NAME[@V]", help="the entry or name")
+    remove.add_argument("--all", action="store_true", help="remove every version of NAME")
     _library_option(remove)
     remove.set_defaults(func=run_remove)
 
@@ -116,7 +146,11 @@ def list_entries(args: argparse.Namespace) -> list[dict[str, Any]]:
 
         with ServiceClient(args.connect, timeout=args.timeout) as client:
             return client.list()
-    with Library(args.library) as library:
+    try:
+        library = Library(args.library, read_only=True)
+    except LibraryNotFoundError:
+        return []  # nothing stored yet: an empty list, and nothing is created
+    with library:
         return [summary.to_dict() for summary in library.list()]
 
 
@@ -145,6 +179,7 @@ def run_list(args: argparse.Namespace, out: TextIO | None = None) -> int:
     table.add_column("scenario", no_wrap=True)
     table.add_column("duration", justify="right", no_wrap=True)
     table.add_column("created (UTC)", no_wrap=True)
+    table.add_column("checked", no_wrap=True)
     for entry in entries:
         table.add_row(
             Text(entry["name"]),
@@ -152,8 +187,15 @@ def run_list(args: argparse.Namespace, out: TextIO | None = None) -> int:
             Text(entry["scenario"]),
             f"{entry['duration_s']:.2f} s",
             Text(str(entry["created"])),
+            _checked_cell(entry.get("checked")),
         )
     console.print(table)
+    unchecked = sum(1 for entry in entries if entry.get("checked") is False)
+    if unchecked:
+        console.print(
+            f"{unchecked} unchecked (not found valid on their scenario when stored): cairn run refuses "
+            f"{'it' if unchecked == 1 else 'them'} without --allow-unchecked"
+        )
     return EXIT_OK
 
 
@@ -171,7 +213,7 @@ def run_show(args: argparse.Namespace, out: TextIO | None = None) -> int:
         MotionNotFoundError: When no entry matches (exit code 2).
     """
     out = sys.stdout if out is None else out
-    with Library(args.library) as library:
+    with Library(args.library, read_only=True) as library:
         entry = library.get(args.reference)
     if args.json:
         print(json.dumps(entry.to_metadata_dict(), indent=2), file=out)
@@ -196,7 +238,7 @@ def run_export(args: argparse.Namespace, out: TextIO | None = None) -> int:
         MotionNotFoundError: When no entry matches (exit code 2).
         InputError: When the file cannot be written (exit code 2).
     """
-    with Library(args.library) as library:
+    with Library(args.library, read_only=True) as library:
         entry = library.get(args.reference)
         try:
             library.export(entry.reference, args.out)
@@ -207,10 +249,10 @@ def run_export(args: argparse.Namespace, out: TextIO | None = None) -> int:
 
 
 def run_import(args: argparse.Namespace, out: TextIO | None = None) -> int:
-    """Runs ``cairn library import FILE.json [--scenario SCENARIO] [--name NAME]``.
+    """Runs ``cairn library import FILE.json [--scenario SCENARIO] [--name NAME] [--unchecked]``.
 
     Args:
-        args: The parsed arguments: ``library``, ``file``, ``scenario`` and ``name``.
+        args: The parsed arguments: ``library``, ``file``, ``scenario``, ``name`` and ``unchecked``.
         out: Where to print; standard output when ``None``.
 
     Returns:
@@ -219,26 +261,30 @@ def run_import(args: argparse.Namespace, out: TextIO | None = None) -> int:
     Raises:
         MotionFormatError: When the file is missing or not a valid motion (exit code 2).
         ScenarioError: When the scenario is missing or invalid (exit code 2).
-        MotionRejectedError: When the validator refuses the motion, with its reasons (exit code 2).
+        MotionUncheckedError: When no scenario is known and not ``--unchecked`` (exit code 2).
+        MotionRejectedError: When the validator refuses the motion and not ``--unchecked``, with its reasons
+            (exit code 2).
+        ReadOnlyLibraryError: When the library is read-only (exit code 2).
     """
     scenario = resolve_scenario(args.scenario) if args.scenario is not None else None
+    unchecked = bool(getattr(args, "unchecked", False))
     with Library(args.library) as library:
-        entry = library.import_file(args.file, scenario, name=args.name)
-    validation = entry.validation
-    how = (
-        f"validated on scenario {entry.scenario!r}"
-        if validation.get("validated")
-        else f"not validated: {validation.get('reason', 'no scenario known')}"
-    )
-    print(f"stored {entry.reference} ({how})", file=sys.stdout if out is None else out)
+        try:
+            entry = library.import_file(args.file, scenario, name=args.name, unchecked=unchecked)
+        except MotionUncheckedError as error:
+            raise MotionUncheckedError(error.name, error.reason, UNCHECKED_HINT) from None
+        except MotionRejectedError as error:
+            note = "; ".join(part for part in (error.note, REJECTED_HINT) if part)
+            raise MotionRejectedError(error.name, error.report, note) from None
+    print(f"stored {entry.reference} ({_how_stored(entry)})", file=sys.stdout if out is None else out)
     return EXIT_OK
 
 
 def run_remove(args: argparse.Namespace, out: TextIO | None = None) -> int:
-    """Runs ``cairn library rm NAME[@V]``.
+    """Runs ``cairn library rm NAME[@V] [--all]``: the latest version, version V, or every version.
 
     Args:
-        args: The parsed arguments: ``library`` and ``reference``.
+        args: The parsed arguments: ``library``, ``reference`` and ``all``.
         out: Where to print; standard output when ``None``.
 
     Returns:
@@ -246,11 +292,24 @@ def run_remove(args: argparse.Namespace, out: TextIO | None = None) -> int:
 
     Raises:
         MotionNotFoundError: When no entry matches (exit code 2).
+        ReferenceFormatError: For ``--all`` with ``NAME@V`` (exit code 2).
+        LibraryNotFoundError: When there is no library (exit code 2); none is created.
+        ReadOnlyLibraryError: When the library is read-only (exit code 2).
     """
-    with Library(args.library) as library:
-        removed = library.remove(args.reference)
-    what = "entry" if removed == 1 else "entries"
-    print(f"removed {removed} {what}: {args.reference}", file=sys.stdout if out is None else out)
+    all_versions = bool(getattr(args, "all", False))
+    name, version = parse_reference(args.reference)
+    with Library(args.library, create=False) as library:
+        removed = library.remove(args.reference, all_versions=all_versions)
+        left = library.versions(name)
+    what = "entry" if len(removed) == 1 else "entries"
+    line = f"removed {len(removed)} {what}: {', '.join(removed)}"
+    if version is None and not all_versions:
+        line += (
+            f" ({name} now means {format_reference(name, left[-1])})"
+            if left
+            else f" (no version of {name} is left)"
+        )
+    print(line, file=sys.stdout if out is None else out)
     return EXIT_OK
 
 
@@ -263,6 +322,14 @@ def _library_option(parser: argparse.ArgumentParser, default: object = argparse.
         help="the library file (default: $CAIRN_LIBRARY, else $XDG_DATA_HOME/cairn/library.sqlite3, "
         "XDG_DATA_HOME defaulting to ~/.local/share)",
     )
+
+
+def _name(text: str) -> str:
+    """An argparse type: a motion entry name, ``[A-Za-z0-9_.-]+``."""
+    try:
+        return check_name(text)
+    except InputError as error:
+        raise argparse.ArgumentTypeError(str(error)) from error
 
 
 def _reference(text: str) -> str:
@@ -286,13 +353,43 @@ def _json_output(text: str) -> Path:
     return path
 
 
+def _checked_cell(checked: object) -> Text:
+    """The list's ``checked`` cell: yes, NO (bold), or unknown (a service that does not say)."""
+    if checked is None:
+        return Text("unknown")
+    return Text("yes") if checked else Text("NO", style="bold")
+
+
+def _how_stored(entry: Entry) -> str:
+    """How ``import`` stored an entry: validated, or unchecked and why."""
+    validation = entry.validation
+    if entry.checked:
+        return f"validated on scenario {entry.scenario!r}"
+    if validation.get("validated"):
+        failed = [check.get("name") for check in validation.get("checks", []) if not check.get("passed")]
+        why = f"INVALID on scenario {entry.scenario!r}, failed: {', '.join(map(str, failed)) or 'unknown'}"
+    else:
+        why = f"not validated: {validation.get('reason', 'no scenario known')}"
+    return f"UNCHECKED, {why}; cairn run refuses it without --allow-unchecked"
+
+
+def _checked_text(entry: Entry) -> str:
+    """The ``checked`` row of ``show``."""
+    if entry.checked:
+        return "yes: valid on its scenario when stored"
+    if entry.validation.get("validated"):
+        return "NO: found invalid on its scenario when stored (--unchecked)"
+    return "NO: not validated when stored (no scenario was known)"
+
+
 def _console(out: TextIO) -> Console:
     return Console(file=out, highlight=False, width=None if out.isatty() else 120)
 
 
 def _metadata_table(entry: Entry) -> Table:
     provenance = entry.provenance
-    table = Table(title=f"motion {entry.reference}", show_header=False)
+    title = f"motion {entry.reference}" + ("" if entry.checked else " (UNCHECKED)")
+    table = Table(title=title, show_header=False)
     table.add_column("field", no_wrap=True)
     table.add_column("value", overflow="fold")
     rows = [
@@ -306,6 +403,7 @@ def _metadata_table(entry: Entry) -> Table:
         ("samples", str(entry.n_samples)),
         ("created (UTC)", entry.created),
         ("motion sha256", entry.motion_sha256),
+        ("checked", _checked_text(entry)),
         ("plan key", entry.plan_key or "none"),
         ("planner", str(provenance.get("planner", "unknown"))),
         ("seed", str(provenance.get("seed", "unknown"))),
@@ -332,4 +430,6 @@ def _validation_text(validation: dict[str, Any]) -> str:
     for check in validation.get("checks", []):
         mark = "ok  " if check.get("passed") else "FAIL"
         lines.append(f"  {mark} {check.get('name')}: {check.get('message')}")
+    if validation.get("note"):
+        lines.append(f"  note: {validation['note']}")
     return "\n".join(lines)

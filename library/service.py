@@ -272,6 +272,8 @@ class PlanService:
         self.config = config
         self.backend = backend
         self.library = library if library is not None else Library(config.library_path)
+        if config.allow_store:
+            self.library.check_writable("store plans (--allow-store)")  # served read-only otherwise
         self.id = ""
         self._session: zenoh.Session | None = None
         self._declared: list[Any] = []

@@ -3,8 +3,16 @@
 Where the library lives (:func:`resolve_library_path`): the path given to :class:`Library` (the command line's
 ``--library PATH``), else the environment variable ``CAIRN_LIBRARY``, else the per-user location
 ``$XDG_DATA_HOME/cairn/library.sqlite3``, where an unset, empty or relative ``XDG_DATA_HOME`` means
-``~/.local/share`` (the XDG base directory rule). Missing parent folders are created. Nothing but this module
-opens the database.
+``~/.local/share`` (the XDG base directory rule). Nothing but this module opens the database.
+
+Opening (:class:`Library`): by default a missing file is created with its missing parent folders;
+``create=False`` raises :class:`~library.errors.LibraryNotFoundError` instead ("no library at PATH"), and
+``read_only=True`` never creates, migrates nor changes anything. A file that is not writable, or whose folder
+is not (``os.access``), is opened read-only even without ``read_only=True``, so a read-only library can still
+be listed and served: with SQLite's ``mode=ro``, or as ``immutable`` when its folder cannot hold the WAL index
+and no write-ahead log is pending (a writable file opened ``read_only=True`` gets ``PRAGMA query_only``
+instead, so that its WAL files are cleaned up as usual). A write to a read-only library raises
+:class:`~library.errors.ReadOnlyLibraryError` ("the library at PATH is read-only") before any work is done.
 
 Entries are addressed by name (``[A-Za-z0-9_.-]+``). Storing a name again adds a version: ``name@1``,
 ``name@2``, ...; the bare name means the latest version. Version numbers are never reused, not even after
@@ -15,12 +23,16 @@ re-parsing, see :attr:`Entry.motion_json`), its sha256, the scenario's name, con
 service's cache key: same scenario content, settings and seed) and the creation time (UTC, ISO 8601).
 
 Validation before storing (:meth:`Library.store`): first the format (a :class:`~library.motion.Motion`, or a
-dict or JSON text that must parse strictly), then, when the scenario is known, the static-stability validator;
-an invalid motion raises :class:`~library.errors.MotionRejectedError` with the validator's reasons and nothing
-is written. The scenario is known when the caller gives it (a :class:`~scenarios.model.Scenario` or its TOML
-text), or when the motion names a packaged scenario whose content sha256 equals the ``scenario_sha256`` of the
-motion's provenance (as every plan of a packaged scenario does). Otherwise the motion is stored with the
-validation summary ``{"validated": false, ...}`` saying why it was not validated.
+dict or JSON text that must parse strictly), then the static-stability validator on the motion's scenario:
+the one the caller gives (a :class:`~scenarios.model.Scenario` or its TOML text), else the packaged scenario
+the motion names (even when the provenance's ``scenario_sha256`` differs: the motion is then checked on the
+packaged scenario as it is now). Only a motion that passed is *checked* (:attr:`Entry.checked`), and by
+default only checked motions are stored: an invalid motion raises :class:`~library.errors.MotionRejectedError`
+with the validator's reasons, a motion whose scenario is not known raises
+:class:`~library.errors.MotionUncheckedError`, and nothing is written. ``unchecked=True`` stores such a motion
+anyway, flagged ``checked = false``, with the validation summary saying why (the validator's report when it
+ran, else ``{"validated": false, "valid": null, "reason": ...}``); consumers that execute motions
+(``cairn run``) refuse unchecked ones unless told otherwise.
 
 Concurrency and durability: the database is in WAL mode, so readers never block the writer nor the writer the
 readers, and several processes may read and write at once; a writer waits up to ``busy_timeout_s`` (10 s by
@@ -35,7 +47,11 @@ zenoh callback and its planning worker); the motion validation of :meth:`Library
 The schema is versioned with ``PRAGMA user_version`` (:data:`SCHEMA_VERSION`) and the file is marked as a
 cairn library with ``PRAGMA application_id`` (:data:`APPLICATION_ID`); an empty or new file gets the schema,
 and a file that is not an SQLite database, an SQLite database of something else, a corrupt one or one written
-by a newer cairn is a :class:`~library.errors.StoreError` naming the file.
+by a newer cairn is a :class:`~library.errors.StoreError` naming the file. Schema 1 (before the ``checked``
+column) is migrated to schema 2 when the file is opened for writing, in one transaction: the entries table is
+rebuilt with the new column (small columns first, rowids kept) and ``checked`` is set to ``validated``, since
+schema 1 stored only motions that passed the validator or were not validated at all. A schema-1 file opened
+read-only is read as it is, ``checked`` being its ``validated``.
 """
 
 from __future__ import annotations
@@ -59,10 +75,14 @@ from pathlib import Path
 from typing import Any
 
 from library.errors import (
+    LibraryNotFoundError,
+    LibraryPathError,
     MotionFormatError,
     MotionMismatchError,
     MotionNotFoundError,
     MotionRejectedError,
+    MotionUncheckedError,
+    ReadOnlyLibraryError,
     ReferenceFormatError,
     StoreError,
 )
@@ -97,8 +117,8 @@ __all__ = [
 ENV_VAR = "CAIRN_LIBRARY"
 """The environment variable naming the library file when no path is given."""
 
-SCHEMA_VERSION = 1
-"""The schema version this module reads and writes (``PRAGMA user_version``)."""
+SCHEMA_VERSION = 2
+"""The schema version this module writes (``PRAGMA user_version``); it also reads (and migrates) version 1."""
 
 APPLICATION_ID = 0x6361726E
 """``PRAGMA application_id`` of a cairn library (the bytes ``carn``)."""
@@ -112,18 +132,22 @@ NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
 _MAX_VERSION = 2**63 - 1
 _SHA256 = re.compile(r"[0-9a-f]{64}")
 _VERSION = re.compile(r"[0-9]+")
+_NO_WAL_INDEX = frozenset({"SQLITE_READONLY_DIRECTORY", "SQLITE_CANTOPEN", "SQLITE_READONLY_CANTINIT"})
+"""SQLite's errors when a read-only connection cannot create the WAL index (``-shm``) next to the file."""
 _REFERENCE_FORM = f"NAME or NAME@VERSION, NAME matching {NAME_PATTERN.pattern} and VERSION a positive integer"
 
-# Small columns first: a row's leading bytes hold them, so listing never reads the large texts at the end.
-_SCHEMA = (
+_FIRST_SCHEMA_VERSION = 1
+"""The oldest schema version this module reads (it has no ``checked`` column)."""
+
+
+def _entries_table(table: str) -> str:
+    """The ``CREATE TABLE`` statement of the entries table (schema 2) under a name.
+
+    Small columns first: a row's leading bytes hold them, so listing never reads the large texts at the end.
+    ``checked`` defaults to false, so a writer that does not know it (none should) cannot add checked rows.
     """
-    CREATE TABLE names (
-        name TEXT PRIMARY KEY NOT NULL,
-        last_version INTEGER NOT NULL CHECK (last_version >= 1)
-    ) WITHOUT ROWID
-    """,
-    """
-    CREATE TABLE entries (
+    return f"""
+    CREATE TABLE {table} (
         name TEXT NOT NULL REFERENCES names (name),
         version INTEGER NOT NULL CHECK (version >= 1),
         scenario TEXT NOT NULL,
@@ -132,6 +156,7 @@ _SCHEMA = (
         n_samples INTEGER NOT NULL,
         created TEXT NOT NULL,
         validated INTEGER NOT NULL CHECK (validated IN (0, 1)),
+        checked INTEGER NOT NULL DEFAULT 0 CHECK (checked IN (0, 1)),
         motion_sha256 TEXT NOT NULL,
         scenario_sha256 TEXT,
         plan_key TEXT,
@@ -141,8 +166,46 @@ _SCHEMA = (
         motion_json TEXT NOT NULL,
         PRIMARY KEY (name, version)
     )
+    """
+
+
+_PLAN_KEY_INDEX = "CREATE INDEX entries_by_plan_key ON entries (plan_key)"
+_SCHEMA = (
+    """
+    CREATE TABLE names (
+        name TEXT PRIMARY KEY NOT NULL,
+        last_version INTEGER NOT NULL CHECK (last_version >= 1)
+    ) WITHOUT ROWID
     """,
-    "CREATE INDEX entries_by_plan_key ON entries (plan_key)",
+    _entries_table("entries"),
+    _PLAN_KEY_INDEX,
+)
+_SCHEMA_1_COLUMNS = (
+    "rowid",
+    "name",
+    "version",
+    "scenario",
+    "robot",
+    "duration_s",
+    "n_samples",
+    "created",
+    "validated",
+    "motion_sha256",
+    "scenario_sha256",
+    "plan_key",
+    "provenance_json",
+    "validation_json",
+    "scenario_text",
+    "motion_json",
+)
+"""The columns of schema 1's entries table, all kept by the migration to schema 2."""
+_MIGRATE_1_TO_2 = (
+    _entries_table("entries_v2"),
+    f"INSERT INTO entries_v2 ({', '.join(_SCHEMA_1_COLUMNS)}, checked) "
+    f"SELECT {', '.join(_SCHEMA_1_COLUMNS)}, validated FROM entries ORDER BY rowid",
+    "DROP TABLE entries",
+    "ALTER TABLE entries_v2 RENAME TO entries",
+    _PLAN_KEY_INDEX,
 )
 _SUMMARY_COLUMNS = (
     "name",
@@ -153,6 +216,7 @@ _SUMMARY_COLUMNS = (
     "created",
     "motion_sha256",
     "validated",
+    "checked",
 )
 _ENTRY_COLUMNS = (
     "name",
@@ -169,8 +233,8 @@ _ENTRY_COLUMNS = (
     "validation_json",
     "scenario_text",
     "motion_json",
+    "checked",
 )
-_SELECT_ENTRY = f"SELECT {', '.join(_ENTRY_COLUMNS)} FROM entries"
 
 
 def check_name(name: object) -> str:
@@ -304,6 +368,14 @@ def _check_pattern(
         raise ValueError(f"{owner}.{field_name}: expected a string matching {pattern.pattern}, got {value!r}")
 
 
+def _check_flag(owner: str, item: Entry | EntrySummary, field_name: str) -> None:
+    """Checks a boolean field (SQLite gives 0 or 1) and stores it as a ``bool``."""
+    value = getattr(item, field_name)
+    if not isinstance(value, bool) and value not in (0, 1):
+        raise ValueError(f"{owner}.{field_name}: expected a boolean, got {value!r}")
+    object.__setattr__(item, field_name, bool(value))
+
+
 def _check_common(owner: str, item: Entry | EntrySummary) -> None:
     """The checks that :class:`Entry` and :class:`EntrySummary` share."""
     _check_pattern(owner, "name", item.name, NAME_PATTERN)
@@ -349,6 +421,8 @@ class EntrySummary:
         created: When the entry was stored, UTC, ISO 8601 (e.g. ``2025-01-31T12:00:00.000Z``).
         motion_sha256: The sha256 hex digest of the motion's JSON text (:attr:`Entry.motion_json`).
         validated: Whether the motion was validated against its scenario before it was stored.
+        checked: Whether it passed that validation (see :attr:`Entry.checked`); false for a motion stored
+            with ``unchecked=True`` that was not validated or was found invalid.
     """
 
     name: str
@@ -359,12 +433,12 @@ class EntrySummary:
     created: str
     motion_sha256: str
     validated: bool
+    checked: bool
 
     def __post_init__(self) -> None:
         _check_common("EntrySummary", self)
-        if not isinstance(self.validated, bool | int):
-            raise ValueError(f"EntrySummary.validated: expected a boolean, got {self.validated!r}")
-        object.__setattr__(self, "validated", bool(self.validated))
+        for flag in ("validated", "checked"):
+            _check_flag("EntrySummary", self, flag)
 
     @property
     def reference(self) -> str:
@@ -376,7 +450,7 @@ class EntrySummary:
 
         Returns:
             ``name``, ``version``, ``reference``, ``scenario``, ``robot``, ``duration_s``, ``created``,
-            ``motion_sha256`` and ``validated``.
+            ``motion_sha256``, ``validated`` and ``checked`` (added with schema 2).
         """
         return {
             "name": self.name,
@@ -388,6 +462,7 @@ class EntrySummary:
             "created": self.created,
             "motion_sha256": self.motion_sha256,
             "validated": self.validated,
+            "checked": self.checked,
         }
 
 
@@ -417,6 +492,8 @@ class Entry:
         scenario_text: The scenario's TOML text, or ``None`` when not known.
         motion_json: The ``cairn.motion/1`` JSON text, exactly as :func:`~library.motion.motion_to_json`
             writes it.
+        checked: Whether the motion passed the validator on its scenario before it was stored. Only checked
+            motions are stored by default; ``unchecked=True`` stores others with ``checked`` false.
     """
 
     name: str
@@ -433,9 +510,11 @@ class Entry:
     validation_json: str = dataclasses.field(repr=False)
     scenario_text: str | None = dataclasses.field(repr=False)
     motion_json: str = dataclasses.field(repr=False)
+    checked: bool
 
     def __post_init__(self) -> None:
         _check_common("Entry", self)
+        _check_flag("Entry", self, "checked")
         if isinstance(self.n_samples, bool) or not isinstance(self.n_samples, int) or self.n_samples < 2:
             raise ValueError(f"Entry.n_samples: expected an integer >= 2, got {self.n_samples!r}")
         _check_pattern("Entry", "scenario_sha256", self.scenario_sha256, _SHA256, optional=True)
@@ -492,6 +571,7 @@ class Entry:
             created=self.created,
             motion_sha256=self.motion_sha256,
             validated=self.validated,
+            checked=self.checked,
         )
 
     def to_summary_dict(self) -> dict[str, Any]:
@@ -530,6 +610,7 @@ class _Prepared:
     duration_s: float
     n_samples: int
     validated: bool
+    checked: bool
     motion_sha256: str
     scenario_sha256: str | None
     plan_key: str | None
@@ -550,16 +631,28 @@ class Library:
     """
 
     def __init__(
-        self, path: str | Path | None = None, *, busy_timeout_s: float = DEFAULT_BUSY_TIMEOUT_S
+        self,
+        path: str | Path | None = None,
+        *,
+        busy_timeout_s: float = DEFAULT_BUSY_TIMEOUT_S,
+        read_only: bool = False,
+        create: bool = True,
     ) -> None:
-        """Opens the library, creating the file and its schema when missing.
+        """Opens the library, by default creating the file and its schema when missing.
 
         Args:
             path: The library file; ``$CAIRN_LIBRARY``, else the per-user location, when ``None`` (see
                 :func:`resolve_library_path`).
             busy_timeout_s: How long to wait for another process's write [s].
+            read_only: Open for reading only: nothing is created, migrated or written, and every write raises
+                :class:`~library.errors.ReadOnlyLibraryError`. A library whose file or folder is not writable
+                is opened so even when this is false.
+            create: Whether a missing file (and its missing folders) is created; never when ``read_only``.
 
         Raises:
+            LibraryNotFoundError: When the file is missing and ``read_only`` or not ``create``.
+            LibraryPathError: When the path is a folder or another file than a regular one.
+            ReadOnlyLibraryError: When the file is missing and its folder is not writable.
             StoreError: When the file cannot be created or opened, is not a cairn library, is corrupt, or was
                 written by a newer cairn.
             ValueError: When ``busy_timeout_s`` is not a positive finite number.
@@ -571,11 +664,15 @@ class Library:
         self.path = resolve_library_path(path)
         self._busy_timeout_s = float(busy_timeout_s)
         self._lock = threading.RLock()
-        self._connection: sqlite3.Connection | None = self._open()
+        self._permission_problem = _unwritable(self.path)
+        self._read_only_reason = self._permission_problem or ("opened read-only" if read_only else "")
+        self._schema_version = SCHEMA_VERSION
+        self._connection: sqlite3.Connection | None = self._open(create=create and not read_only)
 
     def __repr__(self) -> str:
         state = "closed" if self._connection is None else "open"
-        return f"Library({str(self.path)!r}, {state})"
+        mode = ", read-only" if self.read_only else ""
+        return f"Library({str(self.path)!r}, {state}{mode})"
 
     def __enter__(self) -> Library:
         return self
@@ -587,6 +684,23 @@ class Library:
     def closed(self) -> bool:
         """Whether :meth:`close` was called."""
         return self._connection is None
+
+    @property
+    def read_only(self) -> bool:
+        """Whether the library is open for reading only (asked for, or its file or folder is not writable)."""
+        return bool(self._read_only_reason)
+
+    def check_writable(self, doing: str = "write to it") -> None:
+        """Raises when the library is open read-only, so a caller can learn it before a long piece of work.
+
+        Args:
+            doing: What the caller was about to do, for the message (e.g. ``"store 'walk'"``).
+
+        Raises:
+            ReadOnlyLibraryError: When the library is read-only.
+        """
+        if self._read_only_reason:
+            raise ReadOnlyLibraryError(str(self.path), self._read_only_reason, doing)
 
     def close(self) -> None:
         """Closes the database connection; further calls on this object raise :class:`StoreError`.
@@ -608,41 +722,53 @@ class Library:
         name: str | None = None,
         plan_key: str | None = None,
         scenario_text: str | None = None,
+        unchecked: bool = False,
     ) -> Entry:
         """Validates a motion and stores it as the next version of its name.
 
         Args:
             motion: The motion: a :class:`Motion`, a ``cairn.motion/1`` dict or its JSON text.
             scenario: The scenario it was planned for, to validate against. When ``None``, the scenario is
-                parsed from ``scenario_text`` if given, else it is the packaged scenario the motion names if
-                that scenario's content sha256 equals the provenance's ``scenario_sha256``; otherwise the
-                motion is stored unvalidated (``{"validated": false}``).
+                parsed from ``scenario_text`` if given, else it is the packaged scenario the motion names.
             name: The entry name; the motion's ``name`` when ``None``. A different name renames the stored
                 motion (its ``name`` field) so that entry and motion agree.
             plan_key: The service's cache key of this plan, or ``None``.
             scenario_text: The scenario's TOML text, kept with the entry; read from ``scenario.source`` when
                 ``None`` and that file still has the scenario's content sha256.
+            unchecked: Store the motion even when it cannot be validated (no scenario known) or the validator
+                finds it invalid; the entry is then flagged ``checked = false``. A motion that passes is
+                checked either way.
 
         Returns:
             The new entry.
 
         Raises:
+            ReadOnlyLibraryError: When the library is read-only (raised first, before any validation).
             MotionFormatError: When ``motion`` is not a valid motion (nothing is written).
             ReferenceFormatError: When ``name`` is not a valid entry name.
             ScenarioError: When ``scenario_text`` is not a valid scenario.
             MotionMismatchError: When the motion names another scenario than the one given.
-            MotionRejectedError: When the validator finds the motion invalid on its scenario (nothing is
-                written); carries the report.
+            MotionUncheckedError: When no scenario is known and not ``unchecked`` (nothing is written).
+            MotionRejectedError: When the validator finds the motion invalid on its scenario and not
+                ``unchecked`` (nothing is written); carries the report.
             RobotModelError: When the scenario's robot model cannot be loaded.
             StoreError: When the database cannot be written.
             ValueError: When ``plan_key`` is empty or not a string, or ``scenario_text`` is not the text of
                 ``scenario``.
         """
-        prepared = self._prepare(motion, scenario, name=name, plan_key=plan_key, scenario_text=scenario_text)
+        self.check_writable("store a motion")
+        prepared = self._prepare(
+            motion, scenario, name=name, plan_key=plan_key, scenario_text=scenario_text, unchecked=unchecked
+        )
         return self._insert(prepared)
 
     def import_file(
-        self, path: str | Path, scenario: Scenario | None = None, *, name: str | None = None
+        self,
+        path: str | Path,
+        scenario: Scenario | None = None,
+        *,
+        name: str | None = None,
+        unchecked: bool = False,
     ) -> Entry:
         """Reads a ``cairn.motion/1`` file strictly and stores it (see :meth:`store`).
 
@@ -650,44 +776,64 @@ class Library:
             path: The motion file.
             scenario: The scenario to validate against (see :meth:`store`).
             name: The entry name; the motion's ``name`` when ``None``.
+            unchecked: Store it even when it cannot be validated or is invalid, flagged unchecked.
 
         Returns:
             The new entry.
 
         Raises:
+            ReadOnlyLibraryError: When the library is read-only.
             MotionFormatError: When the file is missing, unreadable or not a valid motion.
             MotionRejectedError: When the motion is invalid on its scenario. See :meth:`store` for the rest.
         """
-        return self.store(load_motion(path), scenario, name=name)
+        self.check_writable(f"import {path}")
+        return self.store(load_motion(path), scenario, name=name, unchecked=unchecked)
 
-    def remove(self, reference: str) -> int:
-        """Removes an entry: every version of a bare name, or the one version of ``name@V``.
+    def remove(self, reference: str, *, all_versions: bool = False) -> tuple[str, ...]:
+        """Removes entries: the latest version of a bare name, version V of ``name@V``, or every version.
 
-        Version numbers of removed entries are not reused.
+        Version numbers of removed entries are not reused; after the latest version is removed, the bare name
+        means the version before it.
 
         Args:
             reference: ``NAME`` or ``NAME@VERSION``.
+            all_versions: Remove every version of ``NAME`` (then ``reference`` must be a bare name).
 
         Returns:
-            The number of entries removed (at least 1).
+            The references removed (``name@version``), in version order; at least one.
 
         Raises:
-            ReferenceFormatError: When the reference is malformed.
+            ReferenceFormatError: When the reference is malformed, or has a version with ``all_versions``.
             MotionNotFoundError: When no entry matches; lists close names.
+            ReadOnlyLibraryError: When the library is read-only.
             StoreError: When the database cannot be written.
         """
         name, version = parse_reference(reference)
+        if all_versions and version is not None:
+            raise ReferenceFormatError(
+                f"bad motion reference {reference!r} for removing every version: expected a bare NAME, not "
+                "NAME@VERSION",
+                reference=reference,
+            )
+        self.check_writable(f"remove {reference}")
+        if all_versions:
+            sql, parameters = "DELETE FROM entries WHERE name = ? RETURNING version", (name,)
+        elif version is None:
+            sql = (
+                "DELETE FROM entries WHERE name = ? AND version = "
+                "(SELECT max(version) FROM entries WHERE name = ?) RETURNING version"
+            )
+            parameters = (name, name)
+        else:
+            sql, parameters = (
+                "DELETE FROM entries WHERE name = ? AND version = ? RETURNING version",
+                (name, version),
+            )
         with self._transaction("remove " + reference) as connection:
-            if version is None:
-                cursor = connection.execute("DELETE FROM entries WHERE name = ?", (name,))
-            else:
-                cursor = connection.execute(
-                    "DELETE FROM entries WHERE name = ? AND version = ?", (name, version)
-                )
-            removed = cursor.rowcount
-        if removed == 0:
+            removed = sorted(row[0] for row in connection.execute(sql, parameters).fetchall())
+        if not removed:
             raise self._not_found(name, version)
-        return removed
+        return tuple(format_reference(name, v) for v in removed)
 
     def export(self, reference: str, path: str | Path) -> Path:
         """Writes a stored motion to a ``cairn.motion/1`` file, atomically (a temporary file, then a rename).
@@ -725,9 +871,11 @@ class Library:
         """
         name, version = parse_reference(reference)
         if version is None:
-            rows = self._query(f"{_SELECT_ENTRY} WHERE name = ? ORDER BY version DESC LIMIT 1", (name,))
+            rows = self._query(
+                f"{self._select_entry()} WHERE name = ? ORDER BY version DESC LIMIT 1", (name,)
+            )
         else:
-            rows = self._query(f"{_SELECT_ENTRY} WHERE name = ? AND version = ?", (name, version))
+            rows = self._query(f"{self._select_entry()} WHERE name = ? AND version = ?", (name, version))
         if not rows:
             raise self._not_found(name, version)
         return self._entry(rows[0])
@@ -760,7 +908,9 @@ class Library:
         Raises:
             StoreError: When the database cannot be read.
         """
-        rows = self._query(f"{_SELECT_ENTRY} WHERE plan_key = ? ORDER BY rowid DESC LIMIT 1", (plan_key,))
+        rows = self._query(
+            f"{self._select_entry()} WHERE plan_key = ? ORDER BY rowid DESC LIMIT 1", (plan_key,)
+        )
         return self._entry(rows[0]) if rows else None
 
     def list(self) -> list[EntrySummary]:
@@ -772,7 +922,7 @@ class Library:
         Raises:
             StoreError: When the database cannot be read.
         """
-        rows = self._query(f"SELECT {', '.join(_SUMMARY_COLUMNS)} FROM entries ORDER BY name, version")
+        rows = self._query(f"SELECT {self._columns(_SUMMARY_COLUMNS)} FROM entries ORDER BY name, version")
         try:
             return [EntrySummary(*row) for row in rows]
         except ValueError as error:
@@ -789,6 +939,25 @@ class Library:
         """
         return [row[0] for row in self._query("SELECT DISTINCT name FROM entries ORDER BY name")]
 
+    def versions(self, name: str) -> list[int]:
+        """The stored versions of a name, ascending (empty for a name with none).
+
+        Args:
+            name: The entry name.
+
+        Returns:
+            The versions.
+
+        Raises:
+            ReferenceFormatError: When the name is malformed.
+            StoreError: When the database cannot be read.
+        """
+        check_name(name)
+        return [
+            row[0]
+            for row in self._query("SELECT version FROM entries WHERE name = ? ORDER BY version", (name,))
+        ]
+
     def integrity_check(self) -> str:
         """Runs SQLite's integrity check over the whole file.
 
@@ -798,30 +967,35 @@ class Library:
         Raises:
             StoreError: When the database cannot be read at all.
         """
-        return "\n".join(str(row[0]) for row in self._query("PRAGMA integrity_check"))
+        rows = self._query("PRAGMA integrity_check", tables=False)
+        return "\n".join(str(row[0]) for row in rows) or "ok"
 
-    # -- internals -----------------------------------------------------------------------------------------
+    # -- opening -------------------------------------------------------------------------------------------
 
-    def _open(self) -> sqlite3.Connection:
+    def _open(self, *, create: bool) -> sqlite3.Connection:
+        """Opens the connection: checks the path, creates or migrates the schema unless read-only."""
         where = str(self.path)
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as error:
-            raise StoreError(
-                f"cannot create its folder {self.path.parent}: {error.strerror or error}", path=where
-            ) from error
         if self.path.is_dir():
-            raise StoreError("is a folder, expected a cairn library file (SQLite)", path=where)
-        try:
-            connection = sqlite3.connect(
-                self.path, timeout=self._busy_timeout_s, isolation_level=None, check_same_thread=False
+            raise LibraryPathError("is a folder, expected a cairn library file (SQLite)", path=where)
+        if self.path.exists() and not self.path.is_file():
+            raise LibraryPathError(
+                "is not a regular file, expected a cairn library file (SQLite)", path=where
             )
+        if not self.path.exists():
+            if not create:
+                raise LibraryNotFoundError(where)
+            self._make_folder()
+        try:
+            connection = self._connect_read_only() if self.read_only else self._connect()
         except sqlite3.Error as error:
             raise self._error(error, "cannot open") from error
         try:
             connection.execute(f"PRAGMA busy_timeout = {round(self._busy_timeout_s * 1000)}")
-            self._configure(connection)
-            self._ensure_schema(connection)
+            if self.read_only:
+                self._schema_version = self._readable_schema(connection)
+            else:
+                self._configure(connection)
+                self._ensure_schema(connection)
         except sqlite3.Error as error:
             connection.close()
             raise self._error(error, "cannot open") from error
@@ -829,6 +1003,60 @@ class Library:
             connection.close()
             raise
         return connection
+
+    def _make_folder(self) -> None:
+        """Creates the missing folders of a new library file, after checking the nearest existing one."""
+        existing = next(folder for folder in self.path.parents if folder.exists())
+        if existing.is_dir() and not os.access(existing, os.W_OK | os.X_OK):
+            raise ReadOnlyLibraryError(str(self.path), f"the folder {existing} is not writable", "create it")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise StoreError(
+                f"cannot create its folder {self.path.parent}: {error.strerror or error}", path=str(self.path)
+            ) from error
+
+    def _connect(self) -> sqlite3.Connection:
+        return sqlite3.connect(
+            self.path, timeout=self._busy_timeout_s, isolation_level=None, check_same_thread=False
+        )
+
+    def _connect_read_only(self) -> sqlite3.Connection:
+        """A connection that never writes: ``query_only``, ``mode=ro``, or ``immutable``.
+
+        A library the process could write (opened with ``read_only=True``) is opened ``mode=rw`` with
+        ``PRAGMA query_only``: SQLite then removes its WAL files at the end, as for any connection, so a
+        read leaves nothing behind. Otherwise it is opened ``mode=ro``. A WAL database read so needs its
+        ``-shm`` file, which SQLite cannot create in a read-only folder; with no write-ahead log pending, the
+        file alone is then the whole database, and it is read as immutable (nobody can write it there). With
+        a pending log, it cannot be read.
+        """
+        uri = self.path.as_uri()
+        if not self._permission_problem:
+            connection = self._connect_uri(f"{uri}?mode=rw")
+            connection.execute("PRAGMA query_only = ON")
+            return connection
+        connection = self._connect_uri(f"{uri}?mode=ro")
+        try:
+            connection.execute("SELECT count(*) FROM sqlite_master").fetchall()
+            return connection
+        except sqlite3.OperationalError as error:
+            connection.close()
+            if getattr(error, "sqlite_errorname", "") not in _NO_WAL_INDEX:
+                raise
+        wal = Path(f"{self.path}-wal")
+        if wal.exists() and wal.stat().st_size > 0:
+            raise StoreError(
+                f"cannot read it read-only: it has a pending write-ahead log ({wal}) and its folder is not "
+                "writable; open it once with write access to the folder, to checkpoint the log",
+                path=str(self.path),
+            )
+        return self._connect_uri(f"{uri}?immutable=1")
+
+    def _connect_uri(self, uri: str) -> sqlite3.Connection:
+        return sqlite3.connect(
+            uri, uri=True, timeout=self._busy_timeout_s, isolation_level=None, check_same_thread=False
+        )
 
     def _configure(self, connection: sqlite3.Connection) -> None:
         mode = connection.execute("PRAGMA journal_mode").fetchall()[0][0]
@@ -862,46 +1090,84 @@ class Library:
                 delay = min(2 * delay, 0.2)
 
     def _ensure_schema(self, connection: sqlite3.Connection) -> None:
+        """Gives a new or empty file the schema, or migrates an older one, in one write transaction."""
         if self._header(connection) == (APPLICATION_ID, SCHEMA_VERSION):
             return
         connection.execute("BEGIN IMMEDIATE")
         try:
             application_id, schema_version = self._header(connection)
-            objects = connection.execute("SELECT count(*) FROM sqlite_master").fetchall()[0][0]
+            objects = self._object_count(connection)
             if (application_id, schema_version) == (APPLICATION_ID, SCHEMA_VERSION):
-                pass  # another process created it meanwhile
+                pass  # another process created or migrated it meanwhile
             elif application_id == 0 and schema_version == 0 and objects == 0:
                 for statement in _SCHEMA:
                     connection.execute(statement)
                 connection.execute(f"PRAGMA application_id = {APPLICATION_ID}")
                 connection.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
-            elif application_id != APPLICATION_ID:
-                raise StoreError(
-                    f"not a cairn library: an SQLite database of something else (application_id "
-                    f"{application_id:#x}, {objects} schema objects); expected a cairn library "
-                    f"(application_id {APPLICATION_ID:#x}) or a new or empty file",
-                    path=str(self.path),
-                )
-            elif schema_version > SCHEMA_VERSION:
-                raise StoreError(
-                    f"written by a newer cairn (schema version {schema_version}); this cairn reads schema "
-                    f"version {SCHEMA_VERSION}",
-                    path=str(self.path),
-                )
             else:
-                raise StoreError(
-                    f"unknown schema version {schema_version}; expected {SCHEMA_VERSION}", path=str(self.path)
-                )
+                self._check_header(application_id, schema_version, objects)
+                self._migrate(connection, schema_version)
             connection.execute("COMMIT")
         except BaseException:
             connection.execute("ROLLBACK")
             raise
+
+    def _readable_schema(self, connection: sqlite3.Connection) -> int:
+        """The schema version of a file opened read-only: 0 for an empty file (an empty library)."""
+        application_id, schema_version = self._header(connection)
+        objects = self._object_count(connection)
+        if application_id == 0 and schema_version == 0 and objects == 0:
+            return 0
+        self._check_header(application_id, schema_version, objects)
+        return schema_version
+
+    def _check_header(self, application_id: int, schema_version: int, objects: int) -> None:
+        """Raises unless the header is that of a cairn library of a schema version this module reads."""
+        if application_id != APPLICATION_ID:
+            raise StoreError(
+                f"not a cairn library: an SQLite database of something else (application_id "
+                f"{application_id:#x}, {objects} schema objects); expected a cairn library "
+                f"(application_id {APPLICATION_ID:#x}) or a new or empty file",
+                path=str(self.path),
+            )
+        if schema_version > SCHEMA_VERSION:
+            raise StoreError(
+                f"written by a newer cairn (schema version {schema_version}); this cairn reads schema "
+                f"versions {_FIRST_SCHEMA_VERSION} to {SCHEMA_VERSION}",
+                path=str(self.path),
+            )
+        if schema_version < _FIRST_SCHEMA_VERSION:
+            raise StoreError(
+                f"unknown schema version {schema_version}; expected {_FIRST_SCHEMA_VERSION} to "
+                f"{SCHEMA_VERSION}",
+                path=str(self.path),
+            )
+
+    @staticmethod
+    def _migrate(connection: sqlite3.Connection, schema_version: int) -> None:
+        """Migrates the schema to :data:`SCHEMA_VERSION` inside the caller's transaction, keeping every row.
+
+        Schema 1 to 2: the entries table is rebuilt with the ``checked`` column among the small columns
+        (``ALTER TABLE ... ADD COLUMN`` would put it after the large texts, which listing would then read),
+        keeping the rowids (the plan cache's order). ``checked`` is ``validated``: schema 1 refused invalid
+        motions, so a validated entry passed the validator, and the others were never checked.
+        """
+        if schema_version == 1:
+            for statement in _MIGRATE_1_TO_2:
+                connection.execute(statement)
+        connection.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
 
     @staticmethod
     def _header(connection: sqlite3.Connection) -> tuple[int, int]:
         application_id = connection.execute("PRAGMA application_id").fetchall()[0][0]
         schema_version = connection.execute("PRAGMA user_version").fetchall()[0][0]
         return int(application_id), int(schema_version)
+
+    @staticmethod
+    def _object_count(connection: sqlite3.Connection) -> int:
+        return int(connection.execute("SELECT count(*) FROM sqlite_master").fetchall()[0][0])
+
+    # -- internals -----------------------------------------------------------------------------------------
 
     def _live(self) -> sqlite3.Connection:
         if self._connection is None:
@@ -917,14 +1183,33 @@ class Library:
             detail = f"not a cairn library or corrupt ({text}); expected an SQLite database made by cairn"
         elif "locked" in text or "busy" in text:
             detail = f"busy: another process held it longer than {self._busy_timeout_s:g} s ({text})"
+        elif "readonly" in text or "read-only" in text:
+            return ReadOnlyLibraryError(str(self.path), f"SQLite: {text}", doing.removeprefix("cannot "))
         else:
             detail = text
         return StoreError(f"{doing}: {detail}", path=str(self.path))
 
-    def _query(self, sql: str, parameters: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
-        """Runs one read statement (its own read transaction) and returns every row."""
+    def _columns(self, columns: tuple[str, ...]) -> str:
+        """The select list of ``columns``; a schema-1 file (read-only) has ``validated`` for ``checked``."""
+        if self._schema_version >= 2:
+            return ", ".join(columns)
+        return ", ".join("validated AS checked" if column == "checked" else column for column in columns)
+
+    def _select_entry(self) -> str:
+        return f"SELECT {self._columns(_ENTRY_COLUMNS)} FROM entries"
+
+    def _query(
+        self, sql: str, parameters: tuple[Any, ...] = (), *, tables: bool = True
+    ) -> list[tuple[Any, ...]]:
+        """Runs one read statement (its own read transaction) and returns every row.
+
+        ``tables``: whether the statement reads the tables, which an empty file opened read-only lacks (it
+        reads as an empty library).
+        """
         with self._lock:
             connection = self._live()
+            if tables and self._schema_version == 0:
+                return []
             try:
                 return connection.execute(sql, parameters).fetchall()
             except sqlite3.Error as error:
@@ -933,6 +1218,7 @@ class Library:
     @contextmanager
     def _transaction(self, doing: str) -> Iterator[sqlite3.Connection]:
         """One write transaction (``BEGIN IMMEDIATE``): committed when the block ends, else rolled back."""
+        self.check_writable(doing)
         with self._lock:
             connection = self._live()
             try:
@@ -957,6 +1243,7 @@ class Library:
         name: str | None,
         plan_key: str | None,
         scenario_text: str | None,
+        unchecked: bool = False,
     ) -> _Prepared:
         """Checks and validates a motion, outside any transaction: all that :meth:`store` does but writing."""
         motion = _as_motion(motion)
@@ -973,37 +1260,27 @@ class Library:
             raise MotionFormatError(
                 str(error), source=f"motion {entry_name!r}", field="provenance"
             ) from error
-        scenario, scenario_text, why_unknown = _known_scenario(motion, scenario, scenario_text)
-        if scenario is None:
-            validation: dict[str, Any] = {"validated": False, "valid": None, "reason": why_unknown}
-        else:
-            if motion.scenario != scenario.name:
-                raise MotionMismatchError(
-                    f"motion {entry_name!r} was planned for scenario {motion.scenario!r}, not for the "
-                    f"scenario given, {scenario.name!r}; expected the motion's own scenario"
-                )
-            report = validate_motion(motion, scenario)
-            if not report.valid:
-                raise MotionRejectedError(entry_name, report)
-            validation = {"validated": True, **report.to_dict()}
+        known = _known_scenario(motion, scenario, scenario_text)
+        validation, checked = _validation(motion, known, unchecked=unchecked)
         scenario_sha256 = None
-        if scenario_text is not None:
-            scenario_sha256 = _sha256(scenario_text)
-        elif scenario is not None and _SHA256.fullmatch(scenario.content_sha256):
-            scenario_sha256 = scenario.content_sha256
+        if known.text is not None:
+            scenario_sha256 = _sha256(known.text)
+        elif known.scenario is not None and _SHA256.fullmatch(known.scenario.content_sha256):
+            scenario_sha256 = known.scenario.content_sha256
         return _Prepared(
             name=entry_name,
             scenario=motion.scenario,
             robot=motion.robot,
             duration_s=float(motion.duration),
             n_samples=int(motion.n_samples),
-            validated=scenario is not None,
+            validated=known.scenario is not None,
+            checked=checked,
             motion_sha256=_sha256(motion_json),
             scenario_sha256=scenario_sha256,
             plan_key=plan_key,
             provenance_json=json.dumps(motion.provenance, allow_nan=False),
             validation_json=json.dumps(validation, allow_nan=False),
-            scenario_text=scenario_text,
+            scenario_text=known.text,
             motion_json=motion_json,
         )
 
@@ -1047,10 +1324,7 @@ class Library:
 
     def _not_found(self, name: str, version: int | None) -> MotionNotFoundError:
         reference = format_reference(name, version)
-        versions = [
-            row[0]
-            for row in self._query("SELECT version FROM entries WHERE name = ? ORDER BY version", (name,))
-        ]
+        versions = self.versions(name)
         if versions:
             listed = ", ".join(str(v) for v in versions)
             return MotionNotFoundError(
@@ -1079,6 +1353,17 @@ def _sha256(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
+def _unwritable(path: Path) -> str:
+    """Why an existing library file cannot be written (``os.access``), or ``""`` (also for a missing file)."""
+    if not path.is_file():
+        return ""
+    if not os.access(path, os.W_OK):
+        return "the file is not writable"
+    if not os.access(path.parent, os.W_OK | os.X_OK):
+        return f"its folder {path.parent} is not writable"
+    return ""
+
+
 def _as_motion(value: object) -> Motion:
     """The motion of a :class:`Motion`, a ``cairn.motion/1`` dict or its JSON text, checked strictly."""
     if isinstance(value, Motion):
@@ -1093,20 +1378,28 @@ def _as_motion(value: object) -> Motion:
     )
 
 
-def _known_scenario(
-    motion: Motion, scenario: Scenario | None, scenario_text: str | None
-) -> tuple[Scenario | None, str | None, str]:
-    """The scenario to validate against and its text, or ``None`` and why it is not known.
+@dataclass(frozen=True)
+class _KnownScenario:
+    """The scenario a motion is validated against, or why none is known.
 
-    Returns:
-        ``(scenario, scenario_text, why_unknown)``.
+    Attributes:
+        scenario: The scenario, or ``None``.
+        text: Its TOML text, when known.
+        why_unknown: Why there is no scenario (``""`` when there is one).
+        note: What else a refusal should say (e.g. the provenance names another version of the scenario).
     """
+
+    scenario: Scenario | None
+    text: str | None = None
+    why_unknown: str = ""
+    note: str = ""
+
+
+def _known_scenario(motion: Motion, scenario: Scenario | None, scenario_text: str | None) -> _KnownScenario:
+    """The scenario to validate against: the one given (or its text), else the packaged one named."""
     if scenario is None and scenario_text is not None:
-        return (
-            parse_scenario(scenario_text, source=f"<scenario text of motion {motion.name!r}>"),
-            scenario_text,
-            "",
-        )
+        source = f"<scenario text of motion {motion.name!r}>"
+        return _KnownScenario(parse_scenario(scenario_text, source=source), scenario_text)
     if scenario is not None:
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario: expected a Scenario or None, got {type(scenario).__name__}")
@@ -1118,24 +1411,66 @@ def _known_scenario(
                 f"{_sha256(scenario_text)} != {scenario.content_sha256}); expected the TOML text the "
                 "scenario was read from"
             )
-        return scenario, scenario_text, ""
-    claimed = motion.provenance.get("scenario_sha256")
+        return _KnownScenario(scenario, scenario_text)
+    return _packaged_scenario(motion)
+
+
+def _packaged_scenario(motion: Motion) -> _KnownScenario:
+    """The packaged scenario a motion names, read now, with a note when its provenance names other content."""
     if motion.scenario not in packaged_scenario_names():
-        return None, None, f"no scenario given, and {motion.scenario!r} is not a packaged scenario"
+        return _KnownScenario(
+            None, why_unknown=f"no scenario given, and {motion.scenario!r} is not a packaged scenario"
+        )
     path = packaged_scenario_path(motion.scenario)
     try:
         text = path.read_text(encoding="utf-8")
         packaged = parse_scenario(text, source=str(path))
     except (OSError, UnicodeDecodeError, ScenarioError):
-        return None, None, f"no scenario given, and the packaged scenario {motion.scenario!r} cannot be read"
+        why = f"no scenario given, and the packaged scenario {motion.scenario!r} cannot be read"
+        return _KnownScenario(None, why_unknown=why)
+    claimed = motion.provenance.get("scenario_sha256")
+    note = ""
     if claimed != packaged.content_sha256:
-        return (
-            None,
-            None,
-            f"no scenario given, and the motion's provenance scenario_sha256 ({claimed!r}) is not that of "
-            f"the packaged scenario {motion.scenario!r}",
+        what = (
+            "has no scenario_sha256"
+            if claimed is None
+            else f"scenario_sha256 {claimed!r} is not its content's"
         )
-    return packaged, text, ""
+        note = (
+            f"it was checked on the packaged scenario {motion.scenario!r} as it is now, since the motion's "
+            f"provenance {what}"
+        )
+    return _KnownScenario(packaged, text, note=note)
+
+
+def _validation(motion: Motion, known: _KnownScenario, *, unchecked: bool) -> tuple[dict[str, Any], bool]:
+    """Validates a motion on its known scenario: the validation summary and whether it is checked.
+
+    Raises:
+        MotionUncheckedError: When no scenario is known and not ``unchecked``.
+        MotionMismatchError: When the motion names another scenario than the one known.
+        MotionRejectedError: When the validator finds it invalid and not ``unchecked``.
+    """
+    if known.scenario is None:
+        if not unchecked:
+            raise MotionUncheckedError(
+                motion.name,
+                known.why_unknown,
+                hint="give the scenario it was planned for, or store it unchecked",
+            )
+        return {"validated": False, "valid": None, "reason": known.why_unknown}, False
+    if motion.scenario != known.scenario.name:
+        raise MotionMismatchError(
+            f"motion {motion.name!r} was planned for scenario {motion.scenario!r}, not for the "
+            f"scenario given, {known.scenario.name!r}; expected the motion's own scenario"
+        )
+    report = validate_motion(motion, known.scenario)
+    if not report.valid and not unchecked:
+        raise MotionRejectedError(motion.name, report, known.note)
+    validation = {"validated": True, **report.to_dict()}
+    if known.note:
+        validation["note"] = known.note
+    return validation, bool(report.valid)
 
 
 def _source_text(scenario: Scenario) -> str | None:

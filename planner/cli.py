@@ -1,8 +1,16 @@
-"""The planner's subcommand: ``cairn plan``."""
+"""The planner's subcommand: ``cairn plan``.
+
+A local plan is stored in the library unless ``--no-store``. The library is opened (and checked writable)
+before planning, so a bad library fails at once rather than after the plan; the plan is then written to
+``--out`` and ``--plot`` before it is stored, so a store that still fails loses nothing: the error says where
+the motion was written.
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -10,12 +18,14 @@ from rich.console import Console
 from rich.table import Table
 
 from library.cli import endpoint, output_file, positive_seconds
+from library.errors import MotionNotStoredError
 from library.motion import Motion, save_motion
 from library.planning import plan_key
 from library.store import Library, check_name
 from planner.pipeline import STAGES, PlanResult, effective_settings, plan
-from planner.settings import PLANNERS
-from scenarios.errors import InputError
+from planner.settings import PLANNERS, PlannerSettings
+from scenarios.errors import CairnError, InputError
+from scenarios.model import Scenario
 from scenarios.reader import resolve_scenario
 
 _STAGE_TITLES = {
@@ -99,42 +109,131 @@ def run_plan(args: argparse.Namespace) -> int:
 
     Returns:
         0 for a valid plan (errors raise and map to exit codes 2 and 3).
+
+    Raises:
+        MotionNotStoredError: When the plan was made but could not be stored, or ``--out`` or ``--plot``
+            could not be written; it says what was kept (exit code of the cause, 2 for a file not written).
     """
     scenario = resolve_scenario(args.scenario)
     overrides = {"seed": args.seed, "planner": args.planner, "time_limit": args.time_limit}
     settings = effective_settings(scenario, overrides)
     out = Console(highlight=False)
-    if args.connect:
-        motion, pose_path, where = (
-            _plan_remote(args, scenario),
-            None,
-            f"the service at {', '.join(args.connect)}",
-        )
-    else:
-        result = _plan_local(scenario, settings, args.name)
-        motion, pose_path = result.motion, result.pose_path
-        where = None
-        if not args.no_store:
-            with Library(args.library) as library:
-                key = plan_key(scenario.content_sha256, settings.to_dict())
-                entry = library.store(motion, scenario, name=args.name, plan_key=key)
-                where = f"{entry.reference} in the library {library.path}"
+    with contextlib.ExitStack() as stack:
+        library = None
+        if not args.connect and not args.no_store:
+            library = stack.enter_context(Library(args.library))  # a bad library fails before planning
+            library.check_writable("store the plan")
+        if args.connect:
+            motion, pose_path = _plan_remote(args, scenario), None
+        else:
+            result = _plan_local(scenario, settings, args.name)
+            motion, pose_path = result.motion, result.pose_path
+        failures = _write_outputs(args, motion, scenario, pose_path)
+        out.print(summary_table(motion, scenario.name))
+        kept = None
+        if args.connect:
+            kept = "the service stored it"
+            out.print(f"motion planned and stored by the service at {', '.join(args.connect)}")
+        elif library is not None:
+            stored = _store(library, motion, scenario, settings, args.name, failures)
+            if stored:
+                kept = f"it was stored as {stored}"
+                out.print(f"motion stored as {stored} in the library {library.path}")
+    _print_written(out, args, failures)
+    if failures:
+        raise _not_kept(failures, args.out, kept)
+    return 0
+
+
+def _print_written(out: Console, args: argparse.Namespace, failures: list[_Failure]) -> None:
+    """Says which of ``--out`` and ``--plot`` were written."""
+    for label, path in (("motion", args.out), ("plot", args.plot)):
+        if path and not any(failure.what == label for failure in failures):
+            out.print(f"{label} written to {path}")
+
+
+@dataclass(frozen=True)
+class _Failure:
+    """An output of a plan that could not be kept.
+
+    Attributes:
+        what: ``"motion"`` (``--out``), ``"plot"`` (``--plot``) or ``"library"`` (storing).
+        message: Why.
+        exit_code: The exit code of the error.
+    """
+
+    what: str
+    message: str
+    exit_code: int
+
+    @classmethod
+    def of(cls, what: str, error: CairnError | OSError, path: Path | None = None) -> _Failure:
+        """The failure of an output from the error it raised (``path``: the file it was writing)."""
+        if isinstance(error, OSError):
+            why = f"cannot write {path or error.filename or 'the file'}: {error.strerror or error}"
+            return cls(what, why, InputError.exit_code)
+        return cls(what, str(error), error.exit_code)
+
+    def __str__(self) -> str:
+        if self.what == "library":
+            return f"the plan is valid but was not stored: {self.message}"
+        return f"the plan is valid but its {self.what} was not written: {self.message}"
+
+
+def _write_outputs(
+    args: argparse.Namespace, motion: Motion, scenario: Scenario, pose_path: object
+) -> list[_Failure]:
+    """Writes ``--out`` and ``--plot``; a failure is returned, not raised, so the plan can still be stored."""
+    failures = []
     if args.out:
-        save_motion(motion, args.out)
+        try:
+            save_motion(motion, args.out)
+        except OSError as error:
+            failures.append(_Failure.of("motion", error, args.out))
     if args.plot:
         from planner.plot import plot_plan
 
-        plot_plan(motion, scenario, args.plot, pose_path)
-    out.print(summary_table(motion, scenario.name))
-    if where:
-        out.print(
-            f"motion stored as {where}" if not args.connect else f"motion planned and stored by {where}"
-        )
-    if args.out:
-        out.print(f"motion written to {args.out}")
-    if args.plot:
-        out.print(f"plot written to {args.plot}")
-    return 0
+        try:
+            plot_plan(motion, scenario, args.plot, pose_path)
+        except (OSError, CairnError) as error:
+            failures.append(_Failure.of("plot", error, args.plot))
+    return failures
+
+
+def _store(
+    library: Library,
+    motion: Motion,
+    scenario: Scenario,
+    settings: PlannerSettings,
+    name: str | None,
+    failures: list[_Failure],
+) -> str | None:
+    """Stores a plan: its reference, or ``None`` with the failure appended to ``failures``.
+
+    The failure is not raised, so that what was written can still be reported.
+    """
+    key = plan_key(scenario.content_sha256, settings.to_dict())
+    try:
+        return library.store(motion, scenario, name=name, plan_key=key).reference
+    except CairnError as error:
+        failures.append(_Failure.of("library", error))
+        return None
+
+
+def _not_kept(failures: list[_Failure], out: Path | None, stored: str | None) -> MotionNotStoredError:
+    """One error for every output that failed, saying where the motion is kept, if anywhere.
+
+    Args:
+        failures: What failed.
+        out: The ``--out`` file, if any.
+        stored: Where the motion was stored (e.g. ``"it was stored as walk@2"``), or ``None``.
+    """
+    kept = [stored] if stored else []
+    if out and not any(failure.what == "motion" for failure in failures):
+        kept.append(f"the motion was written to {out}")
+    where = " and ".join(kept) if kept else "the motion was not kept (give --out FILE.json to write it)"
+    message = "; ".join([*(str(failure) for failure in failures), where])
+    return MotionNotStoredError(message, exit_code=max(failure.exit_code for failure in failures))
 
 
 def _plan_local(scenario, settings, name: str | None) -> PlanResult:

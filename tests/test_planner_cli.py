@@ -1,6 +1,7 @@
 """``cairn plan`` and its exit codes: 0 valid, 2 bad input, 3 no plan."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -125,3 +126,99 @@ def test_bad_endpoint_and_name_exit_2(capsys):
         with pytest.raises(SystemExit) as error:
             main(arguments)
         assert error.value.code == 2
+
+
+# -- the library: checked before planning, written to after the files -------------------------------------
+
+
+def _never_plan(*_args, **_kwargs):
+    raise AssertionError("planned although the library is unusable")
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda tmp: Path("/proc/cairn/library.sqlite3"), "/proc/cairn/library.sqlite3"),
+        (
+            lambda tmp: _write(tmp / "text.sqlite3", "not a database\n" * 300),
+            "not a cairn library or corrupt",
+        ),
+        (lambda tmp: tmp, "is a folder, expected a cairn library file"),
+    ],
+    ids=["proc", "not-sqlite", "folder"],
+)
+def test_an_unusable_library_fails_before_planning(tmp_path, capsys, monkeypatch, make, message):
+    monkeypatch.setattr("planner.cli._plan_local", _never_plan)
+    out = tmp_path / "m.json"
+    code = main(["plan", "flat", "--out", str(out), "--library", str(make(tmp_path))])
+    err = capsys.readouterr().err
+    assert code in (1, 2) and err.startswith("cairn plan: error: ") and err.count("\n") == 1
+    assert message in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_a_read_only_library_fails_before_planning(tmp_path, capsys, monkeypatch):
+    from library.store import Library
+
+    path = tmp_path / "lib.sqlite3"
+    Library(path).close()
+    monkeypatch.setattr("library.store._unwritable", lambda _: f"its folder {tmp_path} is not writable")
+    monkeypatch.setattr("planner.cli._plan_local", _never_plan)
+    assert main(["plan", "flat", "--library", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"cairn plan: error: the library at {path} is read-only (its folder {tmp_path} is not writable): "
+        "cannot store the plan\n"
+    )
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.slow
+def test_a_store_that_fails_after_planning_keeps_the_files_and_says_so(tmp_path, capsys, monkeypatch):
+    from library.errors import StoreError
+    from library.store import Library
+    from planner import cli
+
+    plans = []
+    original = cli._plan_local
+
+    def plan_once(*args, **kwargs):  # one real plan, reused by the later commands
+        if not plans:
+            plans.append(original(*args, **kwargs))
+        return plans[0]
+
+    def full_disk(self, *_args, **_kwargs):
+        raise StoreError("cannot store 'flat': database or disk is full", path=str(self.path))
+
+    monkeypatch.setattr(cli, "_plan_local", plan_once)
+    path, out, picture = tmp_path / "lib.sqlite3", tmp_path / "m.json", tmp_path / "m.png"
+    with monkeypatch.context() as patch:
+        patch.setattr(Library, "store", full_disk)
+        code = main(["plan", "flat", "--library", str(path), "--out", str(out), "--plot", str(picture)])
+        captured = capsys.readouterr()
+        assert code == 1
+        assert captured.err.endswith(  # after the planner's progress lines
+            f"\ncairn plan: error: the plan is valid but was not stored: motion library {path}: cannot store "
+            f"'flat': database or disk is full; the motion was written to {out}\n"
+        )
+        printed = "".join(captured.out.split())  # rich wraps long paths
+        assert f"motionwrittento{out}" in printed and f"plotwrittento{picture}" in printed
+        assert load_motion(out) == plans[0].motion and picture.stat().st_size > 20_000
+        assert main(["plan", "flat", "--library", str(path)]) == 1
+        assert capsys.readouterr().err.endswith(
+            "; the motion was not kept (give --out FILE.json to write it)\n"
+        )
+    folder = tmp_path / "folder.json"
+    folder.mkdir()
+    assert main(["plan", "flat", "--library", str(path), "--out", str(folder)]) == 2
+    captured = capsys.readouterr()
+    assert "motionstoredasflat@1" in "".join(captured.out.split())
+    (line,) = [line for line in captured.err.splitlines() if "error" in line]
+    assert line.startswith(
+        f"cairn plan: error: the plan is valid but its motion was not written: cannot write {folder}"
+    )
+    assert line.endswith("; it was stored as flat@1") and "Traceback" not in captured.err

@@ -8,11 +8,14 @@ import json
 import numpy as np
 import pytest
 
+from controller.cli import checked_reference
+from controller.errors import ControllerInputError
 from controller.run import check_motion_fits, run_motion
 from library.cli import main
 from library.errors import MotionMismatchError
 from library.motion import Motion, save_motion
 from library.service import free_loopback_port
+from library.store import Library
 from planner.pipeline import effective_settings, plan
 from scenarios.disturbances import Push
 from scenarios.profiles import apply_profile, load_suite
@@ -20,6 +23,7 @@ from scenarios.reader import parse_scenario
 from scenarios.writer import scenario_to_toml
 
 from .conftest import SCENARIOS
+from .service_helpers import running_service
 
 pytestmark = pytest.mark.slow
 
@@ -261,3 +265,64 @@ def test_steppable_tops_agree_with_the_terrains_own_test(reference_scenario):
             for i in range(4)
         ]
         assert tops.unsupported(feet, stance).tolist() == expected
+
+
+# -- unchecked library motions are refused before anything is simulated ------------------------------------
+
+
+def test_checked_reference_refuses_an_unchecked_entry_unless_allowed():
+    entries = [
+        {"name": "walk", "version": 1, "checked": True, "validated": True},
+        {"name": "walk", "version": 3, "checked": False, "validated": True},
+        {"name": "old", "version": 2, "validated": True},  # a service older than the checked flag
+        {"name": "old_unknown", "version": 1, "validated": False},
+    ]
+    assert checked_reference(entries, "walk@1") == "walk@1"
+    with pytest.raises(
+        ControllerInputError, match=r"^motion walk@3 is unchecked: .* with --allow-unchecked$"
+    ):
+        checked_reference(entries, "walk")  # the bare name is the latest version
+    with pytest.raises(ControllerInputError, match="motion walk@3 is unchecked"):
+        checked_reference(entries, "walk@3")
+    assert checked_reference(entries, "walk", allow_unchecked=True) == "walk@3"
+    assert checked_reference(entries, "old") == "old@2"
+    with pytest.raises(ControllerInputError, match="motion old_unknown@1 is unchecked"):
+        checked_reference(entries, "old_unknown")
+    assert checked_reference(entries, "nothing") == "nothing"  # fetching it reports the unknown motion
+    assert checked_reference(entries, "walk@2") == "walk@2"
+
+
+def test_run_refuses_an_unchecked_library_motion_before_simulating(
+    tmp_path, flat_motion, capsys, monkeypatch
+):
+    library_path = tmp_path / "lib.sqlite3"
+    with Library(library_path) as library:
+        library.store(flat_motion, name="walk")
+        library.store(dataclasses.replace(flat_motion, scenario="elsewhere"), name="walk", unchecked=True)
+    simulated: list[Motion] = []
+
+    def no_simulation(scenario, motion, *args, **kwargs):
+        simulated.append(motion)
+        raise ControllerInputError("stopped before simulating")
+
+    monkeypatch.setattr("controller.cli.run_motion", no_simulation)
+    with running_service(library_path) as endpoint:
+        code = main(["run", "flat", "--motion", "walk", "--connect", endpoint])
+        err = capsys.readouterr().err
+        assert code == 2 and simulated == []
+        assert err.startswith("cairn run: error: motion walk@2 is unchecked: it was not found valid on its")
+        assert err.endswith("or run it anyway with --allow-unchecked\n") and err.count("\n") == 1
+        assert main(["run", "flat", "--motion", "walk@1", "--connect", endpoint]) == 2
+        assert [m.scenario for m in simulated] == ["flat"]  # the checked version was fetched
+        allowed = ["run", "flat", "--motion", "walk", "--connect", endpoint, "--allow-unchecked"]
+        assert main(allowed) == 2
+        assert [m.scenario for m in simulated] == ["flat", "elsewhere"]
+    assert "stopped before simulating" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("reference", "what"), [("a b", "characters outside"), ("walk@0", "out of range")])
+def test_a_bad_motion_reference_exits_2(capsys, reference, what):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["run", "flat", "--motion", reference])
+    assert exit_info.value.code == 2
+    assert what in capsys.readouterr().err

@@ -34,12 +34,12 @@ def test_the_controller_publishes_its_state_while_a_watcher_listens(tmp_path, fl
             for key in ("base_position", "base_orientation", "joint_positions", "contact", "foot_positions")
         },
     )
-    library_path = tmp_path / "lib.sqlite3"
-    with Library(library_path) as library:
-        library.store(stand)
     here = dataclasses.replace(
         flat_scenario, goal=dataclasses.replace(flat_scenario.goal, base=flat_scenario.start)
     )
+    library_path = tmp_path / "lib.sqlite3"
+    with Library(library_path) as library:  # validated (and stored checked) on a scenario it fits
+        library.store(stand, scenario_text=scenario_to_toml(here))
     scenario_path = tmp_path / "here.toml"
     scenario_path.write_text(scenario_to_toml(here))
     received: list[dict] = []

@@ -9,6 +9,7 @@ import dataclasses
 import hashlib
 import json
 import multiprocessing
+import os
 import sqlite3
 import threading
 import time
@@ -19,10 +20,14 @@ import pytest
 
 from library import Library, Motion
 from library.errors import (
+    LibraryNotFoundError,
+    LibraryPathError,
     MotionFormatError,
     MotionMismatchError,
     MotionNotFoundError,
     MotionRejectedError,
+    MotionUncheckedError,
+    ReadOnlyLibraryError,
     ReferenceFormatError,
     StoreError,
 )
@@ -194,17 +199,47 @@ def test_an_invalid_motion_is_refused_with_the_reasons_and_nothing_is_written(
     assert library.store(motion, flat).reference == "flat@1"  # the refused writes used no version number
 
 
-def test_without_a_known_scenario_the_motion_is_stored_unvalidated(library, motion):
+def test_without_a_known_scenario_the_motion_is_refused_unless_unchecked(library, motion):
     elsewhere = dataclasses.replace(motion, scenario="my_own_terrain")
-    entry = library.store(elsewhere)
-    assert entry.validated is False and entry.summary().validated is False
+    with pytest.raises(
+        MotionUncheckedError, match=r"motion 'flat' cannot be validated: .*'my_own_terrain' is not a packaged"
+    ) as raised:
+        library.store(elsewhere)
+    assert raised.value.exit_code == 2 and "my_own_terrain" in raised.value.reason
+    assert library.list() == [] and library.names() == []
+    entry = library.store(elsewhere, unchecked=True)
+    assert entry.checked is False and entry.validated is False
+    assert entry.summary().checked is False and entry.summary().validated is False
+    assert entry.to_summary_dict()["checked"] is False
     assert entry.validation["valid"] is None
     assert "'my_own_terrain' is not a packaged scenario" in entry.validation["reason"]
     assert entry.scenario_sha256 is None and entry.scenario_text is None
+    assert library.get("flat") == entry and library.list() == [entry.summary()]
+
+
+def test_an_invalid_motion_stored_unchecked_keeps_the_report_and_is_flagged(library, motion, flat):
+    entry = library.store(truncated(motion), flat, unchecked=True)
+    assert entry.reference == "flat@1" and entry.checked is False
+    assert entry.validated is True and entry.validation["valid"] is False
+    assert "goal" in [check["name"] for check in entry.validation["checks"] if not check["passed"]]
+    (summary,) = library.list()
+    assert summary.checked is False and summary.to_dict()["checked"] is False
+    assert library.get("flat").checked is False
+    assert library.store(motion, flat, unchecked=True).checked is True  # a valid motion is checked anyway
+
+
+def test_a_motion_whose_provenance_names_other_content_is_checked_on_the_packaged_scenario(
+    library, motion, flat
+):
     forged = tagged(motion, scenario_sha256="0" * 64)
     entry = library.store(forged)
-    assert entry.validated is False
-    assert "is not that of the packaged scenario 'flat'" in entry.validation["reason"]
+    assert entry.checked is True and entry.validated is True
+    assert entry.scenario_sha256 == flat.content_sha256
+    assert "checked on the packaged scenario 'flat' as it is now" in entry.validation["note"]
+    bare = dataclasses.replace(truncated(motion), provenance={})
+    with pytest.raises(MotionRejectedError, match="provenance has no scenario_sha256") as raised:
+        library.store(bare)
+    assert "goal" in raised.value.report.failed
 
 
 def test_a_packaged_scenario_named_by_the_motion_with_its_hash_is_known(library, motion, flat):
@@ -255,18 +290,25 @@ def test_a_provenance_json_cannot_hold_is_a_format_error(library, motion, flat):
 # -- removing, exporting, importing ------------------------------------------------------------------------
 
 
-def test_remove_one_version_or_every_version(library, motion, flat):
-    for attempt in range(3):
+def test_remove_the_latest_one_version_or_every_version(library, motion, flat):
+    for attempt in range(4):
         library.store(tagged(motion, attempt=attempt), flat)
     library.store(motion, flat, name="other")
-    assert library.remove("flat@2") == 1
-    assert [s.reference for s in library.list()] == ["flat@1", "flat@3", "other@1"]
+    assert library.remove("flat@2") == ("flat@2",)
+    assert [s.reference for s in library.list()] == ["flat@1", "flat@3", "flat@4", "other@1"]
+    assert library.remove("flat") == ("flat@4",)  # a bare name is the latest version
     assert library.get("flat").reference == "flat@3"
-    assert library.remove("flat") == 2
+    with pytest.raises(MotionNotFoundError, match="no version 2 of motion 'flat'"):
+        library.remove("flat@2")
+    with pytest.raises(ReferenceFormatError, match="expected a bare NAME, not NAME@VERSION"):
+        library.remove("flat@3", all_versions=True)
+    assert library.remove("flat", all_versions=True) == ("flat@1", "flat@3")
     assert [s.reference for s in library.list()] == ["other@1"]
-    with pytest.raises(MotionNotFoundError):
+    with pytest.raises(MotionNotFoundError, match="no motion named 'flat'"):
         library.remove("flat")
-    assert library.store(motion, flat).reference == "flat@4"  # versions are never reused
+    with pytest.raises(MotionNotFoundError):
+        library.remove("flat", all_versions=True)
+    assert library.store(motion, flat).reference == "flat@5"  # versions are never reused
 
 
 def test_export_then_import_round_trips(library, motion, flat, tmp_path):
@@ -580,3 +622,188 @@ def test_a_writer_killed_in_the_middle_of_a_write_leaves_the_library_as_before(t
         with pytest.raises(MotionNotFoundError):
             library.get("flat@3")
         assert library.store(motion, flat).reference == "flat@3"
+
+
+# -- reading without writing: read-only libraries, missing files -------------------------------------------
+
+
+def _files_of(folder: Path) -> dict[str, bytes]:
+    return {path.name: path.read_bytes() for path in sorted(folder.iterdir()) if path.is_file()}
+
+
+def test_a_read_only_library_reads_and_refuses_every_write_before_any_work(tmp_path, motion, flat):
+    path = tmp_path / "library.sqlite3"
+    with Library(path) as library:
+        entry = library.store(motion, flat)
+    before = path.read_bytes()
+    with Library(path, read_only=True) as library:
+        assert library.read_only and "read-only" in repr(library)
+        assert library.list() == [entry.summary()] and library.get("flat") == entry
+        assert library.find_by_plan_key("none") is None and library.integrity_check() == "ok"
+        library.export("flat", tmp_path / "out.json")
+        message = rf"the library at {path} is read-only \(opened read-only\): cannot"
+        for write in (
+            lambda: library.store(42),  # refused as read-only before the motion is even looked at
+            lambda: library.store(motion, flat),
+            lambda: library.import_file(tmp_path / "out.json"),
+            lambda: library.remove("flat"),
+            lambda: library.remove("nothing", all_versions=True),
+            lambda: library.check_writable(),
+        ):
+            with pytest.raises(ReadOnlyLibraryError, match=message) as raised:
+                write()
+            assert raised.value.exit_code == 2 and isinstance(raised.value, StoreError)
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["library.sqlite3", "out.json"]  # no WAL left over
+    with Library(path) as library:
+        assert not library.read_only and [s.reference for s in library.list()] == ["flat@1"]
+
+
+def test_reading_a_missing_library_creates_nothing(tmp_path):
+    path = tmp_path / "no" / "such" / "library.sqlite3"
+    for options in ({"read_only": True}, {"create": False}, {"read_only": True, "create": True}):
+        with pytest.raises(
+            LibraryNotFoundError, match=rf"no library at {path}: nothing was stored"
+        ) as raised:
+            Library(path, **options)
+        assert raised.value.exit_code == 2 and raised.value.path == str(path)
+    assert list(tmp_path.iterdir()) == []
+    with Library(path) as library:  # a writer creates it, folders and all
+        assert library.list() == []
+    assert path.is_file()
+
+
+def test_an_empty_file_opened_read_only_is_an_empty_library_and_stays_empty(tmp_path):
+    path = tmp_path / "empty.sqlite3"
+    path.touch()
+    with Library(path, read_only=True) as library:
+        assert library.list() == [] and library.names() == [] and library.integrity_check() == "ok"
+        with pytest.raises(MotionNotFoundError, match="the library is empty"):
+            library.get("flat")
+    assert path.read_bytes() == b""
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root ignores file permissions")
+def test_a_library_in_a_read_only_folder_opens_read_only(tmp_path, motion, flat):
+    folder = tmp_path / "shared"
+    folder.mkdir()
+    path = folder / "library.sqlite3"
+    with Library(path) as library:
+        library.store(motion, flat)
+    folder.chmod(0o555)
+    try:
+        with Library(path) as library:
+            assert library.read_only and [s.reference for s in library.list()] == ["flat@1"]
+            with pytest.raises(ReadOnlyLibraryError, match=rf"its folder {folder} is not writable"):
+                library.store(motion, flat)
+        with pytest.raises(ReadOnlyLibraryError, match=rf"the folder {folder} is not writable"):
+            Library(folder / "new.sqlite3")
+        assert sorted(p.name for p in folder.iterdir()) == ["library.sqlite3"]
+    finally:
+        folder.chmod(0o755)
+    path.chmod(0o444)
+    with Library(path) as library:
+        assert library.read_only
+        with pytest.raises(ReadOnlyLibraryError, match="the file is not writable"):
+            library.remove("flat")
+
+
+def test_an_unwritable_library_is_opened_read_only_even_for_root(tmp_path, motion, flat, monkeypatch):
+    path = tmp_path / "library.sqlite3"
+    with Library(path) as library:
+        library.store(motion, flat)
+    monkeypatch.setattr("library.store._unwritable", lambda _: f"its folder {tmp_path} is not writable")
+    with Library(path) as library:
+        assert library.read_only and library.get("flat").checked
+        with pytest.raises(ReadOnlyLibraryError, match=rf"the library at {path} is read-only \(its folder"):
+            library.store(motion, flat)
+
+
+@pytest.mark.parametrize(
+    ("path", "message"),
+    [(".", "is a folder"), ("/dev/null", "is not a regular file")],
+    ids=["folder", "device"],
+)
+def test_a_library_path_that_is_no_file_is_bad_input(tmp_path, path, message):
+    path = tmp_path if path == "." else Path(path)
+    for options in ({}, {"read_only": True}):
+        with pytest.raises(LibraryPathError, match=message) as raised:
+            Library(path, **options)
+        assert raised.value.exit_code == 2 and str(path) in str(raised.value)
+
+
+# -- the schema migration ----------------------------------------------------------------------------------
+
+_SCHEMA_1 = (
+    "CREATE TABLE names (name TEXT PRIMARY KEY NOT NULL, last_version INTEGER NOT NULL "
+    "CHECK (last_version >= 1)) WITHOUT ROWID",
+    """CREATE TABLE entries (
+        name TEXT NOT NULL REFERENCES names (name), version INTEGER NOT NULL CHECK (version >= 1),
+        scenario TEXT NOT NULL, robot TEXT NOT NULL, duration_s REAL NOT NULL, n_samples INTEGER NOT NULL,
+        created TEXT NOT NULL, validated INTEGER NOT NULL CHECK (validated IN (0, 1)),
+        motion_sha256 TEXT NOT NULL, scenario_sha256 TEXT, plan_key TEXT, provenance_json TEXT NOT NULL,
+        validation_json TEXT NOT NULL, scenario_text TEXT, motion_json TEXT NOT NULL,
+        PRIMARY KEY (name, version))""",
+    "CREATE INDEX entries_by_plan_key ON entries (plan_key)",
+)
+_SCHEMA_1_COLUMNS = (
+    "name, version, scenario, robot, duration_s, n_samples, created, validated, motion_sha256, "
+    "scenario_sha256, plan_key, provenance_json, validation_json, scenario_text, motion_json"
+)
+
+
+def _schema_1_library(path: Path, entries: list[Entry]) -> None:
+    """A library file as cairn wrote it before the ``checked`` column (schema 1), holding ``entries``."""
+    with sqlite3.connect(path, isolation_level=None) as raw:
+        raw.execute("PRAGMA journal_mode = WAL")
+        for statement in _SCHEMA_1:
+            raw.execute(statement)
+        for entry in entries:
+            raw.execute(
+                "INSERT INTO names VALUES (?, ?) ON CONFLICT (name) DO UPDATE SET last_version = ?",
+                (entry.name, entry.version, entry.version),
+            )
+            raw.execute(
+                f"INSERT INTO entries ({_SCHEMA_1_COLUMNS}) VALUES ({', '.join('?' * 15)})",
+                (
+                    *(entry.name, entry.version, entry.scenario, entry.robot, entry.duration_s),
+                    *(entry.n_samples, entry.created, int(entry.validated), entry.motion_sha256),
+                    *(entry.scenario_sha256, entry.plan_key, entry.provenance_json, entry.validation_json),
+                    *(entry.scenario_text, entry.motion_json),
+                ),
+            )
+        raw.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+        raw.execute("PRAGMA user_version = 1")
+    raw.close()
+
+
+def test_a_schema_1_library_is_read_as_it_is_and_migrated_by_a_writer_without_losing_data(
+    tmp_path, motion, flat
+):
+    with Library(tmp_path / "source.sqlite3") as source:
+        old = [
+            source.store(motion, flat, plan_key="key"),
+            source.store(dataclasses.replace(motion, scenario="elsewhere"), name="other", unchecked=True),
+            source.store(tagged(motion, n=2), flat, plan_key="key"),
+        ]
+    path = tmp_path / "old.sqlite3"
+    _schema_1_library(path, old)
+    before = _files_of(tmp_path)["old.sqlite3"]
+    with Library(path, read_only=True) as library:  # read as it is: checked is validated
+        assert library.list() == [entry.summary() for entry in sorted(old, key=lambda e: e.reference)]
+        assert library.get("other").checked is False and library.get("flat@2").checked is True
+        assert library.find_by_plan_key("key").reference == "flat@2"
+    assert path.read_bytes() == before
+    with Library(path) as library:  # a writer migrates it
+        assert [library.get(entry.reference) for entry in old] == old
+        assert library.find_by_plan_key("key").reference == "flat@2"  # the insertion order is kept
+        assert library.integrity_check() == "ok"
+        assert library.store(motion, flat).reference == "flat@3"
+    with sqlite3.connect(path) as raw:
+        assert raw.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 2
+        columns = [row[1] for row in raw.execute("PRAGMA table_info(entries)")]
+        assert columns.index("checked") < columns.index("provenance_json")  # small columns first
+        checked = raw.execute("SELECT name, version, checked FROM entries ORDER BY rowid").fetchall()
+        assert checked == [("flat", 1, 1), ("other", 1, 0), ("flat", 2, 1), ("flat", 3, 1)]
+        assert "entries_by_plan_key" in [row[1] for row in raw.execute("PRAGMA index_list(entries)")]
+    raw.close()
