@@ -58,6 +58,7 @@ from library.plan_workers import PlanCancelledError, PlanJob, WorkerPool
 from library.planning import plan_key
 from library.store import Library, check_name, format_reference
 from scenarios.errors import CairnError, InputError
+from scenarios.limits import MAX_SCENARIO_BYTES
 from scenarios.reader import packaged_scenario_path, parse_scenario
 
 KEY_MOTIONS = "cairn/library/motions"
@@ -67,7 +68,7 @@ KEY_SERVICE_PREFIX = "cairn/service"
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 JSON = zenoh.Encoding.APPLICATION_JSON
 _PLAN_PARAMETERS = frozenset({"scenario", "seed", "planner", "time_limit", "timeout", "name"})
-_MAX_SCENARIO_BYTES = 1_000_000
+_MAX_SCENARIO_BYTES = MAX_SCENARIO_BYTES
 _MAX_DIGITS = 12  # of a seed or version in a selector
 DEFAULT_TIME_LIMIT_S = 60.0
 """The wall-clock cap of a plan request that gives no ``time_limit`` [s]."""

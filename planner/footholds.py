@@ -76,12 +76,36 @@ class FootholdGrid:
         return int(sum(points.shape[0] for points in self.points))
 
 
-def _face_grid(polygon: np.ndarray, resolution: float) -> np.ndarray:
-    """Grid points of a (rotated) rectangle given by its 4 CCW corners, border included, shape (K, 2)."""
+def _face_grid(
+    polygon: np.ndarray, resolution: float, low: np.ndarray | None = None, high: np.ndarray | None = None
+) -> np.ndarray:
+    """Grid points of a (rotated) rectangle given by its 4 CCW corners, border included, shape (K, 2).
+
+    With ``low`` and ``high`` (a world-frame box [m]) only the grid lines that can meet that box are
+    made, so a huge face costs only the part of it near the path.
+
+    Raises:
+        ValueError: When the grid would hold more than ``_MAX_CANDIDATES`` points (checked before any
+            point is made).
+    """
     origin, u, v = polygon[0], polygon[1] - polygon[0], polygon[3] - polygon[0]
     nu = max(1, math.ceil(np.linalg.norm(u) / resolution - 1e-9))
     nv = max(1, math.ceil(np.linalg.norm(v) / resolution - 1e-9))
-    a, b = np.meshgrid(np.linspace(0.0, 1.0, nu + 1), np.linspace(0.0, 1.0, nv + 1), indexing="ij")
+    rows, columns = np.arange(nu + 1), np.arange(nv + 1)
+    if low is not None and high is not None:
+        # The box's corners in the face's (a, b) coordinates bound the grid lines that can meet it.
+        corners = np.array([[low[0], low[1]], [high[0], low[1]], [high[0], high[1]], [low[0], high[1]]])
+        ab = np.linalg.solve(np.column_stack([u, v]), (corners - origin).T).T
+        a_range = np.clip([ab[:, 0].min() * nu - 1, ab[:, 0].max() * nu + 1], 0, nu)
+        b_range = np.clip([ab[:, 1].min() * nv - 1, ab[:, 1].max() * nv + 1], 0, nv)
+        rows = rows[(rows >= a_range[0]) & (rows <= a_range[1])]
+        columns = columns[(columns >= b_range[0]) & (columns <= b_range[1])]
+    if len(rows) * len(columns) > _MAX_CANDIDATES:
+        raise ValueError(
+            f"a top face of {np.linalg.norm(u):.1f} m x {np.linalg.norm(v):.1f} m holds more than "
+            f"{_MAX_CANDIDATES} candidate footholds near the path at {resolution} m resolution"
+        )
+    a, b = np.meshgrid(rows / nu, columns / nv, indexing="ij")
     points = origin + a.reshape(-1, 1) * u + b.reshape(-1, 1) * v
     return np.unique(np.round(points, 9), axis=0)
 
@@ -145,7 +169,7 @@ def foothold_grid(
     for index, (polygon, height) in enumerate(zip(regions.polygons_xy, regions.heights, strict=True)):
         if np.any(polygon.max(axis=0) < low) or np.any(polygon.min(axis=0) > high):
             continue
-        grid = _face_grid(polygon, resolution)
+        grid = _face_grid(polygon, resolution, low, high)
         grid = grid[_uncovered(terrain, grid, float(height))]
         points.append(np.column_stack([grid, np.full(len(grid), height + FOOT_FRAME_HEIGHT)]))
         labels.append(np.full(len(grid), index))

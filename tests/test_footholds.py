@@ -98,3 +98,17 @@ def test_a_bar_overhead_is_no_riser(robot):
     grid, _, _ = _grid(robot, terrain, _line(0.0, 2.0))
     under = [np.sum(np.abs(points[:, 0] - 1.0) < 0.1) for points in grid.points]
     assert all(count > 0 for count in under)  # the feet may stand under the bar
+
+
+def test_a_huge_face_is_gridded_only_near_the_box_asked_for():
+    polygon = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
+    low, high = np.array([-1.0, -0.5]), np.array([2.0, 0.5])
+    clipped = _face_grid(polygon, 0.05, low, high)
+    assert len(clipped) < 5000
+    inside = np.all((clipped >= low - 1e-9) & (clipped <= high + 1e-9), axis=1)
+    # Every grid point of the box is there: 61 x 21 points 5 cm apart.
+    assert inside.sum() == 61 * 21
+    small = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.5], [0.0, 0.5]])
+    np.testing.assert_array_equal(_face_grid(small, 0.05, low, high), _face_grid(small, 0.05))
+    with pytest.raises(ValueError, match="more than 200000 candidate footholds"):
+        _face_grid(polygon, 0.05)
