@@ -79,6 +79,10 @@ LIMIT_CEILING_S = 3600.0
 KILL_GRACE_S = 2.0
 """How long past its time limit a plan may run before its worker is killed [s]: the planner stops itself
 at its time limit (and says so); the kill is the backstop."""
+REPLY_MARGIN_S = 0.5
+"""Time kept from the client's timeout for the reply to reach it [s]."""
+MIN_PLAN_S = 0.5
+"""A request whose client leaves less time than this for planning is dropped unplanned [s]."""
 RECENT_PLANS = 64
 """Plans kept in memory when the service does not store (``allow_store`` off)."""
 
@@ -261,6 +265,9 @@ class _PlanTask:
     job: PlanJob
     key: str
     deadline: float
+    """When the worker is killed (``time.monotonic()``)."""
+    client_deadline: float | None
+    """When the client stops waiting, if it said so."""
     received: float = field(default_factory=time.monotonic)
 
 
@@ -299,14 +306,14 @@ class PlanService:
             ServiceError: When zenoh cannot open the session (e.g. the listen endpoint is taken).
             InputError: When the zenoh configuration file is bad.
         """
-        if self._pool is not None:
-            self._pool.start(self._stopping)
         config = zenoh_config(
             self.config.listen,
             self.config.connect,
             self.config.scouting,
             base_path=self.config.zenoh_config_path,
         )
+        if self._pool is not None:
+            self._pool.start(self._stopping)
         try:
             self._session = zenoh.open(config)
         except zenoh.ZError as error:
@@ -519,6 +526,10 @@ class PlanService:
                 raise RequestError("bad_selector", str(error)) from error
         scenario, text, source = self._request_scenario(query, parameters)
         try:
+            self.backend.settings(scenario, {})  # the scenario's own [planner] table
+        except InputError as error:
+            raise RequestError("bad_scenario", str(error)) from error
+        try:
             settings = self.backend.settings(scenario, {**overrides, "time_limit": limit})
         except InputError as error:
             raise RequestError("bad_selector", str(error)) from error
@@ -527,11 +538,13 @@ class PlanService:
         if cached is not None:
             self.log(f"plan {scenario.name}: answered from {cached[1]}")
             return cached[0]
-        # The plan's own cap: the time limit, and never past the client's wait.
+        # The plan's deadline: its time limit (plus the kill's grace), and never past the client's wait.
         deadline = received + limit + KILL_GRACE_S
-        if wait is not None:
-            deadline = min(deadline, received + wait)
-        return _PlanTask(query, scenario.name, PlanJob(text, source, settings, name), key, deadline, received)
+        client_deadline = None if wait is None else received + wait
+        if client_deadline is not None:
+            deadline = min(deadline, client_deadline)
+        job = PlanJob(text, source, settings, name)
+        return _PlanTask(query, scenario.name, job, key, deadline, client_deadline, received)
 
     def _cached(self, key: str, name: str | None) -> tuple[str, str] | None:
         """The motion JSON of a plan made before, and where it was found (the library, or memory)."""
@@ -547,9 +560,16 @@ class PlanService:
 
     def _run_plan(self, task: _PlanTask) -> None:
         """Plans a task on a worker process, stores (or remembers) the motion and answers."""
-        if time.monotonic() >= task.deadline:
+        now = time.monotonic()
+        limit = float(task.job.settings.get("time_limit", self.config.default_time_limit))
+        if task.client_deadline is not None:
+            limit = min(limit, task.client_deadline - now - REPLY_MARGIN_S)
+        if limit < MIN_PLAN_S:
             self.dropped += 1
-            self._finish(task.query, RequestError("timeout", "the request waited past its client's timeout"))
+            self._finish(
+                task.query,
+                RequestError("timeout", "the request waited past its client's timeout: it was not planned"),
+            )
             return
         try:
             cached = self._cached(task.key, task.job.name)  # a request before this one may have planned it
@@ -557,11 +577,10 @@ class PlanService:
                 self.log(f"plan {task.scenario_name}: answered from {cached[1]}")
                 self._finish(task.query, cached[0])
                 return
-            remaining = task.deadline - time.monotonic()
-            limit = float(task.job.settings.get("time_limit", self.config.default_time_limit))
-            settings = {**task.job.settings, "time_limit": max(0.1, min(limit, remaining - KILL_GRACE_S))}
+            settings = {**task.job.settings, "time_limit": limit}
             job = PlanJob(task.job.scenario_text, task.job.source, settings, task.job.name)
-            outcome = self._pool.run(job, task.deadline, self._stopping)
+            deadline = min(task.deadline, now + limit + KILL_GRACE_S)
+            outcome = self._pool.run(job, deadline, self._stopping)
             if outcome.motion_json is None:
                 raise _outcome_error(outcome)
             answer = self._keep(task, outcome.motion_json)
