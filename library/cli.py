@@ -8,6 +8,8 @@ arguments and returns the exit code. Packages never import each other for this.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -60,6 +62,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"cairn {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader of stdout went away (``cairn library list | head``): nothing more to say to it.
+        with contextlib.suppress(OSError):
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - replaces the closed pipe until exit
+        return 0
 
 
 def existing_file(text: str) -> Path:

@@ -269,3 +269,14 @@ def test_every_queryable_answers_hostile_input_with_its_error(raw, selector, pay
     assert replies[0].err is not None, f"{selector}: expected {code}, got a reply"
     document = error_document(replies[0].err.payload.to_string())
     assert document["error"] == code, document
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly():
+    process = subprocess.Popen(
+        [sys.executable, "-m", "library.cli", "scenario", "generate", "bench-stones", "--seed", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    process.stdout.close()  # as `cairn ... | head -0` would
+    stderr = process.stderr.read().decode()
+    assert process.wait(60) == 0 and "Traceback" not in stderr and "BrokenPipe" not in stderr, stderr
