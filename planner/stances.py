@@ -74,8 +74,9 @@ LOOKAHEADS = (0.25, 0.5, 0.75, 1.0)
 """How far ahead of the stance along the path, in strides, the standing positions lie that a step aims at."""
 ALTERNATES = 6
 """Candidates per top face and aim a step may go to: the nearest to the aim first, the next when it fails."""
-DUCKING_PITCHES = (-1.0, 1.0, -0.5, 0.5)
-"""Pitches tried, as fractions of ``max_torso_tilt`` added to the fitted one, when the torso collides."""
+DUCKING_PITCHES = (-0.5, 0.5, -1.0, 1.0)
+"""Pitches tried, as fractions of ``max_torso_tilt`` added to the fitted one, when the torso collides:
+the smaller first, since the reach model is made for a level torso."""
 MIN_FOOT_SEPARATION = 0.12
 """Horizontal distance two feet keep from each other [m]."""
 
