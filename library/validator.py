@@ -28,6 +28,10 @@ runs at every sample and is reported by name:
     from every box and from the ground plane (``library.leg_clearance``). Swing feet are measured and
     reported (group ``foot``) but not held to a threshold (they touch the terrain at touchdown); the feet
     in contact are not measured.
+
+Both clearances are also checked between samples: at the midpoint of every two consecutive samples
+(positions and joints halfway, the orientation the normalised mean quaternion; a foot counts as in
+contact there when it is at both ends). A failure there is reported against the sample before it.
 ``start``
     The first sample's torso pose is the scenario's start.
 ``goal``
@@ -40,6 +44,7 @@ Geometric checks use the feet of the forward kinematics (what the joints say), n
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -377,8 +382,14 @@ def validate_motion(
         results["stance_slip"] = _check_stance_slip(contact, feet, settings)
         results["foothold"] = _check_foothold(contact, feet, scenario, settings)
         results["joint_limits"] = _check_joint_limits(q[:, 7:], robot, settings)
-        results["torso_collision"], min_clearance = _check_torso(q, robot, scenario, settings)
-        results["leg_clearance"], min_leg, leg_groups = _check_legs(q, contact, robot, scenario, settings)
+        # The clearances at the samples and halfway between them.
+        q_mid, contact_mid = midpoints(q, contact)
+        both = np.concatenate([q, q_mid])
+        results["torso_collision"], min_clearance = _between(_check_torso(both, robot, scenario, settings), n)
+        legs, min_leg, leg_groups = _check_legs(
+            both, np.concatenate([contact, contact_mid]), robot, scenario, settings
+        )
+        results["leg_clearance"] = _between((legs, min_leg), n)[0]
     else:
         results["support"] = _check_support(motion.contact, settings)
     results["start"] = _check_start(motion, scenario, settings)
@@ -396,6 +407,53 @@ def validate_motion(
         min_leg_clearance_m=min_leg,
         leg_clearance_by_group_m=leg_groups,
     )
+
+
+def midpoints(q: np.ndarray, contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The configurations halfway between consecutive samples, and which feet are in contact there.
+
+    Args:
+        q: Configurations (position, quaternion x, y, z, w, joints), shape (N, 19).
+        contact: Contact flags per sample and foot, shape (N, 4).
+
+    Returns:
+        ``(q_mid (N - 1, 19), contact_mid (N - 1, 4))``: positions and joints averaged, the quaternion the
+        normalised mean (of the pair on the same hemisphere), in contact where in contact at both ends.
+    """
+    if len(q) < 2:
+        return np.zeros((0, q.shape[1])), np.zeros((0, contact.shape[1]), dtype=bool)
+    first, second = q[:-1], q[1:].copy()
+    flip = np.einsum("ij,ij->i", first[:, 3:7], second[:, 3:7]) < 0.0
+    second[flip, 3:7] *= -1.0
+    mid = 0.5 * (first + second)
+    mid[:, 3:7] /= np.linalg.norm(mid[:, 3:7], axis=1, keepdims=True)
+    return mid, contact[:-1] & contact[1:]
+
+
+def _between(checked: tuple[CheckResult, float | None], n: int) -> tuple[CheckResult, float | None]:
+    """A check run on ``n`` samples then ``n - 1`` midpoints, as a check of the samples.
+
+    A failing midpoint ``i`` fails sample ``i`` (the one before it), and the message says so.
+    """
+    result, worst = checked
+    if result.passed:
+        return result, worst
+    at_samples = [i for i in result.failing_samples if i < n]
+    between = [i - n for i in result.failing_samples if i >= n]
+    failing = sorted(set(at_samples) | set(between))
+    message = result.message
+    for index in sorted({int(word) for word in _sample_numbers(message)}, reverse=True):
+        if index >= n:  # "sample 812" of a midpoint is named by the samples it lies between
+            message = message.replace(
+                f"sample {index}", f"the midpoint of samples {index - n} and {index - n + 1}"
+            )
+    if between:
+        message += f" ({len(between)} failing between samples)"
+    return CheckResult(result.name, False, tuple(failing), result.worst, message), worst
+
+
+def _sample_numbers(message: str) -> list[str]:
+    return re.findall(r"sample (\d+)", message)
 
 
 def _result(name: str, failing: np.ndarray, worst: float | None, message: str) -> CheckResult:

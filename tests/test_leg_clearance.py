@@ -13,7 +13,7 @@ import pytest
 
 from library.leg_clearance import GROUND, NOT_CHECKED, LegClearance, LegTerrainClearance
 from library.robot import LEG_NAMES, LINK_GROUPS, LegShape
-from library.validator import ValidationReport, ValidatorSettings, validate_motion
+from library.validator import ValidationReport, ValidatorSettings, midpoints, validate_motion
 from scenarios.model import Box, Terrain
 from scenarios.reader import parse_scenario
 from tests.test_validator import SCENARIO_TOML, craft_motion
@@ -364,15 +364,20 @@ def test_a_knee_in_a_box_fails_leg_clearance_only(robot, crafted):
     report = validate_motion(edited, world, robot)
     assert report.failed == ("leg_clearance",)
     check = report.check("leg_clearance")
-    assert 30 in check.failing_samples and set(check.failing_samples) <= set(range(25, 35))
+    assert 30 in check.failing_samples and set(check.failing_samples) <= set(range(24, 35))
     assert report.min_leg_clearance_m < -0.05 and check.worst == report.min_leg_clearance_m
     assert report.leg_clearance_by_group_m["knee"] == report.min_leg_clearance_m
-    assert "worst at sample 30 (RF knee" in check.message and "terrain.boxes[1]" in check.message
-    # The same numbers as the clearance of every sample, brute force.
+    assert "(RF knee" in check.message and "terrain.boxes[1]" in check.message
+    # The same numbers as the clearance of every sample and every midpoint between two, brute force.
     contact = motion.contact[:, [motion.feet.index(f) for f in robot.foot_names]]
-    brute = np.array([_brute_force(robot, world.terrain, qi, ci) for qi, ci in zip(q, contact, strict=True)])
-    rest = np.delete(brute, FOOT, axis=2).reshape(len(q), -1)
-    assert check.failing_samples == tuple(int(i) for i in np.flatnonzero(rest.min(axis=1) < 0.01))
+    q_mid, contact_mid = midpoints(q, contact)
+    both_q, both_contact = np.concatenate([q, q_mid]), np.concatenate([contact, contact_mid])
+    brute = np.array(
+        [_brute_force(robot, world.terrain, qi, ci) for qi, ci in zip(both_q, both_contact, strict=True)]
+    )
+    rest = np.delete(brute, FOOT, axis=2).reshape(len(both_q), -1)
+    below = np.flatnonzero(rest.min(axis=1) < 0.01)
+    assert check.failing_samples == tuple(sorted({int(i) if i < len(q) else int(i - len(q)) for i in below}))
     assert report.min_leg_clearance_m == pytest.approx(rest.min(), abs=1e-9)
     assert report.leg_clearance_by_group_m["foot"] == pytest.approx(np.nanmin(brute[:, :, FOOT]), abs=1e-9)
     summary = report.summary()

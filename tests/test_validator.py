@@ -19,6 +19,7 @@ from library.validator import (
     ValidationReport,
     ValidatorSettings,
     convex_hull_xy,
+    midpoints,
     support_margin,
     validate_motion,
 )
@@ -365,7 +366,21 @@ def test_joint_beyond_its_limit_fails_joint_limits_only(valid_motion, scenario, 
 
 
 def _brute_force_torso_distances(robot, motion, scenario):
-    """Every torso shape against every box and the ground, with no prefilter."""
+    """Every torso shape against every box and the ground, with no prefilter, at the samples and then
+    at the midpoints between them (``library.validator.midpoints``): shape (2 N - 1,)."""
+    q = motion.configurations(robot)
+    q_mid, _ = midpoints(q, np.ones((len(q), 4), dtype=bool))
+    return _brute_force_torso_distances_q(robot, np.concatenate([q, q_mid]), scenario)
+
+
+def _failing_samples(distances, n, threshold=0.0):
+    """The samples a check fails: where a sample, or the midpoint after it, is below the threshold."""
+    below = np.flatnonzero(distances < threshold)
+    return tuple(sorted({int(i) if i < n else int(i - n) for i in below}))
+
+
+def _brute_force_torso_distances_q(robot, q, scenario):
+    """Every torso shape against every box and the ground, with no prefilter, per configuration."""
     request, result = coal.DistanceRequest(), coal.DistanceResult()
     obstacles = [
         (coal.Halfspace(np.array([0.0, 0.0, 1.0]), scenario.terrain.ground_height), coal.Transform3s())
@@ -373,8 +388,8 @@ def _brute_force_torso_distances(robot, motion, scenario):
     for box in scenario.terrain.boxes:
         obstacles.append((coal.Box(*box.size), coal.Transform3s(box.rotation, np.array(box.center))))
     distances = []
-    for i in range(motion.n_samples):
-        base = pin.SE3(pin.Quaternion(motion.base_orientation[i]).toRotationMatrix(), motion.base_position[i])
+    for qi in q:
+        base = pin.SE3(pin.Quaternion(qi[3:7]).toRotationMatrix(), qi[:3])
         best = np.inf
         for shape in robot.torso_shapes:
             pose = base * shape.placement_base
@@ -397,7 +412,7 @@ def test_box_in_the_torso_fails_torso_collision_only(valid_motion, scenario, rob
     assert set(range(20, 40)) <= set(samples) and 0 not in samples and 59 not in samples
     assert samples == tuple(range(samples[0], samples[-1] + 1))
     distances = _brute_force_torso_distances(robot, valid_motion, world)
-    assert samples == tuple(int(i) for i in np.flatnonzero(distances < 0.0))
+    assert samples == _failing_samples(distances, valid_motion.n_samples)
     assert report.min_torso_clearance_m == pytest.approx(distances.min(), abs=1e-9)
     assert "terrain.boxes[1]" in report.check("torso_collision").message
 
@@ -431,7 +446,7 @@ def test_torso_collision_of_tilted_torsos_agrees_with_brute_force(valid_motion, 
     world = _with_boxes(scenario, pole)
     report = validate_motion(motion, world, robot)
     distances = _brute_force_torso_distances(robot, motion, world)
-    failing = tuple(int(i) for i in np.flatnonzero(distances < 0.0))
+    failing = _failing_samples(distances, n)
     assert 0 < len(failing) < n
     assert report.check("torso_collision").failing_samples == failing
     assert report.min_torso_clearance_m == pytest.approx(distances.min(), abs=1e-9)
@@ -444,7 +459,7 @@ def test_torso_clearance_setting_and_ground(valid_motion, scenario, robot):
     settings = ValidatorSettings(torso_clearance_m=brute.min() + 0.01, torso_prefilter_m=1.0)
     strict = validate_motion(valid_motion, scenario, robot, settings)
     assert _failed(strict) == {
-        "torso_collision": tuple(int(i) for i in np.flatnonzero(brute < brute.min() + 0.01))
+        "torso_collision": _failing_samples(brute, valid_motion.n_samples, brute.min() + 0.01)
     }
     sunk = _with_boxes(scenario, ground_height=0.45, keep_platform=False)  # the ground cuts the torso
     check = validate_motion(valid_motion, sunk, robot).check("torso_collision")
@@ -564,3 +579,33 @@ def test_value_classes_check_their_fields():
         ValidatorSettings(torso_clearance_m=0.5, torso_prefilter_m=0.1)
     with pytest.raises(ValueError):
         ValidatorSettings(min_contact_feet=5)
+
+
+def test_a_plate_passed_between_two_samples_fails_torso_collision_there(valid_motion, scenario, robot):
+    # The torso jumps from 0.3 m to 0.9 m in one sample: clear of a plate at 0.65 m at both, not halfway.
+    positions = np.array([[0.0, 0.0, 0.3], [0.0, 0.0, 0.9], [0.0, 0.0, 0.9]])
+    quaternions = np.tile([0.0, 0.0, 0.0, 1.0], (3, 1))
+    joints = np.tile(robot.standing_joint_positions, (3, 1))
+    data = robot.create_data()
+    feet = np.array(
+        [
+            robot.foot_positions(robot.configuration(p, o, j), data)
+            for p, o, j in zip(positions, quaternions, joints, strict=True)
+        ]
+    )
+    motion = _replace(
+        valid_motion,
+        t=np.arange(3) * DT,
+        base_position=positions,
+        base_orientation=quaternions,
+        joint_positions=joints,
+        contact=np.ones((3, 4), dtype=bool),
+        foot_positions=feet,
+    )
+    plate = Box(center=(0.0, 0.0, 0.65), size=(0.3, 0.3, 0.02), steppable=False)
+    world = _with_boxes(scenario, plate)
+    check = validate_motion(motion, world, robot).check("torso_collision")
+    distances = _brute_force_torso_distances(robot, motion, world)
+    assert np.all(distances[:3] > 0.1) and distances[3] < 0.0  # clear at the samples, not halfway
+    assert check.failing_samples == (0,)
+    assert "the midpoint of samples 0 and 1" in check.message
