@@ -12,6 +12,7 @@ it so that the legs' standing foot positions line up with the steppable surfaces
 * corrections are applied at half gain and blended with the neighbours (a moving average), pose by
   pose; a moved pose is kept only when it and the segments to its neighbours stay valid
   (``planner.sampler.PoseValidity``), so the path stays valid throughout. Start and goal stay.
+* at most six such passes, fewer when a pass moves no pose by more than 1 mm (or 1 mrad).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from planner.sampler import PoseValidity, lifted_path
 from planner.workspace import yaw_rotation
 
 _ITERATIONS = 6
+_CONVERGED = 1e-3  # [m, rad]: an iteration that moves no pose further than this ends the centring
 _GAIN = 0.5
 _SPACING = 0.05  # [m] between the poses moved
 _METRIC = np.array([0.45, 0.08])  # [m] along and across the heading
@@ -72,6 +74,7 @@ def center_path(
     coarse[0], coarse[-1] = poses[0], poses[-1]
     original = coarse.copy()
     for _ in range(_ITERATIONS):
+        before = coarse.copy()
         for i in range(1, count - 1):
             if clock.expired():
                 raise PlanningError(
@@ -92,4 +95,6 @@ def center_path(
             segment = lifted_path(np.array([coarse[i - 1], proposal, coarse[i + 1]]), validity, resolution)
             if all(validity(pose) for pose in segment[1:-1]):
                 coarse[i] = proposal
+        if np.abs(coarse - before)[:, [0, 1, 3]].max() < _CONVERGED:
+            break  # converged: the next iterations would move the poses by less still
     return lifted_path(coarse, validity, resolution)
