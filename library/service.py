@@ -261,7 +261,8 @@ class _PlanTask:
     """A plan request that must be planned: prepared, waiting for a planner."""
 
     query: zenoh.Query
-    scenario_name: str
+    scenario: Any
+    """The parsed scenario (a ``scenarios.model.Scenario``), kept for storing the plan."""
     job: PlanJob
     key: str
     deadline: float
@@ -544,7 +545,7 @@ class PlanService:
         if client_deadline is not None:
             deadline = min(deadline, client_deadline)
         job = PlanJob(text, source, settings, name)
-        return _PlanTask(query, scenario.name, job, key, deadline, client_deadline, received)
+        return _PlanTask(query, scenario, job, key, deadline, client_deadline, received)
 
     def _cached(self, key: str, name: str | None) -> tuple[str, str] | None:
         """The motion JSON of a plan made before, and where it was found (the library, or memory)."""
@@ -574,7 +575,7 @@ class PlanService:
         try:
             cached = self._cached(task.key, task.job.name)  # a request before this one may have planned it
             if cached is not None:
-                self.log(f"plan {task.scenario_name}: answered from {cached[1]}")
+                self.log(f"plan {task.scenario.name}: answered from {cached[1]}")
                 self._finish(task.query, cached[0])
                 return
             settings = {**task.job.settings, "time_limit": limit}
@@ -584,7 +585,7 @@ class PlanService:
             if outcome.motion_json is None:
                 raise _outcome_error(outcome)
             answer = self._keep(task, outcome.motion_json)
-            self.log(f"plan {task.scenario_name}: planned in {outcome.planning_s:.2f} s")
+            self.log(f"plan {task.scenario.name}: planned in {outcome.planning_s:.2f} s")
         except Exception as error:
             self._finish(task.query, _as_request_error(error))
             return
@@ -600,12 +601,12 @@ class PlanService:
             return motion_json
         from library.motion import motion_from_json
 
-        scenario = parse_scenario(task.job.scenario_text, source=task.job.source)
+        scenario = task.scenario
         motion = motion_from_json(motion_json, source="planner worker")
         entry = self.library.store(
             motion, scenario, name=task.job.name, plan_key=task.key, scenario_text=task.job.scenario_text
         )
-        self.log(f"plan {task.scenario_name}: stored {entry.reference}")
+        self.log(f"plan {task.scenario.name}: stored {entry.reference}")
         return entry.motion_json
 
     def _request_scenario(self, query: zenoh.Query, parameters: dict[str, str]):

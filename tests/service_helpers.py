@@ -272,3 +272,22 @@ def _one_query(kind: str, client: ServiceClient, session: Any, expected_sha256: 
             and error_document(replies[0].err.payload.to_string())["error"] == "bad_selector"
         )
     raise ValueError(kind)
+
+
+def raw_session(endpoint: str, timeout: float = READY_TIMEOUT_S) -> Any:
+    """A plain zenoh session connected to ``endpoint``, once it sees a service's liveliness token.
+
+    The caller closes it.
+    """
+    import zenoh
+
+    from library.service import KEY_SERVICE_PREFIX, zenoh_config
+
+    session = zenoh.open(zenoh_config((), [endpoint], False))
+    deadline = time.monotonic() + timeout
+    while not any(r.ok is not None for r in session.liveliness().get(f"{KEY_SERVICE_PREFIX}/*")):
+        if time.monotonic() > deadline:
+            session.close()
+            raise AssertionError("the raw session never saw the service")
+        time.sleep(0.05)
+    return session

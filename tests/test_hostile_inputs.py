@@ -12,18 +12,16 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-import zenoh
 
-from library.service import KEY_MOTION_PREFIX, KEY_MOTIONS, KEY_PLAN, KEY_SERVICE_PREFIX, zenoh_config
+from library.service import KEY_MOTION_PREFIX, KEY_MOTIONS, KEY_PLAN
 
 from .conftest import SCENARIOS
-from .service_helpers import error_document, service_process
+from .service_helpers import error_document, raw_session, service_process
 
 pytestmark = pytest.mark.slow
 
@@ -248,12 +246,8 @@ QUERIES: list[tuple[str, str, str | bytes | None, str]] = [
 def raw(tmp_path_factory):
     library_path = tmp_path_factory.mktemp("hostile-service") / "library.sqlite3"
     with service_process(library_path, extra_args=()) as (_, endpoint):
-        session = zenoh.open(zenoh_config((), [endpoint], False))
+        session = raw_session(endpoint)
         try:
-            deadline = time.monotonic() + 20
-            while not any(r.ok is not None for r in session.liveliness().get(f"{KEY_SERVICE_PREFIX}/*")):
-                assert time.monotonic() < deadline, "the raw session never saw the service"
-                time.sleep(0.05)
             yield session
         finally:
             session.close()

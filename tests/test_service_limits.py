@@ -21,26 +21,14 @@ from library.service import (
     KEY_MOTION_PREFIX,
     KEY_MOTIONS,
     KEY_PLAN,
-    KEY_SERVICE_PREFIX,
     free_loopback_port,
     zenoh_config,
 )
 from library.store import Library
 
-from .service_helpers import error_document, read_log, service_process
+from .service_helpers import error_document, raw_session, read_log, service_process
 
 pytestmark = pytest.mark.slow
-
-
-def _raw_session(endpoint: str) -> zenoh.Session:
-    session = zenoh.open(zenoh_config((), [endpoint], False))
-    deadline = time.monotonic() + 20
-    while not any(r.ok is not None for r in session.liveliness().get(f"{KEY_SERVICE_PREFIX}/*")):
-        if time.monotonic() > deadline:
-            session.close()
-            raise AssertionError("the raw session never saw the service")
-        time.sleep(0.05)
-    return session
 
 
 def _port(endpoint: str) -> int:
@@ -113,7 +101,7 @@ def test_a_flood_of_abandoned_plan_requests_never_makes_a_cached_request_busy(tm
     with service_process(library_path, extra_args=extra) as (_, endpoint):
         with ServiceClient([endpoint], timeout=60.0) as client:
             stored = motion_to_json(client.plan(packaged="flat", seed=0))
-            raw = _raw_session(endpoint)
+            raw = raw_session(endpoint)
             try:
                 for seed in range(100, 120):  # sent and left: each says its client waits 0.3 s
                     raw.get(f"{KEY_PLAN}?scenario=flat;seed={seed};timeout=0.3", timeout=0.3)
@@ -196,7 +184,7 @@ def test_replies_from_an_impostor_peer_are_ignored(tmp_path):
 
 def test_malformed_numbers_in_plan_and_get_selectors_are_bad_selectors(tmp_path):
     with service_process(tmp_path / "library.sqlite3") as (_, endpoint):
-        raw = _raw_session(endpoint)
+        raw = raw_session(endpoint)
         try:
             for selector in (
                 f"{KEY_PLAN}?scenario=flat;seed=²",
