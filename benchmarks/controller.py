@@ -19,7 +19,7 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__)
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from controller.run import run_motion  # noqa: E402
+from controller.harness.run import run_motion  # noqa: E402
 from planner.pipeline import effective_settings, plan  # noqa: E402
 from scenarios.reader import resolve_scenario  # noqa: E402
 

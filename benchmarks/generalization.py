@@ -15,7 +15,8 @@ runs; the smallest COM margin, torso clearance and leg clearance over the valid 
 stage), a row for the infeasible family (how many failed with a ``PlanningError`` and how long that
 took), and the targets: at least 98 % of the runs valid, no family below 95 %, every plan within 10 s,
 every infeasible run failing within 10 s. With ``--execute`` the valid seed-0 plan of each scenario (the
-first ``--execute-limit`` scenarios) also runs closed loop in MuJoCo with the MPC (``controller.run``),
+first ``--execute-limit`` scenarios) also runs closed loop in MuJoCo with the MPC
+(``controller.harness.run``),
 and each family's row gets its closed-loop successes. ``--json FILE`` writes every run's record.
 """
 
@@ -262,7 +263,7 @@ def run_task(task: Task) -> tuple[PlanRecord, ExecutionRecord | None]:
 def _execute(task: Task, scenario: Scenario, motion: Any, robot: Any) -> ExecutionRecord:
     """Runs a motion closed loop with the MPC, as ``cairn run`` and ``cairn batch`` do."""
     from controller.errors import ControllerError
-    from controller.run import run_motion
+    from controller.harness.run import run_motion
     from library.errors import MotionMismatchError
 
     began = time.perf_counter()

@@ -20,8 +20,8 @@ import numpy as np  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from controller.mpc_problem import MpcSettings  # noqa: E402
-from controller.run import run_motion  # noqa: E402
+from controller.control.mpc_problem import MpcSettings  # noqa: E402
+from controller.harness.run import run_motion  # noqa: E402
 from planner.pipeline import effective_settings, plan  # noqa: E402
 from scenarios.reader import resolve_scenario  # noqa: E402
 

@@ -50,7 +50,7 @@ def _start_service(library_path: Path, endpoint: str, log_path: Path) -> subproc
     argv = ["serve", "--library", str(library_path), "--listen", endpoint, "--allow-store"]
     with log_path.open("wb") as log:
         return subprocess.Popen(
-            [sys.executable, "-m", "library.cli", *argv],
+            [sys.executable, "-m", "cairn", *argv],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
             stderr=log,

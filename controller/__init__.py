@@ -1,10 +1,10 @@
-"""The controller: executes library motions in MuJoCo with whole-body inverse dynamics.
+"""The controller: executes library motions with an MPC and whole-body inverse dynamics.
 
-MuJoCo picks its OpenGL backend at its first import; offscreen rendering on a machine without a
-display needs OSMesa, so the package sets ``MUJOCO_GL=osmesa`` (unless already set) before anything
-imports mujoco.
+Layout (dependencies point down, never up):
+
+- :mod:`controller.harness`: the run loop, the batch runner, the command line, the demo and the plots;
+- :mod:`controller.sim`: the MuJoCo world, the simulator, the sensor and the renderer;
+- :mod:`controller.control`: the controllers (tracking, MPC), their models and the whole-body inverse
+  dynamics; it never imports MuJoCo;
+- :mod:`controller.state` and :mod:`controller.errors`: the state the controllers read, and the errors.
 """
-
-import os
-
-os.environ.setdefault("MUJOCO_GL", "osmesa")

@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from scenarios.errors import CairnError, InputError
 
-if TYPE_CHECKING:
-    from library.validator import ValidationReport
+
+class _Report(Protocol):
+    """What an error reads of a validation report (``library.validator.ValidationReport``)."""
+
+    scenario: str
+
+    @property
+    def failed(self) -> tuple[str, ...]: ...
+
+    def summary(self) -> str: ...
 
 
 class LibraryError(CairnError):
@@ -113,7 +121,7 @@ class MotionRejectedError(InputError, LibraryError):
         note: What else the user should know (e.g. how to store it anyway), or ``""``.
     """
 
-    def __init__(self, name: str, report: ValidationReport, note: str = "") -> None:
+    def __init__(self, name: str, report: _Report, note: str = "") -> None:
         self.name = name
         self.report = report
         self.note = note

@@ -7,7 +7,7 @@ import signal
 import sys
 import threading
 
-from library.cli import endpoint
+from library.cli_args import endpoint
 from library.planning import default_planner_backend
 from library.service import (
     DEFAULT_LISTEN,

@@ -17,7 +17,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from library.cli import endpoint, output_file, positive_seconds
+from library.cli_args import endpoint, output_file, positive_seconds
 from library.errors import MotionNotStoredError
 from library.motion import Motion, save_motion
 from library.planning import plan_key

@@ -9,7 +9,7 @@ and the generalization benchmark's families (:mod:`scenarios.families`) as ``ben
 names and ranges as planning would.
 
 Registered on the ``cairn`` command line through the ``cairn.commands`` entry point (see
-:mod:`library.cli`). Handlers return the exit code; bad input raises
+:mod:`cairn.cli`). Handlers return the exit code; bad input raises
 :class:`~scenarios.errors.InputError` (a :class:`~scenarios.errors.ScenarioError`, or the planner's
 settings error), which the dispatcher turns into exit code 2.
 """

@@ -1,6 +1,6 @@
 """Helpers for the zenoh service tests and benchmark: a real ``cairn serve`` in a subprocess.
 
-Nothing here is mocked: :func:`start_service` runs ``python -m library.cli serve`` with an explicit
+Nothing here is mocked: :func:`start_service` runs ``python -m cairn serve`` with an explicit
 loopback endpoint and a library file, :func:`wait_ready` polls the real client until the service's
 liveliness token is visible, and :func:`stop_service` sends a signal and waits for the exit code.
 The service's log (stderr) goes to a file next to the library, never to a pipe nobody reads.
@@ -63,7 +63,7 @@ def start_service(
             [
                 sys.executable,
                 "-m",
-                "library.cli",
+                "cairn",
                 "serve",
                 "--library",
                 str(library_path),

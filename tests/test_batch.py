@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from library.cli import main
+from cairn.cli import main
 from library.service import free_loopback_port
 from library.store import Library
 

@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-import library.cli
+from cairn import cli as dispatcher
 from scenarios.cli import register
 from scenarios.errors import ScenarioError
 from scenarios.families import (
@@ -357,8 +357,8 @@ class _ScenariosEntry:
 
 @pytest.fixture
 def cairn(monkeypatch: pytest.MonkeyPatch) -> Callable[[list[str]], int]:
-    monkeypatch.setattr(library.cli, "entry_points", lambda group: [_ScenariosEntry()])
-    return library.cli.main
+    monkeypatch.setattr(dispatcher, "entry_points", lambda group: [_ScenariosEntry()])
+    return dispatcher.main
 
 
 def test_generate_a_family_scenario(cairn, capsys) -> None:

@@ -187,7 +187,7 @@ CASES = _cases()
 def _run(case: Case, files: dict[str, Path]) -> tuple[Case, subprocess.CompletedProcess]:
     args = [arg.format(**{key: str(path) for key, path in files.items()}) for arg in case.args]
     done = subprocess.run(
-        [sys.executable, "-m", "library.cli", *args],
+        [sys.executable, "-m", "cairn", *args],
         capture_output=True,
         text=True,
         timeout=120,
@@ -267,7 +267,7 @@ def test_every_queryable_answers_hostile_input_with_its_error(raw, selector, pay
 
 def test_a_reader_that_goes_away_ends_the_command_quietly():
     process = subprocess.Popen(
-        [sys.executable, "-m", "library.cli", "scenario", "generate", "bench-stones", "--seed", "0"],
+        [sys.executable, "-m", "cairn", "scenario", "generate", "bench-stones", "--seed", "0"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
     )

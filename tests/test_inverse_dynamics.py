@@ -4,8 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from controller.control.inverse_dynamics import N_V, Gains, Targets, WholeBodyController, build_qp
 from controller.errors import ControllerError, ControllerInputError
-from controller.inverse_dynamics import N_V, Gains, Targets, WholeBodyController, build_qp
 from library.robot import rpy_to_quaternion_xyzw
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controller import kinodynamics as kd
+from controller.control import kinodynamics as kd
 
 
 @pytest.fixture(scope="module")

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from cairn.cli import main
 from library import Library
-from library.cli import main
 from library.library_cli import list_entries
 from library.motion import load_motion, motion_from_dict, motion_to_dict, save_motion
 
@@ -355,8 +355,8 @@ def test_a_library_on_a_read_only_file_system_is_listed_by_the_real_command(tmp_
     capsys.readouterr()
     script = (
         f'mount --bind "{folder}" "{folder}" && mount -o remount,bind,ro "{folder}" && '
-        f'"{sys.executable}" -m library.cli library list --json --library "{path}"; echo "rc=$?"; '
-        f'"{sys.executable}" -m library.cli library rm flat --library "{path}"; echo "rc=$?"'
+        f'"{sys.executable}" -m cairn library list --json --library "{path}"; echo "rc=$?"; '
+        f'"{sys.executable}" -m cairn library rm flat --library "{path}"; echo "rc=$?"'
     )
     result = subprocess.run(["unshare", "--mount", "sh", "-c", script], capture_output=True, text=True)
     assert "Traceback" not in result.stderr
@@ -436,7 +436,7 @@ def test_the_real_command_prints_no_traceback(template, bad_files, motion_file, 
     if "--library" not in arguments:
         arguments += ["--library", str(tmp_path / "library.sqlite3")]
     result = subprocess.run(
-        [sys.executable, "-m", "library.cli", "library", *arguments], capture_output=True, text=True
+        [sys.executable, "-m", "cairn", "library", *arguments], capture_output=True, text=True
     )
     assert result.returncode == 2 and result.stdout == ""
     assert "Traceback" not in result.stderr

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller import kinodynamics as kd
+from controller.control import kinodynamics as kd
+from controller.control.mpc import MpcController
+from controller.control.reference import MotionReference
 from controller.errors import ControllerError
-from controller.mpc import MpcController
-from controller.reference import MotionReference
-from controller.simulator import SimState
+from controller.state import RobotState
 from planner.inverse_kinematics import LegIK
 
 from .conftest import PLATFORM, make_scenario
@@ -33,7 +33,7 @@ def _measured(robot, mpc, time_s, offset=(0.0, 0.0, 0.0), joints=None, v=None):
         )
         joints = result.joint_positions
     q = robot.configuration(base, sample.base_quaternion_xyzw, joints)
-    return SimState(time=time_s, q=q, v=np.zeros(18) if v is None else v)
+    return RobotState(time=time_s, q=q, v=np.zeros(18) if v is None else v)
 
 
 def _solve_qp(mpc, measured):

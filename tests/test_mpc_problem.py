@@ -6,11 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controller import kinodynamics as kd
-from controller.mpc import MpcController
-from controller.mpc_problem import MpcSettings, u_index, x_index
-from controller.reference import MotionReference
-from controller.simulator import SimState
+from controller.control import kinodynamics as kd
+from controller.control.mpc import MpcController
+from controller.control.mpc_problem import MpcSettings, u_index, x_index
+from controller.control.reference import MotionReference
+from controller.state import RobotState
 
 from .conftest import PLATFORM, make_scenario
 from .mpc_helpers import swing_motion
@@ -31,7 +31,7 @@ def _measured(robot, mpc, time_s, offset=(0.0, 0.0, 0.0), v=None):
     q = robot.configuration(
         sample.base_position + np.asarray(offset), sample.base_quaternion_xyzw, sample.joint_positions
     )
-    return SimState(time=time_s, q=q, v=np.zeros(18) if v is None else v)
+    return RobotState(time=time_s, q=q, v=np.zeros(18) if v is None else v)
 
 
 def test_the_qp_has_the_documented_size(robot, mpc):

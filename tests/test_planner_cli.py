@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from library.cli import main
+from cairn.cli import main
 from library.motion import load_motion
 from library.service import free_loopback_port
 from library.validator import validate_motion

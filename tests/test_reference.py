@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controller.reference import MotionReference
+from controller.control.reference import MotionReference
 from planner.pipeline import effective_settings, plan
 
 pytestmark = pytest.mark.slow

@@ -1,4 +1,4 @@
-"""Tests of controller.render: an offscreen MP4 of a short simulation (OSMesa)."""
+"""Tests of controller.sim.render: an offscreen MP4 of a short simulation (OSMesa)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from controller.errors import ControllerInputError, RenderError
-from controller.render import VideoRecorder
-from controller.simulator import Simulator
-from controller.world import build_world
+from controller.sim.render import VideoRecorder
+from controller.sim.simulator import Simulator
+from controller.sim.world import build_world
 
 
 @pytest.fixture(scope="module")

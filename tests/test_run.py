@@ -8,10 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from controller.cli import checked_reference
+from cairn.cli import main
 from controller.errors import ControllerInputError
-from controller.run import check_motion_fits, run_motion
-from library.cli import main
+from controller.harness.cli import checked_reference
+from controller.harness.run import check_motion_fits, run_motion
 from library.errors import MotionMismatchError
 from library.motion import Motion, save_motion
 from library.service import free_loopback_port
@@ -196,7 +196,7 @@ def test_a_run_over_its_wall_time_limit_is_a_timeout(flat_scenario, flat_motion)
 
 
 def test_an_unsolvable_inverse_dynamics_is_a_controller_error(flat_scenario, flat_motion):
-    from controller.inverse_dynamics import Gains
+    from controller.control.inverse_dynamics import Gains
 
     report = run_motion(flat_scenario, flat_motion, "tracking", gains=Gains(f_min=100.0, f_max=50.0)).report
     assert report["failure"] == "controller_error" and "QP" in report["failure_detail"]
@@ -252,7 +252,7 @@ def test_a_bad_mpc_rate_exits_2(capsys, tmp_path, rate):
 
 
 def test_steppable_tops_agree_with_the_terrains_own_test(reference_scenario):
-    from controller.run import _SteppableTops
+    from controller.harness.run import _SteppableTops
 
     terrain = reference_scenario.terrain
     tops = _SteppableTops(terrain)
@@ -305,7 +305,7 @@ def test_run_refuses_an_unchecked_library_motion_before_simulating(
         simulated.append(motion)
         raise ControllerInputError("stopped before simulating")
 
-    monkeypatch.setattr("controller.cli.run_motion", no_simulation)
+    monkeypatch.setattr("controller.harness.cli.run_motion", no_simulation)
     with running_service(library_path) as endpoint:
         code = main(["run", "flat", "--motion", "walk", "--connect", endpoint])
         err = capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""The picture of a run (``controller/plot.py``): planned against executed, and the MPC's horizons."""
+"""The picture of a run (``controller/harness/plot.py``): planned against executed, and the MPC's horizons."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import dataclasses
 
 import pytest
 
-from controller.plot import _moments, plot_run
-from controller.run import run_motion
+from controller.harness.plot import _moments, plot_run
+from controller.harness.run import run_motion
 from scenarios.disturbances import Push
 
 from .conftest import make_scenario

@@ -1,4 +1,4 @@
-"""Tests of scenarios.cli through the ``cairn`` dispatcher (library.cli.main)."""
+"""Tests of scenarios.cli through the ``cairn`` dispatcher (cairn.cli.main)."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-import library.cli
 import scenarios.cli
+from cairn import cli as dispatcher
 from scenarios.cli import check_planner_settings, register
 from scenarios.generator import generate
 from scenarios.reader import load_scenario, packaged_scenario_names, parse_scenario
@@ -34,10 +34,10 @@ class _ScenariosEntry:
 
 @pytest.fixture
 def cairn(monkeypatch: pytest.MonkeyPatch) -> Callable[[list[str]], int]:
-    """library.cli.main, with this package's subcommands even when cairn is not pip-installed."""
+    """cairn.cli.main, with this package's subcommands even when cairn is not pip-installed."""
     if not any(e.name == "scenarios" for e in entry_points(group="cairn.commands")):
-        monkeypatch.setattr(library.cli, "entry_points", lambda group: [_ScenariosEntry()])
-    return library.cli.main
+        monkeypatch.setattr(dispatcher, "entry_points", lambda group: [_ScenariosEntry()])
+    return dispatcher.main
 
 
 def test_check_packaged_name(cairn, capsys) -> None:
@@ -161,10 +161,10 @@ BAD_SCENARIOS = {
 
 
 def run_cairn(*argv: str, cwd: Path, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    """The real ``cairn`` command (``library.cli``) in a subprocess, with a library of its own."""
+    """The real ``cairn`` command (``cairn.cli``) in a subprocess, with a library of its own."""
     env = {**os.environ, "CAIRN_LIBRARY": str(cwd / "library.sqlite3")}
     return subprocess.run(
-        [sys.executable, "-m", "library.cli", *argv],
+        [sys.executable, "-m", "cairn", *argv],
         cwd=cwd,
         env=env,
         capture_output=True,

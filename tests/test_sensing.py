@@ -5,16 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller.sensing import Sensor
-from controller.simulator import SimState
+from controller.sim.sensing import Sensor
+from controller.state import RobotState
 from scenarios.disturbances import Latency, Push, SensorNoise
 
 
-def _state(time_s: float) -> SimState:
+def _state(time_s: float) -> RobotState:
     q = np.zeros(19)
     q[6] = 1.0
     q[0] = time_s  # the state tells its time
-    return SimState(time=time_s, q=q, v=np.full(18, time_s))
+    return RobotState(time=time_s, q=q, v=np.full(18, time_s))
 
 
 def _feed(sensor: Sensor, until_s: float, dt: float = 0.0025) -> None:
@@ -76,10 +76,10 @@ def test_the_contact_estimate_is_as_late_as_the_state_and_not_noisy():
     sensor = Sensor((Latency(delay=0.01), SensorNoise(base_position_std=0.01, seed=3)))
     q = np.zeros(19)
     q[6] = 1.0
-    sensor.reset(SimState(time=0.0, q=q, v=np.zeros(18), foot_contact=[True] * 4))
+    sensor.reset(RobotState(time=0.0, q=q, v=np.zeros(18), foot_contact=[True] * 4))
     for k in range(1, 9):
         contact = [True, True, True, k == 4]  # the fourth foot is down only at 10 ms
-        sensor.record(SimState(time=k * 0.0025, q=q, v=np.zeros(18), foot_contact=contact))
+        sensor.record(RobotState(time=k * 0.0025, q=q, v=np.zeros(18), foot_contact=contact))
     state = sensor.measure()
     assert state.time == pytest.approx(0.01)
     assert state.foot_contact.tolist() == [True, True, True, True]  # the 10 ms state's, not the newest

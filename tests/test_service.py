@@ -395,7 +395,7 @@ def test_client_without_a_service_times_out_in_the_time_it_asked_for():
 
 def _library_list_help() -> str:
     completed = subprocess.run(
-        [sys.executable, "-m", "library.cli", "library", "list", "--help"],
+        [sys.executable, "-m", "cairn", "library", "list", "--help"],
         capture_output=True,
         text=True,
         timeout=60,
@@ -413,7 +413,7 @@ def test_cli_library_list_without_a_service_exits_2(tmp_path):
         argv += ["--timeout", "1"]
     began = time.monotonic()
     completed = subprocess.run(
-        [sys.executable, "-m", "library.cli", *argv],
+        [sys.executable, "-m", "cairn", *argv],
         capture_output=True,
         text=True,
         timeout=60,

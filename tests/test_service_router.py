@@ -45,7 +45,7 @@ def test_client_lists_and_plans_through_a_router(tmp_path):
             [
                 sys.executable,
                 "-m",
-                "library.cli",
+                "cairn",
                 "serve",
                 "--listen",
                 f"tcp/127.0.0.1:{free_loopback_port()}",

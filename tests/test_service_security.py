@@ -32,7 +32,7 @@ def _serve(tmp_path: Path, config: dict) -> tuple[subprocess.Popen, Path]:
             [
                 sys.executable,
                 "-m",
-                "library.cli",
+                "cairn",
                 "serve",
                 "--library",
                 str(tmp_path / "library.sqlite3"),

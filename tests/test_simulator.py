@@ -1,4 +1,4 @@
-"""Tests of controller.simulator: standing, stepping, state conventions, contact classification, pushes."""
+"""Tests of controller.sim.simulator: standing, stepping, state conventions, contacts, pushes."""
 
 from __future__ import annotations
 
@@ -11,20 +11,21 @@ import pinocchio as pin
 import pytest
 
 from controller.errors import ControllerInputError, SimulationError
-from controller.simulator import ContactReport, SimState, Simulator
-from controller.world import build_world
+from controller.sim.simulator import ContactReport, Simulator
+from controller.sim.world import build_world
+from controller.state import RobotState
 from tests.conftest import make_scenario
 
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 KP, KD = 300.0, 8.0  # joint PD gains of the tests [N m/rad], [N m s/rad]
 
 
-def pd_torques(robot, state: SimState) -> np.ndarray:
+def pd_torques(robot, state: RobotState) -> np.ndarray:
     """Joint PD towards the standing posture (a test controller, not the project's)."""
     return KP * (robot.standing_joint_positions - state.joint_positions) - KD * state.joint_velocities
 
 
-def stand(robot, simulator: Simulator, position=(0.0, 0.0, 0.6), **kwargs) -> SimState:
+def stand(robot, simulator: Simulator, position=(0.0, 0.0, 0.6), **kwargs) -> RobotState:
     return simulator.reset(np.array(position), IDENTITY, robot.standing_joint_positions, **kwargs)
 
 
@@ -244,7 +245,7 @@ def test_apply_base_force_changes_the_momentum_by_the_impulse(robot, flat_world)
     state = stand(robot, simulator, position=(0.0, 0.0, 3.0), place_on_terrain=False)  # in the air
     pin_data = robot.model.createData()
 
-    def com_velocity(s: SimState) -> np.ndarray:
+    def com_velocity(s: RobotState) -> np.ndarray:
         pin.centerOfMass(robot.model, pin_data, s.q, s.v)
         return np.array(pin_data.vcom[0])
 
@@ -288,8 +289,8 @@ def test_sim_state_checks_the_foot_contact_shape() -> None:
     q = np.zeros(19)
     q[6] = 1.0
     with pytest.raises(ValueError, match="foot_contact"):
-        SimState(time=0.0, q=q, v=np.zeros(18), foot_contact=np.zeros(3, dtype=bool))
-    state = SimState(time=0.0, q=q, v=np.zeros(18), foot_contact=[1, 0, 0, 1])
+        RobotState(time=0.0, q=q, v=np.zeros(18), foot_contact=np.zeros(3, dtype=bool))
+    state = RobotState(time=0.0, q=q, v=np.zeros(18), foot_contact=[1, 0, 0, 1])
     assert state.foot_contact.dtype == bool and not state.foot_contact.flags.writeable
 
 

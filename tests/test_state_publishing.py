@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from library.cli import main
+from cairn.cli import main
 from library.service import zenoh_config
 from library.store import Library
 from planner.pipeline import effective_settings, plan

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from controller.control.inverse_dynamics import Targets
+from controller.control.touchdown import TouchdownHandler, TouchdownSettings
 from controller.errors import ControllerInputError
-from controller.inverse_dynamics import Targets
-from controller.simulator import SimState
-from controller.touchdown import TouchdownHandler, TouchdownSettings
+from controller.state import RobotState
 
 FEET = np.array([[0.3, 0.2, 0.0], [0.3, -0.2, 0.0], [-0.3, 0.2, 0.0], [-0.3, -0.2, 0.0]])
 
@@ -31,10 +31,10 @@ def _targets(contact, forces=True) -> Targets:
     )
 
 
-def _measured(time_s: float, sensed) -> SimState:
+def _measured(time_s: float, sensed) -> RobotState:
     q = np.zeros(19)
     q[6] = 1.0
-    return SimState(
+    return RobotState(
         time=time_s, q=q, v=np.zeros(18), foot_contact=None if sensed is None else np.array(sensed)
     )
 

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import library.cli
+from cairn import cli as dispatcher
 from library import validate_cli
 from library.motion import Motion, motion_to_json, save_motion
 from library.robot import load_robot
@@ -52,13 +53,13 @@ class _Entry:
 
 @pytest.fixture
 def cairn(monkeypatch, capsys):
-    """Runs ``library.cli.main`` with the library's subcommands registered (no installed entry points)."""
+    """Runs ``cairn.cli.main`` with the library's subcommands registered (no installed entry points)."""
     monkeypatch.setattr(
-        library.cli, "entry_points", lambda group: [_Entry()] if group == "cairn.commands" else []
+        dispatcher, "entry_points", lambda group: [_Entry()] if group == "cairn.commands" else []
     )
 
     def run(*argv):
-        code = library.cli.main([str(a) for a in argv])
+        code = dispatcher.main([str(a) for a in argv])
         out, err = capsys.readouterr()
         return code, out, err
 
@@ -291,10 +292,10 @@ def test_validate_and_import_refuse_a_bad_scenario_in_one_line(cairn, files, mon
 
 
 def _real_cairn(*argv, cwd):
-    """The installed ``cairn`` command line (``library.cli``) in a subprocess, with a library of its own."""
+    """The installed ``cairn`` command line (``cairn.cli``) in a subprocess, with a library of its own."""
     env = {**os.environ, "CAIRN_LIBRARY": str(cwd / "library.sqlite3")}
     return subprocess.run(
-        [sys.executable, "-m", "library.cli", *map(str, argv)],
+        [sys.executable, "-m", "cairn", *map(str, argv)],
         cwd=cwd,
         env=env,
         capture_output=True,

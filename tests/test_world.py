@@ -1,4 +1,4 @@
-"""Tests of controller.world: the MuJoCo model agrees with Pinocchio's, the terrain and the options."""
+"""Tests of controller.sim.world: the MuJoCo model agrees with Pinocchio's, the terrain and the options."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import pinocchio as pin
 import pytest
 
 from controller.errors import ControllerInputError
-from controller.world import (
+from controller.sim.world import (
     CAMERA_NAME,
     CONTYPE_FOOT,
     CONTYPE_LEG,

@@ -42,24 +42,23 @@ State conventions, converted here and nowhere else:
   (:meth:`World.velocity_transform`).
 
 ``MUJOCO_GL`` must be set before the first ``import mujoco`` of the process (MuJoCo picks its OpenGL backend
-on import); every controller module that imports mujoco sets ``MUJOCO_GL=osmesa`` unless it is already set.
+on import); ``controller.sim`` (this package's ``__init__``) sets ``MUJOCO_GL=osmesa`` unless it is already
+set.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-os.environ.setdefault("MUJOCO_GL", "osmesa")
-
 import mujoco
 import numpy as np
 
 from controller.errors import ControllerInputError, WorldError
+from controller.state import rotation_from_xyzw
 from scenarios.disturbances import BoxOffset, Friction, Payload
 from scenarios.errors import ScenarioError
 from scenarios.terrain import Box, Terrain
@@ -138,21 +137,6 @@ def xyzw_from_mj_quat(quaternion_wxyz: np.ndarray) -> np.ndarray:
     """
     q = np.asarray(quaternion_wxyz, dtype=float)
     return np.array([q[1], q[2], q[3], q[0]])
-
-
-def rotation_from_xyzw(quaternion_xyzw: np.ndarray) -> np.ndarray:
-    """The rotation matrix of a quaternion in cairn's order (normalised first).
-
-    Args:
-        quaternion_xyzw: Quaternion ``x, y, z, w``, shape (4,), nonzero.
-
-    Returns:
-        The rotation matrix, shape (3, 3).
-    """
-    q = mj_quat_from_xyzw(_unit_quaternion(quaternion_xyzw))
-    rotation = np.zeros(9)
-    mujoco.mju_quat2Mat(rotation, q)
-    return rotation.reshape(3, 3)
 
 
 def _unit_quaternion(quaternion: np.ndarray) -> np.ndarray:
@@ -410,7 +394,8 @@ def build_world(
     """Builds the MuJoCo world of a scenario.
 
     The scenario's ``friction``, ``box_offset`` and ``payload`` disturbances change the world (other kinds are
-    the run loop's business: pushes via :meth:`controller.simulator.Simulator.apply_base_force`, sensor noise
+    the run loop's business: pushes via :meth:`controller.sim.simulator.Simulator.apply_base_force`, sensor
+    noise
     and latency on the estimated state). An explicit argument overrides what the disturbances say.
 
     Args:

@@ -1,9 +1,9 @@
 """Offscreen video of a simulation: MuJoCo's renderer (OSMesa on a machine without a GPU) to an MP4 file.
 
-MuJoCo picks its OpenGL backend when it is first imported, from ``MUJOCO_GL``; every controller module sets
-``MUJOCO_GL=osmesa`` before importing mujoco unless the variable is already set (e.g. ``egl`` on a GPU
-machine), so this module works whichever controller module is imported first. A program that imports mujoco
-itself before any controller module must set ``MUJOCO_GL`` first. OSMesa needs the system library
+MuJoCo picks its OpenGL backend when it is first imported, from ``MUJOCO_GL``; ``controller.sim`` sets
+``MUJOCO_GL=osmesa`` (unless already set) before any of its modules imports mujoco. A program that imports
+mujoco itself before any ``controller.sim`` module must set ``MUJOCO_GL`` first. OSMesa needs the system
+library
 ``libOSMesa`` (Debian/Ubuntu: ``apt-get install libosmesa6``).
 
 The camera is the world's ``track`` camera: a fixed world-frame offset from the torso's centre of mass,
@@ -16,15 +16,13 @@ import os
 from pathlib import Path
 from types import TracebackType
 
-os.environ.setdefault("MUJOCO_GL", "osmesa")
-
 import imageio.v2 as imageio
 import mujoco
 import numpy as np
 from mujoco.rendering.classic import gl_context
 
 from controller.errors import ControllerInputError, RenderError
-from controller.world import World
+from controller.sim.world import World
 
 
 class VideoRecorder:

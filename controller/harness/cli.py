@@ -19,10 +19,10 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from controller.control.mpc_problem import MpcSettings
 from controller.errors import ControllerInputError
-from controller.mpc_problem import MpcSettings
-from controller.run import CONTROLLERS, run_motion
-from library.cli import endpoint, output_file, positive_seconds
+from controller.harness.run import CONTROLLERS, run_motion
+from library.cli_args import endpoint, output_file, positive_seconds
 from library.motion import Motion, load_motion
 from library.store import format_reference, parse_reference
 from scenarios.errors import InputError
@@ -101,7 +101,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--viewer", action="store_true", help="show MuJoCo's interactive viewer (needs a display)"
     )
     parser.set_defaults(func=run_command)
-    from controller import batch_cli, demo
+    from controller.harness import batch_cli, demo
 
     demo.register(subparsers)
     batch_cli.register(subparsers)
@@ -200,7 +200,7 @@ def run_command(args: argparse.Namespace) -> int:
             viewer.sync()
         if args.video is not None:
             if recorder is None:
-                from controller.render import VideoRecorder
+                from controller.sim.render import VideoRecorder
 
                 recorder = VideoRecorder(sim.world, args.video, fps=20, width=480, height=360)
             if recorder.capture_due(sim.data):
@@ -231,7 +231,7 @@ def run_command(args: argparse.Namespace) -> int:
     if args.report:
         args.report.write_text(json.dumps(report, indent=1) + "\n")
     if args.plot:
-        from controller.plot import plot_run
+        from controller.harness.plot import plot_run
 
         plot_run(motion, result.record, scenario, args.plot, mpc=result.controller)
     console.print(summary_table(report))

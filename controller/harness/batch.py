@@ -93,7 +93,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     Returns:
         The cell's row of ``runs.csv``.
     """
-    from controller.run import run_motion
+    from controller.harness.run import run_motion
     from library.motion import motion_from_json
     from scenarios.profiles import apply_profile
     from scenarios.reader import parse_scenario

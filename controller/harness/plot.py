@@ -11,8 +11,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Polygon
 
-from controller.mpc import MpcController, MpcSolution
-from controller.run import RunRecord
+from controller.control.mpc import MpcController, MpcSolution
+from controller.harness.run import RunRecord
 from library.motion import Motion
 from scenarios.disturbances import Push
 from scenarios.model import Scenario

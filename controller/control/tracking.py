@@ -1,7 +1,7 @@
 """The controller interface and the naive set-point tracking controller (the MPC's baseline).
 
 A controller maps (time, estimated state) to targets for the whole-body inverse dynamics
-(``controller.inverse_dynamics.Targets``). The tracking controller takes the motion's sample at the
+(``controller.control.inverse_dynamics.Targets``). The tracking controller takes the motion's sample at the
 current time (one set point, no look-ahead) and the motion's contact schedule.
 """
 
@@ -11,9 +11,9 @@ from typing import Protocol
 
 import numpy as np
 
-from controller.inverse_dynamics import Targets
-from controller.reference import MotionReference
-from controller.simulator import SimState
+from controller.control.inverse_dynamics import Targets
+from controller.control.reference import MotionReference
+from controller.state import RobotState
 
 
 class Controller(Protocol):
@@ -21,7 +21,7 @@ class Controller(Protocol):
 
     name: str
 
-    def targets(self, time_s: float, measured: SimState) -> Targets:
+    def targets(self, time_s: float, measured: RobotState) -> Targets:
         """Targets for the inverse dynamics at ``time_s`` [s] from the measured state.
 
         ``measured.time`` is when the measured state was true (earlier than ``time_s`` under latency).
@@ -37,7 +37,7 @@ class TrackingController:
     def __init__(self, reference: MotionReference) -> None:
         self.reference = reference
 
-    def targets(self, time_s: float, measured: SimState) -> Targets:
+    def targets(self, time_s: float, measured: RobotState) -> Targets:
         """The motion's sample at ``time_s`` as targets (velocities from the motion, no accelerations)."""
         sample = self.reference.at(time_s)
         zeros = np.zeros(3)

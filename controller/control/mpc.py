@@ -4,7 +4,7 @@ Each iteration (:meth:`MpcController.iterate`) takes the measured state and its 
 latency, older than now), blends it with the previous solution's prediction for ``t0`` (a first-order
 observer against sensor noise), shifts the previous solution to the knots ``t0 + k dt`` (the offline motion
 where the previous solution does not reach, and on the first iteration), linearizes the kinodynamic
-model about it, builds the QP (:func:`controller.mpc_problem.build_mpc_qp`) and solves it. The inverse
+model about it, builds the QP (:func:`controller.control.mpc_problem.build_mpc_qp`) and solves it. The inverse
 dynamics then tracks the solution at the current time: the state and input the MPC predicts for now
 (torso pose and twist, joints, feet, forces), interpolated between knots, so the time between the
 measurement and now is bridged by the prediction.
@@ -25,9 +25,8 @@ import numpy as np
 import osqp
 import pinocchio as pin
 
-from controller.errors import ControllerError
-from controller.inverse_dynamics import Targets
-from controller.kinodynamics import (
+from controller.control.inverse_dynamics import Targets
+from controller.control.kinodynamics import (
     NU,
     NX,
     BodyModel,
@@ -38,10 +37,11 @@ from controller.kinodynamics import (
     states_from_pinocchio,
     torso_from_states,
 )
-from controller.mpc_problem import Horizon, MpcQP, MpcSettings, build_mpc_qp
-from controller.mpc_reference import MpcReference
-from controller.reference import MotionReference
-from controller.simulator import SimState
+from controller.control.mpc_problem import Horizon, MpcQP, MpcSettings, build_mpc_qp
+from controller.control.mpc_reference import MpcReference
+from controller.control.reference import MotionReference
+from controller.errors import ControllerError
+from controller.state import RobotState
 from library.robot import RobotModel
 from scenarios.terrain import Terrain
 
@@ -143,7 +143,7 @@ def _replace_knots(states: KnotStates, mask: np.ndarray, new: KnotStates) -> Kno
 
 
 class MpcController:
-    """The MPC as a controller of the closed loop (``controller.tracking.Controller``)."""
+    """The MPC as a controller of the closed loop (``controller.control.tracking.Controller``)."""
 
     name = "mpc"
 
@@ -184,7 +184,7 @@ class MpcController:
 
     # ---- the controller interface ----
 
-    def targets(self, time_s: float, measured: SimState) -> Targets:
+    def targets(self, time_s: float, measured: RobotState) -> Targets:
         """Re-solves when due (every ``1 / rate_hz`` s), then the solution's prediction at ``time_s``.
 
         Raises:
@@ -199,7 +199,7 @@ class MpcController:
 
     # ---- one real-time iteration ----
 
-    def horizon(self, measured: SimState) -> Horizon:
+    def horizon(self, measured: RobotState) -> Horizon:
         """The knots from the measured state's time and the trajectory to linearize about."""
         settings = self.settings
         n, dt = settings.intervals, settings.dt
@@ -253,12 +253,12 @@ class MpcController:
             blend(g_pose, predicted.joint_positions, measured.joint_positions),
         )
 
-    def build(self, measured: SimState) -> MpcQP:
+    def build(self, measured: RobotState) -> MpcQP:
         """Linearizes and builds this iteration's QP (no solver)."""
         horizon = self.horizon(measured)
         return build_mpc_qp(self.body, self.legs, self.reference, self.terrain, horizon, self.settings)
 
-    def iterate(self, measured: SimState) -> MpcSolution | None:
+    def iterate(self, measured: RobotState) -> MpcSolution | None:
         """One real-time iteration: linearize, build, solve; keeps the solution.
 
         Returns:

@@ -51,7 +51,7 @@ def run_demo(args: argparse.Namespace) -> int:
     env = dict(os.environ)
     if args.library:
         env["CAIRN_LIBRARY"] = str(Path(args.library).resolve())
-    cairn = [sys.executable, "-m", "library.cli"]
+    cairn = [sys.executable, "-m", "cairn"]
     endpoint = f"tcp/127.0.0.1:{free_loopback_port()}"
     console.rule("1. plan the reference scenario (reused when already stored)")
     service = subprocess.Popen(

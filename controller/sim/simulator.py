@@ -1,8 +1,8 @@
 """The simulator: steps the MuJoCo world under joint torques and reports its state and contacts.
 
-States cross this boundary in Pinocchio's conventions only (:class:`SimState`: ``q`` (19) with an
+States cross this boundary in Pinocchio's conventions only (:class:`RobotState`: ``q`` (19) with an
 ``x, y, z, w`` quaternion, ``v`` (18) with base velocities in the base frame, joints in ``robot.joint_names``
-order); the conversions are :class:`~controller.world.World`'s.
+order); the conversions are :class:`~controller.sim.world.World`'s.
 
 The physics runs at the world's timestep (1 kHz by default); :meth:`Simulator.step` holds the torques for
 ``n_substeps`` steps, so a 400 Hz controller on 1 kHz physics is not an integer ratio and should pick
@@ -13,18 +13,16 @@ MuJoCo (the motors' ``ctrlrange``).
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field
 from typing import Literal
-
-os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 import mujoco
 import numpy as np
 
 from controller.errors import ControllerInputError, SimulationError
-from controller.sensing import Sensor
-from controller.world import World, rotation_from_xyzw
+from controller.sim.sensing import Sensor
+from controller.sim.world import World
+from controller.state import RobotState, frozen_array
 from scenarios.disturbances import Push
 
 TOP_FACE_TOLERANCE = 0.03
@@ -32,87 +30,11 @@ TOP_FACE_TOLERANCE = 0.03
 TOP_FACE_MIN_NORMAL_Z = 0.7
 """The least upward component of a contact's normal (terrain to robot) on a top face (about 45 deg)."""
 CONTACT_MIN_NORMAL_FORCE = 10.0
-"""The normal force [N] from which a foot counts as in contact (``SimState.foot_contact``): about a fiftieth
+"""The normal force [N] from which a foot counts as in contact (``RobotState.foot_contact``): about a fiftieth
 of the robot's weight, above what a grazing swing foot transmits."""
 
 RobotPart = Literal["foot", "torso", "leg"]
 Surface = Literal["ground", "box"]
-
-
-def _frozen_array(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:
-    array = np.array(value, dtype=float)
-    if array.shape != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {array.shape}")
-    array.setflags(write=False)
-    return array
-
-
-@dataclass(frozen=True)
-class SimState:
-    """The simulated robot's state, in Pinocchio's conventions.
-
-    Attributes:
-        time: Simulated time since the last reset [s].
-        q: Configuration ``[base position (3, world) [m], base quaternion x, y, z, w (4), joint positions (12,
-            joint_names order) [rad]]``, shape (19,).
-        v: Velocity ``[base linear velocity (3, base frame) [m/s], base angular velocity (3, base frame)
-            [rad/s], joint velocities (12) [rad/s]]``, shape (18,).
-        foot_contact: Per foot (``robot.foot_names`` order), whether it presses on the terrain with at least
-            :data:`CONTACT_MIN_NORMAL_FORCE` (a contact estimator's output), shape (4,); ``None`` when not
-            sensed.
-    """
-
-    time: float
-    q: np.ndarray
-    v: np.ndarray
-    foot_contact: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        if not math.isfinite(self.time):
-            raise ValueError(f"time: expected a finite number, got {self.time}")
-        object.__setattr__(self, "q", _frozen_array(self.q, (19,), "q"))
-        object.__setattr__(self, "v", _frozen_array(self.v, (18,), "v"))
-        if self.foot_contact is not None:
-            contact = np.array(self.foot_contact, dtype=bool)
-            if contact.shape != (4,):
-                raise ValueError(f"foot_contact: expected shape (4,), got {contact.shape}")
-            contact.setflags(write=False)
-            object.__setattr__(self, "foot_contact", contact)
-
-    @property
-    def base_position(self) -> np.ndarray:
-        """Torso position, world frame [m], shape (3,)."""
-        return self.q[0:3]
-
-    @property
-    def base_quaternion_xyzw(self) -> np.ndarray:
-        """Torso orientation, unit quaternion ``x, y, z, w`` (world from base), shape (4,)."""
-        return self.q[3:7]
-
-    @property
-    def base_rotation(self) -> np.ndarray:
-        """Torso orientation as the rotation matrix world-from-base, shape (3, 3)."""
-        return rotation_from_xyzw(self.q[3:7])
-
-    @property
-    def joint_positions(self) -> np.ndarray:
-        """Joint positions in ``joint_names`` order [rad], shape (12,)."""
-        return self.q[7:]
-
-    @property
-    def joint_velocities(self) -> np.ndarray:
-        """Joint velocities in ``joint_names`` order [rad/s], shape (12,)."""
-        return self.v[6:]
-
-    @property
-    def base_linear_velocity_world(self) -> np.ndarray:
-        """Velocity of the torso origin, world frame [m/s], shape (3,)."""
-        return self.base_rotation @ self.v[0:3]
-
-    @property
-    def base_angular_velocity_world(self) -> np.ndarray:
-        """Torso angular velocity, world frame [rad/s], shape (3,)."""
-        return self.base_rotation @ self.v[3:6]
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,7 +81,7 @@ class Contact:
         if (self.surface == "box") != (self.box is not None):
             raise ValueError("box: expected a box index exactly for a box contact")
         for name in ("position", "normal", "force"):
-            object.__setattr__(self, name, _frozen_array(getattr(self, name), (3,), name))
+            object.__setattr__(self, name, frozen_array(getattr(self, name), (3,), name))
 
     @property
     def allowed_for_foot(self) -> bool:
@@ -272,7 +194,7 @@ class Simulator:
         v: np.ndarray | None = None,
         place_on_terrain: bool = True,
         clearance: float = 0.0,
-    ) -> SimState:
+    ) -> RobotState:
         """Resets time to 0 and sets the state, e.g. a motion's first sample.
 
         With ``place_on_terrain`` the torso is shifted vertically so that the foot sphere nearest to the
@@ -332,14 +254,14 @@ class Simulator:
         self.sensor.reset(state)
         return state
 
-    def state(self) -> SimState:
+    def state(self) -> RobotState:
         """The current state in Pinocchio's conventions, with the feet's contact estimate.
 
         Raises:
             SimulationError: On a contact between two robot geoms or two terrain geoms (a bug in the world).
         """
         qpos, qvel = self.data.qpos, self.data.qvel
-        return SimState(
+        return RobotState(
             time=float(self.data.time),
             q=self.world.pin_from_mj_q(qpos),
             v=self.world.pin_from_mj_v(qpos, qvel),
@@ -353,7 +275,7 @@ class Simulator:
             normal[c.foot] += float(c.force @ c.normal)
         return normal >= CONTACT_MIN_NORMAL_FORCE
 
-    def step(self, torques: np.ndarray, n_substeps: int = 1) -> SimState:
+    def step(self, torques: np.ndarray, n_substeps: int = 1) -> RobotState:
         """Applies joint torques for ``n_substeps`` physics steps (time advances ``n_substeps * timestep``).
 
         Args:
@@ -393,11 +315,11 @@ class Simulator:
         self.sensor.record(state)
         return state
 
-    def measured_state(self) -> SimState:
+    def measured_state(self) -> RobotState:
         """The state a controller receives, with its ``time`` the time at which it was true.
 
         The true state delayed and made noisy by the scenario's ``latency`` and ``sensor_noise``
-        disturbances (:mod:`controller.sensing`); the true state without them.
+        disturbances (:mod:`controller.sim.sensing`); the true state without them.
         """
         return self.sensor.measure()
 

@@ -1,6 +1,6 @@
-"""The MPC's quadratic program over a 1 s horizon: built here, solved in :mod:`controller.mpc`.
+"""The MPC's quadratic program over a 1 s horizon: built here, solved in :mod:`controller.control.mpc`.
 
-One real-time iteration: the kinodynamic model (:mod:`controller.kinodynamics`) is linearized about a
+One real-time iteration: the kinodynamic model (:mod:`controller.control.kinodynamics`) is linearized about a
 trajectory ``x_bar, u_bar`` (the previous solution shifted to now, or the offline motion) and the QP is
 posed in the deviations ``z = [dx_1 .. dx_N, du_0 .. du_{N-1}]`` (knot 0 is linearized at the measured
 state, so ``dx_0 = 0``)::
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import sparse
 
-from controller.kinodynamics import (
+from controller.control.kinodynamics import (
     CD,
     GRAVITY_WORLD,
     NU,
@@ -46,7 +46,7 @@ from controller.kinodynamics import (
     skew,
     step,
 )
-from controller.mpc_reference import MpcReference
+from controller.control.mpc_reference import MpcReference
 from scenarios.terrain import Terrain
 
 GRAVITY = -float(GRAVITY_WORLD[2])

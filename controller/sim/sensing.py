@@ -5,7 +5,7 @@ the simulator reached (one per :meth:`Sensor.record`, i.e. per control tick) and
 one that is at least ``delay`` old, then adds zero-mean Gaussian noise drawn from its own seeded
 generator. The returned state keeps the time at which it was true, so a controller that knows its clock
 can tell how old it is (the MPC starts its horizon there). The feet's contact estimate
-(``SimState.foot_contact``) comes with the state it belongs to: as late, and not noisy.
+(``RobotState.foot_contact``) comes with the state it belongs to: as late, and not noisy.
 
 With several ``latency`` disturbances the delays add; with several ``sensor_noise`` disturbances the
 variances add and the first one's seed is used.
@@ -23,7 +23,7 @@ import pinocchio as pin
 from scenarios.disturbances import Latency, SensorNoise
 
 if TYPE_CHECKING:
-    from controller.simulator import SimState
+    from controller.state import RobotState
 
 _TIME_EPS = 1e-9
 
@@ -59,23 +59,23 @@ class Sensor:
             self._seed = noises[0].seed
         else:
             self.noise, self._seed = None, 0
-        self._history: deque[SimState] = deque()
+        self._history: deque[RobotState] = deque()
         self._rng = np.random.default_rng(self._seed)
 
-    def reset(self, state: SimState) -> None:
+    def reset(self, state: RobotState) -> None:
         """Forgets the history and restarts the noise generator; ``state`` is the first true state."""
         self._history.clear()
         self._history.append(state)
         self._rng = np.random.default_rng(self._seed)
 
-    def record(self, state: SimState) -> None:
+    def record(self, state: RobotState) -> None:
         """Keeps a true state (call once per control tick, in time order)."""
         self._history.append(state)
         # Drop what no future measurement can return (keep the newest state older than the delay).
         while len(self._history) > 1 and self._history[1].time <= state.time - self.delay_s + _TIME_EPS:
             self._history.popleft()
 
-    def measure(self) -> SimState:
+    def measure(self) -> RobotState:
         """The measured state: the newest recorded state at least ``delay_s`` old, with noise.
 
         Raises:
@@ -89,7 +89,7 @@ class Sensor:
             return state
         return self._noisy(state)
 
-    def _noisy(self, state: SimState) -> SimState:
+    def _noisy(self, state: RobotState) -> RobotState:
         n, rng = self.noise, self._rng
         q, v = state.q.copy(), state.v.copy()
         rotation = pin.Quaternion(q[3:7]).normalized().toRotationMatrix()

@@ -8,7 +8,8 @@ from its foothold, often off a stone's edge.
 
 :class:`TouchdownHandler` sits between a controller and the inverse dynamics. It latches, per foot and per
 stance phase, whether the foot has pressed on the terrain since the schedule put it in stance
-(``SimState.foot_contact``, the contact estimator's output, as late as the rest of the measured state). Until
+(``RobotState.foot_contact``, the contact estimator's output, as late as the rest of the measured state).
+Until
 then the foot stays a swing foot of the inverse dynamics: no force, its horizontal target kept, and its
 target moving down at ``search_velocity`` from ``search_depth`` below the controller's target, until it
 touches. A foot in stance at the start counts as landed. Early touchdowns are left to the controller (the
@@ -22,9 +23,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from controller.control.inverse_dynamics import Targets
 from controller.errors import ControllerInputError
-from controller.inverse_dynamics import Targets
-from controller.simulator import SimState
+from controller.state import RobotState
 
 
 @dataclass(frozen=True)
@@ -75,7 +76,7 @@ class TouchdownHandler:
     _landed: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=bool), init=False, repr=False)
     _late_since: np.ndarray = field(default_factory=lambda: np.full(4, np.nan), init=False, repr=False)
 
-    def adjust(self, time_s: float, targets: Targets, measured: SimState) -> Targets:
+    def adjust(self, time_s: float, targets: Targets, measured: RobotState) -> Targets:
         """The targets with every late foot made a swing foot that steps down.
 
         Args:

@@ -28,15 +28,15 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from controller.control.inverse_dynamics import Gains, WholeBodyController
+from controller.control.mpc import MpcController
+from controller.control.mpc_problem import MpcSettings
+from controller.control.reference import MotionReference
+from controller.control.touchdown import TouchdownHandler
+from controller.control.tracking import Controller, TrackingController
 from controller.errors import ControllerError
-from controller.inverse_dynamics import Gains, WholeBodyController
-from controller.mpc import MpcController
-from controller.mpc_problem import MpcSettings
-from controller.reference import MotionReference
-from controller.simulator import Simulator
-from controller.touchdown import TouchdownHandler
-from controller.tracking import Controller, TrackingController
-from controller.world import build_world
+from controller.sim.simulator import Simulator
+from controller.sim.world import build_world
 from library.errors import MotionMismatchError
 from library.motion import Motion
 from library.robot import RobotModel, load_robot

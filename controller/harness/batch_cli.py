@@ -9,7 +9,8 @@ from pathlib import Path
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from controller.batch import (
+from controller.errors import ControllerInputError
+from controller.harness.batch import (
     DaskExecutor,
     Executor,
     LocalExecutor,
@@ -19,9 +20,8 @@ from controller.batch import (
     success_rates,
     write_outputs,
 )
-from controller.errors import ControllerInputError
-from controller.run import CONTROLLERS
-from library.cli import positive_seconds
+from controller.harness.run import CONTROLLERS
+from library.cli_args import positive_seconds
 from library.planning import default_planner_backend, plan_or_fetch
 from library.store import Library
 from scenarios.model import Scenario

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from controller.kinodynamics import GRAVITY_WORLD, BodyModel, KnotStates
-from controller.reference import MotionReference
+from controller.control.kinodynamics import GRAVITY_WORLD, BodyModel, KnotStates
+from controller.control.reference import MotionReference
 from scenarios.terrain import Terrain
 
 GRID_DT = 0.01  # [s]

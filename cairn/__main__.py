@@ -1,0 +1,7 @@
+"""``python -m cairn``: the ``cairn`` command line."""
+
+import sys
+
+from cairn.cli import main
+
+sys.exit(main())

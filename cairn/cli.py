@@ -1,0 +1,72 @@
+"""The one ``cairn`` command line: finds every package's subcommands and runs one.
+
+Each package contributes subcommands through the ``cairn.commands`` entry-point group: an entry is a
+function ``register(subparsers)`` that adds parsers whose ``func`` attribute takes the parsed
+arguments and returns the exit code. Packages never import each other for this.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import sys
+from importlib.metadata import entry_points
+
+from scenarios.errors import CairnError
+
+EXIT_OK = 0
+EXIT_INVALID = 1
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors exit with code 2 and a one-line message."""
+
+    def error(self, message: str) -> None:
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Builds the ``cairn`` parser with every installed package's subcommands.
+
+    Returns:
+        The parser; each subcommand's namespace has a ``func`` returning an exit code.
+    """
+    parser = _Parser(prog="cairn", description="Plan, store and execute legged-robot motions.")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    subparsers.required = True
+    for entry in sorted(entry_points(group="cairn.commands"), key=lambda e: e.name):
+        entry.load()(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Runs the ``cairn`` command line.
+
+    Args:
+        argv: The arguments without the program name; ``sys.argv[1:]`` when ``None``.
+
+    Returns:
+        The process exit code.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except CairnError as error:
+        print(f"cairn {args.command}: error: {error}", file=sys.stderr)
+        return error.exit_code
+    except KeyboardInterrupt:
+        print(f"cairn {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        # The reader of stdout went away (``cairn library list | head``): nothing more to say to it.
+        with contextlib.suppress(OSError):
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - replaces the closed pipe until exit
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
