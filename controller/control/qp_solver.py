@@ -1,0 +1,253 @@
+"""One OSQP adapter for every controller QP: a fixed sparsity pattern, value updates, warm starts.
+
+A QP is ``min 1/2 x'Px + q'x  s.t.  lower <= Ax <= upper`` (:class:`SparseQP`, ``P`` as its upper triangle).
+:class:`OsqpSolver` sets OSQP up on the first QP and again only when the sparsity pattern changes; after
+that it passes the new values (``Px``, ``Ax``, ``q``, bounds) to ``update``. Each solve returns a
+:class:`QpSolution` with OSQP's status as a :class:`SolveStatus`, the iterate, its residuals, the iteration
+count and the time OSQP spent. Whether a solution is usable is decided here, once: :attr:`QpSolution.solved`.
+
+OSQP's errors (bad data, a failed setup) are raised again as :class:`~controller.errors.ControllerError`;
+bad settings are :class:`~controller.errors.ControllerInputError`.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+from scipy import sparse
+
+from controller.errors import ControllerError, ControllerInputError
+
+
+class SolveStatus(enum.Enum):
+    """OSQP's outcome of one solve."""
+
+    SOLVED = "solved"
+    SOLVED_INACCURATE = "solved inaccurate"
+    MAX_ITER_REACHED = "maximum iterations reached"
+    PRIMAL_INFEASIBLE = "primal infeasible"
+    PRIMAL_INFEASIBLE_INACCURATE = "primal infeasible inaccurate"
+    DUAL_INFEASIBLE = "dual infeasible"
+    DUAL_INFEASIBLE_INACCURATE = "dual infeasible inaccurate"
+    TIME_LIMIT_REACHED = "run time limit reached"
+    NON_CONVEX = "problem non convex"
+    INTERRUPTED = "interrupted"
+    UNSOLVED = "unsolved"
+
+    @classmethod
+    def from_osqp(cls, status: str) -> SolveStatus:
+        """The status of OSQP's ``info.status`` text (unknown texts are ``UNSOLVED``)."""
+        text = str(status).strip().lower()
+        for member in cls:
+            if member.value == text:
+                return member
+        return cls.UNSOLVED
+
+
+@dataclass(frozen=True)
+class OsqpSettings:
+    """OSQP's settings that cairn's QPs use (OSQP's own defaults otherwise).
+
+    Attributes:
+        eps_abs: Absolute tolerance of the residuals, > 0.
+        eps_rel: Relative tolerance of the residuals, >= 0.
+        max_iter: Iteration limit per solve, >= 1 (a work bound: the same on any machine).
+        polishing: Whether OSQP polishes a solution (an extra, more accurate step).
+        check_termination: How often OSQP checks termination [iterations], >= 1.
+        check_dualgap: Whether termination also needs a small duality gap (OSQP 1.x's default);
+            off, OSQP terminates on the residuals as OSQP 0.6 did.
+        rho: The initial ADMM step size, > 0.
+        adaptive_rho: Whether OSQP adapts ``rho``.
+    """
+
+    eps_abs: float = 1e-5
+    eps_rel: float = 1e-5
+    max_iter: int = 4000
+    polishing: bool = False
+    check_termination: int = 25
+    check_dualgap: bool = True
+    rho: float = 0.1
+    adaptive_rho: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("eps_abs", "rho"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ControllerInputError(f"OSQP {name}: expected a finite number > 0, got {value}")
+        if not (math.isfinite(self.eps_rel) and self.eps_rel >= 0.0):
+            raise ControllerInputError(f"OSQP eps_rel: expected a finite number >= 0, got {self.eps_rel}")
+        for name in ("max_iter", "check_termination"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ControllerInputError(f"OSQP {name}: expected an integer >= 1, got {value!r}")
+
+    def as_osqp(self) -> dict[str, object]:
+        """The keyword arguments of ``osqp.OSQP.setup``."""
+        return {
+            "verbose": False,
+            "warm_starting": True,
+            "eps_abs": self.eps_abs,
+            "eps_rel": self.eps_rel,
+            "max_iter": self.max_iter,
+            "polishing": self.polishing,
+            "check_termination": self.check_termination,
+            "check_dualgap": self.check_dualgap,
+            "rho": self.rho,
+            "adaptive_rho": self.adaptive_rho,
+        }
+
+
+@dataclass(frozen=True)
+class SparseQP:
+    """``min 1/2 x'Px + q'x  s.t.  lower <= Ax <= upper``.
+
+    Attributes:
+        P: The cost's Hessian, upper triangle, CSC, shape (n, n).
+        q: The cost's linear term, shape (n,).
+        A: The constraint matrix, CSC, shape (m, n).
+        lower: Lower bounds, shape (m,), ``-inf`` allowed.
+        upper: Upper bounds, shape (m,), ``+inf`` allowed, ``>= lower``.
+    """
+
+    P: sparse.csc_matrix
+    q: np.ndarray
+    A: sparse.csc_matrix
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = self.q.shape[0]
+        if self.q.ndim != 1:
+            raise ValueError(f"q: expected a vector, got shape {self.q.shape}")
+        if self.P.shape != (n, n) or self.A.shape[1] != n:
+            raise ValueError(f"P {self.P.shape} and A {self.A.shape}: expected ({n}, {n}) and (m, {n})")
+        m = self.A.shape[0]
+        if self.lower.shape != (m,) or self.upper.shape != (m,):
+            raise ValueError(f"bounds {self.lower.shape}, {self.upper.shape}: expected ({m},) each")
+
+    @property
+    def n(self) -> int:
+        """The number of variables."""
+        return int(self.q.shape[0])
+
+    def pattern(self) -> tuple[np.ndarray, ...]:
+        """The sparsity pattern (indices and pointers of ``P`` and ``A``)."""
+        return (self.P.indices, self.P.indptr, self.A.indices, self.A.indptr)
+
+
+@dataclass(frozen=True, eq=False)
+class QpSolution:
+    """The outcome of one solve.
+
+    Attributes:
+        status: OSQP's status.
+        x: The primal iterate, shape (n,) (also when not solved: OSQP's last iterate), or ``None`` when
+            OSQP returned none or a non-finite one.
+        y: The dual iterate, shape (m,), or ``None``.
+        iterations: OSQP's ADMM iterations.
+        primal_residual: The iterate's primal residual (units of the constraint rows).
+        dual_residual: The iterate's dual residual.
+        solve_s: Wall time of OSQP's update and solve [s] (setup included when it ran).
+        setup: Whether OSQP was set up for this solve (a new pattern), not only updated.
+    """
+
+    status: SolveStatus
+    x: np.ndarray | None
+    y: np.ndarray | None
+    iterations: int
+    primal_residual: float
+    dual_residual: float
+    solve_s: float
+    setup: bool = False
+
+    @property
+    def solved(self) -> bool:
+        """Whether the solution is usable: OSQP solved the QP (accurately or not) with a finite iterate."""
+        return self.x is not None and self.status in (SolveStatus.SOLVED, SolveStatus.SOLVED_INACCURATE)
+
+
+@dataclass
+class OsqpSolver:
+    """An OSQP instance for a sequence of QPs of one sparsity pattern (set up again when it changes)."""
+
+    settings: OsqpSettings = field(default_factory=OsqpSettings)
+    name: str = "QP"
+    _solver: osqp.OSQP | None = field(default=None, init=False, repr=False)
+    _pattern: tuple[np.ndarray, ...] | None = field(default=None, init=False, repr=False)
+    setups: int = field(default=0, init=False)
+
+    def solve(self, qp: SparseQP, warm_start: np.ndarray | None = None) -> QpSolution:
+        """Solves ``qp``, updating OSQP's values when its pattern is the last one's.
+
+        Args:
+            qp: The QP.
+            warm_start: A primal guess (shape (n,)); ``None`` keeps OSQP's own warm start (the last solution).
+
+        Returns:
+            The solution; check :attr:`QpSolution.solved`.
+
+        Raises:
+            ControllerError: OSQP refused the data or failed.
+        """
+        began = time.perf_counter()
+        pattern = qp.pattern()
+        setup = self._solver is None or not all(
+            np.array_equal(a, b) for a, b in zip(pattern, self._pattern, strict=True)
+        )
+        try:
+            if setup:
+                self._solver = osqp.OSQP()
+                self._solver.setup(qp.P, qp.q, qp.A, qp.lower, qp.upper, **self.settings.as_osqp())
+                self._pattern = tuple(np.array(a, copy=True) for a in pattern)
+                self.setups += 1
+            else:
+                self._solver.update(Px=qp.P.data, q=qp.q, Ax=qp.A.data, l=qp.lower, u=qp.upper)
+            if warm_start is not None:
+                self._solver.warm_start(x=warm_start)
+            result = self._solver.solve(raise_error=False)
+        except (ValueError, RuntimeError, TypeError, osqp.OSQPException) as error:
+            self._solver = None
+            raise ControllerError(f"OSQP failed on the {self.name}: {error!r}") from error
+        return _solution(result, time.perf_counter() - began, setup)
+
+    def resolve_with_bounds(self, lower: np.ndarray, upper: np.ndarray) -> QpSolution:
+        """Solves the last QP again with other bounds (warm started from the last solve).
+
+        Raises:
+            ControllerError: No QP was solved before, or OSQP failed.
+        """
+        if self._solver is None:
+            raise ControllerError(f"the {self.name} has no QP to solve again")
+        began = time.perf_counter()
+        try:
+            self._solver.update(l=lower, u=upper)
+            result = self._solver.solve(raise_error=False)
+        except (ValueError, RuntimeError, TypeError, osqp.OSQPException) as error:
+            self._solver = None
+            raise ControllerError(f"OSQP failed on the {self.name}: {error!r}") from error
+        return _solution(result, time.perf_counter() - began, False)
+
+
+def _solution(result: object, seconds: float, setup: bool) -> QpSolution:
+    info = result.info
+    x = result.x
+    if x is None or not np.all(np.isfinite(x)):
+        x = None
+    y = result.y
+    if y is not None and not np.all(np.isfinite(y)):
+        y = None
+    return QpSolution(
+        status=SolveStatus.from_osqp(info.status),
+        x=x,
+        y=y,
+        iterations=int(info.iter),
+        primal_residual=float(info.prim_res),
+        dual_residual=float(info.dual_res),
+        solve_s=seconds,
+        setup=setup,
+    )
