@@ -90,7 +90,7 @@ class ContactModel:
 
         Args:
             mass_kg: The robot's mass [kg].
-            stance: Whether each foot is in stance, shape ``S + (4,)``; with no foot in stance every force is 0.
+            stance: Whether each foot is in stance, shape ``S + (4,)``; with no foot in stance, all zero.
         """
         stance = np.asarray(stance, dtype=bool)
         count = np.maximum(stance.sum(axis=-1, keepdims=True), 1)

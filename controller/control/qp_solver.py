@@ -195,6 +195,7 @@ class OsqpSolver:
             ControllerError: OSQP refused the data or failed.
         """
         began = time.perf_counter()
+        _check_bounds(qp.lower, qp.upper, self.name)
         pattern = qp.pattern()
         setup = self._solver is None or not all(
             np.array_equal(a, b) for a, b in zip(pattern, self._pattern, strict=True)
@@ -224,6 +225,7 @@ class OsqpSolver:
         if self._solver is None:
             raise ControllerError(f"the {self.name} has no QP to solve again")
         began = time.perf_counter()
+        _check_bounds(lower, upper, self.name)
         try:
             self._solver.update(l=lower, u=upper)
             result = self._solver.solve(raise_error=False)
@@ -231,6 +233,17 @@ class OsqpSolver:
             self._solver = None
             raise ControllerError(f"OSQP failed on the {self.name}: {error!r}") from error
         return _solution(result, time.perf_counter() - began, False)
+
+
+def _check_bounds(lower: np.ndarray, upper: np.ndarray, name: str) -> None:
+    # OSQP's update prints an error on crossed bounds and keeps the old ones, so check here.
+    crossed = np.flatnonzero(~(lower <= upper))
+    if crossed.size:
+        row = int(crossed[0])
+        raise ControllerError(
+            f"the {name}'s bounds cross at row {row} (lower {lower[row]}, upper {upper[row]}): "
+            f"expected lower <= upper in every row ({crossed.size} rows cross)"
+        )
 
 
 def _solution(result: object, seconds: float, setup: bool) -> QpSolution:
