@@ -185,8 +185,8 @@ def _planner_value(value: Any, key: str) -> PlannerValue:
 class Scenario:
     """A scenario: the terrain, where the robot starts and where it must go, and what the simulator changes.
 
-    ``source`` and ``content_sha256`` say where the scenario came from, not what it is: they take no part in
-    equality or hashing, so a scenario written and read back equals the original.
+    ``source``, ``content_sha256`` and ``text`` say where the scenario came from, not what it is: they take no
+    part in equality or hashing, so a scenario written and read back equals the original.
 
     Attributes:
         name: The scenario's name, matching ``[a-z0-9_-]+``.
@@ -200,6 +200,8 @@ class Scenario:
             the planner never sees them.
         source: The file the scenario was read from, or a ``"<...>"`` description.
         content_sha256: The sha256 hex digest of the file's text (UTF-8), or ``""``.
+        text: The TOML text the scenario was parsed from (``content_sha256`` is its digest), or ``None`` for a
+            scenario built in memory.
     """
 
     name: str
@@ -212,6 +214,7 @@ class Scenario:
     disturbances: tuple[Disturbance, ...] = ()
     source: str = field(default="<memory>", compare=False)
     content_sha256: str = field(default="", compare=False)
+    text: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         name = _checks.string(self.name, "name")
@@ -236,6 +239,8 @@ class Scenario:
         self._check_disturbances()
         self._check_outside_boxes("start.base", self.start)
         self._check_outside_boxes("goal.base", self.goal.base)
+        if self.text is not None and not isinstance(self.text, str):
+            raise FieldError(f"got {type(self.text).__name__}", key="text", expected="the TOML text or None")
 
     def _check_disturbances(self) -> None:
         if len(self.disturbances) > MAX_DISTURBANCES:

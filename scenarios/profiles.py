@@ -390,9 +390,11 @@ def _draw(value: Any, name: str, rng: np.random.Generator, scenario: Scenario, d
 
 
 def apply_profile(scenario: Scenario, profile: Profile, seed: int, duration_s: float) -> Scenario:
-    """The scenario with a profile's drawn disturbances added to its own."""
+    """The scenario with a profile's drawn disturbances added (no longer the file's, so no ``text``)."""
     drawn = resolve_profile(profile, scenario, seed, duration_s)
     try:
-        return dataclasses.replace(scenario, disturbances=(*scenario.disturbances, *drawn))
+        return dataclasses.replace(
+            scenario, disturbances=(*scenario.disturbances, *drawn), text=None, content_sha256=""
+        )
     except FieldError as error:
         raise error.rekeyed(f"profile {profile.name}", "disturbances") from error

@@ -97,7 +97,8 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         source: Where the text came from (a path, or a ``"<...>"`` description), for errors and provenance.
 
     Returns:
-        The scenario, with ``source`` and ``content_sha256`` (the sha256 hex of ``text`` as UTF-8) set.
+        The scenario, with ``source``, ``text`` and ``content_sha256`` (the sha256 hex of ``text`` as UTF-8)
+        set.
 
     Raises:
         ScenarioError: When the text is over the limits (see the module docstring), not valid TOML or not a
@@ -133,6 +134,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
             disturbances=disturbances,
             source=source,
             content_sha256=content_sha256,
+            text=text,
         ),
     )
 
