@@ -30,7 +30,6 @@ class TorsoTerrainDistance:
         self._shapes = [(shape.geometry, shape.placement_base) for shape in robot.torso_shapes]
         centers, radii = [], []
         for geometry, placement in self._shapes:
-            geometry.computeLocalAABB()
             local = np.asarray(geometry.aabb_center, dtype=float)
             centers.append(placement.rotation @ local + placement.translation)
             radii.append(float(geometry.aabb_radius))

@@ -132,6 +132,40 @@ class MotionRejectedError(InputError, LibraryError):
         )
 
 
+class ReportMismatchError(LibraryError):
+    """A validation report given to the store is not the report of this motion on this scenario (exit code 1).
+
+    The store takes a caller's report instead of validating again only when it was made for the motion's
+    content, the scenario's content and the store's thresholds; a stale or foreign report is a bug of the
+    caller, not bad input, so nothing is stored and the message names what differs.
+
+    Attributes:
+        name: The name the motion was to be stored under.
+        mismatches: What differs, one phrase each (e.g. ``"the motion: the report is for sha256 ..."``).
+    """
+
+    def __init__(self, name: str, mismatches: tuple[str, ...]) -> None:
+        self.name = name
+        self.mismatches = tuple(mismatches)
+        super().__init__(
+            f"motion {name!r} not stored: the validation report given is not this motion's on this scenario "
+            f"({'; '.join(self.mismatches)}); expected the report validate_motion made of this motion on "
+            "this scenario with the default thresholds, or no report (the store then validates)"
+        )
+
+
+class ProvenanceError(InputError, LibraryError):
+    """A motion's provenance is not that of cairn's planner (``library.provenance``), exit code 2.
+
+    Attributes:
+        field: The dotted provenance key that is missing or wrong (``""`` for the whole object).
+    """
+
+    def __init__(self, message: str, *, field: str = "") -> None:
+        self.field = field
+        super().__init__(f"provenance{'.' + field if field else ''}: {message}")
+
+
 class MotionUncheckedError(InputError, LibraryError):
     """A motion cannot be validated because its scenario is not known, so it is not stored (exit code 2).
 

@@ -598,7 +598,6 @@ def _reduce_min(profile: LegClearanceProfile, starts: np.ndarray) -> LegClearanc
 
 def _support_parameters(geometry: coal.CollisionGeometry) -> tuple[str, float, float, float]:
     """How to compute a shape's support function: a kind and up to three sizes [m]."""
-    geometry.computeLocalAABB()
     if isinstance(geometry, coal.Box):
         return ("box", *(float(h) for h in geometry.halfSide))
     if isinstance(geometry, coal.Cylinder):
@@ -611,6 +610,5 @@ def _support_parameters(geometry: coal.CollisionGeometry) -> tuple[str, float, f
 
 
 def _bounding_radius(geometry: coal.CollisionGeometry) -> float:
-    """The radius of a sphere about a geometry's origin that encloses it [m]."""
-    geometry.computeLocalAABB()
+    """The radius of a sphere about a geometry's origin that encloses it [m] (its local AABB is computed)."""
     return float(np.linalg.norm(np.array(geometry.aabb_center)) + geometry.aabb_radius)

@@ -33,6 +33,7 @@ from rich.table import Table
 from rich.text import Text
 
 from library.errors import LibraryNotFoundError, MotionRejectedError, MotionUncheckedError
+from library.provenance import plan_provenance_of
 from library.store import Entry, Library, check_name, format_reference, parse_reference
 from scenarios.errors import InputError
 from scenarios.reader import resolve_scenario
@@ -387,7 +388,7 @@ def _console(out: TextIO) -> Console:
 
 
 def _metadata_table(entry: Entry) -> Table:
-    provenance = entry.provenance
+    provenance = plan_provenance_of(entry.provenance)
     title = f"motion {entry.reference}" + ("" if entry.checked else " (UNCHECKED)")
     table = Table(title=title, show_header=False)
     table.add_column("field", no_wrap=True)
@@ -405,11 +406,15 @@ def _metadata_table(entry: Entry) -> Table:
         ("motion sha256", entry.motion_sha256),
         ("checked", _checked_text(entry)),
         ("plan key", entry.plan_key or "none"),
-        ("planner", str(provenance.get("planner", "unknown"))),
-        ("seed", str(provenance.get("seed", "unknown"))),
     ]
-    if "planning_time_s" in provenance:
-        rows.append(("planning time", f"{provenance['planning_time_s']} s"))
+    if provenance is None:
+        rows += [("planner", "unknown (not made by cairn's planner)"), ("seed", "unknown")]
+    else:
+        rows += [
+            ("planner", provenance.planner),
+            ("seed", str(provenance.seed)),
+            ("planning time", f"{provenance.planning_time_s} s"),
+        ]
     for field, value in rows:
         table.add_row(field, Text(value))
     return table

@@ -21,6 +21,7 @@ Python converts is an error naming its line).
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 import math
 import os
@@ -413,7 +414,8 @@ def motion_to_dict(motion: Motion) -> dict[str, Any]:
         motion: The motion.
 
     Returns:
-        A JSON-compatible dict (Python floats, bools, lists); optional arrays that are ``None`` are left out.
+        A new JSON-compatible dict (Python floats, bools, lists; provenance and extra copied); optional arrays
+        that are ``None`` are left out.
     """
     document: dict[str, Any] = {
         "format": FORMAT,
@@ -427,9 +429,44 @@ def motion_to_dict(motion: Motion) -> dict[str, Any]:
         value = getattr(motion, key)
         if value is not None:
             document[key] = value.tolist()
-    document["provenance"] = motion.provenance
-    document.update(motion.extra)
+    document["provenance"] = copy.deepcopy(motion.provenance)  # the caller's to change, not the motion's
+    document.update(copy.deepcopy(motion.extra))
     return document
+
+
+def motion_content_sha256(motion: Motion) -> str:
+    """The sha256 hex digest of what a motion *does*: everything the validator judges, not its metadata.
+
+    The digest covers ``robot``, ``scenario``, ``joint_names``, ``feet``, ``t`` and every array (the optional
+    ones when present), exactly (the float64 bytes; a motion read back from its JSON text has the same
+    digest). It leaves out ``name``, ``provenance`` and ``extra``, which say how a motion was made or what it
+    is called, so renaming a motion or adding to its provenance keeps its content digest: a validation
+    report stays the report of the motion (:attr:`~library.validator.ValidationReport.motion_sha256`).
+
+    Args:
+        motion: The motion.
+
+    Returns:
+        The hex digest.
+    """
+    digest = hashlib.sha256()
+    header = {
+        "format": FORMAT,
+        "robot": motion.robot,
+        "scenario": motion.scenario,
+        "joint_names": list(motion.joint_names),
+        "feet": list(motion.feet),
+    }
+    digest.update(json.dumps(header, sort_keys=True).encode("utf-8"))
+    for key in ("t", *_REQUIRED_ARRAYS, *_OPTIONAL_ARRAYS):
+        value = getattr(motion, key)
+        if value is None:
+            digest.update(f"|{key}:absent".encode())
+            continue
+        array = np.ascontiguousarray(value, dtype=np.uint8 if value.dtype == bool else "<f8")
+        digest.update(f"|{key}:{array.dtype.str}{array.shape}".encode())
+        digest.update(array.tobytes())
+    return digest.hexdigest()
 
 
 def motion_from_json(text: str, source: str = "<motion>") -> Motion:

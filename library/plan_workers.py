@@ -9,8 +9,9 @@ zenoh session or thread is inherited), so that
   ``size`` workers, starting a new one for each it killed.
 
 A worker gets a :class:`PlanJob` (the scenario's TOML text and the effective settings), plans with the
-``cairn.planner`` backend and sends back a :class:`PlanOutcome`: the motion's JSON, or the error. The
-workers never touch the library or zenoh; the service stores what they return.
+``cairn.planner`` backend and sends back a :class:`PlanOutcome`: the motion's JSON with the validator's
+report of it (the planner validates every plan), or the error. The workers never touch the library or
+zenoh; the service stores what they return, with that report (the library does not validate it again).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 from library.errors import ServiceError
+from library.validator import ValidationReport
 
 _POLL_S = 0.02
 """How often a waiting request checks its deadline and the cancellation [s]."""
@@ -71,6 +73,8 @@ class PlanOutcome:
 
     Attributes:
         motion_json: The planned motion's ``cairn.motion/1`` JSON, or ``None`` when planning failed.
+        report: The validator's report of the motion on the job's scenario (a
+            ``library.validator.ValidationReport``), with ``motion_json``; else ``None``.
         error_type: The exception's class name when planning failed.
         message: The error message ('' on success).
         stage: The planning stage that failed (``PlanningError``), else ``None``.
@@ -80,6 +84,7 @@ class PlanOutcome:
     """
 
     motion_json: str | None
+    report: ValidationReport | None = None
     error_type: str | None = None
     message: str = ""
     stage: str | None = None
@@ -90,6 +95,10 @@ class PlanOutcome:
     def __post_init__(self) -> None:
         if (self.motion_json is None) == (self.error_type is None):
             raise ValueError("PlanOutcome holds either a motion or an error")
+        if self.report is not None and (
+            self.motion_json is None or not isinstance(self.report, ValidationReport)
+        ):
+            raise ValueError("PlanOutcome.report: expected the ValidationReport of its motion, or None")
 
 
 def _worker_main(connection: Connection) -> None:
@@ -120,8 +129,10 @@ def _worker_main(connection: Connection) -> None:
             if backend is None:
                 raise RuntimeError("no planner backend is installed (the cairn.planner entry point)")
             scenario = parse_scenario(job.scenario_text, source=job.source)
-            motion = backend.plan(scenario, job.settings, name=job.name)
-            outcome = PlanOutcome(motion_to_json(motion), planning_s=time.perf_counter() - began)
+            planned = backend.plan(scenario, job.settings, name=job.name)
+            outcome = PlanOutcome(
+                motion_to_json(planned.motion), report=planned.report, planning_s=time.perf_counter() - began
+            )
         except Exception as error:  # the worker reports every failure and plans on
             outcome = PlanOutcome(
                 None,

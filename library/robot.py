@@ -15,12 +15,20 @@ to the base, ``leg_shapes`` those of the legs, each labelled with its leg and *l
 bar), ``knee`` (the KFE drive at the thigh's lower end and the shank's knee flange, both about the KFE
 axis), ``shank`` (the shank's bracket below the knee and the foot adapter tube, whose lower end lies inside
 the foot sphere) and ``foot`` (the contact sphere).
+
+Threads: :func:`load_robot` gives one model per robot and process, shared by every caller, and safe to use
+from several threads at once. Nothing of it changes after loading (the collision shapes' local bounding
+boxes are computed then, once), and Pinocchio's work space (``pin.Data``, written by every algorithm) is
+never shared: :meth:`RobotModel.foot_positions` and :meth:`RobotModel.center_of_mass` use a data of their
+own per thread unless given one, and code that runs Pinocchio's algorithms itself takes its own with
+:meth:`RobotModel.create_data` (one per object or call, never stored on the model).
 """
 
 from __future__ import annotations
 
 import functools
 import importlib.metadata
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -96,7 +104,8 @@ class LegShape:
         name: The URDF collision name as Pinocchio gives it (e.g. ``LF_KFE_0``).
         leg: The leg, one of :data:`LEG_NAMES`.
         group: The link group, one of :data:`LINK_GROUPS`.
-        geometry: The coal geometry (shared with the collision model; not to be mutated but for its AABB).
+        geometry: The coal geometry (shared with the collision model and between threads; its local AABB is
+            computed when the model is loaded, and it is never to be mutated).
         parent_joint: The Pinocchio joint id the shape moves with.
         parent_frame: The Pinocchio frame id of the link it belongs to.
         placement_joint: Its pose in the parent joint's frame (what forward kinematics composes with).
@@ -134,7 +143,9 @@ class LegShape:
 class RobotModel:
     """A legged robot's kinematic and inertial model, with the facts the planner and controller need.
 
-    Build it with :func:`load_robot`; one instance is shared (it is never mutated after loading).
+    Build it with :func:`load_robot`; one instance is shared, between threads too: it is never mutated after
+    loading, and its methods that run Pinocchio use a ``pin.Data`` of the calling thread (see the module
+    docstring).
     """
 
     def __init__(self, robot_id: str, urdf_path: Path) -> None:
@@ -173,16 +184,37 @@ class RobotModel:
             if g.parentJoint == 1
         )
         self.leg_shapes: tuple[LegShape, ...] = _leg_shapes(robot_id, model, self.collision_model)
-        self._data = model.createData()
+        for geometry_object in self.collision_model.geometryObjects:
+            geometry_object.geometry.computeLocalAABB()  # once, here: readers never write the shared shapes
+        self._per_thread = threading.local()
+        data = self.create_data()
         q = self.configuration(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), self.standing_joint_positions)
-        self.standing_foot_positions_base: np.ndarray = self.foot_positions(q)
+        self.standing_foot_positions_base: np.ndarray = self.foot_positions(q, data)
         self.hip_positions_base: np.ndarray = np.array(
-            [self._data.oMi[model.getJointId(f"{leg}_HFE")].translation for leg in LEG_NAMES]
+            [data.oMi[model.getJointId(f"{leg}_HFE")].translation for leg in LEG_NAMES]
         )
 
     def create_data(self) -> pin.Data:
-        """Returns a new Pinocchio data for this model (one per thread)."""
+        """Returns a new Pinocchio data for this model, for a caller that runs Pinocchio's algorithms itself.
+
+        Returns:
+            The data; keep it to one thread (an object that holds one is not thread safe).
+        """
         return self.model.createData()
+
+    def thread_data(self) -> pin.Data:
+        """The calling thread's own Pinocchio data for this model (made on its first use in the thread).
+
+        What :meth:`foot_positions` and :meth:`center_of_mass` use when given no data: a result read from it
+        is overwritten by the thread's next call of either.
+
+        Returns:
+            The data.
+        """
+        data = getattr(self._per_thread, "data", None)
+        if data is None:
+            data = self._per_thread.data = self.create_data()
+        return data
 
     def configuration(
         self, base_position_world: np.ndarray, base_quaternion_xyzw: np.ndarray, joint_positions: np.ndarray
@@ -204,18 +236,26 @@ class RobotModel:
 
         Args:
             q: Configuration, shape (19,).
-            data: Pinocchio data to use; the model's own when ``None`` (not thread safe).
+            data: Pinocchio data to use; the calling thread's (:meth:`thread_data`) when ``None``.
 
         Returns:
-            Foot frame positions in the world frame [m], shape (4, 3), in ``FOOT_NAMES`` order.
+            Foot frame positions in the world frame [m], shape (4, 3), in ``FOOT_NAMES`` order (a new array).
         """
-        data = self._data if data is None else data
+        data = self.thread_data() if data is None else data
         pin.framesForwardKinematics(self.model, data, q)
         return np.array([data.oMf[fid].translation for fid in self.foot_frame_ids])
 
     def center_of_mass(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
-        """The whole-body centre of mass in the world frame [m], shape (3,)."""
-        data = self._data if data is None else data
+        """The whole-body centre of mass in the world frame [m], shape (3,).
+
+        Args:
+            q: Configuration, shape (19,).
+            data: Pinocchio data to use; the calling thread's (:meth:`thread_data`) when ``None``.
+
+        Returns:
+            The centre of mass (a new array).
+        """
+        data = self.thread_data() if data is None else data
         return np.array(pin.centerOfMass(self.model, data, q))
 
 

@@ -55,10 +55,11 @@ import zenoh
 
 from library.errors import MotionNotFoundError, ReferenceFormatError, ServiceError
 from library.plan_workers import PlanCancelledError, PlanJob, WorkerPool
-from library.planning import plan_key
+from library.planning import PlanRequest, fetch_plan, plan_request, store_plan
 from library.store import Library, check_name, format_reference
 from scenarios.errors import CairnError, InputError
 from scenarios.limits import MAX_SCENARIO_BYTES
+from scenarios.model import Scenario
 from scenarios.reader import packaged_scenario_path, parse_scenario
 
 KEY_MOTIONS = "cairn/library/motions"
@@ -261,10 +262,9 @@ class _PlanTask:
     """A plan request that must be planned: prepared, waiting for a planner."""
 
     query: zenoh.Query
-    scenario: Any
-    """The parsed scenario (a ``scenarios.model.Scenario``), kept for storing the plan."""
+    request: PlanRequest
+    """The scenario (parsed, with its text), the effective settings, the name and the cache key."""
     job: PlanJob
-    key: str
     deadline: float
     """When the worker is killed (``time.monotonic()``)."""
     client_deadline: float | None
@@ -525,17 +525,16 @@ class PlanService:
                 check_name(name)
             except ReferenceFormatError as error:
                 raise RequestError("bad_selector", str(error)) from error
-        scenario, text, source = self._request_scenario(query, parameters)
+        scenario = self._request_scenario(query, parameters)
         try:
             self.backend.settings(scenario, {})  # the scenario's own [planner] table
         except InputError as error:
             raise RequestError("bad_scenario", str(error)) from error
         try:
-            settings = self.backend.settings(scenario, {**overrides, "time_limit": limit})
+            request = plan_request(self.backend, scenario, {**overrides, "time_limit": limit}, name)
         except InputError as error:
             raise RequestError("bad_selector", str(error)) from error
-        key = plan_key(scenario.content_sha256, settings)
-        cached = self._cached(key, name)
+        cached = self._cached(request)
         if cached is not None:
             self.log(f"plan {scenario.name}: answered from {cached[1]}")
             return cached[0]
@@ -544,19 +543,19 @@ class PlanService:
         client_deadline = None if wait is None else received + wait
         if client_deadline is not None:
             deadline = min(deadline, client_deadline)
-        job = PlanJob(text, source, settings, name)
-        return _PlanTask(query, scenario, job, key, deadline, client_deadline, received)
+        job = PlanJob(scenario.text, scenario.source, request.settings, name)  # parsed from text: never None
+        return _PlanTask(query, request, job, deadline, client_deadline, received)
 
-    def _cached(self, key: str, name: str | None) -> tuple[str, str] | None:
+    def _cached(self, request: PlanRequest) -> tuple[str, str] | None:
         """The motion JSON of a plan made before, and where it was found (the library, or memory)."""
-        entry = self.library.find_by_plan_key(key)
-        if entry is not None and (name is None or entry.name == name):
+        entry = fetch_plan(self.library, request)
+        if entry is not None:
             return entry.motion_json, f"the library ({entry.reference})"
-        if name is None:
+        if request.name is None:
             with self._recent_lock:
-                if key in self._recent:
-                    self._recent.move_to_end(key)
-                    return self._recent[key], "memory"
+                if request.key in self._recent:
+                    self._recent.move_to_end(request.key)
+                    return self._recent[request.key], "memory"
         return None
 
     def _run_plan(self, task: _PlanTask) -> None:
@@ -573,9 +572,9 @@ class PlanService:
             )
             return
         try:
-            cached = self._cached(task.key, task.job.name)  # a request before this one may have planned it
+            cached = self._cached(task.request)  # a request before this one may have planned it
             if cached is not None:
-                self.log(f"plan {task.scenario.name}: answered from {cached[1]}")
+                self.log(f"plan {task.request.scenario.name}: answered from {cached[1]}")
                 self._finish(task.query, cached[0])
                 return
             settings = {**task.job.settings, "time_limit": limit}
@@ -584,32 +583,30 @@ class PlanService:
             outcome = self._pool.run(job, deadline, self._stopping)
             if outcome.motion_json is None:
                 raise _outcome_error(outcome)
-            answer = self._keep(task, outcome.motion_json)
-            self.log(f"plan {task.scenario.name}: planned in {outcome.planning_s:.2f} s")
+            answer = self._keep(task, outcome.motion_json, outcome.report)
+            self.log(f"plan {task.request.scenario.name}: planned in {outcome.planning_s:.2f} s")
         except Exception as error:
             self._finish(task.query, _as_request_error(error))
             return
         self._finish(task.query, answer)
 
-    def _keep(self, task: _PlanTask, motion_json: str) -> str:
-        """Stores the plan (``allow_store``) or remembers it in memory; returns the JSON to answer."""
+    def _keep(self, task: _PlanTask, motion_json: str, report: Any) -> str:
+        """Stores the plan (``allow_store``) or remembers it in memory; returns the JSON to answer.
+
+        The worker's validation report of the motion goes to the store, which does not validate it again.
+        """
         if not self.config.allow_store:
             with self._recent_lock:
-                self._recent[task.key] = motion_json
+                self._recent[task.request.key] = motion_json
                 while len(self._recent) > RECENT_PLANS:
                     self._recent.popitem(last=False)
             return motion_json
-        from library.motion import motion_from_json
-
-        scenario = task.scenario
-        motion = motion_from_json(motion_json, source="planner worker")
-        entry = self.library.store(
-            motion, scenario, name=task.job.name, plan_key=task.key, scenario_text=task.job.scenario_text
-        )
-        self.log(f"plan {task.scenario.name}: stored {entry.reference}")
+        entry = store_plan(self.library, task.request, motion_json, report)
+        self.log(f"plan {task.request.scenario.name}: stored {entry.reference}")
         return entry.motion_json
 
-    def _request_scenario(self, query: zenoh.Query, parameters: dict[str, str]):
+    def _request_scenario(self, query: zenoh.Query, parameters: dict[str, str]) -> Scenario:
+        """The request's scenario, parsed from the payload or the packaged file (it keeps its text)."""
         payload = query.payload
         data = payload.to_bytes() if payload is not None else b""
         if bool(data) == ("scenario" in parameters):
@@ -635,7 +632,7 @@ class PlanService:
             text = path.read_text(encoding="utf-8")
             source = str(path)
         try:
-            return parse_scenario(text, source=source), text, source
+            return parse_scenario(text, source=source)
         except InputError as error:
             raise RequestError("bad_scenario", str(error)) from error
 

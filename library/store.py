@@ -24,9 +24,14 @@ service's cache key: same scenario content, settings and seed) and the creation 
 
 Validation before storing (:meth:`Library.store`): first the format (a :class:`~library.motion.Motion`, or a
 dict or JSON text that must parse strictly), then the static-stability validator on the motion's scenario:
-the one the caller gives (a :class:`~scenarios.model.Scenario` or its TOML text), else the packaged scenario
-the motion names (even when the provenance's ``scenario_sha256`` differs: the motion is then checked on the
-packaged scenario as it is now). Only a motion that passed is *checked* (:attr:`Entry.checked`), and by
+the one the caller gives (a :class:`~scenarios.model.Scenario`, whose TOML text :attr:`Scenario.text
+<scenarios.model.Scenario.text>` is stored with the entry, or, for a caller without one, that text), else the
+packaged scenario the motion names (even when the provenance's ``scenario_sha256`` differs: the motion is then
+checked on the packaged scenario as it is now). A motion is validated once: a caller that already validated it
+(the planner validates every plan) gives its :class:`~library.validator.ValidationReport` (``report=``), which
+is taken instead when it was made of this motion's content on this scenario's content with the default
+thresholds, and refused otherwise (:class:`~library.errors.ReportMismatchError`, naming what differs, nothing
+written). Only a motion that passed is *checked* (:attr:`Entry.checked`), and by
 default only checked motions are stored: an invalid motion raises :class:`~library.errors.MotionRejectedError`
 with the validator's reasons, a motion whose scenario is not known raises
 :class:`~library.errors.MotionUncheckedError`, and nothing is written. ``unchecked=True`` stores such a motion
@@ -84,20 +89,23 @@ from library.errors import (
     MotionUncheckedError,
     ReadOnlyLibraryError,
     ReferenceFormatError,
+    ReportMismatchError,
     StoreError,
 )
 from library.motion import (
     Motion,
     load_motion,
+    motion_content_sha256,
     motion_from_dict,
     motion_from_json,
     motion_to_json,
     write_text_atomically,
 )
-from library.validator import validate_motion
+from library.provenance import claimed_scenario_sha256
+from library.validator import ValidationReport, ValidatorSettings, validate_motion
 from scenarios.errors import ScenarioError
 from scenarios.model import Scenario
-from scenarios.reader import packaged_scenario_names, packaged_scenario_path, parse_scenario
+from scenarios.reader import load_scenario, packaged_scenario_names, packaged_scenario_path, parse_scenario
 
 __all__ = [
     "APPLICATION_ID",
@@ -722,22 +730,29 @@ class Library:
         name: str | None = None,
         plan_key: str | None = None,
         scenario_text: str | None = None,
+        report: ValidationReport | None = None,
         unchecked: bool = False,
     ) -> Entry:
-        """Validates a motion and stores it as the next version of its name.
+        """Validates a motion (unless a report of it is given) and stores it as the next version of its name.
 
         Args:
             motion: The motion: a :class:`Motion`, a ``cairn.motion/1`` dict or its JSON text.
-            scenario: The scenario it was planned for, to validate against. When ``None``, the scenario is
-                parsed from ``scenario_text`` if given, else it is the packaged scenario the motion names.
+            scenario: The scenario it was planned for, to validate against; its TOML text
+                (:attr:`~scenarios.model.Scenario.text`, ``None`` for a scenario built in memory) is kept with
+                the entry. When ``None``, the scenario is parsed from ``scenario_text`` if given, else it is
+                the packaged scenario the motion names.
             name: The entry name; the motion's ``name`` when ``None``. A different name renames the stored
                 motion (its ``name`` field) so that entry and motion agree.
             plan_key: The service's cache key of this plan, or ``None``.
-            scenario_text: The scenario's TOML text, kept with the entry; read from ``scenario.source`` when
-                ``None`` and that file still has the scenario's content sha256.
+            scenario_text: The scenario's TOML text, for a caller that has no :class:`Scenario` (it is parsed
+                here); only without ``scenario``.
+            report: The validator's report of this motion on this scenario, made by the caller (the planner
+                validates every plan): the motion is then not validated again. It must be the report of the
+                motion's content (:func:`~library.motion.motion_content_sha256`) on the scenario's content
+                (its ``content_sha256``) with the default thresholds. ``None``: the store validates.
             unchecked: Store the motion even when it cannot be validated (no scenario known) or the validator
-                finds it invalid; the entry is then flagged ``checked = false``. A motion that passes is
-                checked either way.
+                (or ``report``) finds it invalid; the entry is then flagged ``checked = false``. A motion that
+                passes is checked either way.
 
         Returns:
             The new entry.
@@ -751,14 +766,22 @@ class Library:
             MotionUncheckedError: When no scenario is known and not ``unchecked`` (nothing is written).
             MotionRejectedError: When the validator finds the motion invalid on its scenario and not
                 ``unchecked`` (nothing is written); carries the report.
+            ReportMismatchError: When ``report`` is not the report of this motion on this scenario with
+                the default thresholds (a stale or foreign report); it names what differs.
             RobotModelError: When the scenario's robot model cannot be loaded.
             StoreError: When the database cannot be written.
-            ValueError: When ``plan_key`` is empty or not a string, or ``scenario_text`` is not the text of
-                ``scenario``.
+            ValueError: When ``plan_key`` is empty or not a string, ``scenario_text`` is not a string or is
+                given with ``scenario``, or ``report`` is not a :class:`~library.validator.ValidationReport`.
         """
         self.check_writable("store a motion")
         prepared = self._prepare(
-            motion, scenario, name=name, plan_key=plan_key, scenario_text=scenario_text, unchecked=unchecked
+            motion,
+            scenario,
+            name=name,
+            plan_key=plan_key,
+            scenario_text=scenario_text,
+            report=report,
+            unchecked=unchecked,
         )
         return self._insert(prepared)
 
@@ -1243,6 +1266,7 @@ class Library:
         name: str | None,
         plan_key: str | None,
         scenario_text: str | None,
+        report: ValidationReport | None = None,
         unchecked: bool = False,
     ) -> _Prepared:
         """Checks and validates a motion, outside any transaction: all that :meth:`store` does but writing."""
@@ -1254,6 +1278,10 @@ class Library:
             raise ValueError(f"plan_key: expected a non-empty string or None, got {plan_key!r}")
         if scenario_text is not None and not isinstance(scenario_text, str):
             raise ValueError(f"scenario_text: expected TOML text or None, got {type(scenario_text).__name__}")
+        if report is not None and not isinstance(report, ValidationReport):
+            raise ValueError(
+                f"report: expected a library.validator.ValidationReport or None, got {type(report).__name__}"
+            )
         try:
             motion_json = motion_to_json(motion)
         except ValueError as error:
@@ -1261,11 +1289,9 @@ class Library:
                 str(error), source=f"motion {entry_name!r}", field="provenance"
             ) from error
         known = _known_scenario(motion, scenario, scenario_text)
-        validation, checked = _validation(motion, known, unchecked=unchecked)
+        validation, checked = _validation(motion, known, report, unchecked=unchecked)
         scenario_sha256 = None
-        if known.text is not None:
-            scenario_sha256 = _sha256(known.text)
-        elif known.scenario is not None and _SHA256.fullmatch(known.scenario.content_sha256):
+        if known.scenario is not None and _SHA256.fullmatch(known.scenario.content_sha256):
             scenario_sha256 = known.scenario.content_sha256
         return _Prepared(
             name=entry_name,
@@ -1280,7 +1306,7 @@ class Library:
             plan_key=plan_key,
             provenance_json=json.dumps(motion.provenance, allow_nan=False),
             validation_json=json.dumps(validation, allow_nan=False),
-            scenario_text=known.text,
+            scenario_text=None if known.scenario is None else known.scenario.text,
             motion_json=motion_json,
         )
 
@@ -1380,38 +1406,34 @@ def _as_motion(value: object) -> Motion:
 
 @dataclass(frozen=True)
 class _KnownScenario:
-    """The scenario a motion is validated against, or why none is known.
+    """The scenario a motion is validated against (its text is :attr:`Scenario.text`), or why none is known.
 
     Attributes:
         scenario: The scenario, or ``None``.
-        text: Its TOML text, when known.
         why_unknown: Why there is no scenario (``""`` when there is one).
         note: What else a refusal should say (e.g. the provenance names another version of the scenario).
     """
 
     scenario: Scenario | None
-    text: str | None = None
     why_unknown: str = ""
     note: str = ""
 
 
 def _known_scenario(motion: Motion, scenario: Scenario | None, scenario_text: str | None) -> _KnownScenario:
-    """The scenario to validate against: the one given (or its text), else the packaged one named."""
-    if scenario is None and scenario_text is not None:
-        source = f"<scenario text of motion {motion.name!r}>"
-        return _KnownScenario(parse_scenario(scenario_text, source=source), scenario_text)
+    """The scenario to validate against: the one given (or parsed from its text), else the packaged one."""
     if scenario is not None:
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario: expected a Scenario or None, got {type(scenario).__name__}")
-        if scenario_text is None:
-            scenario_text = _source_text(scenario)
-        elif scenario.content_sha256 and _sha256(scenario_text) != scenario.content_sha256:
+        if scenario_text is not None:
             raise ValueError(
-                f"scenario_text is not the text of scenario {scenario.name!r} (sha256 "
-                f"{_sha256(scenario_text)} != {scenario.content_sha256}); expected the TOML text the "
-                "scenario was read from"
+                f"scenario_text was given with scenario {scenario.name!r}; expected one of them: a Scenario "
+                "keeps its own TOML text (Scenario.text), scenario_text is for a caller without a Scenario"
             )
-        return _KnownScenario(scenario, scenario_text)
+        return _KnownScenario(scenario)
+    if scenario_text is not None:
+        return _KnownScenario(
+            parse_scenario(scenario_text, source=f"<scenario text of motion {motion.name!r}>")
+        )
     return _packaged_scenario(motion)
 
 
@@ -1421,14 +1443,12 @@ def _packaged_scenario(motion: Motion) -> _KnownScenario:
         return _KnownScenario(
             None, why_unknown=f"no scenario given, and {motion.scenario!r} is not a packaged scenario"
         )
-    path = packaged_scenario_path(motion.scenario)
     try:
-        text = path.read_text(encoding="utf-8")
-        packaged = parse_scenario(text, source=str(path))
-    except (OSError, UnicodeDecodeError, ScenarioError):
-        why = f"no scenario given, and the packaged scenario {motion.scenario!r} cannot be read"
+        packaged = load_scenario(packaged_scenario_path(motion.scenario))
+    except ScenarioError as error:
+        why = f"no scenario given, and the packaged scenario {motion.scenario!r} cannot be read ({error})"
         return _KnownScenario(None, why_unknown=why)
-    claimed = motion.provenance.get("scenario_sha256")
+    claimed = claimed_scenario_sha256(motion.provenance)
     note = ""
     if claimed != packaged.content_sha256:
         what = (
@@ -1440,16 +1460,19 @@ def _packaged_scenario(motion: Motion) -> _KnownScenario:
             f"it was checked on the packaged scenario {motion.scenario!r} as it is now, since the motion's "
             f"provenance {what}"
         )
-    return _KnownScenario(packaged, text, note=note)
+    return _KnownScenario(packaged, note=note)
 
 
-def _validation(motion: Motion, known: _KnownScenario, *, unchecked: bool) -> tuple[dict[str, Any], bool]:
-    """Validates a motion on its known scenario: the validation summary and whether it is checked.
+def _validation(
+    motion: Motion, known: _KnownScenario, report: ValidationReport | None, *, unchecked: bool
+) -> tuple[dict[str, Any], bool]:
+    """Validates a motion on its known scenario, or takes the caller's report of it: the summary and verdict.
 
     Raises:
         MotionUncheckedError: When no scenario is known and not ``unchecked``.
         MotionMismatchError: When the motion names another scenario than the one known.
-        MotionRejectedError: When the validator finds it invalid and not ``unchecked``.
+        ReportMismatchError: When ``report`` is not this motion's on this scenario (default thresholds).
+        MotionRejectedError: When the validator (or the report) finds it invalid and not ``unchecked``.
     """
     if known.scenario is None:
         if not unchecked:
@@ -1464,7 +1487,10 @@ def _validation(motion: Motion, known: _KnownScenario, *, unchecked: bool) -> tu
             f"motion {motion.name!r} was planned for scenario {motion.scenario!r}, not for the "
             f"scenario given, {known.scenario.name!r}; expected the motion's own scenario"
         )
-    report = validate_motion(motion, known.scenario)
+    if report is None:
+        report = validate_motion(motion, known.scenario)
+    else:
+        _check_report(motion, known.scenario, report)
     if not report.valid and not unchecked:
         raise MotionRejectedError(motion.name, report, known.note)
     validation = {"validated": True, **report.to_dict()}
@@ -1473,12 +1499,37 @@ def _validation(motion: Motion, known: _KnownScenario, *, unchecked: bool) -> tu
     return validation, bool(report.valid)
 
 
-def _source_text(scenario: Scenario) -> str | None:
-    """The text of the file a scenario was read from, if that file still has the scenario's content."""
-    if not scenario.content_sha256 or scenario.source.startswith("<"):
-        return None
-    try:
-        text = Path(scenario.source).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
-        return None
-    return text if _sha256(text) == scenario.content_sha256 else None
+def _check_report(motion: Motion, scenario: Scenario, report: ValidationReport) -> None:
+    """Raises unless ``report`` was made of this motion's content on this scenario's (default thresholds).
+
+    Raises:
+        ReportMismatchError: Naming each difference, what the report was made for and what was expected.
+    """
+    mismatches = []
+    content = motion_content_sha256(motion)
+    if report.motion_sha256 != content:
+        made_for = f"sha256 {report.motion_sha256}" if report.motion_sha256 else "no motion digest"
+        mismatches.append(
+            f"the motion: the report is for {made_for}, this motion's content is sha256 {content}"
+        )
+    if not _SHA256.fullmatch(scenario.content_sha256):
+        mismatches.append(
+            f"the scenario: {scenario.name!r} has no content digest (built in memory), so no report can "
+            "vouch for it; expected a scenario read from TOML text"
+        )
+    elif report.scenario_sha256 != scenario.content_sha256:
+        made_for = f"sha256 {report.scenario_sha256}" if report.scenario_sha256 else "no scenario digest"
+        mismatches.append(
+            f"the scenario: the report is for {made_for}, scenario {scenario.name!r} is sha256 "
+            f"{scenario.content_sha256}"
+        )
+    if report.scenario != scenario.name:
+        mismatches.append(
+            f"the scenario's name: the report is for {report.scenario!r}, not {scenario.name!r}"
+        )
+    if report.n_samples != motion.n_samples:
+        mismatches.append(f"the samples: the report has {report.n_samples}, the motion {motion.n_samples}")
+    if report.settings != ValidatorSettings():
+        mismatches.append(f"the thresholds: the report's are {report.settings}, expected the defaults")
+    if mismatches:
+        raise ReportMismatchError(motion.name, tuple(mismatches))

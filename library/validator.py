@@ -53,7 +53,7 @@ import numpy as np
 import pinocchio as pin
 
 from library.leg_clearance import GROUND, LegClearanceProfile, LegTerrainClearance
-from library.motion import Motion
+from library.motion import Motion, motion_content_sha256
 from library.robot import LEG_NAMES, LINK_GROUPS, RobotModel, load_robot, quaternion_xyzw_to_rpy
 from scenarios.model import Scenario
 
@@ -71,6 +71,8 @@ CHECK_NAMES: tuple[str, ...] = (
     "goal",
 )
 """The checks of a full validation, in report order."""
+
+_SHA256 = re.compile(r"[0-9a-f]{64}")
 
 _KINEMATIC_CHECKS = (
     "foot_positions",
@@ -204,6 +206,14 @@ class ValidationReport:
         leg_clearance_by_group_m: The smallest distance to the terrain per link group over the samples and
             legs [m] (``library.robot.LINK_GROUPS``; ``foot`` over swing feet only, absent when no foot
             swings); empty when not measured.
+        motion_sha256: What the report was made for: the motion's content digest
+            (:func:`~library.motion.motion_content_sha256`: not its name nor its provenance), or ``""``.
+        scenario_sha256: The scenario's ``content_sha256`` (its TOML text's digest) when validated, ``""`` for
+            a scenario built in memory.
+        settings: The thresholds the motion was validated with.
+
+    The last three are not part of :meth:`to_dict` (the stored validation summary); the library's store uses
+    them to take a report only for the motion and scenario it was made for (``Library.store(report=...)``).
     """
 
     valid: bool
@@ -216,8 +226,21 @@ class ValidationReport:
     scenario: str = ""
     min_leg_clearance_m: float | None = None
     leg_clearance_by_group_m: dict[str, float] = field(default_factory=dict)
+    motion_sha256: str = ""
+    scenario_sha256: str = ""
+    settings: ValidatorSettings = field(default_factory=ValidatorSettings)
 
     def __post_init__(self) -> None:
+        for name in ("motion_sha256", "scenario_sha256"):
+            value = getattr(self, name)
+            if not isinstance(value, str) or (value and not _SHA256.fullmatch(value)):
+                raise ValueError(
+                    f"ValidationReport.{name}: expected a sha256 hex digest or '', got {value!r}"
+                )
+        if not isinstance(self.settings, ValidatorSettings):
+            raise ValueError(
+                f"ValidationReport.settings: expected ValidatorSettings, got {type(self.settings).__name__}"
+            )
         groups = dict(self.leg_clearance_by_group_m)
         unknown = sorted(set(groups) - set(LINK_GROUPS))
         if unknown:
@@ -406,6 +429,9 @@ def validate_motion(
         scenario=scenario.name,
         min_leg_clearance_m=min_leg,
         leg_clearance_by_group_m=leg_groups,
+        motion_sha256=motion_content_sha256(motion),
+        scenario_sha256=scenario.content_sha256 if _SHA256.fullmatch(scenario.content_sha256) else "",
+        settings=settings,
     )
 
 
@@ -705,8 +731,7 @@ def _torso_corners_base(robot: RobotModel) -> np.ndarray:
     """The 8 corners of a box in the base frame enclosing every torso shape, shape (8, 3) [m]."""
     corners = []
     for shape in robot.torso_shapes:
-        shape.geometry.computeLocalAABB()
-        aabb = shape.geometry.aabb_local
+        aabb = shape.geometry.aabb_local  # computed when the model was loaded
         local = _box_corners(np.array(aabb.min_), np.array(aabb.max_))
         corners.append(local @ shape.placement_base.rotation.T + shape.placement_base.translation)
     stacked = np.concatenate(corners)

@@ -6,12 +6,11 @@ the ``cairn.planner`` entry-point group, so the service can plan on demand.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
-from library.motion import Motion
 from library.robot import load_robot
-from planner.pipeline import effective_settings, plan
+from planner.pipeline import PlanResult, effective_settings, plan
 from planner.settings import PlannerSettings
 from scenarios.model import Scenario
 
@@ -38,21 +37,29 @@ class PlannerBackend:
         """Loads the robot model (cached per process), so that a worker's first plan does not pay for it."""
         load_robot(robot_id)
 
-    def plan(self, scenario: Scenario, settings: Mapping[str, Any], name: str | None = None) -> Motion:
+    def plan(
+        self,
+        scenario: Scenario,
+        settings: Mapping[str, Any],
+        name: str | None = None,
+        progress: Callable[[str, str], None] | None = None,
+    ) -> PlanResult:
         """Plans a validated motion.
 
         Args:
             scenario: The scenario.
             settings: Settings from :meth:`settings`.
             name: The motion's name; the scenario's when ``None``.
+            progress: Called with ``(stage, event)`` as the pipeline goes (see ``planner.pipeline.plan``).
 
         Returns:
-            The motion.
+            The plan: its ``motion`` and the validator's ``report`` of it, which the library's store takes
+            instead of validating again (``library.planning.store_plan``).
 
         Raises:
             PlanningError: When no plan was found (exit code 3).
         """
-        return plan(scenario, PlannerSettings(**settings), name=name).motion
+        return plan(scenario, PlannerSettings(**settings), name=name, progress=progress)
 
 
 def backend() -> PlannerBackend:

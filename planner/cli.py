@@ -4,6 +4,11 @@ A local plan is stored in the library unless ``--no-store``. The library is open
 before planning, so a bad library fails at once rather than after the plan; the plan is then written to
 ``--out`` and ``--plot`` before it is stored, so a store that still fails loses nothing: the error says where
 the motion was written.
+
+``cairn plan`` always plans (it is asked to: a cached plan is the service's and the batch's answer), through
+the library's plan steps (``library.planning``): the request's settings and cache key, then, after the files,
+:func:`~library.planning.store_plan`, which stores the motion under that key with the planner's validation
+report, so the library does not validate the plan a second time.
 """
 
 from __future__ import annotations
@@ -18,11 +23,13 @@ from rich.console import Console
 from rich.table import Table
 
 from library.cli_args import endpoint, output_file, positive_seconds
-from library.errors import MotionNotStoredError
+from library.errors import MotionNotStoredError, ProvenanceError
 from library.motion import Motion, save_motion
-from library.planning import plan_key
+from library.planning import PlanRequest, plan_request, store_plan
+from library.provenance import PlanProvenance
 from library.store import Library, check_name
-from planner.pipeline import STAGES, PlanResult, effective_settings, plan
+from planner.backend import PlannerBackend
+from planner.pipeline import STAGES, PlanResult, plan
 from planner.settings import PLANNERS, PlannerSettings
 from scenarios.errors import CairnError, InputError
 from scenarios.model import Scenario
@@ -116,7 +123,7 @@ def run_plan(args: argparse.Namespace) -> int:
     """
     scenario = resolve_scenario(args.scenario)
     overrides = {"seed": args.seed, "planner": args.planner, "time_limit": args.time_limit}
-    settings = effective_settings(scenario, overrides)
+    request = plan_request(PlannerBackend(), scenario, overrides, args.name)  # bad settings fail here
     out = Console(highlight=False)
     with contextlib.ExitStack() as stack:
         library = None
@@ -126,7 +133,7 @@ def run_plan(args: argparse.Namespace) -> int:
         if args.connect:
             motion, pose_path = _plan_remote(args, scenario), None
         else:
-            result = _plan_local(scenario, settings, args.name)
+            result = _plan_local(scenario, PlannerSettings(**request.settings), args.name)
             motion, pose_path = result.motion, result.pose_path
         failures = _write_outputs(args, motion, scenario, pose_path)
         out.print(summary_table(motion, scenario.name))
@@ -135,7 +142,7 @@ def run_plan(args: argparse.Namespace) -> int:
             kept = "the service stored it"
             out.print(f"motion planned and stored by the service at {', '.join(args.connect)}")
         elif library is not None:
-            stored = _store(library, motion, scenario, settings, args.name, failures)
+            stored = _store(library, request, result, failures)
             if stored:
                 kept = f"it was stored as {stored}"
                 out.print(f"motion stored as {stored} in the library {library.path}")
@@ -201,20 +208,14 @@ def _write_outputs(
 
 
 def _store(
-    library: Library,
-    motion: Motion,
-    scenario: Scenario,
-    settings: PlannerSettings,
-    name: str | None,
-    failures: list[_Failure],
+    library: Library, request: PlanRequest, result: PlanResult, failures: list[_Failure]
 ) -> str | None:
-    """Stores a plan: its reference, or ``None`` with the failure appended to ``failures``.
+    """Stores a plan with its report: its reference, or ``None`` with the failure appended to ``failures``.
 
     The failure is not raised, so that what was written can still be reported.
     """
-    key = plan_key(scenario.content_sha256, settings.to_dict())
     try:
-        return library.store(motion, scenario, name=name, plan_key=key).reference
+        return store_plan(library, request, result.motion, result.report).reference
     except CairnError as error:
         failures.append(_Failure.of("library", error))
         return None
@@ -236,7 +237,7 @@ def _not_kept(failures: list[_Failure], out: Path | None, stored: str | None) ->
     return MotionNotStoredError(message, exit_code=max(failure.exit_code for failure in failures))
 
 
-def _plan_local(scenario, settings, name: str | None) -> PlanResult:
+def _plan_local(scenario: Scenario, settings: PlannerSettings, name: str | None) -> PlanResult:
     err = Console(stderr=True, highlight=False)
     status = err.status("planning", spinner="dots")
     status.start()
@@ -253,7 +254,7 @@ def _plan_local(scenario, settings, name: str | None) -> PlanResult:
         status.stop()
 
 
-def _plan_remote(args: argparse.Namespace, scenario) -> Motion:
+def _plan_remote(args: argparse.Namespace, scenario: Scenario) -> Motion:
     from library.client import ServiceClient
 
     err = Console(stderr=True, highlight=False)
@@ -274,33 +275,51 @@ def _plan_remote(args: argparse.Namespace, scenario) -> Motion:
 
 
 def summary_table(motion: Motion, scenario_name: str) -> Table:
-    """A one-screen summary of a planned motion, from its provenance."""
-    provenance = motion.provenance
-    table = Table(title=f"plan of {scenario_name} (seed {provenance.get('seed')}): valid", show_header=False)
+    """A one-screen summary of a planned motion, from its (typed) provenance.
+
+    A motion whose provenance is not cairn's planner's (e.g. from a service of another version) gets the
+    rows that do not need it, and one saying why the rest are missing.
+    """
+    try:
+        provenance: PlanProvenance | None = PlanProvenance.from_dict(motion.provenance)
+        why = ""
+    except ProvenanceError as error:
+        provenance, why = None, str(error)
+    seed = "?" if provenance is None else provenance.seed
+    table = Table(title=f"plan of {scenario_name} (seed {seed}): valid", show_header=False)
     table.add_column("what")
     table.add_column("value", justify="right")
-    timings = provenance.get("timings_s", {})
-    for stage in STAGES:
-        if stage in timings:
-            table.add_row(f"time: {stage}", f"{timings[stage]:.2f} s")
-    if "planning_time_s" in provenance:
-        table.add_row("time: total", f"{provenance['planning_time_s']:.2f} s")
-    table.add_row("steps", str(provenance.get("steps", "?")))
-    attempts = provenance.get("attempts", [])
-    if attempts:
-        failed = [a for a in attempts if a.get("outcome") != "valid"]
-        detail = ", ".join(f"seed {a['seed']} ended in {a['stage']}" for a in failed)
-        table.add_row("attempts", f"{len(attempts)}" + (f" ({detail})" if detail else ""))
-    if "stances" in provenance:
-        table.add_row("crawl search", f"{provenance['stances'].get('expansions', '?')} steps tested")
+    if provenance is not None:
+        _provenance_rows(table, provenance)
+    else:
+        table.add_row("provenance", f"not the planner's ({why})")
     table.add_row("duration", f"{motion.duration:.2f} s")
     table.add_row("samples", f"{motion.n_samples}, at most {float(np.max(np.diff(motion.t))):.3f} s apart")
-    validation = provenance.get("validation", {})
-    if "min_com_margin_m" in validation:
-        table.add_row("min stability margin", f"{validation['min_com_margin_m'] * 100:.1f} cm")
-    if "min_torso_clearance_m" in validation:
-        table.add_row("min torso clearance", f"{validation['min_torso_clearance_m'] * 100:.1f} cm")
-    for group, value in validation.get("leg_clearance_by_group_m", {}).items():
+    if provenance is not None:
+        _validation_rows(table, provenance)
+    return table
+
+
+def _provenance_rows(table: Table, provenance: PlanProvenance) -> None:
+    """The timing, step, attempt and search rows of :func:`summary_table`."""
+    for stage in STAGES:
+        if stage in provenance.timings_s:
+            table.add_row(f"time: {stage}", f"{provenance.timings_s[stage]:.2f} s")
+    table.add_row("time: total", f"{provenance.planning_time_s:.2f} s")
+    table.add_row("steps", str(provenance.steps))
+    failed = [attempt for attempt in provenance.attempts if attempt.outcome != "valid"]
+    detail = ", ".join(f"seed {attempt.seed} ended in {attempt.stage}" for attempt in failed)
+    table.add_row("attempts", f"{len(provenance.attempts)}" + (f" ({detail})" if detail else ""))
+    table.add_row("crawl search", f"{provenance.stances.expansions} steps tested")
+
+
+def _validation_rows(table: Table, provenance: PlanProvenance) -> None:
+    """The clearance and margin rows of :func:`summary_table`."""
+    validation = provenance.validation
+    if validation.min_com_margin_m is not None:
+        table.add_row("min stability margin", f"{validation.min_com_margin_m * 100:.1f} cm")
+    if validation.min_torso_clearance_m is not None:
+        table.add_row("min torso clearance", f"{validation.min_torso_clearance_m * 100:.1f} cm")
+    for group, value in validation.leg_clearance_by_group_m.items():
         label = "min swing-foot clearance" if group == "foot" else f"min {group} clearance"
         table.add_row(label, f"{value * 100:.1f} cm")
-    return table

@@ -14,10 +14,19 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
+from typing import Any
 
 import numpy as np
 
 from library.motion import Motion
+from library.provenance import (
+    Attempt,
+    NlpStats,
+    PlanProvenance,
+    PosePathStats,
+    StanceStats,
+    ValidationSummary,
+)
 from library.robot import LEG_NAMES, RobotModel, load_robot
 from library.validator import ValidationReport, validate_motion
 from planner.budget import WallClock
@@ -41,8 +50,9 @@ class PlanResult:
     """A validated plan and how it was made.
 
     Attributes:
-        motion: The motion.
-        report: The validator's report (valid).
+        motion: The motion; its ``provenance`` is :attr:`provenance`'s dict.
+        report: The validator's report (valid) of the motion on the scenario: ``Library.store(report=...)``
+            takes it instead of validating again.
         sequence: The stance sequence behind it.
         pose_path: Torso poses ``(x, y, z, yaw)`` of the sampled path, shape (M, 4).
         stage_times_s: Wall time per stage over all attempts [s].
@@ -60,6 +70,11 @@ class PlanResult:
     def total_time_s(self) -> float:
         """Total planning time [s]."""
         return float(sum(self.stage_times_s.values()))
+
+    @property
+    def provenance(self) -> PlanProvenance:
+        """The motion's provenance, typed."""
+        return PlanProvenance.from_dict(self.motion.provenance)
 
 
 def package_versions() -> dict[str, str]:
@@ -85,25 +100,6 @@ def attempt_seed(seed: int, attempt: int) -> int:
         return seed
     state = np.random.SeedSequence([seed, attempt]).generate_state(1, dtype=np.uint64)[0]
     return int(state % (MAX_SEED + 1))
-
-
-@dataclass(frozen=True)
-class Attempt:
-    """One attempt of a plan: a pose path with its own seed, and how far it got.
-
-    Attributes:
-        seed: The attempt's seed.
-        stage: The stage it ended in (``validation`` for the attempt that gave the plan).
-        outcome: ``valid``, or why it failed.
-    """
-
-    seed: int
-    stage: str
-    outcome: str
-
-    def to_dict(self) -> dict[str, object]:
-        """The attempt as a JSON-able dict."""
-        return {"seed": self.seed, "stage": self.stage, "outcome": self.outcome}
 
 
 def plan(
@@ -168,11 +164,15 @@ def plan(
                 break
             continue
         attempts.append(Attempt(attempt_settings.seed, "validation", "valid"))
-        motion, report, sequence, path = result
-        motion.provenance["attempts"] = [attempt.to_dict() for attempt in attempts]
-        motion.provenance["timings_s"] = {key: round(value, 4) for key, value in times.items()}
-        motion.provenance["planning_time_s"] = round(sum(times.values()), 4)
-        return PlanResult(motion, report, sequence, path.poses, times, tuple(attempts))
+        provenance = PlanProvenance(
+            **result.facts,
+            validation=ValidationSummary.from_report(result.report),
+            attempts=tuple(attempts),
+            timings_s={key: round(value, 4) for key, value in times.items()},
+            planning_time_s=round(sum(times.values()), 4),
+        )
+        motion = dataclasses.replace(result.motion, provenance=provenance.to_dict())
+        return PlanResult(motion, result.report, result.sequence, result.path.poses, times, tuple(attempts))
     if failure is None:  # pragma: no cover - settings.attempts >= 1
         raise PlanningError("pose_path", "no attempt was made")
     cut = failure.cut_short or clock.expired()
@@ -226,7 +226,7 @@ def _attempt(
     stage: Callable,
     name: str | None,
     searched: dict[bytes, PlanningError],
-) -> tuple[Motion, ValidationReport, StanceSequence, PosePath]:
+) -> _Attempted:
     """One attempt: a pose path with the attempt's seed, a crawl, the refinement and the validation.
 
     A pose path whose crawl search failed in an earlier attempt (``searched``, updated here) is not
@@ -262,11 +262,11 @@ def _attempt(
 
     sequence, path = stage("stances", stances)
 
-    def refine() -> Motion:
+    def refine() -> tuple[Motion, dict[str, Any]]:
         schedule = build_schedule(sequence, scenario.terrain, settings)
         problem = build_refinement(robot, scenario, schedule, settings)
         refined = solve_refinement(problem, settings, clock)
-        provenance = {
+        facts: dict[str, Any] = {
             "planner": f"cairn sampling+optimization ({settings.planner} + crawl + ipopt refinement)",
             "settings": user_settings.to_dict(),
             "seed": user_settings.seed,
@@ -274,31 +274,39 @@ def _attempt(
             "scenario_sha256": scenario.content_sha256,
             "steps": len(sequence.steps),
             "knots": schedule.n_knots,
-            "pose_path": {"states": int(path.poses.shape[0]), "validity_checks": path.validity_checks},
-            "stances": {"expansions": sequence.expansions},
-            "nlp": {
-                "status": refined.status,
-                "iterations": refined.iterations,
-                "variables": int(problem.x0.shape[0]),
-                "constraints": int(problem.lbg.shape[0]),
-            },
+            "pose_path": PosePathStats(int(path.poses.shape[0]), int(path.validity_checks)),
+            "stances": StanceStats(int(sequence.expansions)),
+            "nlp": NlpStats(
+                status=str(refined.status),
+                iterations=int(refined.iterations),
+                variables=int(problem.x0.shape[0]),
+                constraints=int(problem.lbg.shape[0]),
+            ),
             "versions": package_versions(),
         }
-        return densify(
-            robot, schedule, refined, settings.sample_dt, name or scenario.name, scenario.name, provenance
+        # The provenance is written once the plan is done (PlanProvenance, in plan()).
+        motion = densify(
+            robot, schedule, refined, settings.sample_dt, name or scenario.name, scenario.name, {}
         )
+        return motion, facts
 
-    motion = stage("refinement", refine)
+    motion, facts = stage("refinement", refine)
     report = stage("validation", lambda: validate_motion(motion, scenario, robot))
-    motion.provenance["validation"] = {
-        "valid": report.valid,
-        "min_com_margin_m": report.min_com_margin_m,
-        "min_torso_clearance_m": report.min_torso_clearance_m,
-        "min_leg_clearance_m": report.min_leg_clearance_m,
-        "leg_clearance_by_group_m": {
-            group: round(value, 4) for group, value in report.leg_clearance_by_group_m.items()
-        },
-    }
     if not report.valid:
         raise PlanningError("validation", report.summary())
-    return motion, report, sequence, path
+    return _Attempted(motion, report, sequence, path, facts)
+
+
+@dataclass(frozen=True)
+class _Attempted:
+    """A successful attempt: the motion (provenance still empty), its report, and the provenance's facts.
+
+    The report stays the motion's when the provenance is written: it is bound to the motion's content,
+    which leaves out the provenance (``library.motion.motion_content_sha256``).
+    """
+
+    motion: Motion
+    report: ValidationReport
+    sequence: StanceSequence
+    path: PosePath
+    facts: dict[str, Any]

@@ -19,6 +19,7 @@ from library.motion import (
     MAX_SAMPLE_GAP_S,
     Motion,
     load_motion,
+    motion_content_sha256,
     motion_from_dict,
     motion_from_json,
     motion_to_dict,
@@ -458,3 +459,34 @@ def test_huge_values_are_described_not_printed():
     document["name"] = 16**5000
     with pytest.raises(MotionFormatError, match="got an integer of more than 3999 digits, expected a string"):
         motion_from_dict(document)
+
+
+# --- the content digest (what a validation report is bound to) ------------------------------------------
+
+
+def test_the_content_digest_ignores_name_provenance_and_extra_and_survives_json():
+    motion = _motion(8, optional=True)
+    digest = motion_content_sha256(motion)
+    assert len(digest) == 64 and int(digest, 16) >= 0
+    assert motion_content_sha256(motion_from_json(motion_to_json(motion))) == digest
+    renamed = Motion(**{**_fields(motion), "name": "other", "provenance": {"k": 1}, "extra": {"x_note": 2}})
+    assert motion_content_sha256(renamed) == digest
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda f: {"scenario": "elsewhere"},
+        lambda f: {"robot": "other_robot"},
+        lambda f: {"base_position": f["base_position"] + np.array([0.0, 0.0, 1e-12])},
+        lambda f: {"contact": ~f["contact"]},
+        lambda f: {"joint_velocities": None},
+        lambda f: {"t": f["t"] * 0.5},
+        lambda f: {"feet": tuple(reversed(f["feet"]))},
+    ],
+    ids=["scenario", "robot", "position", "contact", "optional-array", "times", "feet"],
+)
+def test_the_content_digest_changes_with_what_the_motion_does(change):
+    motion = _motion(8, optional=True)
+    fields = _fields(motion)
+    assert motion_content_sha256(Motion(**{**fields, **change(fields)})) != motion_content_sha256(motion)

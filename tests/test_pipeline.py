@@ -156,3 +156,18 @@ def test_no_pose_path_is_searched_twice_across_attempts(monkeypatch):
     assert len(error.value.attempts) == 3
     # Each attempt's centred and sampled paths, less those an earlier attempt searched already.
     assert 2 <= len(searched) <= 6 and len(set(searched)) == len(searched)
+
+
+def test_the_plans_report_is_the_final_motions_and_its_provenance_is_typed(
+    reference_plan, reference_scenario
+):
+    from library.motion import motion_content_sha256
+    from library.provenance import PlanProvenance, ValidationSummary
+
+    report = reference_plan.report
+    assert report.motion_sha256 == motion_content_sha256(reference_plan.motion)  # with its provenance written
+    assert report.scenario_sha256 == reference_scenario.content_sha256
+    typed = reference_plan.provenance
+    assert isinstance(typed, PlanProvenance) and typed.to_dict() == reference_plan.motion.provenance
+    assert typed.validation == ValidationSummary.from_report(report)
+    assert typed.attempts == reference_plan.attempts and typed.seed == 0

@@ -222,3 +222,27 @@ def test_a_store_that_fails_after_planning_keeps_the_files_and_says_so(tmp_path,
         f"cairn plan: error: the plan is valid but its motion was not written: cannot write {folder}"
     )
     assert line.endswith("; it was stored as flat@1") and "Traceback" not in captured.err
+
+
+@pytest.mark.slow
+def test_plan_stores_the_planners_report_without_validating_again(tmp_path, capsys, monkeypatch):
+    import dataclasses
+
+    from library.store import Library
+    from planner import cli
+
+    original = cli._plan_local
+
+    def marked(*args, **kwargs):  # the real plan, its report marked: the store must keep this very report
+        result = original(*args, **kwargs)
+        return dataclasses.replace(result, report=dataclasses.replace(result.report, min_com_margin_m=0.0555))
+
+    monkeypatch.setattr(cli, "_plan_local", marked)
+    path, out = tmp_path / "lib.sqlite3", tmp_path / "m.json"
+    assert main(["plan", "flat", "--library", str(path), "--out", str(out), "--name", "walk"]) == 0
+    assert "motionstoredaswalk@1" in "".join(capsys.readouterr().out.split())  # rich wraps long paths
+    with Library(path) as library:
+        entry = library.get("walk@1")
+        assert entry.checked and entry.validation["min_com_margin_m"] == 0.0555
+        assert entry.scenario_text == load_scenario(SCENARIOS / "flat.toml").text
+        assert entry.motion() == load_motion(out)

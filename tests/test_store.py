@@ -29,6 +29,7 @@ from library.errors import (
     MotionUncheckedError,
     ReadOnlyLibraryError,
     ReferenceFormatError,
+    ReportMismatchError,
     StoreError,
 )
 from library.motion import load_motion, motion_from_dict, motion_to_dict, motion_to_json
@@ -41,8 +42,9 @@ from library.store import (
     parse_reference,
     resolve_library_path,
 )
+from library.validator import ValidatorSettings, validate_motion
 from scenarios.errors import InputError
-from scenarios.reader import packaged_scenario_path, resolve_scenario
+from scenarios.reader import load_scenario, packaged_scenario_path, resolve_scenario
 
 # -- fixtures and helpers ----------------------------------------------------------------------------------
 
@@ -53,10 +55,15 @@ def flat():
 
 
 @pytest.fixture(scope="module")
-def motion(flat) -> Motion:
+def planned(flat):
     from planner.pipeline import effective_settings, plan
 
-    return plan(flat, effective_settings(flat)).motion
+    return plan(flat, effective_settings(flat))
+
+
+@pytest.fixture(scope="module")
+def motion(planned) -> Motion:
+    return planned.motion
 
 
 @pytest.fixture
@@ -252,10 +259,108 @@ def test_the_scenario_may_be_given_as_text(library, motion, flat):
     text = packaged_scenario_path("flat").read_text(encoding="utf-8")
     entry = library.store(motion, scenario_text=text)
     assert entry.validated and entry.scenario_text == text and entry.scenario_sha256 == sha256(text)
-    with pytest.raises(ValueError, match="scenario_text is not the text of scenario 'flat'"):
-        library.store(motion, flat, scenario_text=text + "# changed\n")
+    with pytest.raises(
+        ValueError, match="scenario_text was given with scenario 'flat'; expected one of them"
+    ):
+        library.store(motion, flat, scenario_text=text)
     with pytest.raises(MotionRejectedError):
         library.store(truncated(motion), scenario_text=text)
+
+
+# -- the scenario's text is the Scenario's -----------------------------------------------------------------
+
+
+def test_the_text_stored_is_the_scenarios_own_even_when_its_file_changed_since(library, motion, tmp_path):
+    path = tmp_path / "flat.toml"
+    text = packaged_scenario_path("flat").read_text(encoding="utf-8")
+    path.write_text(text, encoding="utf-8")
+    scenario = load_scenario(path)
+    path.write_text(text + "# edited after it was read\n", encoding="utf-8")
+    entry = library.store(motion, scenario)
+    assert entry.scenario_text == scenario.text == text and entry.scenario_sha256 == sha256(text)
+
+
+def test_a_scenario_built_in_memory_stores_no_text_and_no_digest(library, motion, flat):
+    in_memory = dataclasses.replace(flat, source="<memory>", content_sha256="", text=None)
+    entry = library.store(motion, in_memory)
+    assert entry.checked and entry.scenario_text is None and entry.scenario_sha256 is None
+
+
+# -- a report given by the caller (the planner validated the plan) -------------------------------------------
+
+
+def test_a_report_given_is_stored_instead_of_validating_again(library, planned, flat):
+    # A report the validator would not make (another margin): stored as given, so the store did not validate.
+    report = dataclasses.replace(planned.report, min_com_margin_m=0.123456)
+    entry = library.store(planned.motion, flat, report=report)
+    assert entry.checked and entry.validation == {"validated": True, **report.to_dict()}
+    assert entry.validation["min_com_margin_m"] == 0.123456
+    assert validate_motion(planned.motion, flat).min_com_margin_m != 0.123456
+
+
+def test_a_report_survives_a_new_name_and_more_provenance(library, planned, flat):
+    renamed = tagged(planned.motion, note="tagged after validation")
+    entry = library.store(renamed, flat, name="walk", report=planned.report)
+    assert entry.reference == "walk@1" and entry.checked
+    assert entry.motion().provenance["note"] == "tagged after validation"
+
+
+def test_a_report_with_the_motion_as_json_text_is_taken(library, planned, flat):
+    entry = library.store(motion_to_json(planned.motion), flat, report=planned.report)
+    assert entry.checked and entry.motion_json == motion_to_json(planned.motion)
+
+
+@pytest.mark.parametrize(
+    ("spoil", "what"),
+    [
+        (lambda m, r: (shifted_foot(m), r), "the motion: the report is for sha256 " + "[0-9a-f]{64}"),
+        (lambda m, r: (m, dataclasses.replace(r, motion_sha256="")), "the report is for no motion digest"),
+        (
+            lambda m, r: (m, dataclasses.replace(r, scenario_sha256="0" * 64)),
+            "the scenario: the report is for",
+        ),
+        (lambda m, r: (m, dataclasses.replace(r, scenario="elsewhere")), "the scenario's name"),
+        (
+            lambda m, r: (m, dataclasses.replace(r, settings=ValidatorSettings(com_margin_m=0.0))),
+            "the thresholds: the report's are",
+        ),
+    ],
+    ids=["other-motion", "no-digest", "other-scenario", "scenario-name", "thresholds"],
+)
+def test_a_stale_or_foreign_report_is_refused_naming_what_differs(library, planned, flat, spoil, what):
+    motion, report = spoil(planned.motion, planned.report)
+    with pytest.raises(ReportMismatchError, match=what) as raised:
+        library.store(motion, flat, report=report)
+    message = str(raised.value)
+    assert "not stored: the validation report given is not this motion's on this scenario" in message
+    assert "or no report (the store then validates)" in message and raised.value.exit_code == 1
+    assert library.list() == [] and library.names() == []
+
+
+def test_a_report_cannot_vouch_for_a_scenario_built_in_memory(library, planned, flat):
+    in_memory = dataclasses.replace(flat, source="<memory>", content_sha256="", text=None)
+    with pytest.raises(ReportMismatchError, match=r"has no content digest \(built in memory\)"):
+        library.store(planned.motion, in_memory, report=planned.report)
+    assert library.list() == []
+
+
+def test_a_report_of_an_invalid_motion_is_a_refusal_unless_unchecked(library, planned, flat):
+    bad = truncated(planned.motion)
+    report = validate_motion(bad, flat)
+    with pytest.raises(MotionRejectedError, match="failed: goal") as raised:
+        library.store(bad, flat, report=report)
+    assert raised.value.report is report and library.list() == []
+    entry = library.store(bad, flat, report=report, unchecked=True)
+    assert entry.checked is False and entry.validation["valid"] is False
+
+
+def test_a_report_that_is_not_a_report_is_a_value_error(library, planned, flat):
+    with pytest.raises(
+        ValueError, match=r"report: expected a library\.validator\.ValidationReport or None, got dict"
+    ):
+        library.store(planned.motion, flat, report=planned.report.to_dict())
+    with pytest.raises(MotionMismatchError):  # the scenario check comes first: a report does not replace it
+        library.store(planned.motion, resolve_scenario("stepping_stones"), report=planned.report)
 
 
 def test_a_motion_for_another_scenario_is_a_mismatch(library, motion):

@@ -609,3 +609,34 @@ def test_a_plate_passed_between_two_samples_fails_torso_collision_there(valid_mo
     assert np.all(distances[:3] > 0.1) and distances[3] < 0.0  # clear at the samples, not halfway
     assert check.failing_samples == (0,)
     assert "the midpoint of samples 0 and 1" in check.message
+
+
+# --- what a report was made for (the store takes a report only for its motion and scenario) -----------------
+
+
+def test_a_report_names_the_motion_content_scenario_content_and_thresholds_it_was_made_with(
+    valid_motion, scenario, robot
+):
+    from library.motion import motion_content_sha256
+
+    loose = ValidatorSettings(com_margin_m=0.0)
+    report = validate_motion(valid_motion, scenario, robot, loose)
+    assert report.motion_sha256 == motion_content_sha256(valid_motion)
+    assert report.scenario_sha256 == scenario.content_sha256 and len(report.scenario_sha256) == 64
+    assert (
+        report.settings == loose
+        and validate_motion(valid_motion, scenario, robot).settings == ValidatorSettings()
+    )
+    assert set(report.to_dict()) & {"motion_sha256", "scenario_sha256", "settings"} == set()  # not stored
+    in_memory = dataclasses.replace(scenario, content_sha256="", text=None)
+    assert validate_motion(valid_motion, in_memory, robot).scenario_sha256 == ""
+
+
+def test_a_report_refuses_a_digest_that_is_not_one(valid_motion, scenario, robot):
+    report = validate_motion(valid_motion, scenario, robot)
+    with pytest.raises(
+        ValueError, match=r"ValidationReport\.motion_sha256: expected a sha256 hex digest or ''"
+    ):
+        dataclasses.replace(report, motion_sha256="abc")
+    with pytest.raises(ValueError, match=r"ValidationReport\.settings: expected ValidatorSettings, got dict"):
+        dataclasses.replace(report, settings={})

@@ -190,7 +190,7 @@ def _plan_and_run(
             name = scenario.name
             for seed in seeds:
                 began = time.perf_counter()
-                entry, cached = plan_or_fetch(library, backend, scenario, text, {"seed": seed})
+                entry, cached = plan_or_fetch(library, backend, scenario, {"seed": seed})
                 how = "from the library" if cached else f"planned in {time.perf_counter() - began:.1f} s"
                 console.print(f"{name} seed {seed}: motion {entry.reference} ({how})")
                 motions[(name, seed)] = (text, entry.reference, entry.motion_json)
