@@ -31,7 +31,7 @@ whose values may also be drawn, per run, from a seeded generator:
 profile, scenario, seed and duration give the same disturbances.
 
 Limits: a suite file is read as a scenario file is (at most 1 MB, nesting at most 64 deep, 64-bit
-integers: :func:`scenarios._toml_table.parse_toml`); it holds at most 1000 profiles
+integers: :func:`scenarios._toml.parse_toml`); it holds at most 1000 profiles
 (:data:`~scenarios.limits.MAX_PROFILES`), a profile at most 100 disturbances
 (:data:`~scenarios.limits.MAX_DISTURBANCES`) and a ``choice`` at most 100 values
 (:data:`~scenarios.limits.MAX_CHOICES`). A plain number is checked against its field's range
@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import typing
 import zlib
 from dataclasses import dataclass, fields
 from importlib import resources
@@ -49,9 +50,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pydantic
 
 from scenarios import _checks
-from scenarios._toml_table import parse_toml
+from scenarios._schema import FileModel, refuse, tables, validate
+from scenarios._toml import parse_toml
 from scenarios.disturbances import (
     DISTURBANCE_KINDS,
     FIELD_RANGES,
@@ -177,137 +180,99 @@ def parse_suite(text: str, source: str = "<string>") -> ProfileSuite:
         ScenarioError: As :func:`load_suite`.
     """
     data = parse_toml(text, source, invalid="not valid TOML")
-    _only(data, {"format", "description", "profiles"}, "", source)
-    if data.get("format") != SUITE_FORMAT:
-        raise ScenarioError(
-            f"format is {data.get('format')!r}", source=source, key="format", expected=repr(SUITE_FORMAT)
-        )
-    profiles_data = data.get("profiles")
-    if not isinstance(profiles_data, list) or not profiles_data:
-        raise ScenarioError("no profiles", source=source, key="profiles", expected="one or more [[profiles]]")
-    _at_most(profiles_data, MAX_PROFILES, "profiles", "profiles", source)
+    document = validate(_SuiteFile, data, source)
     profiles = []
-    for p, entry in enumerate(profiles_data):
-        key = f"profiles[{p}]"
-        if not isinstance(entry, dict):
-            raise ScenarioError("not a table", source=source, key=key, expected="a [[profiles]] table")
-        _only(entry, {"name", "description", "disturbances"}, key, source)
-        templates = entry.get("disturbances", [])
-        if not isinstance(templates, list) or not all(isinstance(t, dict) for t in templates):
-            raise ScenarioError(
-                "not a list of tables",
-                source=source,
-                key=f"{key}.disturbances",
-                expected="[[profiles.disturbances]]",
-            )
-        _at_most(templates, MAX_DISTURBANCES, f"{key}.disturbances", "disturbances", source)
-        for d, template in enumerate(templates):
-            _check_template(template, f"{key}.disturbances[{d}]", source)
-        description = entry.get("description", "")
-        if not isinstance(description, str):
-            raise ScenarioError("not a string", source=source, key=f"{key}.description", expected="a string")
+    for p, (entry, raw) in enumerate(zip(document.profiles, data["profiles"], strict=True)):
         try:
-            profiles.append(Profile(entry.get("name"), description, tuple(templates)))
+            profiles.append(Profile(entry.name, entry.description, tuple(raw.get("disturbances", ()))))
         except FieldError as error:
-            raise error.rekeyed(source, key) from error
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        raise ScenarioError("not a string", source=source, key="description", expected="a string")
-    return ProfileSuite(description, tuple(profiles), source)
+            raise error.rekeyed(source, f"profiles[{p}]") from error
+    return ProfileSuite(document.description, tuple(profiles), source)
 
 
-def _at_most(items: list, limit: int, key: str, what: str, source: str) -> None:
-    if len(items) > limit:
-        raise ScenarioError(
-            f"{len(items)} {what}", source=source, key=key, expected=f"at most {limit} {what}"
-        )
+def _check_suite_format(tag: str) -> str:
+    if tag != SUITE_FORMAT:
+        raise refuse(f"format is {tag!r}", repr(SUITE_FORMAT))
+    return tag
 
 
-def _only(table: dict, allowed: set[str], key: str, source: str) -> None:
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        where = f"{key}.{unknown[0]}" if key else unknown[0]
-        raise ScenarioError(
-            f"unknown key {unknown[0]!r}",
-            source=source,
-            key=where,
-            expected="one of " + ", ".join(sorted(allowed)),
-        )
+class _Template(FileModel):
+    """A ``[[profiles.disturbances]]`` table: its kind's fields, each a value or a draw, all optional."""
+
+    @pydantic.field_validator("*")
+    @classmethod
+    def _check_field(cls, value: Any, info: pydantic.ValidationInfo) -> Any:
+        if info.field_name != "kind":
+            kind = typing.get_args(cls.model_fields["kind"].annotation)[0]
+            _check_value(value, info.field_name or "", "", kind)
+        return value
 
 
-def _check_template(template: dict, key: str, source: str) -> None:
-    kind = template.get("kind")
-    cls = DISTURBANCE_KINDS.get(kind) if isinstance(kind, str) else None
-    if cls is None:
-        raise ScenarioError(
-            f"unknown disturbance kind {kind!r}",
-            source=source,
-            key=f"{key}.kind",
-            expected="one of " + ", ".join(DISTURBANCE_KINDS),
-        )
-    names = {f.name for f in fields(cls)}
-    _only(template, names | {"kind"}, key, source)
-    for name, value in template.items():
-        if name != "kind":
-            _check_value(value, name, f"{key}.{name}", source, kind)
+def _template(cls: type) -> type[_Template]:
+    schema: dict[str, Any] = {f.name: (Any, None) for f in fields(cls)}
+    schema["kind"] = (typing.Literal[cls.kind], ...)  # type: ignore[attr-defined]
+    return pydantic.create_model(f"_{cls.__name__}Template", __base__=_Template, **schema)
 
 
-def _check_value(value: Any, name: str, key: str, source: str, kind: str) -> None:
+_AnyTemplate = typing.Annotated[
+    typing.Union[tuple(_template(cls) for cls in DISTURBANCE_KINDS.values())],  # noqa: UP007
+    pydantic.Field(discriminator="kind"),
+]
+
+
+class _ProfileFile(FileModel):
+    name: str
+    description: str = ""
+    disturbances: tables(_AnyTemplate, MAX_DISTURBANCES) = pydantic.Field(default_factory=list)
+
+
+class _SuiteFile(FileModel):
+    format: typing.Annotated[str, pydantic.AfterValidator(_check_suite_format)]
+    description: str = ""
+    profiles: tables(_ProfileFile, MAX_PROFILES, at_least=1) = pydantic.Field(
+        default_factory=list, validate_default=True
+    )
+
+
+_DRAW = "{ " + " | ".join(f"{k} = [...]" for k in _SPEC_KEYS) + " }"
+
+
+def _check_value(value: Any, name: str, at: str, kind: str) -> None:
+    """Checks a template's value or draw; ``at`` is its key below the field's (``"[1].choice[0]"``)."""
     if isinstance(value, dict):
         if len(value) != 1 or next(iter(value)) not in _SPEC_KEYS:
-            raise ScenarioError(
-                f"bad draw {value!r}",
-                source=source,
-                key=key,
-                expected="{ " + " | ".join(f"{k} = [...]" for k in _SPEC_KEYS) + " }",
-            )
+            raise refuse(f"bad draw {value!r}", _DRAW, at)
         spec, args = next(iter(value.items()))
         if not isinstance(args, list) or not args:
-            raise ScenarioError(f"{spec} needs a list", source=source, key=key, expected=f"{spec} = [...]")
+            raise refuse(f"{spec} needs a list", f"{spec} = [...]", at)
         if spec in ("uniform", "fraction", "horizontal") and (
             len(args) != 2 or not all(_is_number(a) for a in args) or args[0] > args[1]
         ):
-            raise ScenarioError(
-                f"bad {spec} range {args!r}",
-                source=source,
-                key=key,
-                expected=f"{spec} = [lo, hi] with lo <= hi",
-            )
+            raise refuse(f"bad {spec} range {args!r}", f"{spec} = [lo, hi] with lo <= hi", at)
         if spec == "fraction" and (name != "at" or not 0.0 <= args[0] <= args[1] <= 1.0):
-            raise ScenarioError(
-                "a fraction is only for `at`, within [0, 1]",
-                source=source,
-                key=key,
-                expected="at = { fraction = [lo, hi] }",
-            )
+            raise refuse("a fraction is only for `at`, within [0, 1]", "at = { fraction = [lo, hi] }", at)
         if spec == "horizontal" and name not in ("offset", "force"):
-            raise ScenarioError(
-                f"horizontal draws a vector; {name!r} is not one",
-                source=source,
-                key=key,
-                expected="offset or force",
-            )
+            raise refuse(f"horizontal draws a vector; {name!r} is not one", "offset or force", at)
         if spec == "choice":
-            _at_most(args, MAX_CHOICES, key, "values", source)
+            if len(args) > MAX_CHOICES:
+                raise refuse(f"{len(args)} values", f"at most {MAX_CHOICES} values", at)
             for i, item in enumerate(args):
-                _check_value(item, name, f"{key}.choice[{i}]", source, kind)
+                _check_value(item, name, f"{at}.choice[{i}]", kind)
     elif isinstance(value, list):
         for i, item in enumerate(value):
             if isinstance(item, dict) and next(iter(item), None) == "horizontal":
-                raise ScenarioError("a horizontal draw is a whole vector", source=source, key=f"{key}[{i}]")
-            _check_value(item, name, f"{key}[{i}]", source, kind)
+                raise refuse("a horizontal draw is a whole vector", "a number or a draw of one", f"{at}[{i}]")
+            _check_value(item, name, f"{at}[{i}]", kind)
     elif isinstance(value, str):
         if not (name == "box" and kind == BoxOffset.kind and value == "stone"):
-            raise ScenarioError(
-                f"got the string {value!r}", source=source, key=key, expected='a number (or box = "stone")'
-            )
+            raise refuse(f"got the string {value!r}", 'a number (or box = "stone")', at)
     elif not _is_number(value):
-        raise ScenarioError(f"got {value!r}", source=source, key=key, expected="a number, a vector or a draw")
+        raise refuse(f"got {value!r}", "a number, a vector or a draw", at)
     else:
-        _check_in_range(value, name, key, source, kind)
+        _check_in_range(value, name, at, kind)
 
 
-def _check_in_range(value: float, name: str, key: str, source: str, kind: str) -> None:
+def _check_in_range(value: float, name: str, at: str, kind: str) -> None:
     """Checks a plain (not drawn) number against its field's range (an element of a vector's too)."""
     try:
         if name in INTEGER_RANGES.get(kind, {}):
@@ -316,7 +281,7 @@ def _check_in_range(value: float, name: str, key: str, source: str, kind: str) -
         elif name in FIELD_RANGES.get(kind, {}):
             FIELD_RANGES[kind][name].check(value, name)
     except FieldError as error:
-        raise ScenarioError(error.detail, source=source, key=key, expected=error.expected) from error
+        raise refuse(error.detail, error.expected, at) from error
 
 
 def _is_number(value: Any) -> bool:

@@ -4,7 +4,8 @@ Strict: an unknown key anywhere, a wrong type (an integer is accepted where a nu
 is not a number), a missing required key, a vector of the wrong length, a non-finite number, a size or
 tolerance that is not positive, a start or goal inside a box, an unknown robot or disturbance kind, or an
 unsupported ``format`` is a :class:`~scenarios.errors.ScenarioError` naming the file, the dotted key and
-what was expected.
+what was expected. The file's schema is the pydantic models at the end of this module (strict types, unknown
+keys refused, see :mod:`scenarios._schema`); the ranges and the rest are the value classes' own checks.
 
 Limits: a scenario bounds the work it can cause. Beyond these, the reader raises a
 :class:`~scenarios.errors.ScenarioError` naming the file and the key or line (the constants are in
@@ -35,13 +36,17 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 import re
 import typing
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
-from scenarios._toml_table import TomlTable, parse_toml
+import pydantic
+
+from scenarios._schema import FileModel, refuse, tables, validate, vector
+from scenarios._toml import parse_toml
 from scenarios.disturbances import DISTURBANCE_KINDS
 from scenarios.errors import FieldError, ScenarioError
 from scenarios.limits import (
@@ -53,7 +58,7 @@ from scenarios.limits import (
     MAX_SCENARIO_BYTES,
     read_at_most,
 )
-from scenarios.model import KNOWN_ROBOTS, BasePose, Box, Disturbance, Goal, Scenario, Terrain
+from scenarios.model import KNOWN_ROBOTS, BasePose, Box, Disturbance, Goal, PlannerValue, Scenario, Terrain
 
 __all__ = [
     "FORMAT",
@@ -104,36 +109,32 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         ScenarioError: When the text is over the limits (see the module docstring), not valid TOML or not a
             valid ``cairn.scenario/1`` document.
     """
-    root = TomlTable(parse_toml(text, source), source, "")
-    _check_format(root)
-    name = root.string("name")
-    description = root.string("description")
-    robot = root.string("robot")
-    if robot not in KNOWN_ROBOTS:
-        raise root.error("robot", f"unknown robot {robot!r}", "one of: " + ", ".join(KNOWN_ROBOTS))
-    start = _read_start(root.table("start"))
-    goal = _read_goal(root.table("goal"))
-    terrain = _read_terrain(root.table("terrain"))
-    planner = _read_planner(root.table("planner", required=False))
-    disturbances = tuple(
-        _read_disturbance(table) for table in _at_most(root, "disturbances", MAX_DISTURBANCES, "disturbances")
+    document = validate(_ScenarioFile, parse_toml(text, source), source)
+    start = _pose(document.start.base, "start.base", source)
+    goal_file = document.goal
+    goal_base = _pose(goal_file.base, "goal.base", source)
+    goal = _build(
+        source, "goal", lambda: Goal(goal_base, goal_file.position_tolerance, goal_file.yaw_tolerance)
     )
-    root.finish()
-    content_sha256 = hashlib.sha256(text.encode("utf-8")).hexdigest()
+    terrain = _build(source, "terrain", lambda: _terrain(document.terrain, source))
+    disturbances = tuple(
+        _build(source, f"disturbances[{i}]", lambda d=d: _disturbance(d))
+        for i, d in enumerate(document.disturbances)
+    )
     return _build(
-        root,
+        source,
         "",
         lambda: Scenario(
-            name=name,
-            description=description,
-            robot=robot,
+            name=document.name,
+            description=document.description,
+            robot=document.robot,
             start=start,
             goal=goal,
             terrain=terrain,
-            planner=planner,
+            planner=document.planner,
             disturbances=disturbances,
             source=source,
-            content_sha256=content_sha256,
+            content_sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
             text=text,
         ),
     )
@@ -239,131 +240,122 @@ def resolve_scenario(name_or_path: str | Path) -> Scenario:
     return load_scenario(packaged_scenario_path(text))
 
 
-def _check_format(root: TomlTable) -> None:
-    tag = root.string("format")
+def _check_format(tag: str) -> str:
     match = _FORMAT_TAG.fullmatch(tag)
     if match is None or match["family"] != FORMAT_FAMILY:
-        raise root.error("format", f"not a cairn scenario: format is {tag!r}", f'"{FORMAT}"')
+        raise refuse(f"not a cairn scenario: format is {tag!r}", f'"{FORMAT}"')
     if int(match["major"]) != FORMAT_MAJOR:
-        raise root.error(
-            "format",
-            f"unsupported format version {match['major']} ({tag!r}); this reader reads version "
-            f"{FORMAT_MAJOR}",
+        raise refuse(
+            f"unsupported format version {match['major']} ({tag!r}); "
+            f"this reader reads version {FORMAT_MAJOR}",
             f'"{FORMAT}"',
         )
+    return tag
 
 
-def _build(table: TomlTable, prefix: str, make: Callable[[], _T]) -> _T:
+def _check_robot(robot: str) -> str:
+    if robot not in KNOWN_ROBOTS:
+        raise refuse(f"unknown robot {robot!r}", "one of: " + ", ".join(KNOWN_ROBOTS))
+    return robot
+
+
+def _check_planner_value(value: Any) -> PlannerValue:
+    if isinstance(value, float) and not math.isfinite(value):
+        raise refuse(f"got {value!r}", "a finite number")
+    if not isinstance(value, bool | str | int | float):
+        raise refuse("planner settings must be scalars", "an integer, number, string or boolean")
+    return value
+
+
+_Vector3 = vector(3)
+_Vector4 = vector(4)
+_PlannerValue = typing.Annotated[Any, pydantic.AfterValidator(_check_planner_value)]
+
+
+class _StartFile(FileModel):
+    base: _Vector4
+
+
+class _GoalFile(FileModel):
+    base: _Vector4
+    position_tolerance: float
+    yaw_tolerance: float
+
+
+class _BoxFile(FileModel):
+    center: _Vector3
+    size: _Vector3
+    yaw: float = 0.0
+    steppable: bool = True
+
+
+class _TerrainFile(FileModel):
+    ground_height: float
+    ground_steppable: bool
+    boxes: tables(_BoxFile, MAX_BOXES) = pydantic.Field(default_factory=list)
+
+
+def _disturbance_file(cls: type) -> type[FileModel]:
+    """The schema of a disturbance table, from its class's fields: ``float``, ``int`` or a tuple of floats."""
+    hints = typing.get_type_hints(cls)
+    schema: dict[str, Any] = {"kind": (typing.Literal[cls.kind], ...)}  # type: ignore[attr-defined]
+    for field in dataclasses.fields(cls):
+        hint = hints[field.name]
+        kind = vector(len(typing.get_args(hint))) if typing.get_origin(hint) is tuple else hint
+        required = field.default is dataclasses.MISSING and field.default_factory is dataclasses.MISSING
+        schema[field.name] = (kind, ... if required else None)
+    return pydantic.create_model(f"_{cls.__name__}File", __base__=FileModel, **schema)
+
+
+_DisturbanceFile = typing.Annotated[
+    typing.Union[tuple(_disturbance_file(cls) for cls in DISTURBANCE_KINDS.values())],  # noqa: UP007
+    pydantic.Field(discriminator="kind"),
+]
+
+
+class _ScenarioFile(FileModel):
+    format: typing.Annotated[str, pydantic.AfterValidator(_check_format)]
+    name: str
+    description: str
+    robot: typing.Annotated[str, pydantic.AfterValidator(_check_robot)]
+    start: _StartFile
+    goal: _GoalFile
+    terrain: _TerrainFile
+    planner: dict[str, _PlannerValue] = pydantic.Field(default_factory=dict)
+    disturbances: tables(_DisturbanceFile, MAX_DISTURBANCES) = pydantic.Field(default_factory=list)
+
+
+def _build(source: str, prefix: str, make: Callable[[], _T]) -> _T:
     """Constructs a value object, re-raising its field errors with the file and the full dotted key."""
     try:
         return make()
     except FieldError as error:
-        raise error.rekeyed(table.source, prefix) from error
+        raise error.rekeyed(source, prefix) from error
 
 
 _POSE_FIELDS = ("x", "y", "z", "yaw")
 
 
-def _read_pose(table: TomlTable) -> BasePose:
-    """Reads ``base`` (x, y, z, yaw); a bad element's error names it, e.g. ``goal.base[0]``."""
-    x, y, z, yaw = table.vector("base", 4)
+def _pose(base: list[float], key: str, source: str) -> BasePose:
+    """A ``base`` (x, y, z, yaw) pose; a bad element's error names it, e.g. ``goal.base[0]``."""
     try:
-        return BasePose(x, y, z, yaw)
+        return BasePose(*base)
     except FieldError as error:
         index = _POSE_FIELDS.index(error.key) if error.key in _POSE_FIELDS else None
-        key = table.path("base") + ("" if index is None else f"[{index}]")
-        raise ScenarioError(error.detail, source=table.source, key=key, expected=error.expected) from error
+        key += "" if index is None else f"[{index}]"
+        raise ScenarioError(error.detail, source=source, key=key, expected=error.expected) from error
 
 
-def _read_start(table: TomlTable) -> BasePose:
-    pose = _read_pose(table)
-    table.finish()
-    return pose
-
-
-def _read_goal(table: TomlTable) -> Goal:
-    base = _read_pose(table)
-    position_tolerance = table.number("position_tolerance")
-    yaw_tolerance = table.number("yaw_tolerance")
-    table.finish()
-    return _build(table, table.key, lambda: Goal(base, position_tolerance, yaw_tolerance))
-
-
-def _read_terrain(table: TomlTable) -> Terrain:
-    ground_height = table.number("ground_height")
-    ground_steppable = table.boolean("ground_steppable")
-    boxes = tuple(_read_box(box) for box in _at_most(table, "boxes", MAX_BOXES, "boxes"))
-    table.finish()
-    return _build(table, table.key, lambda: Terrain(ground_height, ground_steppable, boxes))
-
-
-def _at_most(table: TomlTable, name: str, limit: int, what: str) -> list[TomlTable]:
-    """An array of tables, refused before any is read when it holds more than ``limit``."""
-    tables = table.tables(name)
-    if len(tables) > limit:
-        raise table.error(table.path(name), f"{len(tables)} {what}", f"at most {limit} {what}")
-    return tables
-
-
-def _read_box(table: TomlTable) -> Box:
-    center = table.vector("center", 3)
-    size = table.vector("size", 3)
-    yaw = table.number("yaw", required=False, default=0.0)
-    steppable = table.boolean("steppable", required=False, default=True)
-    table.finish()
-    return _build(table, table.key, lambda: Box(center, size, yaw, steppable))
-
-
-def _read_planner(table: TomlTable | None) -> dict[str, int | float | str | bool]:
-    if table is None:
-        return {}
-    settings: dict[str, int | float | str | bool] = {}
-    for name, value in table.items():
-        if isinstance(value, bool | str | int):
-            settings[name] = value
-        elif isinstance(value, float):
-            settings[name] = table.number(name)
-        else:
-            raise table.error(
-                table.path(name), "planner settings must be scalars", "an integer, number, string or boolean"
-            )
-    return settings
-
-
-def _read_disturbance(table: TomlTable) -> Disturbance:
-    kind = table.string("kind")
-    cls = DISTURBANCE_KINDS.get(kind)
-    if cls is None:
-        raise table.error(
-            table.path("kind"),
-            f"unknown disturbance kind {kind!r}",
-            "one of: " + ", ".join(DISTURBANCE_KINDS),
+def _terrain(terrain: _TerrainFile, source: str) -> Terrain:
+    boxes = tuple(
+        _build(
+            source, f"terrain.boxes[{i}]", lambda b=b: Box(tuple(b.center), tuple(b.size), b.yaw, b.steppable)
         )
-    hints = typing.get_type_hints(cls)
-    values: dict[str, Any] = {}
-    for field_name, required in _init_fields(cls):
-        if not table.has(field_name):
-            table.raw(field_name, required=required)
-            continue
-        values[field_name] = _read_typed(table, field_name, hints[field_name])
-    table.finish()
-    return _build(table, table.key, lambda: cls(**values))
+        for i, b in enumerate(terrain.boxes)
+    )
+    return Terrain(terrain.ground_height, terrain.ground_steppable, boxes)
 
 
-def _init_fields(cls: type) -> list[tuple[str, bool]]:
-    """The ``(name, required)`` pairs of a dataclass's fields."""
-    return [
-        (f.name, f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING)
-        for f in dataclasses.fields(cls)
-    ]
-
-
-def _read_typed(table: TomlTable, name: str, hint: Any) -> Any:
-    """Reads a disturbance field by its type hint: ``float``, ``int`` or ``tuple[float, ...]``."""
-    if hint is float:
-        return table.number(name)
-    if hint is int:
-        return table.integer(name)
-    if typing.get_origin(hint) is tuple:
-        return table.vector(name, len(typing.get_args(hint)))
-    raise TypeError(f"unsupported disturbance field type {hint!r}")  # a programming error, not bad input
+def _disturbance(table: FileModel) -> Disturbance:
+    values = {name: getattr(table, name) for name in table.model_fields_set if name != "kind"}
+    return DISTURBANCE_KINDS[table.kind](**values)  # type: ignore[attr-defined]

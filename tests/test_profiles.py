@@ -84,7 +84,10 @@ def test_sensor_noise_without_a_seed_takes_the_runs(reference_scenario):
             "only for `at`",
         ),
         (ONE + 'kind = "payload"\nmass = "heavy"\n', "string"),
-        ('description = 3\n[[profiles]]\nname = "a"\n', "not a string"),
+        (
+            'description = 3\n[[profiles]]\nname = "a"\n',
+            r"description: got an integer \(3\) \(expected a string\)",
+        ),
         ("", "no profiles"),
     ],
 )

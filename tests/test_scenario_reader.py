@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from scenarios import _toml_table, limits, reader
+from scenarios import _toml, limits, reader
 from scenarios.errors import FieldError, InputError, ScenarioError
 from scenarios.model import BasePose, Box, BoxOffset, Friction, Latency, Payload, Push, SensorNoise, Terrain
 from scenarios.model import PlannerSettings as PlannerSettingsMapping
@@ -849,7 +849,7 @@ def test_parser_errors_are_chained(monkeypatch: pytest.MonkeyPatch) -> None:
         parse_scenario(long)
     assert isinstance(caught.value.__cause__, ValueError)
     # Without the nesting check, the parser's RecursionError is still caught and named.
-    monkeypatch.setattr(_toml_table, "nesting_violation", lambda skeleton: None)
+    monkeypatch.setattr(_toml, "nesting_violation", lambda skeleton: None)
     deep = edit(('robot = "anymal_c"', 'robot = "anymal_c"\ndeep = ' + "[" * 5000 + "]" * 5000))
     with pytest.raises(ScenarioError, match="invalid TOML: nested too deeply to parse") as caught:
         parse_scenario(deep, source="deep.toml")
