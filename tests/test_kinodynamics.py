@@ -113,3 +113,39 @@ def test_knot_states_check_their_shapes():
         )
     with pytest.raises(ValueError, match="mass"):
         kd.BodyModel(0.0, np.eye(3), np.zeros(3))
+
+
+def test_the_so3_maps_equal_pinocchios():
+    rng = np.random.default_rng(5)
+    # Ordinary, tiny and near-pi angles.
+    phi = np.concatenate(
+        [
+            rng.normal(size=(20, 3)),
+            1e-6 * rng.normal(size=(5, 3)),
+            (np.pi - 1e-4) * np.eye(3),
+            np.zeros((1, 3)),
+        ]
+    )
+    rotations = kd.exp_so3(phi)
+    np.testing.assert_allclose(rotations, [pin.exp3(p) for p in phi], atol=1e-12)
+    np.testing.assert_allclose(kd.left_jacobian_so3(phi), [pin.Jexp3(-p) for p in phi], atol=1e-12)
+    np.testing.assert_allclose(kd.log_so3(rotations), [pin.log3(r) for r in rotations], atol=1e-9)
+    a, b = rng.normal(size=(4, 3)), rng.normal(size=(4, 3))
+    np.testing.assert_allclose(kd.cross(a, b), np.cross(a, b), atol=1e-15)
+
+
+def test_the_closed_form_legs_equal_pinocchios_knot_by_knot(robot, legs):
+    rng = np.random.default_rng(6)
+    joints = robot.standing_joint_positions + 0.5 * rng.normal(size=(7, 12))
+    positions, jacobians = legs(joints)
+    expected_positions, expected_jacobians = legs.pinocchio_feet(joints)
+    np.testing.assert_allclose(positions, expected_positions, atol=1e-12)
+    np.testing.assert_allclose(jacobians, expected_jacobians, atol=1e-12)
+    with pytest.raises(ValueError, match="joint positions"):
+        legs(np.zeros((3, 11)))
+
+
+def test_gravity_is_the_contact_models():
+    from controller.control.contact_model import GRAVITY_WORLD
+
+    assert kd.GRAVITY_WORLD is GRAVITY_WORLD

@@ -53,7 +53,7 @@ def test_the_solution_satisfies_the_qp_constraints(robot, mpc, time_s):
     n = mpc.settings.intervals
     forces = qp.horizon.nominal_forces + z[n * kd.NX :].reshape(n, kd.NU)[:, :12].reshape(n, 4, 3)
     assert np.all(np.abs(forces[~qp.stance]) < 1.0)
-    assert np.all(forces[qp.stance][:, 2] >= mpc.settings.f_min - 1.0)
+    assert np.all(forces[qp.stance][:, 2] >= mpc.settings.contact.f_min - 1.0)
 
 
 def test_the_prediction_starts_at_the_measured_state(robot, mpc):

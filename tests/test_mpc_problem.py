@@ -7,9 +7,11 @@ import pinocchio as pin
 import pytest
 
 from controller.control import kinodynamics as kd
+from controller.control.contact_model import ContactModel
 from controller.control.mpc import MpcController
 from controller.control.mpc_problem import MpcSettings, u_index, x_index
 from controller.control.reference import MotionReference
+from controller.errors import ControllerInputError
 from controller.state import RobotState
 
 from .conftest import PLATFORM, make_scenario
@@ -57,7 +59,7 @@ def test_the_sparsity_pattern_does_not_depend_on_the_schedule(robot, mpc):
 
 def test_friction_rows_are_the_inscribed_pyramid_on_stance_feet_and_zero_on_swing_feet(robot, mpc):
     qp = mpc.build(_measured(robot, mpc, 1.0))
-    n, mu = mpc.settings.intervals, mpc.settings.friction / np.sqrt(2)
+    n, mu = mpc.settings.intervals, mpc.settings.contact.friction / np.sqrt(2)
     rows = np.arange(qp.rows["friction"].start, qp.rows["friction"].stop).reshape(n, 4, 5)
     stance = qp.stance
     assert not stance.all() and stance.any()
@@ -87,7 +89,7 @@ def test_friction_rows_are_the_inscribed_pyramid_on_stance_feet_and_zero_on_swin
                 assert feasible(np.array([0.3 * 100 * mu, -0.5 * 100 * mu, 100.0]))
                 assert not feasible(np.array([1.1 * 100 * mu, 0.0, 100.0]))  # outside the pyramid
                 assert not feasible(np.array([0.0, 0.0, 1.0]))  # below f_min
-                assert not feasible(np.array([0.0, 0.0, mpc.settings.f_max + 1]))
+                assert not feasible(np.array([0.0, 0.0, mpc.settings.contact.f_max + 1]))
             else:
                 assert feasible(np.zeros(3))
                 assert not feasible(np.array([0.0, 0.0, 1.0]))
@@ -169,8 +171,13 @@ def test_settings_are_checked():
         MpcSettings(intervals=10)
     with pytest.raises(ValueError, match="rate_hz"):
         MpcSettings(rate_hz=0.0)
-    with pytest.raises(ValueError, match="f_min"):
-        MpcSettings(f_min=10.0, f_max=5.0)
+    with pytest.raises(ControllerInputError, match="f_max"):
+        MpcSettings(contact=ContactModel(f_min=10.0, f_max=5.0))
+    with pytest.raises(ValueError, match="ContactModel"):
+        MpcSettings(contact=0.6)
+    assert MpcSettings(contact=ContactModel(friction=0.4)).contact.pyramid_slope == pytest.approx(
+        0.4 / np.sqrt(2)
+    )
     assert MpcSettings().dt == pytest.approx(0.05)
 
 

@@ -31,14 +31,34 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from controller.control.contact_model import GRAVITY_WORLD
 from library.robot import RobotModel
+
+__all__ = ["GRAVITY_WORLD"]  # re-exported: the shared gravity of :mod:`controller.control.contact_model`
 
 NX = 24
 NU = 24
-GRAVITY_WORLD = np.array([0.0, 0.0, -9.81])
 # Slices of the error state and of the input.
 C, TH, CD, OM, Q = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 24)
 F, QD = slice(0, 12), slice(12, 24)
+
+
+def _structure() -> tuple[np.ndarray, np.ndarray]:
+    a = np.zeros((NX, NX), dtype=bool)
+    b = np.zeros((NX, NU), dtype=bool)
+    eye3 = np.eye(3, dtype=bool)
+    for rows, cols in ((C, C), (C, CD), (CD, CD), (OM, OM)):
+        a[rows, cols] = eye3
+    a[TH, TH] = a[TH, OM] = a[OM, TH] = a[OM, Q] = True
+    a[Q, Q] = np.eye(12, dtype=bool)
+    b[CD, F] = np.tile(eye3, (1, 4))
+    b[OM, F] = True
+    b[Q, QD] = np.eye(12, dtype=bool)
+    return a, b
+
+
+A_STRUCTURE, B_STRUCTURE = _structure()
+"""The entries of :func:`linearize`'s ``A`` and ``B`` (24, 24) that can be nonzero."""
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -48,6 +68,90 @@ def skew(v: np.ndarray) -> np.ndarray:
     out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
     out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
     out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` over the last axis (3) of broadcast stacks (``np.cross`` without its overhead)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+_SMALL_ANGLE = 1e-4  # [rad]: below it, the series of the SO(3) maps' coefficients are exact to rounding
+
+
+def _angle_coefficients(
+    phi: np.ndarray, third: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
+    """``sin t / t``, ``(1 - cos t) / t^2``, ``(t - sin t) / t^3`` (if ``third``) and ``t^2``, ``t = |phi|``.
+
+    ``phi`` (..., 3) -> each (...,); below ``_SMALL_ANGLE`` their series.
+    """
+    theta2 = (phi * phi).sum(axis=-1)
+    theta = np.sqrt(theta2)
+    small = theta < _SMALL_ANGLE
+    any_small = bool(small.any())
+    safe = np.where(small, 1.0, theta) if any_small else theta
+    sin, cos = np.sin(safe), np.cos(safe)
+    a, b = sin / safe, (1.0 - cos) / (safe * safe)
+    c = (safe - sin) / (safe * safe * safe) if third else None
+    if any_small:
+        a = np.where(small, 1.0 - theta2 / 6.0, a)
+        b = np.where(small, 0.5 - theta2 / 24.0, b)
+        if third:
+            c = np.where(small, 1.0 / 6.0 - theta2 / 120.0, c)
+    return a, b, c, theta2
+
+
+def _skew_and_square(phi: np.ndarray, theta2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``[phi]x`` and ``[phi]x^2 = phi phi^T - |phi|^2 I``."""
+    square = phi[..., :, None] * phi[..., None, :] - theta2[..., None, None] * np.eye(3)
+    return skew(phi), square
+
+
+def exp_so3(phi: np.ndarray) -> np.ndarray:
+    """``Exp(phi)``: the rotations of rotation vectors ``phi`` [rad], (..., 3) -> (..., 3, 3) (Rodrigues)."""
+    phi = np.asarray(phi, dtype=float)
+    a, b, _, theta2 = _angle_coefficients(phi, third=False)
+    k, k2 = _skew_and_square(phi, theta2)
+    return np.eye(3) + a[..., None, None] * k + b[..., None, None] * k2
+
+
+def left_jacobian_so3(phi: np.ndarray) -> np.ndarray:
+    """``J_l(phi)`` (Pinocchio's ``Jexp3(-phi)``), (..., 3) -> (..., 3, 3).
+
+    To first order ``Exp(phi + d) = Exp(J_l(phi) d) Exp(phi)``.
+    """
+    phi = np.asarray(phi, dtype=float)
+    _, b, c, theta2 = _angle_coefficients(phi)
+    k, k2 = _skew_and_square(phi, theta2)
+    return np.eye(3) + b[..., None, None] * k + c[..., None, None] * k2
+
+
+def log_so3(rotation: np.ndarray) -> np.ndarray:
+    """``Log(R)``: the rotation vectors [rad] of rotations (..., 3, 3) -> (..., 3), angles in [0, pi].
+
+    Angles within 1e-3 rad of ``pi`` (where the closed form loses its axis) go through ``pin.log3``.
+    """
+    rotation = np.asarray(rotation, dtype=float)
+    vee = 0.5 * np.stack(
+        [
+            rotation[..., 2, 1] - rotation[..., 1, 2],
+            rotation[..., 0, 2] - rotation[..., 2, 0],
+            rotation[..., 1, 0] - rotation[..., 0, 1],
+        ],
+        axis=-1,
+    )
+    sin = np.linalg.norm(vee, axis=-1)
+    cos = 0.5 * (np.trace(rotation, axis1=-2, axis2=-1) - 1.0)
+    theta = np.arctan2(sin, cos)
+    small = sin < _SMALL_ANGLE
+    factor = np.where(small, 1.0 + theta**2 / 6.0, theta / np.where(small, 1.0, sin))
+    out = factor[..., None] * vee
+    near_pi = theta > np.pi - 1e-3
+    if np.any(near_pi):
+        out[near_pi] = [pin.log3(r) for r in rotation[near_pi]]
     return out
 
 
@@ -92,18 +196,19 @@ class KnotStates:
 
     def __post_init__(self) -> None:
         k = len(self.com)
-        shapes = {
-            "com": (k, 3),
-            "rotation": (k, 3, 3),
-            "com_velocity": (k, 3),
-            "angular_velocity": (k, 3),
-            "joint_positions": (k, 12),
-        }
-        for name, shape in shapes.items():
-            if np.shape(getattr(self, name)) != shape:
-                raise ValueError(
-                    f"KnotStates.{name}: expected shape {shape}, got {np.shape(getattr(self, name))}"
-                )
+        actual = (
+            np.shape(self.com),
+            np.shape(self.rotation),
+            np.shape(self.com_velocity),
+            np.shape(self.angular_velocity),
+            np.shape(self.joint_positions),
+        )
+        expected = ((k, 3), (k, 3, 3), (k, 3), (k, 3), (k, 12))
+        if actual != expected:  # one comparison on the hot path; the message names the field
+            names = ("com", "rotation", "com_velocity", "angular_velocity", "joint_positions")
+            for name, got, shape in zip(names, actual, expected, strict=True):
+                if got != shape:
+                    raise ValueError(f"KnotStates.{name}: expected shape {shape}, got {got}")
 
     def __len__(self) -> int:
         return len(self.com)
@@ -137,7 +242,12 @@ def body_model(robot: RobotModel) -> BodyModel:
 
 
 class LegKinematics:
-    """Foot positions and Jacobians in the base frame, from Pinocchio (base at the origin)."""
+    """Foot positions and Jacobians in the base frame (base at the origin), in closed form over knots.
+
+    The chains (placements, joint axes, foot frames) are read from the Pinocchio model once; each call
+    evaluates them for all knots with vectorized numpy. :meth:`pinocchio_feet` is the same through
+    Pinocchio, knot by knot (the reference the tests compare with).
+    """
 
     def __init__(self, robot: RobotModel) -> None:
         self.robot = robot
@@ -148,6 +258,51 @@ class LegKinematics:
         self._legs = [np.array(ix) for ix in robot.leg_joint_indices]
         # Pinocchio velocity columns of each leg's joints (after the 6 base columns).
         self._columns = [6 + ix for ix in self._legs]
+        chains = [
+            self._chain(fid, joints) for fid, joints in zip(robot.foot_frame_ids, self._legs, strict=True)
+        ]
+        # Stacked by level (joint 0, 1, 2 of every leg, then the foot frame): (4 levels, 4 legs, ...).
+        rotations = np.array([[chain[level][0] for chain in chains] for level in range(4)])
+        translations = np.array([[chain[level][1] for chain in chains] for level in range(4)])
+        axes = np.array([[chain[level][2] for chain in chains] for level in range(3)])
+        self._stacked = (rotations, translations, axes, skew(axes), skew(axes) @ skew(axes))
+        self._joint_table = np.stack(self._legs)  # (4 legs, 3 joints) into the 12-vector
+
+    def _chain(self, frame_id: int, joints: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Per joint from the base to the foot: its placement in its parent (rotation, translation), its axis.
+
+        The last entry is the foot frame's placement in the last joint (axis zero).
+
+        Raises:
+            ValueError: The foot's chain is not three revolute joints on the floating base, in the order of
+                the leg's joints.
+        """
+        model = self.robot.model
+        frame = model.frames[frame_id]
+        chain_joints = []
+        joint = frame.parentJoint
+        while model.parents[joint] != 0:
+            chain_joints.append(joint)
+            joint = model.parents[joint]
+        chain_joints.reverse()
+        columns = [model.joints[j].idx_v - 6 for j in chain_joints]
+        if columns != list(joints) or any(model.joints[j].nv != 1 for j in chain_joints):
+            raise ValueError(
+                f"LegKinematics: foot frame {frame.name!r}: expected a chain of 1-dof joints {list(joints)} "
+                f"on the floating base, got joints {columns}"
+            )
+        # Each joint's axis in its own frame: the angular part of its local motion subspace.
+        data, q = self._data, self._q
+        pin.computeJointJacobians(model, data, q)
+        chain = []
+        for j in chain_joints:
+            placement = model.jointPlacements[j]
+            local = pin.getJointJacobian(model, data, j, pin.LOCAL)[:, model.joints[j].idx_v]
+            if np.linalg.norm(local[:3]) > 1e-12 or abs(np.linalg.norm(local[3:]) - 1.0) > 1e-9:
+                raise ValueError(f"LegKinematics: joint {model.names[j]!r}: expected a revolute joint")
+            chain.append((np.array(placement.rotation), np.array(placement.translation), np.array(local[3:])))
+        chain.append((np.array(frame.placement.rotation), np.array(frame.placement.translation), np.zeros(3)))
+        return chain
 
     def __call__(self, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Feet at each knot.
@@ -158,12 +313,41 @@ class LegKinematics:
         Returns:
             ``(positions (K, 4, 3) [m], jacobians (K, 4, 3, 3))``, base frame; ``jacobians[k, i]`` is the
             derivative of foot ``i`` with respect to its leg's three joints (``robot.leg_joint_indices[i]``).
+
+        Raises:
+            ValueError: ``joint_positions`` is not (K, 12).
         """
+        joint_positions = np.asarray(joint_positions, dtype=float)
+        if joint_positions.ndim != 2 or joint_positions.shape[1] != 12:
+            raise ValueError(f"LegKinematics: expected joint positions (K, 12), got {joint_positions.shape}")
+        count = len(joint_positions)
+        fixed_rotation, fixed_translation, axes, axes_skew, axes_skew2 = self._stacked
+        rotation = np.broadcast_to(np.eye(3), (count, 4, 3, 3))
+        origin = np.zeros((count, 4, 3))
+        axes_world, origins = [], []
+        for level in range(3):  # the three joints of every leg at once, (K, 4, ...)
+            origin = origin + (rotation @ fixed_translation[level][..., None])[..., 0]
+            rotation = rotation @ fixed_rotation[level]
+            axes_world.append((rotation @ axes[level][..., None])[..., 0])
+            origins.append(origin)
+            angle = joint_positions[:, self._joint_table[:, level]]  # (K, 4)
+            turn = (
+                np.eye(3)
+                + np.sin(angle)[..., None, None] * axes_skew[level]
+                + (1.0 - np.cos(angle))[..., None, None] * axes_skew2[level]
+            )
+            rotation = rotation @ turn
+        feet = origin + (rotation @ fixed_translation[3][..., None])[..., 0]
+        jacobians = np.stack([cross(axes_world[j], feet - origins[j]) for j in range(3)], axis=-1)
+        return feet, jacobians
+
+    def pinocchio_feet(self, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`__call__` through Pinocchio's kinematics, knot by knot (slow; the reference)."""
         joint_positions = np.asarray(joint_positions, dtype=float)
         count = len(joint_positions)
         positions = np.zeros((count, 4, 3))
         jacobians = np.zeros((count, 4, 3, 3))
-        model, data, q = self.robot.model, self._data, self._q
+        model, data, q = self.robot.model, self._data, self._q.copy()
         frame = pin.LOCAL_WORLD_ALIGNED
         for k in range(count):
             q[7:] = joint_positions[k]
@@ -183,7 +367,7 @@ class LegKinematics:
 def foot_positions_world(body: BodyModel, states: KnotStates, feet_base: np.ndarray) -> np.ndarray:
     """``r_i = c + R (fk_i - c_b)`` at each knot [m], (K, 4, 3)."""
     lever_base = feet_base - body.com_base
-    return states.com[:, None, :] + np.einsum("kab,kib->kia", states.rotation, lever_base)
+    return states.com[:, None, :] + lever_base @ np.swapaxes(states.rotation, -1, -2)
 
 
 def step(
@@ -212,15 +396,13 @@ def step(
     if feet_base is None:
         feet_base, _ = legs(states.joint_positions)
     levers = foot_positions_world(body, states, feet_base) - states.com[:, None, :]
-    torque = np.cross(levers, forces).sum(axis=1)
+    torque = cross(levers, forces).sum(axis=1)
     inverse_base = np.linalg.inv(body.inertia_base)
-    alpha = np.einsum("kab,bc,kdc,kd->ka", states.rotation, inverse_base, states.rotation, torque)
-    rotation = np.array(
-        [pin.exp3(dt * w) @ r for w, r in zip(states.angular_velocity, states.rotation, strict=True)]
-    )
+    rotation = states.rotation
+    alpha = (rotation @ (inverse_base @ (np.swapaxes(rotation, -1, -2) @ torque[..., None])))[..., 0]
     return KnotStates(
         states.com + dt * states.com_velocity,
-        rotation,
+        exp_so3(dt * states.angular_velocity) @ states.rotation,
         states.com_velocity + dt * (forces.sum(axis=1) / body.mass + GRAVITY_WORLD),
         states.angular_velocity + dt * alpha,
         states.joint_positions + dt * joint_velocities,
@@ -229,9 +411,9 @@ def step(
 
 def difference(a: KnotStates, b: KnotStates) -> np.ndarray:
     """``a - b`` in the error state, (K, 24) (rotations: ``log(R_a R_b^T)``, world frame)."""
-    out = np.zeros((len(a), NX))
+    out = np.empty((len(a), NX))
     out[:, C] = a.com - b.com
-    out[:, TH] = [pin.log3(ra @ rb.T) for ra, rb in zip(a.rotation, b.rotation, strict=True)]
+    out[:, TH] = log_so3(a.rotation @ np.swapaxes(b.rotation, -1, -2))
     out[:, CD] = a.com_velocity - b.com_velocity
     out[:, OM] = a.angular_velocity - b.angular_velocity
     out[:, Q] = a.joint_positions - b.joint_positions
@@ -241,14 +423,17 @@ def difference(a: KnotStates, b: KnotStates) -> np.ndarray:
 def retract(b: KnotStates, delta: np.ndarray) -> KnotStates:
     """``b + delta`` (rotations: ``Exp(dtheta) R_b``)."""
     delta = np.asarray(delta, dtype=float).reshape(len(b), NX)
-    rotation = np.array([pin.exp3(d) @ r for d, r in zip(delta[:, TH], b.rotation, strict=True)])
     return KnotStates(
         b.com + delta[:, C],
-        rotation,
+        exp_so3(delta[:, TH]) @ b.rotation,
         b.com_velocity + delta[:, CD],
         b.angular_velocity + delta[:, OM],
         b.joint_positions + delta[:, Q],
     )
+
+
+FOOT_SENSITIVITY_COLUMNS = 9
+"""Columns of :meth:`Linearization.foot_sensitivity`: ``[dc (3), dtheta (3), dq of the foot's leg (3)]``."""
 
 
 @dataclass(frozen=True)
@@ -270,6 +455,53 @@ class Linearization:
     levers_world: np.ndarray
     foot_jacobians_world: np.ndarray
     feet_base: np.ndarray
+
+    def __post_init__(self) -> None:
+        k = len(self.A)
+        shapes = {
+            "A": (k, NX, NX),
+            "B": (k, NX, NU),
+            "feet_world": (k, 4, 3),
+            "levers_world": (k, 4, 3),
+            "foot_jacobians_world": (k, 4, 3, 3),
+            "feet_base": (k, 4, 3),
+        }
+        for name, shape in shapes.items():
+            if np.shape(getattr(self, name)) != shape:
+                raise ValueError(
+                    f"Linearization.{name}: expected shape {shape}, got {np.shape(getattr(self, name))}"
+                )
+
+    def foot_sensitivity(self) -> np.ndarray:
+        """Each foot's world position per error state: ``dr_i = M_i [dc, dtheta, dq_leg_i]`` (K, 4, 3, 9).
+
+        ``M_i = [I, -[l_i]x, R J_i]`` (translation, rotation about the COM, the leg's joints). The same
+        matrix maps ``[c_dot, omega, q_dot_leg_i]`` to the foot's world velocity [m/s].
+        """
+        k = len(self.A)
+        out = np.empty((k, 4, 3, FOOT_SENSITIVITY_COLUMNS))
+        out[..., 0:3] = np.eye(3)
+        out[..., 3:6] = -skew(self.levers_world)
+        out[..., 6:9] = self.foot_jacobians_world
+        return out
+
+    def foot_displacements(self, dx: np.ndarray, leg_joints: list[np.ndarray]) -> np.ndarray:
+        """``dr`` of every foot for error states ``dx`` (K, 24), world [m], (K, 4, 3) (first order)."""
+        dx = np.asarray(dx, dtype=float)
+        if dx.shape != (len(self.A), NX):
+            raise ValueError(
+                f"Linearization.foot_displacements: expected dx ({len(self.A)}, {NX}), got {dx.shape}"
+            )
+        stacked = foot_state_columns(dx, leg_joints)  # (K, 4, 9)
+        return np.einsum("kiab,kib->kia", self.foot_sensitivity(), stacked)
+
+
+def foot_state_columns(values: np.ndarray, leg_joints: list[np.ndarray]) -> np.ndarray:
+    """``[v_C, v_TH, v_Q[leg_i]]`` per foot from vectors over the error state (..., 24) -> (..., 4, 9)."""
+    values = np.asarray(values)
+    joints = values[..., Q][..., np.stack(leg_joints)]  # (..., 4, 3)
+    head = np.broadcast_to(values[..., None, 0:6], (*values.shape[:-1], 4, 6))
+    return np.concatenate([head, joints], axis=-1)
 
 
 def linearize(
@@ -303,13 +535,13 @@ def linearize(
     feet_world = foot_positions_world(body, states, feet_base)
     levers = feet_world - states.com[:, None, :]
     rotations = states.rotation
-    jac_world = np.einsum("kab,kibc->kiac", rotations, jac_base)
+    jac_world = rotations[:, None] @ jac_base
     inverse_base = np.linalg.inv(body.inertia_base)
-    inverse_world = np.einsum("kab,bc,kdc->kad", rotations, inverse_base, rotations)
-    torque = np.cross(levers, forces).sum(axis=1)
-    alpha = np.einsum("kab,kb->ka", inverse_world, torque)
+    inverse_world = rotations @ inverse_base @ np.swapaxes(rotations, -1, -2)
+    torque = cross(levers, forces).sum(axis=1)
+    alpha = (inverse_world @ torque[..., None])[..., 0]
     skew_f, skew_l = skew(forces), skew(levers)
-    d_torque_d_theta = np.einsum("kiab,kibc->kac", skew_f, skew_l)
+    d_torque_d_theta = (skew_f @ skew_l).sum(axis=1)
     d_alpha_d_theta = -skew(alpha) + inverse_world @ skew(torque) + inverse_world @ d_torque_d_theta
 
     A = np.zeros((count, NX, NX))
@@ -317,18 +549,19 @@ def linearize(
     eye3 = np.eye(3)
     A[:, C, C] = eye3
     A[:, C, CD] = dt * eye3
-    for k in range(count):
-        phi = dt * states.angular_velocity[k]
-        A[k, TH, TH] = pin.exp3(phi)
-        A[k, TH, OM] = dt * pin.Jexp3(-phi)  # J_l(phi) = J_r(-phi)
+    phi = dt * states.angular_velocity
+    A[:, TH, TH] = exp_so3(phi)
+    A[:, TH, OM] = dt * left_jacobian_so3(phi)
     A[:, CD, CD] = eye3
     A[:, OM, OM] = eye3
     A[:, OM, TH] = dt * d_alpha_d_theta
     A[:, Q, Q] = np.eye(12)
+    # d tau / d q_leg = -[f_i]x R J_i ;  d tau / d f_i = [l_i]x
+    d_alpha_d_q = -dt * (inverse_world[:, None] @ (skew_f @ jac_world))  # (K, 4, 3, 3)
+    d_alpha_d_f = dt * (inverse_world[:, None] @ skew_l)
     for i, joints in enumerate(legs.leg_joints):
-        # d tau / d q_leg = -[f_i]x R J_i ;  d tau / d f_i = [l_i]x
-        A[:, OM, 12 + joints] = dt * inverse_world @ (-skew_f[:, i] @ jac_world[:, i])
-        B[:, OM, 3 * i : 3 * i + 3] = dt * inverse_world @ skew_l[:, i]
+        A[:, OM, 12 + joints] = d_alpha_d_q[:, i]
+        B[:, OM, 3 * i : 3 * i + 3] = d_alpha_d_f[:, i]
         B[:, CD, 3 * i : 3 * i + 3] = (dt / body.mass) * eye3
     B[:, Q, QD] = dt * np.eye(12)
     return Linearization(A, B, feet_world, levers, jac_world, feet_base)
@@ -351,4 +584,4 @@ def states_from_pinocchio(body: BodyModel, q: np.ndarray, v: np.ndarray) -> Knot
 def torso_from_states(body: BodyModel, states: KnotStates) -> tuple[np.ndarray, np.ndarray]:
     """Torso (base frame origin) position [m] and linear velocity [m/s], world, at each knot, (K, 3) each."""
     offset = np.einsum("kab,b->ka", states.rotation, body.com_base)
-    return states.com - offset, states.com_velocity - np.cross(states.angular_velocity, offset)
+    return states.com - offset, states.com_velocity - cross(states.angular_velocity, offset)

@@ -22,7 +22,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import osqp
 import pinocchio as pin
 
 from controller.control.inverse_dynamics import Targets
@@ -33,12 +32,15 @@ from controller.control.kinodynamics import (
     KnotStates,
     LegKinematics,
     body_model,
+    exp_so3,
+    log_so3,
     retract,
     states_from_pinocchio,
     torso_from_states,
 )
-from controller.control.mpc_problem import Horizon, MpcQP, MpcSettings, build_mpc_qp
+from controller.control.mpc_problem import Horizon, MpcQP, MpcSettings, build_mpc_qp, mpc_terms
 from controller.control.mpc_reference import MpcReference
+from controller.control.qp_solver import OsqpSettings, OsqpSolver, QpSolution, SolveStatus
 from controller.control.reference import MotionReference
 from controller.errors import ControllerError
 from controller.state import RobotState
@@ -93,9 +95,14 @@ class MpcSolution:
 
 @dataclass
 class MpcStats:
-    """Per-iteration timings [s] and counts of one run."""
+    """Per-iteration timings [s] and counts of one run.
+
+    ``iteration_s`` and its parts are wall times; ``iteration_cpu_s`` is the thread's CPU time of each
+    iteration, which other processes on the machine disturb less.
+    """
 
     iteration_s: list[float] = field(default_factory=list)
+    iteration_cpu_s: list[float] = field(default_factory=list)
     linearize_build_s: list[float] = field(default_factory=list)
     osqp_s: list[float] = field(default_factory=list)
     osqp_iterations: list[int] = field(default_factory=list)
@@ -103,14 +110,46 @@ class MpcStats:
     last_failure: str | None = None
 
 
+def osqp_settings(settings: MpcSettings) -> OsqpSettings:
+    """OSQP's settings of the MPC: no polishing, termination checked every 5 iterations on the residuals.
+
+    The duality-gap test of OSQP 1.x stalls these problems long after the residuals meet the tolerances;
+    terminate on the residuals as OSQP 0.6 did.
+    """
+    return OsqpSettings(
+        eps_abs=settings.osqp_eps,
+        eps_rel=settings.osqp_eps,
+        max_iter=int(settings.osqp_max_iter),
+        polishing=False,
+        check_termination=5,
+        check_dualgap=False,
+        rho=0.1,
+    )
+
+
+def usable(result: QpSolution) -> bool:
+    """Whether the MPC uses a solve's iterate.
+
+    It does when OSQP solved the QP, or when its real-time budget ran out on a nearly feasible iterate
+    (primal residual <= ``ITERATE_MAX_RESIDUAL``; the next iteration continues from it).
+    """
+    return result.solved or (
+        result.x is not None
+        and result.status is SolveStatus.MAX_ITER_REACHED
+        and result.primal_residual <= ITERATE_MAX_RESIDUAL
+    )
+
+
 def _interpolate_rotations(rotations: np.ndarray, index: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-    out = np.empty((len(index), 3, 3))
-    for j, (i, a) in enumerate(zip(index, alpha, strict=True)):
-        r0 = rotations[i]
-        if a <= 0.0:
-            out[j] = r0
-        else:
-            out[j] = pin.exp3(a * pin.log3(rotations[i + 1] @ r0.T)) @ r0
+    """``Exp(a Log(R_i+1 R_i^T)) R_i`` per ``(i, a)`` (``R_i`` where ``a <= 0``), (len(index), 3, 3)."""
+    index, alpha = np.asarray(index), np.asarray(alpha, dtype=float)
+    start = rotations[index]
+    moving = alpha > 0.0
+    out = start.copy()
+    if np.any(moving):
+        i, a = index[moving], alpha[moving]
+        relative = rotations[i + 1] @ np.swapaxes(start[moving], -1, -2)
+        out[moving] = exp_so3(a[:, None] * log_so3(relative)) @ start[moving]
     return out
 
 
@@ -179,8 +218,8 @@ class MpcController:
         self._keep_every = keep_solutions_every_s
         self._next_keep = 0.0
         self._next_solve = -np.inf
-        self._solver: osqp.OSQP | None = None
-        self._pattern: tuple[np.ndarray, ...] | None = None
+        self._solver = OsqpSolver(osqp_settings(self.settings), name="MPC's QP")
+        self._terms = mpc_terms(self.settings, terrain)
 
     # ---- the controller interface ----
 
@@ -256,7 +295,9 @@ class MpcController:
     def build(self, measured: RobotState) -> MpcQP:
         """Linearizes and builds this iteration's QP (no solver)."""
         horizon = self.horizon(measured)
-        return build_mpc_qp(self.body, self.legs, self.reference, self.terrain, horizon, self.settings)
+        return build_mpc_qp(
+            self.body, self.legs, self.reference, self.terrain, horizon, self.settings, terms=self._terms
+        )
 
     def iterate(self, measured: RobotState) -> MpcSolution | None:
         """One real-time iteration: linearize, build, solve; keeps the solution.
@@ -264,36 +305,21 @@ class MpcController:
         Returns:
             The new solution, or ``None`` when OSQP did not solve the QP (the previous one is kept).
         """
-        began = time.perf_counter()
+        began, began_cpu = time.perf_counter(), time.thread_time()
         qp = self.build(measured)
         built = time.perf_counter()
-        try:
-            result = self._solve(qp)
-        except (ValueError, RuntimeError, osqp.OSQPException) as error:
-            raise ControllerError(f"OSQP failed on the MPC's QP: {error!r}") from error
+        result = self._solve(qp)
         solved = time.perf_counter()
-        status = str(result.info.status)
         stats = self.stats
         stats.linearize_build_s.append(built - began)
         stats.osqp_s.append(solved - built)
-        stats.osqp_iterations.append(int(result.info.iter))
-        ok = (
-            result.x is not None
-            and bool(np.all(np.isfinite(result.x)))
-            and (
-                status.lower() in ("solved", "solved inaccurate")
-                # The real-time budget ran out on a nearly feasible iterate: use it, the next iteration
-                # continues from it.
-                or (
-                    status.lower() == "maximum iterations reached"
-                    and result.info.prim_res <= ITERATE_MAX_RESIDUAL
-                )
-            )
-        )
-        if not ok:
+        stats.osqp_iterations.append(result.iterations)
+        status = result.status.value
+        if not usable(result):
             stats.failed += 1
             stats.last_failure = status
             stats.iteration_s.append(time.perf_counter() - began)
+            stats.iteration_cpu_s.append(time.thread_time() - began_cpu)
             return None
         solution = self._read(qp, qp.scale * result.x, status)
         self.solution = solution
@@ -301,39 +327,16 @@ class MpcController:
             self.kept.append(solution)
             self._next_keep = solution.t0 + self._keep_every
         stats.iteration_s.append(time.perf_counter() - began)
+        stats.iteration_cpu_s.append(time.thread_time() - began_cpu)
         return solution
 
-    def _solve(self, qp: MpcQP):
-        pattern = (qp.P.indices, qp.P.indptr, qp.A.indices, qp.A.indptr)
-        if self._solver is None or not all(
-            np.array_equal(a, b) for a, b in zip(pattern, self._pattern, strict=True)
-        ):
-            self._solver = osqp.OSQP()
-            s = self.settings
-            self._solver.setup(
-                qp.P,
-                qp.q,
-                qp.A,
-                qp.lower,
-                qp.upper,
-                verbose=False,
-                warm_starting=True,
-                eps_abs=s.osqp_eps,
-                eps_rel=s.osqp_eps,
-                max_iter=s.osqp_max_iter,
-                polishing=False,
-                check_termination=5,
-                # The duality-gap test of OSQP 1.x stalls these problems long after the residuals meet
-                # the tolerances; terminate on the residuals as OSQP 0.6 did.
-                check_dualgap=False,
-                rho=0.1,
-            )
-            self._pattern = pattern
-        else:
-            self._solver.update(Px=qp.P.data, q=qp.q, Ax=qp.A.data, l=qp.lower, u=qp.upper)
-        # The nominal is the shifted previous solution: the deviation from it starts at zero.
-        self._solver.warm_start(x=np.zeros(qp.P.shape[0]))
-        return self._solver.solve(raise_error=False)
+    def _solve(self, qp: MpcQP) -> QpSolution:
+        """OSQP on the QP, warm started at zero deviation (the nominal is the shifted previous solution).
+
+        Raises:
+            ControllerError: OSQP refused the QP or failed.
+        """
+        return self._solver.solve(qp, warm_start=np.zeros(qp.n))
 
     def _read(self, qp: MpcQP, z: np.ndarray, status: str) -> MpcSolution:
         horizon, lin = qp.horizon, qp.linearization
@@ -344,10 +347,7 @@ class MpcController:
         states = retract(qp.nominal, dx)
         forces = horizon.nominal_forces + du[:, :12].reshape(n, 4, 3)
         joint_velocities = horizon.nominal_joint_velocities + du[:, 12:]
-        feet = lin.feet_world + dx[:, None, 0:3]
-        for i, joints in enumerate(self.legs.leg_joints):
-            feet[:, i] += np.cross(dx[:, 3:6], lin.levers_world[:, i])
-            feet[:, i] += np.einsum("kab,kb->ka", lin.foot_jacobians_world[:, i], dx[:, 12 + joints])
+        feet = lin.feet_world + lin.foot_displacements(dx, self.legs.leg_joints)
         torso_position, torso_velocity = torso_from_states(self.body, states)
         return MpcSolution(
             horizon.t0,

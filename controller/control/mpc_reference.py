@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from controller.control.kinodynamics import GRAVITY_WORLD, BodyModel, KnotStates
+from controller.control.contact_model import GRAVITY_WORLD
+from controller.control.kinodynamics import BodyModel, KnotStates
 from controller.control.reference import MotionReference
 from scenarios.terrain import Terrain
 
