@@ -4,7 +4,19 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controller.control.inverse_dynamics import N_V, Gains, Targets, WholeBodyController, build_qp
+from controller.control.contact_model import STANDARD_GRAVITY, ContactModel
+from controller.control.inverse_dynamics import (
+    N_V,
+    OSQP_SETTINGS,
+    TORQUE_LIMITS,
+    Formulation,
+    Gains,
+    WholeBodyController,
+    build_qp,
+    qp_sparsity,
+)
+from controller.control.qp_solver import OsqpSettings
+from controller.control.targets import Targets
 from controller.errors import ControllerError, ControllerInputError
 from library.robot import rpy_to_quaternion_xyzw
 
@@ -40,7 +52,7 @@ def _targets(robot, q, contact, feet_offset=0.0):
 def test_solution_satisfies_the_equations_of_motion_and_every_constraint(robot, contact):
     rng = np.random.default_rng(sum(contact))
     controller = WholeBodyController(robot)
-    gains = Gains()
+    gains, contact_model = Gains(), ContactModel()
     for _ in range(5):
         q, v = _state(robot, rng)
         solution = controller.solve(q, v, _targets(robot, q, contact, 0.01))
@@ -54,9 +66,11 @@ def test_solution_satisfies_the_equations_of_motion_and_every_constraint(robot, 
         down = np.asarray(contact)
         assert np.all(np.abs(solution.forces[~down]) < 1e-3)
         fz = solution.forces[down, 2]
-        assert np.all(fz >= gains.f_min - 0.05)  # OSQP eps: 1e-5, scaled by the problem
+        assert np.all(fz >= contact_model.f_min - 0.05)  # OSQP eps: 1e-5, scaled by the problem
         horizontal = np.abs(solution.forces[down, :2])
-        assert np.all(horizontal <= gains.friction / np.sqrt(2) * fz[:, None] + 0.05)  # OSQP eps: 1e-5
+        assert np.all(
+            horizontal <= contact_model.friction / np.sqrt(2) * fz[:, None] + 0.05
+        )  # OSQP eps: 1e-5
         assert np.all(np.abs(solution.torques) <= robot.effort_limit + 1e-9)
         for i in np.flatnonzero(down):  # stance feet: J a + Jdot v = -kd v_foot
             foot_acc = kin.foot_jacobians[i] @ solution.acceleration + kin.foot_drift[i]
@@ -68,8 +82,10 @@ def test_qp_has_consistent_shapes_and_torque_map(robot):
     controller = WholeBodyController(robot)
     q, v = _state(robot, rng)
     kin = controller.kinematics(q, v)
-    qp = build_qp(robot, kin, v, _targets(robot, q, [True] * 4), Gains())
+    qp = build_qp(kin, _targets(robot, q, [True] * 4), Formulation.standard(robot, Gains()))
     assert qp.P.shape == (30, 30) and np.allclose(qp.P, qp.P.T)
+    assert qp.A.shape == (50, 30) and qp.lower.shape == qp.upper.shape == (50,)
+    assert qp.rows_of(TORQUE_LIMITS) == slice(38, 50)
     assert np.all(np.linalg.eigvalsh(qp.P) > 0)
     x = rng.normal(size=30)
     tau = qp.torque_map[0] @ x + qp.torque_map[1]
@@ -80,7 +96,8 @@ def test_qp_has_consistent_shapes_and_torque_map(robot):
 def test_standing_forces_carry_the_weight(robot):
     q = robot.configuration(np.array([0, 0, 0.5]), np.array([0, 0, 0, 1.0]), robot.standing_joint_positions)
     solution = WholeBodyController(robot).solve(q, np.zeros(18), _targets(robot, q, [True] * 4))
-    assert solution.forces[:, 2].sum() == pytest.approx(robot.mass * 9.81, rel=1e-3)
+    assert solution.forces[:, 2].sum() == pytest.approx(robot.mass * STANDARD_GRAVITY, rel=1e-3)
+    assert solution.status == "solved" and solution.iterations > 0
 
 
 def test_targets_check_shapes(robot):
@@ -102,11 +119,52 @@ def test_targets_check_shapes(robot):
         )
 
 
-def test_unsolvable_targets_raise_controller_error(robot):
+def test_a_qp_osqp_does_not_solve_raises_controller_error(robot):
     q = robot.configuration(np.array([0, 0, 0.5]), np.array([0, 0, 0, 1.0]), robot.standing_joint_positions)
-    controller = WholeBodyController(robot, Gains(f_min=100.0, f_max=50.0))  # no force is possible
-    with pytest.raises(ControllerError):
-        controller.solve(q, np.zeros(18), _targets(robot, q, [True] * 4))
+    v = np.zeros(18)
+    v[6:] = 3.0  # far from the warm start: one iteration cannot solve it
+    controller = WholeBodyController(robot, settings=OsqpSettings(max_iter=1, check_termination=1))
+    with pytest.raises(ControllerError, match="inverse-dynamics QP is not solved"):
+        controller.solve(q, v, _targets(robot, q, [True] * 4))
+
+
+def test_a_contact_model_with_crossed_force_bounds_is_refused():
+    with pytest.raises(ControllerInputError, match="f_max"):
+        ContactModel(f_min=100.0, f_max=50.0)
+
+
+def test_the_contact_model_sets_the_force_bounds(robot):
+    q = robot.configuration(np.array([0, 0, 0.5]), np.array([0, 0, 0, 1.0]), robot.standing_joint_positions)
+    heavy = ContactModel(f_min=150.0, f_max=600.0)  # more than a quarter of the weight on every foot
+    solution = WholeBodyController(robot, contact_model=heavy).solve(
+        q, np.zeros(18), _targets(robot, q, [True] * 4)
+    )
+    assert np.all(solution.forces[:, 2] >= heavy.f_min - 0.5)
+
+
+def test_the_pattern_holds_every_entry_the_qp_can_have(robot):
+    rng = np.random.default_rng(3)
+    controller = WholeBodyController(robot)
+    formulation = Formulation.standard(robot, Gains())
+    pattern = qp_sparsity(robot, formulation)
+    assert pattern.P.nnz < 30 * 31 // 2 and pattern.A.nnz < 50 * 30  # a real sparsity pattern
+    for contact in ([True] * 4, [False, True, True, False], [False] * 4):
+        q, v = _state(robot, rng)
+        qp = build_qp(controller.kinematics(q, v), _targets(robot, q, contact, 0.02), formulation)
+        assert pattern.outside(qp) == 0.0
+        sparse_qp = pattern.sparse(qp)
+        np.testing.assert_array_equal(sparse_qp.A.toarray(), qp.A)
+        np.testing.assert_array_equal(sparse_qp.P.toarray(), np.triu(qp.P))
+
+
+def test_the_solver_is_set_up_once_and_then_updated(robot):
+    rng = np.random.default_rng(4)
+    controller = WholeBodyController(robot)
+    for contact in ([True] * 4, [True, False, True, True], [True] * 4):
+        q, v = _state(robot, rng)
+        controller.solve(q, v, _targets(robot, q, contact))
+    assert controller._solver.setups == 1
+    assert not OSQP_SETTINGS.polishing
 
 
 def test_torque_limits_that_cannot_be_met_are_relaxed_and_the_torques_clipped(robot):
@@ -139,7 +197,7 @@ def test_gains_for_a_late_state_keep_bandwidth_times_delay():
             kd / np.sqrt(kp)
         )
     assert late.kd_stance == pytest.approx(gains.kd_stance / 2)
-    assert late.w_base == gains.w_base and late.friction == gains.friction
+    assert late.w_base == gains.w_base and late.w_force == gains.w_force
 
 
 @pytest.mark.parametrize("age", [-0.001, float("nan"), float("inf")])
@@ -152,3 +210,40 @@ def test_a_bad_measurement_age_is_refused(age):
 def test_a_full_gain_age_that_is_not_positive_is_refused(value):
     with pytest.raises(ControllerInputError, match="full_gain_age_s"):
         Gains(full_gain_age_s=value)
+
+
+@pytest.mark.parametrize("name", ["w_base", "kp_swing", "kd_stance"])
+def test_a_negative_gain_is_refused(name):
+    with pytest.raises(ControllerInputError, match=name):
+        Gains(**{name: -1.0})
+
+
+def test_gains_no_longer_carry_the_contact_model():
+    with pytest.raises(TypeError):
+        Gains(friction=0.6)
+
+
+def test_the_qp_is_the_sum_of_its_terms(robot):
+    from controller.control.inverse_dynamics import HESSIAN_REGULARIZATION
+
+    rng = np.random.default_rng(8)
+    controller = WholeBodyController(robot)
+    q, v = _state(robot, rng)
+    kin = controller.kinematics(q, v)
+    targets = _targets(robot, q, [True, False, True, True], 0.02)
+    formulation = Formulation.standard(robot, Gains())
+    qp = build_qp(kin, targets, formulation)
+    P, q_linear = np.eye(30) * HESSIAN_REGULARIZATION, np.zeros(30)
+    for task in formulation.tasks:
+        p_task, q_task = task.residual(kin, targets).contribution()
+        P, q_linear = P + p_task, q_linear + q_task
+    np.testing.assert_allclose(qp.P, P, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(qp.q, q_linear, rtol=1e-12, atol=1e-9)
+    for constraint in formulation.constraints:
+        rows = constraint.rows(kin, targets)
+        block = qp.rows_of(rows.name)
+        np.testing.assert_array_equal(qp.A[block], rows.matrix)
+        np.testing.assert_array_equal(qp.lower[block], rows.lower)
+        np.testing.assert_array_equal(qp.upper[block], rows.upper)
+    with pytest.raises(ControllerInputError, match="no constraint 'joint limits'"):
+        qp.rows_of("joint limits")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller.control.inverse_dynamics import Targets
+from controller.control.targets import Targets
 from controller.control.touchdown import TouchdownHandler, TouchdownSettings
 from controller.errors import ControllerInputError
 from controller.state import RobotState

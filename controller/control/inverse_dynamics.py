@@ -1,21 +1,24 @@
 """Whole-body inverse dynamics as a QP solved with OSQP: joint accelerations, contact forces, torques.
 
-Decision variables ``x = [a (18), f (12)]``: the joint-space acceleration (Pinocchio's convention:
-base linear and angular acceleration in the base frame, then the 12 joints) and one force per foot
-(world frame [N], ``FOOT_NAMES`` order). The torques follow from the actuated rows of the equations of
-motion, ``tau = M_j a + h_j - J_j^T f``, so they are not variables.
+Decision variables ``x = [a (18), f (12)]``: the joint-space acceleration (Pinocchio's convention: base
+linear and angular acceleration in the base frame, then the 12 joints) and one force per foot (world
+frame [N], ``FOOT_NAMES`` order). The torques follow from the actuated rows of the equations of motion,
+``tau = M_j a + h_j - J_j^T f``, so they are not variables.
 
-Constraints:
+The QP is assembled from small named terms (:mod:`controller.control.wbc_terms`), listed by a
+:class:`Formulation`. Constraints:
 
-* floating-base equations of motion: ``M_b a + h_b = J_b^T f`` (the six unactuated rows);
-* no acceleration of stance feet: ``J_c a + Jdot_c v = -K_d v_c`` (a little damping of foot drift);
-* friction pyramids ``|f_x|, |f_y| <= mu f_z / sqrt(2)`` (inscribed), ``f_min <= f_z <= f_max`` for stance
-  feet and ``f = 0`` for swing feet;
-* torque limits ``|tau| <= tau_max`` (the URDF's effort limits). When the QP is infeasible with them
-  (after a hard impact, or with a late state), it is solved again without them and the torques are
-  clipped, as the drives would (``Solution.torque_limits_relaxed``).
+* :class:`~controller.control.wbc_terms.FloatingBaseDynamics`: ``M_b a + h_b = J_b^T f`` (the six
+  unactuated rows);
+* :class:`~controller.control.wbc_terms.StanceFootAcceleration`: no acceleration of stance feet,
+  ``J_c a + Jdot_c v = -K_d v_c`` (a little damping of foot drift);
+* :class:`~controller.control.wbc_terms.ContactForces`: the friction pyramids and normal-force bounds of
+  the :class:`~controller.control.contact_model.ContactModel` for stance feet, ``f = 0`` for swing feet;
+* :class:`~controller.control.wbc_terms.TorqueLimits`: ``|tau| <= tau_max`` (the URDF's effort limits).
+  When the QP is infeasible with them (after a hard impact, or with a late state), it is solved again
+  without them and the torques are clipped, as the drives would (``Solution.torque_limits_relaxed``).
 
-Cost, each task ``|J a + Jdot v - a_des|^2`` with ``a_des`` a PD law plus feed-forward:
+Cost, each task ``1/2 w |J a + Jdot v - a_des|^2`` with ``a_des`` a PD law plus feed-forward:
 
 ======================  ======  ==========  ==========
 task                    weight  Kp [1/s^2]  Kd [1/s]
@@ -27,8 +30,12 @@ joint posture           1       100         20
 force regularization    1e-3    (toward ``targets.contact_forces`` or an even split of the weight)
 ======================  ======  ==========  ==========
 
+plus ``1e-8 |x|^2`` so the cost is strictly convex.
+
 :func:`build_qp` builds the QP (no solver involved: testable on its own); :class:`WholeBodyController`
-keeps an OSQP instance with a fixed sparsity pattern, updates it and warm starts it every tick.
+keeps one :class:`~controller.control.qp_solver.OsqpSolver` with the QP's fixed sparsity pattern
+(:func:`qp_sparsity`: which entries the kinematic tree lets be nonzero), updates its values and warm
+starts it every tick.
 """
 
 from __future__ import annotations
@@ -38,22 +45,67 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import osqp
-import pinocchio as pin
 from scipy import sparse
 
+from controller.control.contact_model import ContactModel
+from controller.control.qp_solver import OsqpSettings, OsqpSolver, SparseQP
+from controller.control.targets import Targets
+from controller.control.wbc_terms import (
+    FORCES,
+    N_F,
+    N_V,
+    N_X,
+    Constraint,
+    ContactForces,
+    FloatingBaseDynamics,
+    ForceRegularizationTask,
+    JointPostureTask,
+    Kinematics,
+    StanceFootAcceleration,
+    SwingFootTask,
+    Task,
+    TorqueLimits,
+    TorsoOrientationTask,
+    TorsoPositionTask,
+    compute_kinematics,
+    joint_torque_map,
+    structural_kinematics,
+)
 from controller.errors import ControllerError, ControllerInputError
 from library.robot import RobotModel
 
-N_V = 18
-N_F = 12
-N_X = N_V + N_F
-GRAVITY = 9.81
+__all__ = [
+    "N_F",
+    "N_V",
+    "N_X",
+    "OSQP_SETTINGS",
+    "QP",
+    "TORQUE_LIMITS",
+    "Formulation",
+    "Gains",
+    "Kinematics",
+    "QpPattern",
+    "Solution",
+    "WholeBodyController",
+    "build_qp",
+    "qp_sparsity",
+]
+
+HESSIAN_REGULARIZATION = 1e-8
+"""Added to the Hessian's diagonal so the cost is strictly convex."""
+TORQUE_LIMITS = "torque limits"
+"""The name of the rows that are dropped when the QP is infeasible with them."""
+OSQP_SETTINGS = OsqpSettings(eps_abs=1e-5, eps_rel=1e-5, max_iter=4000, polishing=False, scaling=2)
+"""OSQP's settings for the inverse dynamics."""
 
 
 @dataclass(frozen=True)
 class Gains:
-    """Task weights and PD gains of the inverse dynamics (see the module docstring)."""
+    """Task weights and PD gains of the inverse dynamics (see the module docstring).
+
+    The contact model (friction, force bounds) is not a gain: it is the controller's
+    :class:`~controller.control.contact_model.ContactModel`.
+    """
 
     w_base: float = 100.0
     w_swing: float = 100.0
@@ -68,12 +120,12 @@ class Gains:
     kp_posture: float = 100.0
     kd_posture: float = 20.0
     kd_stance: float = 10.0
-    friction: float = 0.6
-    f_min: float = 5.0
-    f_max: float = 600.0
     full_gain_age_s: float = 0.015
 
     def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if name != "full_gain_age_s" and not (math.isfinite(value) and value >= 0.0):
+                raise ControllerInputError(f"Gains.{name}: expected a finite number >= 0, got {value}")
         if not (math.isfinite(self.full_gain_age_s) and self.full_gain_age_s > 0.0):
             raise ControllerInputError(f"full_gain_age_s: expected > 0 s, got {self.full_gain_age_s}")
 
@@ -108,80 +160,230 @@ class Gains:
         )
 
 
-@dataclass(frozen=True)
-class Targets:
-    """What the controller asks of the inverse dynamics at one instant (world frame unless stated).
+@dataclass(frozen=True, eq=False)
+class Formulation:
+    """The terms of the inverse-dynamics QP: the tasks summed into the cost and the constraints stacked.
 
     Attributes:
-        base_position: Torso position [m], (3,).
-        base_quaternion_xyzw: Torso orientation, (4,).
-        base_linear_velocity: [m/s], (3,).
-        base_angular_velocity: [rad/s], (3,).
-        base_linear_acceleration: Feed-forward [m/s^2], (3,).
-        base_angular_acceleration: Feed-forward [rad/s^2], (3,).
-        joint_positions: [rad], (12,), the model's joint order.
-        joint_velocities: [rad/s], (12,).
-        foot_positions: [m], (4, 3), ``FOOT_NAMES`` order.
-        foot_velocities: [m/s], (4, 3).
-        foot_accelerations: [m/s^2], (4, 3).
-        contact: Which feet bear weight, (4,).
-        contact_forces: Reference forces [N], (4, 3), or ``None`` for an even split of the weight.
+        tasks: The cost terms.
+        constraints: The constraint terms, in row order.
     """
 
-    base_position: np.ndarray
-    base_quaternion_xyzw: np.ndarray
-    base_linear_velocity: np.ndarray
-    base_angular_velocity: np.ndarray
-    base_linear_acceleration: np.ndarray
-    base_angular_acceleration: np.ndarray
-    joint_positions: np.ndarray
-    joint_velocities: np.ndarray
-    foot_positions: np.ndarray
-    foot_velocities: np.ndarray
-    foot_accelerations: np.ndarray
-    contact: np.ndarray
-    contact_forces: np.ndarray | None = None
+    tasks: tuple[Task, ...]
+    constraints: tuple[Constraint, ...]
 
-    def __post_init__(self) -> None:
-        shapes = {
-            "base_position": (3,),
-            "base_quaternion_xyzw": (4,),
-            "base_linear_velocity": (3,),
-            "base_angular_velocity": (3,),
-            "base_linear_acceleration": (3,),
-            "base_angular_acceleration": (3,),
-            "joint_positions": (12,),
-            "joint_velocities": (12,),
-            "foot_positions": (4, 3),
-            "foot_velocities": (4, 3),
-            "foot_accelerations": (4, 3),
-            "contact": (4,),
-        }
-        for name, shape in shapes.items():
-            value = np.asarray(getattr(self, name))
-            if value.shape != shape:
-                raise ValueError(f"Targets.{name}: expected shape {shape}, got {value.shape}")
-        if self.contact_forces is not None and np.asarray(self.contact_forces).shape != (4, 3):
-            raise ValueError("Targets.contact_forces: expected shape (4, 3)")
+    @classmethod
+    def standard(
+        cls, robot: RobotModel, gains: Gains, contact_model: ContactModel | None = None
+    ) -> Formulation:
+        """The tasks and constraints of the module docstring with ``gains`` and ``contact_model``."""
+        contact_model = contact_model or ContactModel()
+        return cls(
+            tasks=(
+                TorsoPositionTask(gains.w_base, gains.kp_base, gains.kd_base),
+                TorsoOrientationTask(gains.w_base, gains.kp_orientation, gains.kd_orientation),
+                SwingFootTask(gains.w_swing, gains.kp_swing, gains.kd_swing),
+                JointPostureTask(gains.w_posture, gains.kp_posture, gains.kd_posture),
+                ForceRegularizationTask(gains.w_force, robot.mass, contact_model),
+            ),
+            constraints=(
+                FloatingBaseDynamics(),
+                StanceFootAcceleration(gains.kd_stance),
+                ContactForces(contact_model),
+                TorqueLimits(np.asarray(robot.effort_limit, dtype=float)),
+            ),
+        )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class QP:
-    """``min 1/2 x'Px + q'x  s.t.  lower <= Ax <= upper`` (dense; OSQP gets a fixed dense pattern)."""
+    """``min 1/2 x'Px + q'x  s.t.  lower <= Ax <= upper`` over ``x = [a, f]``, dense.
+
+    Attributes:
+        P: The Hessian, symmetric, (30, 30).
+        q: (30,).
+        A: The constraint rows, (m, 30).
+        lower: (m,).
+        upper: (m,).
+        torque_map: ``(T, t)`` with the joint torques ``tau = T x + t`` [N m], (12, 30) and (12,).
+        row_blocks: Each constraint's name and rows of ``A``, in order.
+    """
 
     P: np.ndarray
     q: np.ndarray
     A: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
-    torque_map: tuple[np.ndarray, np.ndarray]  # tau = Ta @ x + tb
+    torque_map: tuple[np.ndarray, np.ndarray]
+    row_blocks: tuple[tuple[str, slice], ...] = ()
 
     def __post_init__(self) -> None:
         n = self.P.shape[0]
-        if self.P.shape != (n, n) or self.q.shape != (n,) or self.A.shape[1] != n:
-            raise ValueError("QP: inconsistent shapes")
+        if self.P.shape != (n, n) or self.q.shape != (n,) or self.A.ndim != 2 or self.A.shape[1] != n:
+            raise ControllerInputError(
+                f"QP: expected P (n, n), q (n,) and A (m, n), got {self.P.shape}, {self.q.shape} and "
+                f"{self.A.shape}"
+            )
         if not (self.A.shape[0] == self.lower.shape[0] == self.upper.shape[0]):
-            raise ValueError("QP: A, lower and upper must have as many rows")
+            raise ControllerInputError(
+                f"QP: expected as many bounds as rows of A ({self.A.shape[0]}), got {self.lower.shape} and "
+                f"{self.upper.shape}"
+            )
+
+    def rows_of(self, name: str) -> slice:
+        """The rows of the constraint ``name``.
+
+        Raises:
+            ControllerInputError: When the QP has no such constraint.
+        """
+        for block, rows in self.row_blocks:
+            if block == name:
+                return rows
+        names = ", ".join(block for block, _ in self.row_blocks)
+        raise ControllerInputError(f"the QP has no constraint {name!r} (expected one of: {names})")
+
+
+def build_qp(kin: Kinematics, targets: Targets, formulation: Formulation) -> QP:
+    """Builds the inverse-dynamics QP at one state (see the module docstring).
+
+    The tasks' rows are stacked into one weighted least-squares system ``W^(1/2) (J x - b)``, so the cost
+    is ``P = J'WJ``, ``q = -J'Wb`` with one product.
+
+    Args:
+        kin: Kinematics and dynamics at the state (:func:`~controller.control.wbc_terms.compute_kinematics`).
+        targets: The controller's targets.
+        formulation: The tasks and constraints (:meth:`Formulation.standard`).
+
+    Returns:
+        The QP over ``x = [a, f]``.
+    """
+    residuals = [task.residual(kin, targets) for task in formulation.tasks]
+    count = sum(r.rows for r in residuals)
+    jacobian = np.zeros((count, N_X))
+    target = np.empty(count)
+    weight = np.empty(count)
+    row = 0
+    for r in residuals:
+        end = row + r.rows
+        jacobian[row:end, r.columns] = r.jacobian
+        target[row:end] = r.target
+        weight[row:end] = r.weight
+        row = end
+    weighted = jacobian.T * weight
+    P = weighted @ jacobian
+    P.flat[:: N_X + 1] += HESSIAN_REGULARIZATION
+    q = -(weighted @ target)
+    blocks = [constraint.rows(kin, targets) for constraint in formulation.constraints]
+    row_blocks, row = [], 0
+    for block in blocks:
+        row_blocks.append((block.name, slice(row, row + block.rows)))
+        row += block.rows
+    return QP(
+        P,
+        q,
+        np.concatenate([b.matrix for b in blocks]),
+        np.concatenate([b.lower for b in blocks]),
+        np.concatenate([b.upper for b in blocks]),
+        joint_torque_map(kin),
+        tuple(row_blocks),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class QpPattern:
+    """The fixed sparsity pattern of the inverse-dynamics QP and how to gather a dense QP's values into it.
+
+    Attributes:
+        P: The pattern of ``P``'s upper triangle, CSC (its values are unused).
+        A: The pattern of ``A``, CSC.
+    """
+
+    P: sparse.csc_matrix
+    A: sparse.csc_matrix
+    _P_flat: np.ndarray = field(init=False, repr=False)  # each stored entry's index in the dense P
+    _A_flat: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.P.shape != (N_X, N_X) or self.A.shape[1] != N_X:
+            raise ControllerInputError(
+                f"QpPattern: expected P ({N_X}, {N_X}) and A (m, {N_X}), got {self.P.shape} and "
+                f"{self.A.shape}"
+            )
+        for name, matrix in (("P", self.P), ("A", self.A)):
+            columns = np.repeat(np.arange(N_X), np.diff(matrix.indptr))
+            object.__setattr__(self, f"_{name}_flat", matrix.indices * N_X + columns)
+
+    @classmethod
+    def from_masks(cls, hessian: np.ndarray, constraints: np.ndarray) -> QpPattern:
+        """The pattern of ``hessian``'s upper triangle (30, 30) and of ``constraints`` (m, 30), booleans."""
+        upper = sparse.csc_matrix(np.triu(hessian).astype(float))
+        rows = sparse.csc_matrix(np.asarray(constraints, dtype=float))
+        upper.sort_indices()
+        rows.sort_indices()
+        return cls(upper, rows)
+
+    def sparse(self, qp: QP) -> SparseQP:
+        """``qp`` in this pattern, in new matrices (entries outside it are dropped: zero by construction)."""
+        P, A = self.P.copy(), self.A.copy()
+        self.gather(qp, P, A)
+        return SparseQP(P, qp.q, A, qp.lower, qp.upper)
+
+    def gather(self, qp: QP, P: sparse.csc_matrix, A: sparse.csc_matrix) -> None:
+        """Writes ``qp``'s values into the data of ``P`` and ``A``, matrices of this pattern.
+
+        A controller keeps two such matrices and overwrites them every tick: no scipy constructor (about
+        15 us each) and the same index arrays, so OSQP's pattern check is quick.
+
+        Raises:
+            ControllerInputError: When ``qp``'s shape or ``P``'s or ``A``'s pattern is not this one's.
+        """
+        if qp.A.shape != self.A.shape or qp.P.shape != self.P.shape:
+            raise ControllerInputError(
+                f"QpPattern: expected a QP with P {self.P.shape} and A {self.A.shape}, got {qp.P.shape} and "
+                f"{qp.A.shape}"
+            )
+        if P.data.shape != self._P_flat.shape or A.data.shape != self._A_flat.shape:
+            raise ControllerInputError(
+                f"QpPattern: expected matrices with {self._P_flat.size} and {self._A_flat.size} entries, got "
+                f"{P.data.size} and {A.data.size}"
+            )
+        np.take(qp.P, self._P_flat, out=P.data)
+        np.take(qp.A, self._A_flat, out=A.data)
+
+    def outside(self, qp: QP) -> float:
+        """The largest magnitude of ``qp``'s entries outside the pattern (0 when the pattern holds)."""
+        hessian = np.triu(np.abs(qp.P))
+        hessian.ravel()[self._P_flat] = 0.0
+        rows = np.abs(qp.A)
+        rows.ravel()[self._A_flat] = 0.0
+        return float(max(hessian.max(), rows.max()))
+
+
+def qp_sparsity(robot: RobotModel, formulation: Formulation) -> QpPattern:
+    """The entries of the QP that can be nonzero at any state, from the robot's kinematic tree.
+
+    The terms are evaluated on :func:`~controller.control.wbc_terms.structural_kinematics` (1 where the tree
+    lets an entry be nonzero) with every foot in swing, so every task's rows are there; a task's Hessian
+    pattern is ``|J|'|J|`` (its weight does not matter), the constraints' pattern their nonzero entries.
+    """
+    kin = structural_kinematics(robot)
+    targets = Targets(
+        np.zeros(3),
+        np.array([0.0, 0.0, 0.0, 1.0]),
+        *(np.zeros(3) for _ in range(4)),
+        np.zeros(12),
+        np.zeros(12),
+        *(np.zeros((4, 3)) for _ in range(3)),
+        np.zeros(4, dtype=bool),
+    )
+    hessian = np.eye(N_X, dtype=bool)
+    for task in formulation.tasks:
+        residual = task.residual(kin, targets)
+        jacobian = np.zeros((residual.rows, N_X))
+        jacobian[:, residual.columns] = np.abs(residual.jacobian)
+        hessian |= (jacobian.T @ jacobian) > 0.0
+    rows = np.concatenate([c.rows(kin, targets).matrix for c in formulation.constraints]) != 0.0
+    return QpPattern.from_masks(hessian, rows)
 
 
 @dataclass(frozen=True)
@@ -192,12 +394,13 @@ class Solution:
         acceleration: Joint-space acceleration, Pinocchio convention, (18,).
         forces: Contact forces, world frame [N], (4, 3).
         torques: Joint torques [N m], (12,), within the effort limits.
-        status: OSQP's status.
+        status: OSQP's status (:class:`~controller.control.qp_solver.SolveStatus` value, e.g. ``"solved"``).
         solve_time_s: Wall time of the whole solve [s].
         pinocchio_s: Of which Pinocchio's kinematics and dynamics [s].
         osqp_s: Of which OSQP's update and solve [s] (the rest builds the QP in numpy).
         torque_limits_relaxed: Whether the QP was infeasible with the torque limits and was solved
             without them (the torques are then clipped to the limits).
+        iterations: OSQP's ADMM iterations (of both solves when the torque limits were relaxed).
     """
 
     acceleration: np.ndarray
@@ -208,212 +411,48 @@ class Solution:
     pinocchio_s: float = 0.0
     osqp_s: float = 0.0
     torque_limits_relaxed: bool = False
-
-
-@dataclass
-class _Kinematics:
-    mass_matrix: np.ndarray
-    nonlinear: np.ndarray
-    foot_jacobians: np.ndarray  # (4, 3, 18), linear, LOCAL_WORLD_ALIGNED
-    foot_drift: np.ndarray  # (4, 3), Jdot v
-    foot_positions: np.ndarray  # (4, 3)
-    foot_velocities: np.ndarray  # (4, 3)
-    base_jacobian: np.ndarray  # (6, 18), LOCAL_WORLD_ALIGNED
-    base_drift: np.ndarray  # (6,)
-    base_rotation: np.ndarray
-    base_position: np.ndarray
-    base_velocity: np.ndarray  # (6,) world linear, world angular
-    extra: dict = field(default_factory=dict)
-
-
-def _kinematics(robot: RobotModel, data: pin.Data, q: np.ndarray, v: np.ndarray) -> _Kinematics:
-    model = robot.model
-    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-    pin.updateFramePlacements(model, data)
-    pin.computeJointJacobians(model, data, q)
-    mass = pin.crba(model, data, q)
-    mass = np.triu(mass) + np.triu(mass, 1).T
-    nonlinear = pin.nonLinearEffects(model, data, q, v)
-    frame = pin.LOCAL_WORLD_ALIGNED
-    jac = np.zeros((4, 3, N_V))
-    drift = np.zeros((4, 3))
-    positions = np.zeros((4, 3))
-    velocities = np.zeros((4, 3))
-    for i, fid in enumerate(robot.foot_frame_ids):
-        jac[i] = pin.getFrameJacobian(model, data, fid, frame)[:3]
-        drift[i] = pin.getFrameClassicalAcceleration(model, data, fid, frame).linear
-        positions[i] = data.oMf[fid].translation
-        velocities[i] = pin.getFrameVelocity(model, data, fid, frame).linear
-    base_id = model.getFrameId("base")
-    base_jac = pin.getFrameJacobian(model, data, base_id, frame)
-    base_drift = pin.getFrameClassicalAcceleration(model, data, base_id, frame).vector
-    base_velocity = pin.getFrameVelocity(model, data, base_id, frame).vector
-    placement = data.oMf[base_id]
-    return _Kinematics(
-        mass,
-        nonlinear,
-        jac,
-        drift,
-        positions,
-        velocities,
-        base_jac,
-        base_drift,
-        placement.rotation.copy(),
-        placement.translation.copy(),
-        base_velocity,
-    )
-
-
-def _orientation_error(rotation: np.ndarray, target_quaternion_xyzw: np.ndarray) -> np.ndarray:
-    """The rotation vector taking the current orientation to the target, world frame [rad]."""
-    target = pin.Quaternion(np.asarray(target_quaternion_xyzw, dtype=float)).normalized().toRotationMatrix()
-    return pin.log3(target @ rotation.T)
-
-
-def build_qp(robot: RobotModel, kin: _Kinematics, v: np.ndarray, targets: Targets, gains: Gains) -> QP:
-    """Builds the inverse-dynamics QP at one state (see the module docstring).
-
-    Args:
-        robot: The robot model.
-        kin: Kinematics and dynamics at the state (from Pinocchio).
-        v: The generalized velocity, Pinocchio convention, (18,).
-        targets: The controller's targets.
-        gains: Weights and gains.
-
-    Returns:
-        The QP over ``x = [a, f]``.
-    """
-    contact = np.asarray(targets.contact, dtype=bool)
-    P = np.zeros((N_X, N_X))
-    q = np.zeros(N_X)
-
-    def task(jacobian: np.ndarray, drift: np.ndarray, desired: np.ndarray, weight: float) -> None:
-        nonlocal P, q
-        P[:N_V, :N_V] += weight * jacobian.T @ jacobian
-        q[:N_V] += weight * jacobian.T @ (drift - desired)
-
-    # Torso position and orientation (world frame).
-    position_error = targets.base_position - kin.base_position
-    velocity_error = targets.base_linear_velocity - kin.base_velocity[:3]
-    linear = (
-        targets.base_linear_acceleration + gains.kp_base * position_error + gains.kd_base * velocity_error
-    )
-    rotation_error = _orientation_error(kin.base_rotation, targets.base_quaternion_xyzw)
-    angular_error = targets.base_angular_velocity - kin.base_velocity[3:]
-    angular = (
-        targets.base_angular_acceleration
-        + gains.kp_orientation * rotation_error
-        + gains.kd_orientation * angular_error
-    )
-    task(kin.base_jacobian, kin.base_drift, np.concatenate([linear, angular]), gains.w_base)
-    # Swing feet.
-    for i in np.flatnonzero(~contact):
-        desired = (
-            targets.foot_accelerations[i]
-            + gains.kp_swing * (targets.foot_positions[i] - kin.foot_positions[i])
-            + gains.kd_swing * (targets.foot_velocities[i] - kin.foot_velocities[i])
-        )
-        task(kin.foot_jacobians[i], kin.foot_drift[i], desired, gains.w_swing)
-    # Joint posture.
-    joint_selection = np.zeros((12, N_V))
-    joint_selection[:, 6:] = np.eye(12)
-    q_joints = targets.joint_positions - kin.extra["joint_positions"]
-    posture = gains.kp_posture * q_joints + gains.kd_posture * (targets.joint_velocities - v[6:])
-    task(joint_selection, np.zeros(12), posture, gains.w_posture)
-    # Force regularization toward the reference (or an even split of the weight over stance feet).
-    reference = targets.contact_forces
-    if reference is None:
-        reference = np.zeros((4, 3))
-        n_stance = max(int(contact.sum()), 1)
-        reference[contact, 2] = robot.mass * GRAVITY / n_stance
-    P[N_V:, N_V:] += gains.w_force * np.eye(N_F)
-    q[N_V:] -= gains.w_force * np.asarray(reference, dtype=float).ravel()
-    P[np.diag_indices(N_X)] += 1e-8  # strictly convex
-
-    rows, lower, upper = [], [], []
-    jac_all = kin.foot_jacobians.reshape(12, N_V)
-    # Floating-base dynamics: M_b a - J_b^T f = -h_b.
-    dyn = np.zeros((6, N_X))
-    dyn[:, :N_V] = kin.mass_matrix[:6]
-    dyn[:, N_V:] = -jac_all[:, :6].T
-    rows.append(dyn)
-    lower.append(-kin.nonlinear[:6])
-    upper.append(-kin.nonlinear[:6])
-    # Stance feet: J a = -Jdot v - kd * v_foot; swing feet rows stay (zero matrix, free bounds).
-    for i in range(4):
-        row = np.zeros((3, N_X))
-        row[:, :N_V] = kin.foot_jacobians[i]
-        rows.append(row)
-        if contact[i]:
-            bound = -kin.foot_drift[i] - gains.kd_stance * kin.foot_velocities[i]
-            lower.append(bound)
-            upper.append(bound)
-        else:
-            lower.append(np.full(3, -np.inf))
-            upper.append(np.full(3, np.inf))
-    # Friction pyramids and normal-force bounds; zero force on swing feet.
-    mu = gains.friction / np.sqrt(2.0)
-    for i in range(4):
-        block = np.zeros((5, N_X))
-        c = N_V + 3 * i
-        block[0, [c, c + 2]] = [1.0, -mu]
-        block[1, [c, c + 2]] = [-1.0, -mu]
-        block[2, [c + 1, c + 2]] = [1.0, -mu]
-        block[3, [c + 1, c + 2]] = [-1.0, -mu]
-        block[4, c + 2] = 1.0
-        rows.append(block)
-        if contact[i]:
-            lower.append(np.array([-np.inf] * 4 + [gains.f_min]))
-            upper.append(np.array([0.0] * 4 + [gains.f_max]))
-        else:
-            lower.append(np.array([-np.inf] * 4 + [0.0]))
-            upper.append(np.array([0.0] * 4 + [0.0]))
-        bounds = np.zeros((2, N_X))
-        bounds[0, c] = bounds[1, c + 1] = 1.0
-        rows.append(bounds)
-        if contact[i]:
-            lower.append(np.full(2, -np.inf))
-            upper.append(np.full(2, np.inf))
-        else:
-            lower.append(np.zeros(2))
-            upper.append(np.zeros(2))
-    # Torque limits: tau = M_j a + h_j - J_j^T f.
-    torque_a = np.zeros((12, N_X))
-    torque_a[:, :N_V] = kin.mass_matrix[6:]
-    torque_a[:, N_V:] = -jac_all[:, 6:].T
-    torque_b = kin.nonlinear[6:].copy()
-    rows.append(torque_a)
-    lower.append(-robot.effort_limit - torque_b)
-    upper.append(robot.effort_limit - torque_b)
-    return QP(P, q, np.vstack(rows), np.concatenate(lower), np.concatenate(upper), (torque_a, torque_b))
-
-
-def _solved(result) -> bool:
-    return (
-        result.x is not None
-        and bool(np.all(np.isfinite(result.x)))
-        and "solved" in str(result.info.status).lower()
-    )
+    iterations: int = 0
 
 
 class WholeBodyController:
-    """Solves the inverse-dynamics QP every tick with one warm-started OSQP instance."""
+    """Solves the inverse-dynamics QP every tick with one warm-started OSQP instance of a fixed pattern.
 
-    def __init__(self, robot: RobotModel, gains: Gains | None = None) -> None:
+    Args:
+        robot: The robot model.
+        gains: Task weights and gains; the documented defaults when ``None``.
+        contact_model: Friction and force bounds; ``ContactModel()`` when ``None``.
+        settings: OSQP's settings; :data:`OSQP_SETTINGS` when ``None``.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        gains: Gains | None = None,
+        contact_model: ContactModel | None = None,
+        settings: OsqpSettings | None = None,
+    ) -> None:
         self.robot = robot
         self.gains = gains or Gains()
+        self.contact_model = contact_model or ContactModel()
         self._data = robot.create_data()
-        self._solver: osqp.OSQP | None = None
-        self._pattern_P: sparse.csc_matrix | None = None
-        self._pattern_A: sparse.csc_matrix | None = None
-        self._p_index: tuple[np.ndarray, np.ndarray] = (np.zeros(0, int), np.zeros(0, int))
-        self._a_index: tuple[np.ndarray, np.ndarray] = (np.zeros(0, int), np.zeros(0, int))
+        self._solver = OsqpSolver(settings or OSQP_SETTINGS, name="inverse-dynamics QP")
+        self._formulation_gains = self.gains
+        self._formulation = Formulation.standard(robot, self.gains, self.contact_model)
+        self.pattern = qp_sparsity(robot, self._formulation)
+        # OSQP's matrices, overwritten every tick (QpPattern.gather).
+        self._P = self.pattern.P.copy()
+        self._A = self.pattern.A.copy()
 
-    def kinematics(self, q: np.ndarray, v: np.ndarray) -> _Kinematics:
+    def kinematics(self, q: np.ndarray, v: np.ndarray) -> Kinematics:
         """Pinocchio's kinematics and dynamics at ``(q, v)``."""
-        kin = _kinematics(self.robot, self._data, q, v)
-        kin.extra["joint_positions"] = q[7:]
-        return kin
+        return compute_kinematics(self.robot, self._data, q, v)
+
+    def formulation(self, gains: Gains) -> Formulation:
+        """The QP's terms with ``gains`` (and the controller's contact model), cached for the last gains."""
+        if gains is not self._formulation_gains:
+            self._formulation = Formulation.standard(self.robot, gains, self.contact_model)
+            self._formulation_gains = gains
+        return self._formulation
 
     def solve(
         self, q: np.ndarray, v: np.ndarray, targets: Targets, *, measurement_age_s: float = 0.0
@@ -431,76 +470,46 @@ class WholeBodyController:
             The solution.
 
         Raises:
-            ControllerError: When OSQP fails to produce a solution.
+            ControllerInputError: On a bad measurement age.
+            ControllerError: When OSQP fails or does not solve the QP, with and without the torque limits.
         """
         began = time.perf_counter()
         kin = self.kinematics(q, v)
         kinematics_done = time.perf_counter()
-        qp = build_qp(self.robot, kin, v, targets, self.gains.for_measurement_age(measurement_age_s))
+        qp = build_qp(kin, targets, self.formulation(self.gains.for_measurement_age(measurement_age_s)))
+        self.pattern.gather(qp, self._P, self._A)
+        sparse_qp = SparseQP(self._P, qp.q, self._A, qp.lower, qp.upper)
         built = time.perf_counter()
-        try:
-            if self._solver is None or self._pattern_A.shape != qp.A.shape:
-                self._setup(qp)
-            self._solver.update(
-                Px=qp.P[self._p_index], q=qp.q, Ax=qp.A[self._a_index], l=qp.lower, u=qp.upper
-            )
-            result = self._solver.solve(raise_error=False)
-            relaxed = False
-            if not _solved(result):
-                # The torque limits cannot all be met (after a hard impact, or a late state): solve
-                # without them and clip the torques, as the drives would.
-                lower, upper = qp.lower.copy(), qp.upper.copy()
-                lower[-12:], upper[-12:] = -np.inf, np.inf
-                self._solver.update(l=lower, u=upper)
-                result = self._solver.solve(raise_error=False)
-                relaxed = True
-            solved = time.perf_counter()
-        except (ValueError, RuntimeError, osqp.OSQPException) as error:
-            raise ControllerError(f"OSQP failed on the inverse-dynamics QP: {error!r}") from error
-        status = str(result.info.status)
-        if not _solved(result):
-            raise ControllerError(f"the inverse-dynamics QP is not solved (OSQP: {status})")
+        result = self._solver.solve(sparse_qp)
+        iterations = result.iterations
+        relaxed = False
+        if not result.solved:
+            # The torque limits cannot all be met (after a hard impact, or a late state): solve without
+            # them and clip the torques, as the drives would.
+            rows = qp.rows_of(TORQUE_LIMITS)
+            lower, upper = qp.lower.copy(), qp.upper.copy()
+            lower[rows], upper[rows] = -np.inf, np.inf
+            first = result.status.value
+            result = self._solver.resolve_with_bounds(lower, upper)
+            iterations += result.iterations
+            relaxed = True
+            if not result.solved:
+                raise ControllerError(
+                    f"the inverse-dynamics QP is not solved (OSQP: {first} with the torque limits, "
+                    f"{result.status.value} without them): expected 'solved'"
+                )
+        solved = time.perf_counter()
         x = result.x
         torques = qp.torque_map[0] @ x + qp.torque_map[1]
-        torques = np.clip(torques, -self.robot.effort_limit, self.robot.effort_limit)
+        np.clip(torques, -self.robot.effort_limit, self.robot.effort_limit, out=torques)
         return Solution(
             x[:N_V].copy(),
-            x[N_V:].reshape(4, 3).copy(),
+            x[FORCES].reshape(4, 3).copy(),
             torques,
-            status,
+            result.status.value,
             time.perf_counter() - began,
             pinocchio_s=kinematics_done - began,
             osqp_s=solved - built,
             torque_limits_relaxed=relaxed,
+            iterations=iterations,
         )
-
-    def _setup(self, qp: QP) -> None:
-        """Sets OSQP up with dense patterns (upper triangle of P), fixed from then on."""
-        self._pattern_P = sparse.csc_matrix(np.triu(np.ones(qp.P.shape)))
-        self._pattern_A = sparse.csc_matrix(np.ones(qp.A.shape))
-        self._p_index = self._indices(self._pattern_P)
-        self._a_index = self._indices(self._pattern_A)
-        self._solver = osqp.OSQP()
-        self._solver.setup(
-            sparse.csc_matrix(
-                (qp.P[self._p_index], self._pattern_P.indices, self._pattern_P.indptr), qp.P.shape
-            ),
-            qp.q,
-            sparse.csc_matrix(
-                (qp.A[self._a_index], self._pattern_A.indices, self._pattern_A.indptr), qp.A.shape
-            ),
-            qp.lower,
-            qp.upper,
-            verbose=False,
-            warm_starting=True,
-            eps_abs=1e-5,
-            eps_rel=1e-5,
-            max_iter=4000,
-            polishing=True,
-        )
-
-    @staticmethod
-    def _indices(pattern: sparse.csc_matrix) -> tuple[np.ndarray, np.ndarray]:
-        """Row and column of each stored entry of a CSC pattern, in storage order."""
-        columns = np.repeat(np.arange(pattern.shape[1]), np.diff(pattern.indptr))
-        return pattern.indices.copy(), columns

@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from controller.control.inverse_dynamics import Targets
 from controller.control.kinodynamics import (
     NU,
     NX,
@@ -42,6 +41,7 @@ from controller.control.mpc_problem import Horizon, MpcQP, MpcSettings, build_mp
 from controller.control.mpc_reference import MpcReference
 from controller.control.qp_solver import OsqpSettings, OsqpSolver, QpSolution, SolveStatus
 from controller.control.reference import MotionReference
+from controller.control.targets import Targets
 from controller.errors import ControllerError
 from controller.state import RobotState
 from library.robot import RobotModel

@@ -42,11 +42,13 @@ class SolveStatus(enum.Enum):
     @classmethod
     def from_osqp(cls, status: str) -> SolveStatus:
         """The status of OSQP's ``info.status`` text (unknown texts are ``UNSOLVED``)."""
-        text = str(status).strip().lower()
-        for member in cls:
-            if member.value == text:
-                return member
-        return cls.UNSOLVED
+        member = _STATUS_BY_TEXT.get(status) if isinstance(status, str) else None
+        if member is None:
+            member = _STATUS_BY_TEXT.get(str(status).strip().lower(), cls.UNSOLVED)
+        return member
+
+
+_STATUS_BY_TEXT: dict[str, SolveStatus] = {member.value: member for member in SolveStatus}
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,8 @@ class OsqpSettings:
             off, OSQP terminates on the residuals as OSQP 0.6 did.
         rho: The initial ADMM step size, > 0.
         adaptive_rho: Whether OSQP adapts ``rho``.
+        scaling: Ruiz equilibration iterations, >= 0 (OSQP's default 10). OSQP scales the data again on
+            every matrix update, so fewer iterations make an update cheaper.
     """
 
     eps_abs: float = 1e-5
@@ -73,6 +77,7 @@ class OsqpSettings:
     check_dualgap: bool = True
     rho: float = 0.1
     adaptive_rho: bool = True
+    scaling: int = 10
 
     def __post_init__(self) -> None:
         for name in ("eps_abs", "rho"):
@@ -85,6 +90,8 @@ class OsqpSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ControllerInputError(f"OSQP {name}: expected an integer >= 1, got {value!r}")
+        if isinstance(self.scaling, bool) or not isinstance(self.scaling, int) or self.scaling < 0:
+            raise ControllerInputError(f"OSQP scaling: expected an integer >= 0, got {self.scaling!r}")
 
     def as_osqp(self) -> dict[str, object]:
         """The keyword arguments of ``osqp.OSQP.setup``."""
@@ -99,6 +106,7 @@ class OsqpSettings:
             "check_dualgap": self.check_dualgap,
             "rho": self.rho,
             "adaptive_rho": self.adaptive_rho,
+            "scaling": self.scaling,
         }
 
 
@@ -197,9 +205,7 @@ class OsqpSolver:
         began = time.perf_counter()
         _check_bounds(qp.lower, qp.upper, self.name)
         pattern = qp.pattern()
-        setup = self._solver is None or not all(
-            np.array_equal(a, b) for a, b in zip(pattern, self._pattern, strict=True)
-        )
+        setup = self._solver is None or not _same_pattern(pattern, self._pattern)
         try:
             if setup:
                 self._solver = osqp.OSQP()
@@ -235,8 +241,15 @@ class OsqpSolver:
         return _solution(result, time.perf_counter() - began, False)
 
 
+def _same_pattern(new: tuple[np.ndarray, ...], old: tuple[np.ndarray, ...]) -> bool:
+    # np.array_equal, without its conversions (this runs every solve).
+    return all(a.shape == b.shape and bool((a == b).all()) for a, b in zip(new, old, strict=True))
+
+
 def _check_bounds(lower: np.ndarray, upper: np.ndarray, name: str) -> None:
     # OSQP's update prints an error on crossed bounds and keeps the old ones, so check here.
+    if lower.shape == upper.shape and bool((lower <= upper).all()):
+        return
     crossed = np.flatnonzero(~(lower <= upper))
     if crossed.size:
         row = int(crossed[0])
@@ -249,10 +262,10 @@ def _check_bounds(lower: np.ndarray, upper: np.ndarray, name: str) -> None:
 def _solution(result: object, seconds: float, setup: bool) -> QpSolution:
     info = result.info
     x = result.x
-    if x is None or not np.all(np.isfinite(x)):
+    if x is None or not np.isfinite(x).all():
         x = None
     y = result.y
-    if y is not None and not np.all(np.isfinite(y)):
+    if y is not None and not np.isfinite(y).all():
         y = None
     return QpSolution(
         status=SolveStatus.from_osqp(info.status),

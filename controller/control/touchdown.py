@@ -23,7 +23,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from controller.control.inverse_dynamics import Targets
+from controller.control.targets import Targets
 from controller.errors import ControllerInputError
 from controller.state import RobotState
 

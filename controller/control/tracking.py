@@ -11,8 +11,8 @@ from typing import Protocol
 
 import numpy as np
 
-from controller.control.inverse_dynamics import Targets
 from controller.control.reference import MotionReference
+from controller.control.targets import Targets
 from controller.state import RobotState
 
 

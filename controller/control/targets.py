@@ -1,0 +1,69 @@
+"""What a controller asks of the whole-body inverse dynamics at one instant: :class:`Targets`.
+
+The controllers (tracking, MPC) produce targets, the touchdown handler edits them, and the inverse
+dynamics (``controller.control.inverse_dynamics``) and its terms (``controller.control.wbc_terms``) read
+them; this module imports none of those.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Targets:
+    """What the controller asks of the inverse dynamics at one instant (world frame unless stated).
+
+    Attributes:
+        base_position: Torso position [m], (3,).
+        base_quaternion_xyzw: Torso orientation, (4,).
+        base_linear_velocity: [m/s], (3,).
+        base_angular_velocity: [rad/s], (3,).
+        base_linear_acceleration: Feed-forward [m/s^2], (3,).
+        base_angular_acceleration: Feed-forward [rad/s^2], (3,).
+        joint_positions: [rad], (12,), the model's joint order.
+        joint_velocities: [rad/s], (12,).
+        foot_positions: [m], (4, 3), ``FOOT_NAMES`` order.
+        foot_velocities: [m/s], (4, 3).
+        foot_accelerations: [m/s^2], (4, 3).
+        contact: Which feet bear weight, (4,).
+        contact_forces: Reference forces [N], (4, 3), or ``None`` for an even split of the weight.
+    """
+
+    base_position: np.ndarray
+    base_quaternion_xyzw: np.ndarray
+    base_linear_velocity: np.ndarray
+    base_angular_velocity: np.ndarray
+    base_linear_acceleration: np.ndarray
+    base_angular_acceleration: np.ndarray
+    joint_positions: np.ndarray
+    joint_velocities: np.ndarray
+    foot_positions: np.ndarray
+    foot_velocities: np.ndarray
+    foot_accelerations: np.ndarray
+    contact: np.ndarray
+    contact_forces: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        shapes = {
+            "base_position": (3,),
+            "base_quaternion_xyzw": (4,),
+            "base_linear_velocity": (3,),
+            "base_angular_velocity": (3,),
+            "base_linear_acceleration": (3,),
+            "base_angular_acceleration": (3,),
+            "joint_positions": (12,),
+            "joint_velocities": (12,),
+            "foot_positions": (4, 3),
+            "foot_velocities": (4, 3),
+            "foot_accelerations": (4, 3),
+            "contact": (4,),
+        }
+        for name, shape in shapes.items():
+            value = np.asarray(getattr(self, name))
+            if value.shape != shape:
+                raise ValueError(f"Targets.{name}: expected shape {shape}, got {value.shape}")
+        if self.contact_forces is not None and np.asarray(self.contact_forces).shape != (4, 3):
+            raise ValueError("Targets.contact_forces: expected shape (4, 3)")

@@ -1,0 +1,162 @@
+"""The OSQP adapter shared by the controller QPs: setup once, value updates, statuses, errors."""
+
+import numpy as np
+import pytest
+from scipy import sparse
+
+from controller.control.qp_solver import OsqpSettings, OsqpSolver, QpSolution, SolveStatus, SparseQP
+from controller.errors import ControllerError, ControllerInputError
+
+
+def _qp(shift: float = 0.0, lower: float = -1.0, upper: float = 1.0, dense: bool = False) -> SparseQP:
+    """min 1/2 |x|^2 - (2 + shift) x_0  s.t.  lower <= x_0 + x_1 <= upper, -10 <= x <= 10.
+
+    ``dense`` stores P's upper triangle with an explicit zero: the same values in another pattern.
+    """
+    P = sparse.csc_matrix(np.eye(2))
+    if dense:
+        P = sparse.csc_matrix((np.array([1.0, 0.0, 1.0]), np.array([0, 0, 1]), np.array([0, 1, 3])), (2, 2))
+    A = sparse.csc_matrix(np.array([[1.0, 1.0], [1.0, 0.0], [0.0, 1.0]]))
+    return SparseQP(
+        P, np.array([-(2.0 + shift), 0.0]), A, np.array([lower, -10.0, -10.0]), np.array([upper, 10.0, 10.0])
+    )
+
+
+def test_a_qp_is_solved_and_its_solution_is_right():
+    solution = OsqpSolver(OsqpSettings(eps_abs=1e-8, eps_rel=1e-8, polishing=True)).solve(_qp())
+    assert isinstance(solution, QpSolution) and solution.solved
+    assert solution.status is SolveStatus.SOLVED
+    # The constraint x_0 + x_1 <= 1 is active: x = (1.5, -0.5).
+    np.testing.assert_allclose(solution.x, [1.5, -0.5], atol=1e-6)
+    assert solution.y.shape == (3,) and solution.iterations >= 1 and solution.solve_s > 0.0
+    assert solution.setup
+
+
+def test_osqp_is_set_up_once_and_then_updated():
+    solver = OsqpSolver(OsqpSettings(eps_abs=1e-8, eps_rel=1e-8))
+    first = solver.solve(_qp())
+    second = solver.solve(_qp(shift=1.0, upper=2.0))
+    assert first.setup and not second.setup and solver.setups == 1
+    np.testing.assert_allclose(second.x, [2.5, -0.5], atol=1e-5)  # the new values are used
+
+
+def test_a_new_sparsity_pattern_sets_osqp_up_again():
+    solver = OsqpSolver()
+    solver.solve(_qp())
+    again = solver.solve(_qp(dense=True))  # an explicit zero in P: another pattern
+    assert again.setup and solver.setups == 2 and again.solved
+
+
+def test_crossed_bounds_raise_controller_error_naming_the_row():
+    solver = OsqpSolver(name="test QP")
+    with pytest.raises(ControllerError, match=r"test QP's bounds cross at row 0 .*expected lower <= upper"):
+        solver.solve(_qp(lower=1.0, upper=0.0))
+    solver.solve(_qp())
+    with pytest.raises(ControllerError, match="bounds cross at row 2"):
+        solver.resolve_with_bounds(np.array([-1.0, -10.0, 1.0]), np.array([1.0, 10.0, 0.0]))
+    with pytest.raises(ControllerError, match="bounds cross"):
+        solver.solve(_qp(lower=float("nan")))  # NaN is no bound either
+
+
+def test_an_infeasible_qp_is_not_solved():
+    # x_0 + x_1 >= 30 with |x| <= 10 each: no x.
+    solution = OsqpSolver().solve(_qp(lower=30.0, upper=40.0))
+    assert not solution.solved
+    assert solution.status in (SolveStatus.PRIMAL_INFEASIBLE, SolveStatus.PRIMAL_INFEASIBLE_INACCURATE)
+
+
+def test_an_iteration_limit_is_not_solved():
+    solution = OsqpSolver(OsqpSettings(max_iter=1, check_termination=1, eps_abs=1e-12, eps_rel=0.0)).solve(
+        _qp()
+    )
+    assert solution.status is SolveStatus.MAX_ITER_REACHED and not solution.solved
+    assert solution.x is not None  # OSQP's last iterate is still there
+
+
+def test_resolve_with_bounds_solves_the_last_qp_with_other_bounds():
+    solver = OsqpSolver(OsqpSettings(eps_abs=1e-8, eps_rel=1e-8))
+    with pytest.raises(ControllerError, match="no QP to solve again"):
+        solver.resolve_with_bounds(np.zeros(3), np.ones(3))
+    solver.solve(_qp())
+    relaxed = solver.resolve_with_bounds(np.array([-np.inf, -10.0, -10.0]), np.array([np.inf, 10.0, 10.0]))
+    assert relaxed.solved and not relaxed.setup and solver.setups == 1
+    np.testing.assert_allclose(relaxed.x, [2.0, 0.0], atol=1e-5)  # the unconstrained minimum
+
+
+def test_a_warm_start_is_used():
+    solver = OsqpSolver()
+    cold = solver.solve(_qp())
+    solver2 = OsqpSolver()
+    warm = solver2.solve(_qp(), warm_start=cold.x)
+    assert warm.solved and warm.iterations <= cold.iterations
+
+
+def test_osqp_errors_are_controller_errors():
+    qp = _qp()
+    bad = SparseQP(qp.P, np.array([np.nan, 0.0]), qp.A, qp.lower, qp.upper)
+    solver = OsqpSolver(name="test QP")
+    try:
+        solution = solver.solve(bad)
+    except ControllerError as error:
+        assert "test QP" in str(error)
+    else:  # OSQP may also take the data and report no usable solution
+        assert not solution.solved
+
+
+@pytest.mark.parametrize(
+    ("text", "status"),
+    [
+        ("solved", SolveStatus.SOLVED),
+        ("solved inaccurate", SolveStatus.SOLVED_INACCURATE),
+        ("Maximum iterations reached", SolveStatus.MAX_ITER_REACHED),
+        (" primal infeasible ", SolveStatus.PRIMAL_INFEASIBLE),
+        ("dual infeasible inaccurate", SolveStatus.DUAL_INFEASIBLE_INACCURATE),
+        ("run time limit reached", SolveStatus.TIME_LIMIT_REACHED),
+        ("problem non convex", SolveStatus.NON_CONVEX),
+        ("something new", SolveStatus.UNSOLVED),
+        (7, SolveStatus.UNSOLVED),
+    ],
+)
+def test_osqp_status_texts_map_to_statuses(text, status):
+    assert SolveStatus.from_osqp(text) is status
+
+
+def test_only_solved_statuses_with_a_finite_iterate_are_usable():
+    def solution(status, x):
+        return QpSolution(status, x, None, 1, 0.0, 0.0, 0.0)
+
+    assert solution(SolveStatus.SOLVED, np.zeros(2)).solved
+    assert solution(SolveStatus.SOLVED_INACCURATE, np.zeros(2)).solved
+    assert not solution(SolveStatus.MAX_ITER_REACHED, np.zeros(2)).solved
+    assert not solution(SolveStatus.SOLVED, None).solved
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"eps_abs": 0.0}, "eps_abs"),
+        ({"eps_rel": -1e-3}, "eps_rel"),
+        ({"rho": float("nan")}, "rho"),
+        ({"max_iter": 0}, "max_iter"),
+        ({"max_iter": 10.5}, "max_iter"),
+        ({"check_termination": True}, "check_termination"),
+        ({"scaling": -1}, "scaling"),
+    ],
+)
+def test_bad_settings_raise_controller_input_error(kwargs, match):
+    with pytest.raises(ControllerInputError, match=match):
+        OsqpSettings(**kwargs)
+
+
+def test_settings_reach_osqp():
+    options = OsqpSettings(polishing=True, scaling=2).as_osqp()
+    assert options["polishing"] is True and options["scaling"] == 2 and options["warm_starting"] is True
+    assert OsqpSettings().as_osqp()["scaling"] == 10  # OSQP's default unless asked
+
+
+def test_inconsistent_qp_shapes_are_refused():
+    qp = _qp()
+    with pytest.raises(ValueError, match="bounds"):
+        SparseQP(qp.P, qp.q, qp.A, qp.lower[:2], qp.upper)
+    with pytest.raises(ValueError, match="P"):
+        SparseQP(qp.P, np.zeros(3), qp.A, qp.lower, qp.upper)
