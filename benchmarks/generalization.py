@@ -286,11 +286,11 @@ def _execute(task: Task, scenario: Scenario, motion: Any, robot: Any) -> Executi
         task.family,
         task.scenario,
         task.seed,
-        bool(report["success"]),
-        report["failure"],
-        report["failure_detail"],
-        float(report["wall_time_s"]),
-        float(report["sim_time_s"]),
+        report.success,
+        None if report.failure is None else report.failure.kind.value,
+        report.failure_detail,
+        float(report.wall_time_s),
+        float(report.sim_time_s),
     )
 
 

@@ -3,8 +3,9 @@
 Usage: python benchmarks/mpc.py [--scenario stepping_stones] [--rate 50]
 
 Plans the scenario (seed 0) and runs it with the MPC in this process (lockstep, no video). Prints the
-MPC iteration (linearize, build, solve) p50/p95, its parts, the share of the iteration spent in OSQP, the
-OSQP iterations, and the closed loop's real-time factor with the MPC at the given rate.
+MPC iteration (linearize, build, solve, read) p50/p95, its parts' p50/p95, the share of the iteration spent
+in OSQP, the OSQP iterations, and the closed loop's real-time factor with the MPC at the given rate. The
+machine's other load shows in every time: compare runs back to back.
 """
 
 from __future__ import annotations
@@ -36,7 +37,9 @@ def main() -> None:
     motion = plan(scenario, effective_settings(scenario)).motion
     settings = MpcSettings(rate_hz=args.rate)
     result = run_motion(scenario, motion, "mpc", mpc_settings=settings)
-    report, stats = result.report, result.controller.stats
+    stats = result.controller.stats
+    # The run report as a plain mapping (RunReport.to_dict where the report is typed).
+    report = result.report.to_dict() if hasattr(result.report, "to_dict") else result.report
     ms = lambda values, q: 1e3 * float(np.percentile(values, q))  # noqa: E731
     table = Table(
         title=f"MPC on {scenario.name}: {settings.intervals} intervals over {settings.horizon_s:g} s, "
@@ -47,16 +50,26 @@ def main() -> None:
     table.add_column("target", justify="right")
     table.add_row("success", str(report["success"]), "True")
     table.add_row("MPC iterations", str(len(stats.iteration_s)), "")
-    table.add_row("iteration p50", f"{ms(stats.iteration_s, 50):.2f} ms", "<= 10 ms (aim 4)")
-    table.add_row("iteration p95", f"{ms(stats.iteration_s, 95):.2f} ms", "<= 20 ms")
+    table.add_row("iteration p50", f"{ms(stats.iteration_s, 50):.2f} ms", "<= 3 ms")
+    table.add_row("iteration p95", f"{ms(stats.iteration_s, 95):.2f} ms", "<= 5 ms")
+    table.add_row(
+        "iteration CPU time p50 / p95",
+        f"{ms(stats.iteration_cpu_s, 50):.2f} / {ms(stats.iteration_cpu_s, 95):.2f} ms",
+        "",
+    )
     table.add_row("  linearize + build p50", f"{ms(stats.linearize_build_s, 50):.2f} ms", "")
+    table.add_row("  linearize + build p95", f"{ms(stats.linearize_build_s, 95):.2f} ms", "")
     table.add_row("  OSQP p50", f"{ms(stats.osqp_s, 50):.2f} ms", "")
+    table.add_row("  OSQP p95", f"{ms(stats.osqp_s, 95):.2f} ms", "")
+    rest = np.asarray(stats.iteration_s) - np.asarray(stats.linearize_build_s) - np.asarray(stats.osqp_s)
+    table.add_row("  reading the solution p50", f"{ms(rest, 50):.2f} ms", "")
     table.add_row(
         "share of the iteration in OSQP", f"{100 * sum(stats.osqp_s) / sum(stats.iteration_s):.0f} %", ""
     )
     table.add_row(
-        "OSQP iterations p50 / max",
-        f"{np.median(stats.osqp_iterations):.0f} / {max(stats.osqp_iterations)}",
+        "OSQP iterations p50 / p95 / max",
+        f"{np.median(stats.osqp_iterations):.0f} / {np.percentile(stats.osqp_iterations, 95):.0f} / "
+        f"{max(stats.osqp_iterations)}",
         "",
     )
     table.add_row("failed solves", str(stats.failed), "0")

@@ -11,6 +11,8 @@ import pytest
 from cairn.cli import main
 from controller.errors import ControllerInputError
 from controller.harness.cli import checked_reference
+from controller.harness.failures import FailureKind
+from controller.harness.report import RunReport
 from controller.harness.run import check_motion_fits, run_motion
 from library.errors import MotionMismatchError
 from library.motion import Motion, save_motion
@@ -54,9 +56,9 @@ def _standing(motion: Motion, seconds: float) -> Motion:
 
 def test_the_tracking_controller_walks_the_reference_scenario(reference_scenario, reference_motion):
     report = run_motion(reference_scenario, reference_motion, "tracking").report
-    assert report["success"], report["failure_detail"]
-    assert report["tracking"]["base_position_rmse_m"] <= 0.03
-    assert report["format"] == "cairn.run/1" and report["controller"] == "tracking"
+    assert report.success, report.failure_detail
+    assert report.tracking.base_position_rmse_m <= 0.03
+    assert report.to_dict()["format"] == "cairn.run/1" and report.controller == "tracking"
 
 
 def test_standing_five_seconds_drifts_less_than_a_centimetre(flat_scenario, flat_motion):
@@ -66,7 +68,7 @@ def test_standing_five_seconds_drifts_less_than_a_centimetre(flat_scenario, flat
     )
     result = run_motion(scenario, stand)
     drift = np.linalg.norm(np.array(result.record.base_position)[-1] - stand.base_position[0])
-    assert result.report["success"] and drift < 0.01
+    assert result.report.success and drift < 0.01
 
 
 def test_a_foot_planned_into_the_pit_ends_off_terrain(reference_scenario, reference_motion):
@@ -75,7 +77,7 @@ def test_a_foot_planned_into_the_pit_ends_off_terrain(reference_scenario, refere
     boxes = text.split("[[terrain.boxes]]")
     world = parse_scenario("[[terrain.boxes]]".join(boxes[:2] + boxes[3:]), source="<no first stone>")
     report = run_motion(world, reference_motion).report
-    assert report["failure"] == "off_terrain", report["failure_detail"]
+    assert report.failure_kind is FailureKind.OFF_TERRAIN, report.failure_detail
 
 
 def test_a_box_in_the_torso_path_is_body_contact(flat_scenario, flat_motion):
@@ -89,7 +91,7 @@ steppable = false
 """
     )
     report = run_motion(parse_scenario(text, source="<bar>"), flat_motion).report
-    assert report["failure"] == "body_contact", report
+    assert report.failure_kind is FailureKind.BODY_CONTACT, report
 
 
 def test_a_truncated_motion_misses_the_goal(flat_scenario, flat_motion):
@@ -109,7 +111,7 @@ def test_a_truncated_motion_misses_the_goal(flat_scenario, flat_motion):
         },
     )
     report = run_motion(flat_scenario, short).report
-    assert report["failure"] == "goal_missed"
+    assert report.failure_kind is FailureKind.GOAL_MISSED
 
 
 def test_a_motion_for_another_start_is_refused(flat_scenario, flat_motion, robot, tmp_path):
@@ -151,7 +153,9 @@ def test_cli_writes_report_and_plot(tmp_path, flat_motion):
         ]
     )
     assert code == 0
-    assert json.loads((tmp_path / "r.json").read_text())["timing"]["mpc"]["rate_hz"] == 50  # the default
+    written = json.loads((tmp_path / "r.json").read_text())
+    assert written["timing"]["mpc"]["rate_hz"] == 50  # the default
+    assert RunReport.from_dict(written).to_dict() == written and len(written["run_id"]) == 12
     assert (tmp_path / "r.png").stat().st_size > 50_000  # with the MPC's horizons
 
 
@@ -160,8 +164,8 @@ def test_both_controllers_walk_the_step_up_and_down(robot):
     motion = plan(scenario, effective_settings(scenario)).motion
     for controller in ("tracking", "mpc"):
         report = run_motion(scenario, motion, controller).report
-        assert report["success"], (controller, report["failure_detail"])
-        assert report["tracking"]["base_position_rmse_m"] <= 0.03
+        assert report.success, (controller, report.failure_detail)
+        assert report.tracking.base_position_rmse_m <= 0.03
 
 
 def test_an_unmodelled_heavy_payload_makes_the_robot_fall(flat_scenario, flat_motion):
@@ -177,8 +181,8 @@ offset = [0.0, 0.0, 0.1]
     report = run_motion(
         parse_scenario(text, source="<heavy>"), _standing(flat_motion, 3.0), "tracking"
     ).report
-    assert report["failure"] == "fell", report
-    assert report["disturbances"][0]["kind"] == "payload"
+    assert report.failure_kind is FailureKind.FELL, report
+    assert report.disturbances[0].kind == "payload"
 
 
 def test_viewer_without_a_display_exits_2(monkeypatch, capsys, tmp_path, flat_motion):
@@ -192,31 +196,40 @@ def test_viewer_without_a_display_exits_2(monkeypatch, capsys, tmp_path, flat_mo
 
 def test_a_run_over_its_wall_time_limit_is_a_timeout(flat_scenario, flat_motion):
     report = run_motion(flat_scenario, flat_motion, "tracking", wall_time_limit=0.5).report
-    assert report["failure"] == "timeout" and report["sim_time_s"] < flat_motion.duration
+    assert report.failure_kind is FailureKind.TIMEOUT and report.sim_time_s < flat_motion.duration
 
 
-def test_an_unsolvable_inverse_dynamics_is_a_controller_error(flat_scenario, flat_motion):
-    from controller.control.inverse_dynamics import Gains
+def test_an_unsolvable_inverse_dynamics_is_a_controller_error(flat_scenario, flat_motion, monkeypatch):
+    from controller.control.contact_model import ContactModel
+    from controller.control.inverse_dynamics import WholeBodyController
 
-    report = run_motion(flat_scenario, flat_motion, "tracking", gains=Gains(f_min=100.0, f_max=50.0)).report
-    assert report["failure"] == "controller_error" and "QP" in report["failure_detail"]
+    # Normal force bounds no foot can meet (ContactModel refuses them: set past its check).
+    infeasible = ContactModel()
+    object.__setattr__(infeasible, "f_min", 100.0)
+    object.__setattr__(infeasible, "f_max", 50.0)
+    monkeypatch.setattr(
+        "controller.harness.run.WholeBodyController",
+        lambda robot, gains=None: WholeBodyController(robot, gains, contact_model=infeasible),
+    )
+    report = run_motion(flat_scenario, flat_motion, "tracking").report
+    assert report.failure_kind is FailureKind.CONTROLLER_ERROR and "QP" in report.failure_detail
 
 
 def test_the_mpc_walks_the_reference_scenario_and_recovers_from_a_push(reference_scenario, reference_motion):
     nominal = run_motion(reference_scenario, reference_motion, "mpc").report
-    assert nominal["success"], nominal["failure_detail"]
-    assert nominal["controller"] == "mpc"
-    assert nominal["tracking"]["base_position_rmse_m"] <= 0.02
-    mpc = nominal["timing"]["mpc"]
-    assert mpc["rate_hz"] == 50 and mpc["intervals"] >= 20 and mpc["horizon_s"] == 1.0
-    assert mpc["failed_solves"] == 0
+    assert nominal.success, nominal.failure_detail
+    assert nominal.controller == "mpc"
+    assert nominal.tracking.base_position_rmse_m <= 0.02
+    mpc = nominal.timing.mpc
+    assert mpc.rate_hz == 50 and mpc.intervals >= 20 and mpc.horizon_s == 1.0
+    assert mpc.failed_solves == 0
     pushed = dataclasses.replace(
         reference_scenario, disturbances=(Push(at=12.0, duration=0.3, force=(0.0, 150.0, 0.0)),)
     )
     result = run_motion(pushed, reference_motion, "mpc")
     report = result.report
-    assert report["success"], report["failure_detail"]
-    assert report["disturbances"] == [
+    assert report.success, report.failure_detail
+    assert report.to_dict()["disturbances"] == [
         {"kind": "push", "at": 12.0, "duration": 0.3, "force": [0.0, 150.0, 0.0]}
     ]
     # The push moved the torso sideways (it happened), and the MPC brought it back.
@@ -236,11 +249,11 @@ def test_the_mpc_walks_the_reference_scenario_under_estimator_noise_or_latency(
     # Both failed before late touchdowns were handled and the gains scaled with the measurement's age.
     scenario = apply_profile(reference_scenario, load_suite().get(profile), seed, reference_motion.duration)
     report = run_motion(scenario, reference_motion, "mpc").report
-    assert report["success"], report["failure_detail"]
-    late = report["late_touchdowns"]
-    delay = sum(d["delay"] for d in report["disturbances"] if d["kind"] == "latency")
+    assert report.success, report.failure_detail
+    late = report.late_touchdowns
+    delay = sum(d.delay for d in report.disturbances if d.kind == "latency")
     # Every foot was down within 0.1 s of its scheduled touchdown, and no later than the estimate allows.
-    assert late["missed"] == 0 and delay <= late["longest_s"] < delay + 0.1
+    assert late.missed == 0 and delay <= late.longest_s < delay + 0.1
 
 
 @pytest.mark.parametrize("rate", ["0", "-5", "fast", "1000"])
@@ -251,11 +264,26 @@ def test_a_bad_mpc_rate_exits_2(capsys, tmp_path, rate):
     assert "--mpc-rate" in capsys.readouterr().err
 
 
+def test_the_recorded_reference_is_motion_reference_at(flat_motion, robot):
+    from controller.control.reference import MotionReference
+    from controller.harness.run import _ReferenceTrack
+
+    reference = MotionReference(flat_motion, robot)
+    track = _ReferenceTrack(reference)
+    times = np.concatenate([[-0.1, 0.0, reference.t[3]], np.linspace(0.0, reference.duration + 0.5, 501)])
+    base, feet = track.positions(times)
+    for k, time_s in enumerate(times):
+        sample = reference.at(float(time_s))
+        np.testing.assert_array_equal(base[k], sample.base_position)  # bit for bit
+        np.testing.assert_array_equal(feet[k], sample.foot_positions)
+        np.testing.assert_array_equal(track.stance(float(time_s)), sample.contact)
+
+
 def test_steppable_tops_agree_with_the_terrains_own_test(reference_scenario):
-    from controller.harness.run import _SteppableTops
+    from controller.harness.failures import SteppableTops
 
     terrain = reference_scenario.terrain
-    tops = _SteppableTops(terrain)
+    tops = SteppableTops(terrain)
     rng = np.random.default_rng(0)
     for _ in range(300):
         feet = np.column_stack([rng.uniform(-0.5, 3.8, 4), rng.uniform(-0.6, 0.6, 4), np.zeros(4)])
@@ -265,6 +293,14 @@ def test_steppable_tops_agree_with_the_terrains_own_test(reference_scenario):
             for i in range(4)
         ]
         assert tops.unsupported(feet, stance).tolist() == expected
+    # A random walk: each foot's last box is tested first, and must not change the answer.
+    feet = np.column_stack([rng.uniform(-0.5, 3.8, 4), rng.uniform(-0.6, 0.6, 4), np.zeros(4)])
+    steppable = tops.steppable
+    for _ in range(2000):
+        feet = feet + rng.normal(0.0, 0.03, (4, 3))
+        stance = rng.random(4) < 0.75
+        expected = stance & ~terrain.footprints_contain(feet)[:, steppable].any(axis=1)
+        assert tops.unsupported(feet, stance).tolist() == expected.tolist()
 
 
 # -- unchecked library motions are refused before anything is simulated ------------------------------------

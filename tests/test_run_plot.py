@@ -23,7 +23,7 @@ def test_an_mpc_run_plots_its_horizons_after_the_push(robot, tmp_path):
     )
     motion = swing_motion(robot)
     result = run_motion(scenario, motion, "mpc")
-    assert result.report["success"], result.report["failure_detail"]
+    assert result.report.success, result.report.failure_detail
     moments = _moments(result.controller, scenario)
     assert 1 <= len(moments) <= 4
     assert any(2.0 <= m.t0 <= 2.6 for m in moments)  # one just after the push

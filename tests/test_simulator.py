@@ -34,6 +34,19 @@ def flat_world(robot, flat_scenario):
     return build_world(robot, flat_scenario)
 
 
+def assert_summary_agrees(simulator: Simulator) -> None:
+    """The per-tick contact summary gives the full report's verdicts (and the same normal forces)."""
+    report, summary = simulator.contacts(), simulator.contact_summary()
+    assert summary.torso_contact == bool(report.torso_contacts)
+    assert summary.leg_contact == bool(report.leg_contacts)
+    assert summary.foot_violation == bool(report.foot_violations)
+    assert tuple(summary.feet_touching.tolist()) == report.feet_in_contact
+    normal = np.zeros(4)
+    for c in report.foot_contacts:
+        normal[c.foot] += float(c.force @ c.normal)
+    np.testing.assert_allclose(summary.foot_normal_force, normal, rtol=1e-12, atol=1e-9)
+
+
 def test_standing_on_flat_ground_for_two_seconds(robot, flat_world) -> None:
     simulator = Simulator(flat_world)
     state = stand(robot, simulator)
@@ -162,6 +175,7 @@ def test_torso_on_a_box_is_detected(robot) -> None:
     assert report.torso_contacts
     assert all(c.surface == "box" and c.box == 0 and c.robot_body == "base" for c in report.torso_contacts)
     assert all(c.normal[2] > 0.9 for c in report.torso_contacts)  # the box pushes the torso up
+    assert_summary_agrees(simulator)
 
 
 def test_foot_on_a_non_steppable_box(robot) -> None:
@@ -185,6 +199,7 @@ def test_foot_on_a_non_steppable_box(robot) -> None:
     assert contact.surface == "box" and contact.box == 0
     assert not contact.steppable and contact.on_top_face
     assert report.foot_violations == (contact,)
+    assert_summary_agrees(simulator)
 
 
 def test_foot_on_the_side_of_a_steppable_box_is_off_its_top(robot) -> None:
@@ -205,6 +220,7 @@ def test_foot_on_the_side_of_a_steppable_box_is_off_its_top(robot) -> None:
     assert side and all(c.foot == 0 and c.steppable and not c.on_top_face for c in side)
     assert all(c.normal[0] < -0.9 for c in side)  # the face pushes the foot back (-x)
     assert set(report.foot_violations) == set(side)
+    assert_summary_agrees(simulator)
 
 
 def test_feet_on_the_pit_floor(robot) -> None:
@@ -215,6 +231,7 @@ def test_feet_on_the_pit_floor(robot) -> None:
     assert report.feet_in_contact == (True, True, True, True)
     assert all(c.surface == "ground" and not c.steppable for c in report.foot_contacts)
     assert len(report.foot_violations) == len(report.foot_contacts)
+    assert_summary_agrees(simulator)
 
 
 def test_leg_contacts_are_counted_separately(robot) -> None:
@@ -235,6 +252,7 @@ def test_leg_contacts_are_counted_separately(robot) -> None:
     assert all(c.surface == "box" and c.box == 0 and c.steppable for c in report.leg_contacts)
     assert not report.torso_contacts
     assert report.feet_in_contact == (True, True, True, True)
+    assert_summary_agrees(simulator)
 
 
 # --- pushes -------------------------------------------------------------------------------------------------
@@ -304,3 +322,41 @@ def test_the_contact_report_is_computed_once_per_state(robot, flat_world) -> Non
     assert second is not first and second.time > first.time
     stand(robot, simulator)
     assert simulator.contacts().time == 0.0
+
+
+def test_steps_without_a_push_in_c_equal_the_python_loop(robot, flat_world, monkeypatch) -> None:
+    # mj_step(nstep=n) when no push acts on the steps; the same states, bit for bit, as one call per step.
+    def run(simulator: Simulator) -> list[np.ndarray]:
+        state = stand(robot, simulator)
+        simulator.apply_base_force(np.array([0.0, 80.0, 0.0]), duration=0.0123)  # ends mid-call
+        states = []
+        for _ in range(60):
+            state = simulator.step(pd_torques(robot, state), 5)
+            if len(states) % 20 == 0:
+                assert_summary_agrees(simulator)
+            states.append(np.concatenate([simulator.data.qpos, simulator.data.qvel]))
+        return states
+
+    fast = run(Simulator(flat_world))
+    monkeypatch.setattr(Simulator, "_pushes_touch", lambda self, n: True)  # always the Python loop
+    slow = run(Simulator(flat_world))
+    for a, b in zip(fast, slow, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert np.abs(fast[10][1] - fast[0][1]) > 1e-4  # the push moved the torso
+
+
+def test_state_conversion_fast_path_equals_the_checked_conversions(robot, flat_world) -> None:
+    simulator = Simulator(flat_world)
+    state = stand(robot, simulator)
+    for _ in range(20):
+        state = simulator.step(pd_torques(robot, state), 5)
+    qpos, qvel = simulator.data.qpos, simulator.data.qvel
+    q, v = flat_world.pin_state_from_mj(qpos, qvel)
+    np.testing.assert_array_equal(q, flat_world.pin_from_mj_q(qpos))
+    np.testing.assert_array_equal(v, flat_world.pin_from_mj_v(qpos, qvel))
+    feet = simulator.foot_positions()
+    data, height = simulator.data, robot.foot_sphere_height
+    expected = [
+        data.geom_xpos[g] - height * data.geom_xmat[g].reshape(3, 3)[:, 2] for g in flat_world.foot_geom_ids
+    ]
+    np.testing.assert_array_equal(feet, np.array(expected))

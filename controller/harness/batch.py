@@ -24,6 +24,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from controller.errors import ControllerError, ControllerInputError
+from controller.harness.failures import FailureKind
+from controller.harness.report import RunReport
 from scenarios.profiles import Profile, ProfileSuite
 
 RUNS_CSV_COLUMNS = (
@@ -106,34 +108,30 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         report = run_motion(disturbed, motion, cell.controller, wall_time_limit=cell.wall_time_limit).report
     except ControllerError as error:
         raise ControllerError(f"run {cell.key}: {error}") from error
-    report = {
-        **report,
-        "motions": [cell.motion_reference],
-        "batch": {"profile": cell.profile_name, "seed": cell.seed},
-    }
-    Path(cell.report_path).write_text(json.dumps(report, indent=1) + "\n")
+    report = report.in_batch(cell.motion_reference, cell.profile_name, cell.seed)
+    Path(cell.report_path).write_text(json.dumps(report.to_dict(), indent=1) + "\n")
     return row_of(cell, report)
 
 
-def row_of(cell: Cell, report: dict[str, Any]) -> dict[str, Any]:
+def row_of(cell: Cell, report: RunReport) -> dict[str, Any]:
     """The ``runs.csv`` row of a cell's report."""
-    mpc = report["timing"].get("mpc", {}).get("solve_ms", {})
+    mpc = report.timing.mpc
     return {
         "scenario": cell.scenario,
         "controller": cell.controller,
         "profile": cell.profile_name,
         "seed": cell.seed,
         "motion": cell.motion_reference,
-        "success": bool(report["success"]),
-        "failure": report["failure"] or "",
-        "failure_detail": report["failure_detail"] or "",
-        "sim_time_s": report["sim_time_s"],
-        "wall_time_s": report["wall_time_s"],
-        "real_time_factor": report["real_time_factor"],
-        "goal_error_m": report["goal_error"]["position_m"],
-        "base_position_rmse_m": report["tracking"]["base_position_rmse_m"],
-        "mpc_solve_p50_ms": mpc.get("p50", ""),
-        "mpc_solve_p95_ms": mpc.get("p95", ""),
+        "success": report.success,
+        "failure": "" if report.failure is None else report.failure.kind.value,
+        "failure_detail": report.failure_detail or "",
+        "sim_time_s": report.sim_time_s,
+        "wall_time_s": report.wall_time_s,
+        "real_time_factor": report.real_time_factor,
+        "goal_error_m": report.goal_error.position_m,
+        "base_position_rmse_m": report.tracking.base_position_rmse_m,
+        "mpc_solve_p50_ms": "" if mpc is None else mpc.solve_ms.p50,
+        "mpc_solve_p95_ms": "" if mpc is None else mpc.solve_ms.p95,
         "report": Path(cell.report_path).name,
     }
 
@@ -355,7 +353,7 @@ def summary_markdown(rows: list[dict[str, Any]], suite: ProfileSuite | None, set
     return "\n".join(lines) + "\n"
 
 
-_FAILURES = ("fell", "off_terrain", "body_contact", "goal_missed", "timeout", "controller_error")
+_FAILURES = tuple(kind.value for kind in FailureKind)  # the summary's columns, in FailureKind's order
 
 
 def _chart(rows: list[dict[str, Any]], path: Path) -> None:

@@ -21,6 +21,7 @@ from rich.table import Table
 
 from controller.control.mpc_problem import MpcSettings
 from controller.errors import ControllerInputError
+from controller.harness.report import RunReport
 from controller.harness.run import CONTROLLERS, run_motion
 from library.cli_args import endpoint, output_file, positive_seconds
 from library.motion import Motion, load_motion
@@ -227,9 +228,9 @@ def run_command(args: argparse.Namespace) -> int:
             publisher.close()
         if viewer is not None:
             viewer.close()
-    report = {**result.report, "run_id": run_id}
+    report = result.report.with_run_id(run_id)
     if args.report:
-        args.report.write_text(json.dumps(report, indent=1) + "\n")
+        args.report.write_text(json.dumps(report.to_dict(), indent=1) + "\n")
     if args.plot:
         from controller.harness.plot import plot_run
 
@@ -238,38 +239,41 @@ def run_command(args: argparse.Namespace) -> int:
     for label, path in (("report", args.report), ("video", args.video), ("plot", args.plot)):
         if path:
             console.print(f"{label} written to {path}")
-    return 0 if report["success"] else 1
+    return 0 if report.success else 1
 
 
-def summary_table(report: dict) -> Table:
+def summary_table(report: RunReport) -> Table:
     """A one-screen summary of a run report."""
-    outcome = "success" if report["success"] else f"FAILED: {report['failure']}"
-    table = Table(
-        title=f"run of {report['scenario']} with {report['controller']}: {outcome}", show_header=False
-    )
+    outcome = "success" if report.failure is None else f"FAILED: {report.failure.kind.value}"
+    table = Table(title=f"run of {report.scenario} with {report.controller}: {outcome}", show_header=False)
     table.add_column("what")
     table.add_column("value", justify="right")
-    if report.get("failure_detail"):
-        table.add_row("failure", report["failure_detail"])
-    table.add_row("simulated time", f"{report['sim_time_s']:.2f} s")
-    table.add_row("wall time", f"{report['wall_time_s']:.2f} s")
-    table.add_row("real-time factor", f"{report['real_time_factor']:.2f}")
-    table.add_row(
-        "goal error", f"{report['goal_error']['position_m']:.3f} m, {report['goal_error']['yaw_rad']:.3f} rad"
-    )
-    table.add_row("torso position RMSE", f"{report['tracking']['base_position_rmse_m'] * 100:.2f} cm")
-    table.add_row("foot position RMSE", f"{report['tracking']['foot_position_rmse_m'] * 100:.2f} cm")
-    table.add_row("leg contacts (ticks)", str(report["leg_contacts"]))
-    solve = report["timing"]["inverse_dynamics"]["solve_ms"]
-    table.add_row("inverse dynamics p50 / p95", f"{solve['p50']:.2f} / {solve['p95']:.2f} ms")
-    mpc = report["timing"].get("mpc")
-    if mpc:
+    if report.failure_detail:
+        table.add_row("failure", report.failure_detail)
+    table.add_row("simulated time", f"{report.sim_time_s:.2f} s")
+    table.add_row("wall time", f"{report.wall_time_s:.2f} s")
+    table.add_row("real-time factor", f"{report.real_time_factor or 0.0:.2f}")
+    goal = report.goal_error
+    table.add_row("goal error", f"{goal.position_m:.3f} m, {goal.yaw_rad:.3f} rad")
+    table.add_row("torso position RMSE", f"{report.tracking.base_position_rmse_m * 100:.2f} cm")
+    table.add_row("foot position RMSE", f"{report.tracking.foot_position_rmse_m * 100:.2f} cm")
+    table.add_row("leg contacts (ticks)", str(report.leg_contacts))
+    solve = report.timing.inverse_dynamics.solve_ms
+    table.add_row("inverse dynamics p50 / p95", f"{solve.p50:.2f} / {solve.p95:.2f} ms")
+    mpc = report.timing.mpc
+    if mpc is not None:
         table.add_row(
-            f"MPC iteration p50 / p95 ({mpc['rate_hz']:g} Hz)",
-            f"{mpc['solve_ms']['p50']:.2f} / {mpc['solve_ms']['p95']:.2f} ms",
+            f"MPC iteration p50 / p95 ({mpc.rate_hz:g} Hz)",
+            f"{mpc.solve_ms.p50:.2f} / {mpc.solve_ms.p95:.2f} ms",
         )
-        table.add_row("MPC share in OSQP", f"{100 * (mpc['osqp_share'] or 0):.0f} %")
-        table.add_row("MPC failed solves", str(mpc["failed_solves"]))
+        table.add_row("MPC share in OSQP", f"{100 * (mpc.osqp_share or 0):.0f} %")
+        table.add_row("MPC failed solves", str(mpc.failed_solves))
+    pacing = report.timing.realtime
+    if pacing is not None:
+        kept = "kept up" if pacing.kept_up else "fell behind"
+        table.add_row(
+            "realtime pacing", f"{kept}: {pacing.late_ticks} late ticks, lag <= {pacing.max_lag_s:.3f} s"
+        )
     return table
 
 
@@ -305,7 +309,7 @@ class _StatePublisher:
             return
         self._next += 1.0 / STATE_RATE_HZ
         state = sim.state()
-        contacts = sim.contacts().feet_in_contact
+        contacts = [bool(touching) for touching in sim.contact_summary().feet_touching]
         self._publisher.put(
             json.dumps(
                 {

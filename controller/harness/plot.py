@@ -45,11 +45,8 @@ def plot_run(
         The written path.
     """
     path = Path(path)
-    t = np.array(record.t)
-    base = np.array(record.base_position)
-    ref_base = np.array(record.reference_base_position)
-    feet = np.array(record.foot_positions)
-    ref_feet = np.array(record.reference_foot_positions)
+    t, base, ref_base = record.t, record.base_position, record.reference_base_position
+    feet, ref_feet = record.foot_positions, record.reference_foot_positions
     moments = _moments(mpc, scenario) if mpc is not None else []
     rows = 5 if moments else 3
     fig = plt.figure(figsize=(14, 10 + 2.6 * (rows - 3)), constrained_layout=True)

@@ -2,27 +2,29 @@
 
 Physics runs at 2 kHz; every 2.5 ms (400 Hz) the controller maps (time, state) to targets and the
 inverse dynamics turns them into joint torques, held until the next tick. The loop is lockstep
-(deterministic) unless ``realtime``, which paces it to wall time.
+(deterministic) unless ``realtime``, which paces it to wall time: after each tick it sleeps until the wall
+clock reaches the simulated time; a tick that ends behind the clock does not sleep (the loop never skips
+ticks to catch up) and is counted in the report's ``timing.realtime``.
 
-Failures, checked every tick (``cairn.run/1``):
+The failures (:mod:`controller.harness.failures`, ``cairn.run/1``) are checked every tick; contacts of
+other leg links with the terrain are counted (``leg_contacts``), not failures. The disturbances are
+resolved once (:class:`~controller.sim.disturbances.ResolvedDisturbances`) for the world, the simulator and
+the sensor. The report is a :class:`~controller.harness.report.RunReport`.
 
-* ``body_contact``: a torso collision shape touches the terrain;
-* ``off_terrain``: a foot touches the pit floor, a non-steppable box, or a box anywhere but its top; or a
-  foot the motion has in stance stays off every steppable top for ``OFF_TERRAIN_TICKS`` ticks (0.1 s);
-* ``fell``: the torso is less than ``FALL_HEIGHT`` above the highest terrain under it;
-* ``controller_error``: the inverse dynamics cannot be solved;
-* ``goal_missed``: after the motion and a settling time, the torso is outside the goal tolerances;
-* ``timeout``: the run exceeded its wall-time limit (``wall_time_limit``, ``cairn run --wall-limit``).
-
-Contacts of other leg links with the terrain are counted (``leg_contacts``), not failures.
+The loop's steps: ``_Loop.__init__`` sets up the controller, the world and the simulator; ``_Loop.tick``
+runs one control tick and ``_Loop._checks`` its failure checks; ``_report`` assembles the report from what
+the loop recorded. Per tick the loop allocates little: the record is preallocated arrays, the motion's
+reference positions are interpolated for all ticks at once after the run, and the contacts are classified
+in full only to describe a failure (:meth:`~controller.sim.simulator.Simulator.contact_summary`).
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -35,45 +37,106 @@ from controller.control.reference import MotionReference
 from controller.control.touchdown import TouchdownHandler
 from controller.control.tracking import Controller, TrackingController
 from controller.errors import ControllerError
+from controller.harness.failures import (
+    FALL_HEIGHT,
+    OFF_TERRAIN_TICKS,
+    Failure,
+    FailureKind,
+    FallCheck,
+    OffTerrainCounter,
+    SteppableTops,
+    contact_failure,
+    goal_failure,
+)
+from controller.harness.report import (
+    REALTIME_LAG_TOLERANCE_S,
+    GoalError,
+    InverseDynamicsTiming,
+    LateTouchdowns,
+    MpcTiming,
+    PhysicsSettings,
+    RealtimePacing,
+    RunReport,
+    Timing,
+    TimingStats,
+    TrackingErrors,
+    WallTimeShares,
+)
+from controller.sim.disturbances import ResolvedDisturbances
 from controller.sim.simulator import Simulator
 from controller.sim.world import build_world
+from controller.state import frozen_array
 from library.errors import MotionMismatchError
 from library.motion import Motion
 from library.robot import RobotModel, load_robot
 from scenarios.model import Scenario
 
+__all__ = [
+    "CONTROLLERS",
+    "CONTROL_SUBSTEPS",
+    "FALL_HEIGHT",
+    "OFF_TERRAIN_TICKS",
+    "PHYSICS_DT",
+    "SETTLE_TIME",
+    "RunRecord",
+    "RunResult",
+    "check_motion_fits",
+    "run_motion",
+    "yaw_of",
+]
+
 PHYSICS_DT = 0.0005  # [s]: 2 kHz
 CONTROL_SUBSTEPS = 5  # physics steps per inverse-dynamics tick: 400 Hz
-FALL_HEIGHT = 0.25  # [m] of torso above the terrain under it, below which the robot has fallen
 SETTLE_TIME = 1.0  # [s] after the motion's end before the goal is judged
-OFF_TERRAIN_TICKS = 40  # control ticks (0.1 s) a stance foot may spend off every steppable top
 START_POSITION_TOLERANCE = 0.05  # [m]
 START_YAW_TOLERANCE = 0.1  # [rad]
 CONTROLLERS = ("mpc", "tracking")
 """The controllers ``run_motion`` knows: the online MPC (the default) and the set-point tracker."""
 
+_SteppableTops = SteppableTops  # the name the tests knew
 
-@dataclass
+
+@dataclass(frozen=True, eq=False)
 class RunRecord:
-    """What a run records as it goes (times [s], world frame)."""
+    """What a run recorded, one row per control tick (times [s], world frame [m]).
 
-    t: list[float] = field(default_factory=list)
-    base_position: list[np.ndarray] = field(default_factory=list)
-    reference_base_position: list[np.ndarray] = field(default_factory=list)
-    foot_positions: list[np.ndarray] = field(default_factory=list)
-    reference_foot_positions: list[np.ndarray] = field(default_factory=list)
-    solve_ms: list[float] = field(default_factory=list)
+    Attributes:
+        t: The tick's simulated time after its physics steps, shape (N,).
+        base_position: The torso position, shape (N, 3).
+        reference_base_position: The motion's torso position at ``t``, shape (N, 3).
+        foot_positions: The soles (``robot.foot_names`` order), shape (N, 4, 3).
+        reference_foot_positions: The motion's soles at ``t``, shape (N, 4, 3).
+        solve_ms: The inverse dynamics' solve time [ms], shape (N,).
+        leg_contact_ticks: The ticks with a leg (not foot) contact.
+        torque_limits_relaxed: The ticks the inverse dynamics relaxed the torque limits.
+    """
+
+    t: np.ndarray
+    base_position: np.ndarray
+    reference_base_position: np.ndarray
+    foot_positions: np.ndarray
+    reference_foot_positions: np.ndarray
+    solve_ms: np.ndarray
     leg_contact_ticks: int = 0
     torque_limits_relaxed: int = 0
-    time_s: dict[str, float] = field(
-        default_factory=lambda: {
-            "mujoco": 0.0,
-            "pinocchio": 0.0,
-            "osqp": 0.0,
-            "qp_build": 0.0,
-            "controller": 0.0,
+
+    def __post_init__(self) -> None:
+        n = int(np.shape(self.t)[0]) if np.ndim(self.t) == 1 else -1
+        if n < 0:
+            raise ValueError(f"t: expected shape (N,), got {np.shape(self.t)}")
+        shapes = {
+            "t": (n,),
+            "base_position": (n, 3),
+            "reference_base_position": (n, 3),
+            "foot_positions": (n, 4, 3),
+            "reference_foot_positions": (n, 4, 3),
+            "solve_ms": (n,),
         }
-    )
+        for name, shape in shapes.items():
+            object.__setattr__(self, name, frozen_array(getattr(self, name), shape, name))
+
+    def __len__(self) -> int:
+        return len(self.t)
 
 
 @dataclass(frozen=True)
@@ -83,7 +146,7 @@ class RunResult:
     The MPC keeps some of its solutions, for plots.
     """
 
-    report: dict[str, Any]
+    report: RunReport
     record: RunRecord
     controller: Any = None
 
@@ -92,6 +155,10 @@ def yaw_of(quaternion_xyzw: np.ndarray) -> float:
     """The heading [rad] of an orientation."""
     rotation = pin.Quaternion(np.asarray(quaternion_xyzw, dtype=float)).normalized().toRotationMatrix()
     return float(math.atan2(rotation[1, 0], rotation[0, 0]))
+
+
+def _angle_error(a: float, b: float) -> float:
+    return abs((a - b + math.pi) % (2 * math.pi) - math.pi)
 
 
 def check_motion_fits(motion: Motion, scenario: Scenario, robot: RobotModel) -> None:
@@ -106,7 +173,7 @@ def check_motion_fits(motion: Motion, scenario: Scenario, robot: RobotModel) -> 
         )
     start = scenario.start
     offset = float(np.linalg.norm(motion.base_position[0] - start.position))
-    yaw_error = abs((yaw_of(motion.base_orientation[0]) - start.yaw + math.pi) % (2 * math.pi) - math.pi)
+    yaw_error = _angle_error(yaw_of(motion.base_orientation[0]), start.yaw)
     if offset > START_POSITION_TOLERANCE or yaw_error > START_YAW_TOLERANCE:
         raise MotionMismatchError(
             f"the motion starts {offset:.3f} m and {yaw_error:.3f} rad from the scenario's start "
@@ -114,30 +181,321 @@ def check_motion_fits(motion: Motion, scenario: Scenario, robot: RobotModel) -> 
         )
 
 
-class _SteppableTops:
-    """The steppable top faces of a terrain, to test four feet against all of them at once."""
-
-    def __init__(self, terrain) -> None:
-        self.terrain = terrain
-        self.steppable = np.array([box.steppable for box in terrain.boxes], dtype=bool)
-
-    def unsupported(self, feet_world: np.ndarray, stance: np.ndarray) -> np.ndarray:
-        """Which feet the motion has in stance stand over no steppable top (nor a steppable ground)."""
-        if self.terrain.ground_steppable or not stance.any():
-            return np.zeros(4, dtype=bool)
-        inside = self.terrain.footprints_contain(feet_world)[:, self.steppable]
-        return np.asarray(stance, dtype=bool) & ~inside.any(axis=1)
+# --- the reference, sampled as MotionReference.at samples it ----------------------------------------------
 
 
-def _percentiles(values: list[float]) -> dict[str, float]:
-    if not values:
-        return {"p50": 0.0, "p95": 0.0, "max": 0.0}
-    array = np.array(values)
-    return {
-        "p50": round(float(np.percentile(array, 50)), 4),
-        "p95": round(float(np.percentile(array, 95)), 4),
-        "max": round(float(array.max()), 4),
+class _ReferenceTrack:
+    """The motion's stance per tick, and its torso and soles at many times at once.
+
+    The same numbers as :meth:`MotionReference.at` (time clamped to the motion, the sample interval found by
+    a right bisection, linear interpolation, the contact of the sample at or before the time), without
+    building a whole reference state every tick.
+    """
+
+    def __init__(self, reference: MotionReference) -> None:
+        self.reference = reference
+        self._t = [float(x) for x in reference.t]
+
+    def _interval(self, time_s: float) -> tuple[float, int, float]:
+        t = self._t
+        clamped = min(max(time_s, t[0]), t[-1])
+        i = min(max(bisect.bisect_right(t, clamped) - 1, 0), len(t) - 2)
+        alpha = (clamped - t[i]) / (t[i + 1] - t[i])
+        return clamped, i, alpha
+
+    def stance(self, time_s: float) -> np.ndarray:
+        """Which feet the motion has in stance at ``time_s`` [s], (4,) bool (read-only view)."""
+        _, i, alpha = self._interval(time_s)
+        return self.reference.contact[i + 1 if alpha >= 1.0 else i]
+
+    def positions(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The torso (N, 3) and soles (N, 4, 3) at many times [s], world frame [m]."""
+        t = self.reference.t
+        if len(times_s) == 0:
+            return np.zeros((0, 3)), np.zeros((0, 4, 3))
+        clamped = np.clip(np.asarray(times_s, dtype=float), t[0], t[-1])
+        i = np.clip(np.searchsorted(t, clamped, side="right") - 1, 0, len(t) - 2)
+        alpha = (clamped - t[i]) / (t[i + 1] - t[i])
+        base, feet = self.reference.base_position, self.reference.foot_positions
+        a2 = alpha[:, None]
+        a3 = alpha[:, None, None]
+        return (1 - a2) * base[i] + a2 * base[i + 1], (1 - a3) * feet[i] + a3 * feet[i + 1]
+
+
+# --- setup ------------------------------------------------------------------------------------------------
+
+
+def _make_controller(
+    name: str,
+    reference: MotionReference,
+    robot: RobotModel,
+    scenario: Scenario,
+    mpc_settings: MpcSettings | None,
+) -> Controller:
+    if name == "tracking":
+        return TrackingController(reference)
+    if name == "mpc":
+        return MpcController(reference, robot, scenario.terrain, mpc_settings)
+    raise ControllerError(f"unknown controller {name!r} (expected one of {', '.join(CONTROLLERS)})")
+
+
+class _Recorder:
+    """The per-tick record, in arrays allocated once (grown if a run outlasts its estimate)."""
+
+    def __init__(self, capacity: int) -> None:
+        self.n = 0
+        self.t = np.zeros(capacity)
+        self.base = np.zeros((capacity, 3))
+        self.feet = np.zeros((capacity, 4, 3))
+        self.solve_ms = np.zeros(capacity)
+        self.leg_contact_ticks = 0
+        self.torque_limits_relaxed = 0
+
+    def add(self, time_s: float, base: np.ndarray, feet: np.ndarray, solve_ms: float) -> None:
+        k = self.n
+        if k == len(self.t):
+            for name in ("t", "base", "feet", "solve_ms"):
+                array = getattr(self, name)
+                setattr(self, name, np.concatenate([array, np.zeros_like(array)]))
+        self.t[k] = time_s
+        self.base[k] = base
+        self.feet[k] = feet
+        self.solve_ms[k] = solve_ms
+        self.n = k + 1
+
+    def freeze(self, track: _ReferenceTrack) -> RunRecord:
+        n = self.n
+        reference_base, reference_feet = track.positions(self.t[:n])
+        return RunRecord(
+            t=self.t[:n],
+            base_position=self.base[:n],
+            reference_base_position=reference_base,
+            foot_positions=self.feet[:n],
+            reference_foot_positions=reference_feet,
+            solve_ms=self.solve_ms[:n],
+            leg_contact_ticks=self.leg_contact_ticks,
+            torque_limits_relaxed=self.torque_limits_relaxed,
+        )
+
+
+class _Clock:
+    """Wall-time bookkeeping of the loop [s]: per part, and the realtime pacing."""
+
+    def __init__(self) -> None:
+        self.began = time.perf_counter()
+        self.mujoco = self.pinocchio = self.osqp = self.qp_build = self.controller = 0.0
+        self.sleep = 0.0
+        self.late_ticks = 0
+        self.max_lag_s = 0.0
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.began
+
+    def pace(self, sim_time_s: float) -> None:
+        """Sleeps until the wall clock reaches the simulated time; counts a tick that is behind it."""
+        ahead = sim_time_s - self.elapsed()
+        if ahead > 0:
+            slept = time.perf_counter()
+            time.sleep(ahead)
+            self.sleep += time.perf_counter() - slept
+        else:
+            self.late_ticks += 1
+            self.max_lag_s = max(self.max_lag_s, -ahead)
+
+
+class _Loop:
+    """One run's closed loop: :meth:`tick` until :meth:`run` sees the end or a failure."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        motion: Motion,
+        controller: str,
+        robot: RobotModel,
+        gains: Gains | None,
+        mpc_settings: MpcSettings | None,
+    ) -> None:
+        self.scenario, self.motion, self.controller_name, self.robot = scenario, motion, controller, robot
+        self.reference = MotionReference(motion, robot)
+        self.policy = _make_controller(controller, self.reference, robot, scenario, mpc_settings)
+        self.disturbances = ResolvedDisturbances.resolve(scenario)
+        world = build_world(robot, scenario, timestep=PHYSICS_DT, disturbances=self.disturbances)
+        self.sim = Simulator(world)
+        first = self.reference.at(0.0)
+        self.sim.reset(first.base_position, first.base_quaternion_xyzw, first.joint_positions)
+        self.wbc = WholeBodyController(robot, gains)
+        self.touchdown = TouchdownHandler()
+        self.track = _ReferenceTrack(self.reference)
+        self.dt = PHYSICS_DT * CONTROL_SUBSTEPS
+        self.end_s = self.reference.duration + SETTLE_TIME
+        self.recorder = _Recorder(math.ceil(self.end_s / self.dt) + 2)
+        self.off_terrain = OffTerrainCounter(world.terrain, robot.foot_names)
+        self.fall = FallCheck(world.terrain)
+        self.state = self.sim.state()
+        self.clock = _Clock()
+
+    def run(
+        self,
+        *,
+        realtime: bool,
+        on_tick: Callable[[Simulator, float], None] | None,
+        wall_time_limit: float | None,
+    ) -> Failure | None:
+        """Ticks until the motion and the settling time are over, or a failure; returns the failure."""
+        self.clock = _Clock()
+        while self.state.time < self.end_s:
+            if wall_time_limit is not None and self.clock.elapsed() > wall_time_limit:
+                t = self.state.time
+                return Failure(
+                    FailureKind.TIMEOUT,
+                    f"at t = {t:.3f} s the run exceeded its wall-time limit of {wall_time_limit} s",
+                    t,
+                )
+            failure = self.tick()
+            if failure is not None:
+                return failure
+            if on_tick is not None:
+                on_tick(self.sim, self.clock.elapsed())
+            if realtime:
+                self.clock.pace(self.state.time)
+        return None
+
+    def tick(self) -> Failure | None:
+        """One control tick: measure, targets, inverse dynamics, physics, record, checks."""
+        sim, clock = self.sim, self.clock
+        t = self.state.time
+        measured = sim.measured_state()
+        try:
+            began = time.perf_counter()
+            targets = self.policy.targets(t, measured)
+            clock.controller += time.perf_counter() - began
+            targets = self.touchdown.adjust(t, targets, measured)
+            solution = self.wbc.solve(
+                measured.q, measured.v, targets, measurement_age_s=max(t - measured.time, 0.0)
+            )
+        except ControllerError as error:
+            return Failure(FailureKind.CONTROLLER_ERROR, f"at t = {t:.3f} s: {error}", t)
+        clock.pinocchio += solution.pinocchio_s
+        clock.osqp += solution.osqp_s
+        clock.qp_build += solution.solve_time_s - solution.pinocchio_s - solution.osqp_s
+        began = time.perf_counter()
+        after = sim.step(solution.torques, CONTROL_SUBSTEPS)
+        clock.mujoco += time.perf_counter() - began
+        self.state = after
+        feet = sim.foot_positions()
+        recorder = self.recorder
+        recorder.add(after.time, after.base_position, feet, solution.solve_time_s * 1e3)
+        recorder.torque_limits_relaxed += int(solution.torque_limits_relaxed)
+        return self._checks(after.time, after.base_position, feet)
+
+    def _checks(self, time_s: float, base_position: np.ndarray, feet: np.ndarray) -> Failure | None:
+        """The failures of a tick; the full contact report is classified only to describe one."""
+        summary = self.sim.contact_summary()
+        if summary.leg_contact:
+            self.recorder.leg_contact_ticks += 1
+        if summary.torso_contact or summary.foot_violation:
+            failure = contact_failure(self.sim.contacts(), self.robot.foot_names)
+            if failure is not None:
+                return failure
+        failure = self.off_terrain.update(time_s, feet, self.track.stance(time_s))
+        if failure is not None:
+            return failure
+        return self.fall.check(time_s, base_position)
+
+
+# --- the report ---------------------------------------------------------------------------------------------
+
+
+def _rmse(actual: np.ndarray, reference: np.ndarray, axis: int) -> float:
+    return float(np.sqrt(np.mean(np.sum((actual - reference) ** 2, axis=axis))))
+
+
+def _report(
+    loop: _Loop, failure: Failure | None, wall_s: float, realtime: bool
+) -> tuple[RunReport, RunRecord]:
+    """The run's report and record, from what the loop recorded."""
+    record = loop.recorder.freeze(loop.track)
+    final = loop.sim.state()
+    goal = loop.scenario.goal
+    position_error = float(np.hypot(*(final.base_position[:2] - goal.base.position[:2])))
+    yaw_error = _angle_error(yaw_of(final.base_quaternion_xyzw), goal.base.yaw)
+    if failure is None:
+        failure = goal_failure(
+            position_error, yaw_error, goal.position_tolerance, goal.yaw_tolerance, final.time
+        )
+    if len(record):
+        base, ref_base = record.base_position, record.reference_base_position
+        feet, ref_feet = record.foot_positions, record.reference_foot_positions
+    else:
+        base = ref_base = np.zeros((1, 3))
+        feet = ref_feet = np.zeros((1, 4, 3))
+    clock = loop.clock
+    parts = {
+        "mujoco": clock.mujoco,
+        "pinocchio": clock.pinocchio,
+        "osqp": clock.osqp,
+        "qp_build": clock.qp_build,
+        "controller": clock.controller,
     }
+    harness = wall_s - sum(parts.values()) - clock.sleep
+
+    def share(seconds: float) -> float | None:
+        return round(seconds / wall_s, 4) if wall_s > 0 else None
+
+    stats = loop.touchdown.stats
+    timing = Timing(
+        inverse_dynamics=InverseDynamicsTiming(
+            rate_hz=round(1.0 / loop.dt),
+            solve_ms=TimingStats.of_ms(record.solve_ms),
+            torque_limits_relaxed_ticks=record.torque_limits_relaxed,
+        ),
+        share_of_wall_time=WallTimeShares(**{k: share(v) for k, v in parts.items()}, harness=share(harness)),
+        mpc=_mpc_timing(loop.policy) if isinstance(loop.policy, MpcController) else None,
+        realtime=(
+            RealtimePacing(
+                kept_up=clock.max_lag_s <= REALTIME_LAG_TOLERANCE_S,
+                late_ticks=clock.late_ticks,
+                max_lag_s=round(clock.max_lag_s, 4),
+                sleep_share=share(clock.sleep),
+            )
+            if realtime
+            else None
+        ),
+    )
+    report = RunReport(
+        scenario=loop.scenario.name,
+        motions=(loop.motion.name,),
+        controller=loop.controller_name,
+        disturbances=tuple(loop.scenario.disturbances),
+        failure=failure,
+        sim_time_s=round(final.time, 4),
+        wall_time_s=round(wall_s, 4),
+        real_time_factor=round(final.time / wall_s, 3) if wall_s > 0 else None,
+        goal_error=GoalError(round(position_error, 4), round(yaw_error, 4)),
+        tracking=TrackingErrors(round(_rmse(base, ref_base, 1), 5), round(_rmse(feet, ref_feet, 2), 5)),
+        leg_contacts=record.leg_contact_ticks,
+        late_touchdowns=LateTouchdowns(stats.late, round(float(stats.longest_late_s), 4), stats.missed),
+        timing=timing,
+        physics=PhysicsSettings(PHYSICS_DT, FALL_HEIGHT, SETTLE_TIME),
+    )
+    return report, record
+
+
+def _mpc_timing(mpc: MpcController) -> MpcTiming:
+    stats, settings = mpc.stats, mpc.settings
+    total = float(np.sum(stats.iteration_s))
+    return MpcTiming(
+        rate_hz=settings.rate_hz,
+        horizon_s=settings.horizon_s,
+        intervals=settings.intervals,
+        iterations=len(stats.iteration_s),
+        solve_ms=TimingStats.of_ms([1e3 * s for s in stats.iteration_s]),
+        linearize_build_ms=TimingStats.of_ms([1e3 * s for s in stats.linearize_build_s]),
+        osqp_ms=TimingStats.of_ms([1e3 * s for s in stats.osqp_s]),
+        osqp_share=round(float(np.sum(stats.osqp_s)) / total, 4) if total > 0 else None,
+        osqp_iterations_p50=float(np.median(stats.osqp_iterations)) if stats.osqp_iterations else 0.0,
+        failed_solves=stats.failed,
+    )
 
 
 def run_motion(
@@ -157,8 +515,8 @@ def run_motion(
     Args:
         scenario: The scenario (terrain, goal, disturbances applied by the simulator).
         motion: The motion to execute.
-        controller: ``tracking``.
-        realtime: Pace the loop to wall time.
+        controller: ``mpc`` (the default) or ``tracking``.
+        realtime: Pace the loop to wall time (``timing.realtime`` says whether it kept up).
         on_tick: Called after every control tick with the simulator and the wall time [s] (video,
             progress, state publishing).
         robot: The robot model; the scenario's when ``None``.
@@ -175,177 +533,8 @@ def run_motion(
     """
     robot = robot or load_robot(scenario.robot)
     check_motion_fits(motion, scenario, robot)
-    reference = MotionReference(motion, robot)
-    if controller == "tracking":
-        policy: Controller = TrackingController(reference)
-    elif controller == "mpc":
-        policy = MpcController(reference, robot, scenario.terrain, mpc_settings)
-    else:
-        raise ControllerError(f"unknown controller {controller!r} (expected one of {', '.join(CONTROLLERS)})")
-    world = build_world(robot, scenario, timestep=PHYSICS_DT)
-    sim = Simulator(world)
-    first = reference.at(0.0)
-    sim.reset(first.base_position, first.base_quaternion_xyzw, first.joint_positions)
-    wbc = WholeBodyController(robot, gains)
-    touchdown = TouchdownHandler()
-    record = RunRecord()
-    failure, detail = None, None
-    dt = PHYSICS_DT * CONTROL_SUBSTEPS
-    end = reference.duration + SETTLE_TIME
-    began = time.perf_counter()
-    tick = 0
-    off_ticks = np.zeros(4, dtype=int)
-    tops = _SteppableTops(world.terrain)
-    state = sim.state()
-    while True:
-        t = state.time
-        if t >= end:
-            break
-        if wall_time_limit is not None and time.perf_counter() - began > wall_time_limit:
-            failure, detail = (
-                "timeout",
-                f"at t = {t:.3f} s the run exceeded its wall-time limit of {wall_time_limit} s",
-            )
-            break
-        measured = sim.measured_state()
-        try:
-            tick_began = time.perf_counter()
-            targets = policy.targets(t, measured)
-            record.time_s["controller"] += time.perf_counter() - tick_began
-            targets = touchdown.adjust(t, targets, measured)
-            solution = wbc.solve(
-                measured.q, measured.v, targets, measurement_age_s=max(t - measured.time, 0.0)
-            )
-        except ControllerError as error:
-            failure, detail = "controller_error", f"at t = {t:.3f} s: {error}"
-            break
-        record.solve_ms.append(solution.solve_time_s * 1e3)
-        record.torque_limits_relaxed += int(solution.torque_limits_relaxed)
-        record.time_s["pinocchio"] += solution.pinocchio_s
-        record.time_s["osqp"] += solution.osqp_s
-        record.time_s["qp_build"] += solution.solve_time_s - solution.pinocchio_s - solution.osqp_s
-        step_began = time.perf_counter()
-        after = sim.step(solution.torques, CONTROL_SUBSTEPS)
-        record.time_s["mujoco"] += time.perf_counter() - step_began
-        tick += 1
-        state = after
-        sample = reference.at(after.time)
-        record.t.append(after.time)
-        record.base_position.append(after.base_position.copy())
-        record.reference_base_position.append(sample.base_position)
-        record.foot_positions.append(sim.foot_positions().copy())
-        record.reference_foot_positions.append(sample.foot_positions)
-        contacts = sim.contacts()
-        if contacts.leg_contacts:
-            record.leg_contact_ticks += 1
-        if contacts.torso_contacts:
-            c = contacts.torso_contacts[0]
-            failure, detail = (
-                "body_contact",
-                f"at t = {after.time:.3f} s the torso ({c.robot_geom}) touched the {c.surface}",
-            )
-            break
-        if contacts.foot_violations:
-            c = contacts.foot_violations[0]
-            if c.surface == "ground":
-                where = "the pit floor"
-            elif not c.steppable:
-                where = f"box {c.box}, which is not steppable"
-            else:
-                where = f"box {c.box} off its top face"
-            failure = "off_terrain"
-            detail = (
-                f"at t = {after.time:.3f} s foot {robot.foot_names[c.foot]} touched {where} "
-                f"at {np.round(c.position, 3).tolist()}"
-            )
-            break
-        unsupported = tops.unsupported(sim.foot_positions(), sample.contact)
-        off_ticks = np.where(unsupported, off_ticks + 1, 0)
-        if np.any(off_ticks >= OFF_TERRAIN_TICKS):
-            leg = int(np.argmax(off_ticks))
-            position = np.round(sim.foot_positions()[leg], 3).tolist()
-            failure = "off_terrain"
-            name = robot.foot_names[leg]
-            detail = f"at t = {after.time:.3f} s foot {name} is off every steppable top at {position}"
-            break
-        # Height over the terrain under the torso: a bar the torso passes under is not under it.
-        height = after.base_position[2] - world.terrain.heights_below(after.base_position[None, :])[0]
-        if height < FALL_HEIGHT:
-            failure, detail = (
-                "fell",
-                f"at t = {after.time:.3f} s the torso is {height:.3f} m above the terrain",
-            )
-            break
-        if on_tick is not None:
-            on_tick(sim, time.perf_counter() - began)
-        if realtime:
-            lag = after.time - (time.perf_counter() - began)
-            if lag > 0:
-                time.sleep(lag)
-    wall = time.perf_counter() - began
-    final = sim.state()
-    goal = scenario.goal
-    position_error = float(np.hypot(*(final.base_position[:2] - goal.base.position[:2])))
-    yaw_error = abs((yaw_of(final.base_quaternion_xyzw) - goal.base.yaw + math.pi) % (2 * math.pi) - math.pi)
-    if failure is None and (position_error > goal.position_tolerance or yaw_error > goal.yaw_tolerance):
-        failure = "goal_missed"
-        detail = f"the torso ended {position_error:.3f} m and {yaw_error:.3f} rad from the goal"
-    base = np.array(record.base_position) if record.t else np.zeros((1, 3))
-    ref_base = np.array(record.reference_base_position) if record.t else np.zeros((1, 3))
-    feet = np.array(record.foot_positions) if record.t else np.zeros((1, 4, 3))
-    ref_feet = np.array(record.reference_foot_positions) if record.t else np.zeros((1, 4, 3))
-    report = {
-        "format": "cairn.run/1",
-        "scenario": scenario.name,
-        "motions": [motion.name],
-        "controller": controller,
-        "disturbances": [d.to_dict() for d in scenario.disturbances],
-        "success": failure is None,
-        "failure": failure,
-        "failure_detail": detail,
-        "sim_time_s": round(final.time, 4),
-        "wall_time_s": round(wall, 4),
-        "real_time_factor": round(final.time / wall, 3) if wall > 0 else None,
-        "goal_error": {"position_m": round(position_error, 4), "yaw_rad": round(yaw_error, 4)},
-        "tracking": {
-            "base_position_rmse_m": round(float(np.sqrt(np.mean(np.sum((base - ref_base) ** 2, axis=1)))), 5),
-            "foot_position_rmse_m": round(float(np.sqrt(np.mean(np.sum((feet - ref_feet) ** 2, axis=2)))), 5),
-        },
-        "leg_contacts": record.leg_contact_ticks,
-        "late_touchdowns": {
-            "count": touchdown.stats.late,
-            "longest_s": round(float(touchdown.stats.longest_late_s), 4),
-            "missed": touchdown.stats.missed,
-        },
-        "timing": {
-            "inverse_dynamics": {
-                "rate_hz": round(1.0 / dt),
-                "solve_ms": _percentiles(record.solve_ms),
-                "torque_limits_relaxed_ticks": record.torque_limits_relaxed,
-            },
-            "share_of_wall_time": {
-                key: round(value / wall, 4) if wall > 0 else None for key, value in record.time_s.items()
-            },
-        },
-        "physics": {"timestep_s": PHYSICS_DT, "fall_height_m": FALL_HEIGHT, "settle_time_s": SETTLE_TIME},
-    }
-    if isinstance(policy, MpcController):
-        report["timing"]["mpc"] = _mpc_timing(policy)
-    return RunResult(report, record, policy)
-
-
-def _mpc_timing(mpc: MpcController) -> dict[str, Any]:
-    stats, settings = mpc.stats, mpc.settings
-    total = float(np.sum(stats.iteration_s))
-    return {
-        "rate_hz": settings.rate_hz,
-        "horizon_s": settings.horizon_s,
-        "intervals": settings.intervals,
-        "iterations": len(stats.iteration_s),
-        "solve_ms": _percentiles([1e3 * s for s in stats.iteration_s]),
-        "linearize_build_ms": _percentiles([1e3 * s for s in stats.linearize_build_s]),
-        "osqp_ms": _percentiles([1e3 * s for s in stats.osqp_s]),
-        "osqp_share": round(float(np.sum(stats.osqp_s)) / total, 4) if total > 0 else None,
-        "osqp_iterations_p50": float(np.median(stats.osqp_iterations)) if stats.osqp_iterations else 0.0,
-        "failed_solves": stats.failed,
-    }
+    loop = _Loop(scenario, motion, controller, robot, gains, mpc_settings)
+    failure = loop.run(realtime=realtime, on_tick=on_tick, wall_time_limit=wall_time_limit)
+    wall = loop.clock.elapsed()
+    report, record = _report(loop, failure, wall, realtime)
+    return RunResult(report, record, loop.policy)

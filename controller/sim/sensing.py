@@ -1,9 +1,10 @@
 """What the controller measures: the simulated state, late (``latency``) and noisy (``sensor_noise``).
 
-The simulator owns one :class:`Sensor` built from the scenario's disturbances. It keeps the true states
-the simulator reached (one per :meth:`Sensor.record`, i.e. per control tick) and answers with the newest
-one that is at least ``delay`` old, then adds zero-mean Gaussian noise drawn from its own seeded
-generator. The returned state keeps the time at which it was true, so a controller that knows its clock
+The simulator owns one :class:`Sensor` built from the world's resolved disturbances
+(:class:`~controller.sim.disturbances.ResolvedDisturbances`: ``latency_s`` and ``sensor_noise``). It keeps
+the true states the simulator reached (one per :meth:`Sensor.record`, i.e. per control tick) and answers
+with the newest one that is at least ``delay`` old, then adds zero-mean Gaussian noise drawn from its own
+seeded generator. The returned state keeps the time at which it was true, so a controller that knows its clock
 can tell how old it is (the MPC starts its horizon there). The feet's contact estimate
 (``RobotState.foot_contact``) comes with the state it belongs to: as late, and not noisy.
 
@@ -13,14 +14,13 @@ variances add and the first one's seed is used.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from scenarios.disturbances import Latency, SensorNoise
+from controller.sim.disturbances import ResolvedDisturbances, SensorNoiseStd
 
 if TYPE_CHECKING:
     from controller.state import RobotState
@@ -33,32 +33,21 @@ class Sensor:
 
     Attributes:
         delay_s: How old a measured state is [s].
-        noise: The summed noise standard deviations, or ``None`` for none.
+        noise: The summed noise standard deviations and the seed, or ``None`` for none.
     """
 
-    def __init__(self, disturbances: tuple = ()) -> None:
-        """Creates the sensor from a scenario's disturbances (other kinds are ignored).
+    def __init__(self, disturbances: ResolvedDisturbances | tuple = ()) -> None:
+        """Creates the sensor.
 
         Args:
-            disturbances: The scenario's disturbances.
+            disturbances: The resolved disturbances (their ``latency_s`` and ``sensor_noise``), or a tuple
+                of a scenario's disturbances, resolved here (other kinds are ignored).
         """
-        self.delay_s = float(sum(d.delay for d in disturbances if isinstance(d, Latency)))
-        noises = [d for d in disturbances if isinstance(d, SensorNoise)]
-        if noises:
-            names = (
-                "base_position_std",
-                "base_orientation_std",
-                "base_linear_velocity_std",
-                "base_angular_velocity_std",
-                "joint_position_std",
-                "joint_velocity_std",
-            )
-            self.noise: dict[str, float] | None = {
-                name: math.sqrt(sum(getattr(d, name) ** 2 for d in noises)) for name in names
-            }
-            self._seed = noises[0].seed
-        else:
-            self.noise, self._seed = None, 0
+        if not isinstance(disturbances, ResolvedDisturbances):
+            disturbances = ResolvedDisturbances.of_sensing(tuple(disturbances))
+        self.delay_s = disturbances.latency_s
+        self.noise: SensorNoiseStd | None = disturbances.sensor_noise
+        self._seed = 0 if self.noise is None else self.noise.seed
         self._history: deque[RobotState] = deque()
         self._rng = np.random.default_rng(self._seed)
 
@@ -91,14 +80,16 @@ class Sensor:
 
     def _noisy(self, state: RobotState) -> RobotState:
         n, rng = self.noise, self._rng
+        if n is None:  # pragma: no cover - measure() returns the true state then
+            return state
         q, v = state.q.copy(), state.v.copy()
         rotation = pin.Quaternion(q[3:7]).normalized().toRotationMatrix()
-        q[0:3] += rng.normal(0.0, n["base_position_std"], 3)
-        noisy_rotation = rotation @ pin.exp3(rng.normal(0.0, n["base_orientation_std"], 3))
+        q[0:3] += rng.normal(0.0, n.base_position_std, 3)
+        noisy_rotation = rotation @ pin.exp3(rng.normal(0.0, n.base_orientation_std, 3))
         q[3:7] = pin.Quaternion(noisy_rotation).coeffs()
         # Pinocchio's base velocities are in the base frame; the noise is specified in the world frame.
-        v[0:3] += rotation.T @ rng.normal(0.0, n["base_linear_velocity_std"], 3)
-        v[3:6] += rotation.T @ rng.normal(0.0, n["base_angular_velocity_std"], 3)
-        q[7:] += rng.normal(0.0, n["joint_position_std"], 12)
-        v[6:] += rng.normal(0.0, n["joint_velocity_std"], 12)
+        v[0:3] += rotation.T @ rng.normal(0.0, n.base_linear_velocity_std, 3)
+        v[3:6] += rotation.T @ rng.normal(0.0, n.base_angular_velocity_std, 3)
+        q[7:] += rng.normal(0.0, n.joint_position_std, 12)
+        v[6:] += rng.normal(0.0, n.joint_velocity_std, 12)
         return type(state)(time=state.time, q=q, v=v, foot_contact=state.foot_contact)

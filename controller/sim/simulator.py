@@ -21,9 +21,8 @@ import numpy as np
 
 from controller.errors import ControllerInputError, SimulationError
 from controller.sim.sensing import Sensor
-from controller.sim.world import World
+from controller.sim.world import GEOM_PART_LEG, GEOM_PART_TORSO, World
 from controller.state import RobotState, frozen_array
-from scenarios.disturbances import Push
 
 TOP_FACE_TOLERANCE = 0.03
 """How far below a box's top face [m] a contact point may lie and still count as on the top face."""
@@ -146,6 +145,46 @@ class ContactReport:
         return forces
 
 
+@dataclass(frozen=True, eq=False)
+class ContactSummary:
+    """What the closed loop checks every tick about the contacts, without classifying each one.
+
+    The same verdicts as the full :class:`ContactReport` (:meth:`Simulator.contacts`), computed from MuJoCo's
+    contact arrays at once; ask for the report only to describe a failure.
+
+    Attributes:
+        time: Simulated time [s].
+        foot_normal_force: Per foot (``robot.foot_names`` order), the summed normal force of the terrain
+            on its sphere [N], shape (4,) (``Contact.force @ Contact.normal`` summed, up to rounding).
+        feet_touching: Per foot, whether its sphere touches the terrain, shape (4,) (``feet_in_contact``).
+        torso_contact: Whether a torso geom touches the terrain (``body_contact``).
+        leg_contact: Whether another leg geom touches the terrain (counted).
+        foot_violation: Whether a foot touches where no foot may be (``foot_violations``: ``off_terrain``).
+    """
+
+    time: float
+    foot_normal_force: np.ndarray
+    feet_touching: np.ndarray
+    torso_contact: bool
+    leg_contact: bool
+    foot_violation: bool
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "foot_normal_force", frozen_array(self.foot_normal_force, (4,), "foot_normal_force")
+        )
+        touching = np.array(self.feet_touching, dtype=bool)
+        if touching.shape != (4,):
+            raise ValueError(f"feet_touching: expected shape (4,), got {touching.shape}")
+        touching.setflags(write=False)
+        object.__setattr__(self, "feet_touching", touching)
+
+    @property
+    def feet_pressing(self) -> np.ndarray:
+        """Per foot, whether the terrain pushes on it with at least ``CONTACT_MIN_NORMAL_FORCE``, (4,)."""
+        return self.foot_normal_force >= CONTACT_MIN_NORMAL_FORCE
+
+
 @dataclass
 class _Push:
     force_world: np.ndarray
@@ -171,8 +210,26 @@ class Simulator:
         self.data = world.make_data()
         self._pushes: list[_Push] = []
         self._placement_offset = 0.0
-        self.sensor = Sensor(world.scenario.disturbances if world.use_disturbances else ())
+        self.sensor = Sensor(world.disturbances)
         self._contacts: ContactReport | None = None  # of the current data, until it changes
+        self._summary: ContactSummary | None = None  # likewise
+        self._feet: np.ndarray | None = None  # likewise
+        self._wrench = np.zeros(6)
+        self._torques_shape = (len(world.robot.joint_names),)
+        if world.mjmodel.nu != len(world.robot.joint_names):
+            raise ControllerInputError(f"the world has {world.mjmodel.nu} motors, expected one per joint")
+        self._actuators = world.actuator_index
+        geom_foot, geom_box, geom_terrain, geom_part = world.geom_tables
+        box_top_z, box_steppable = world.box_tops
+        self._tables = tuple(
+            a.tolist() for a in (geom_foot, geom_box, geom_terrain, geom_part, box_top_z, box_steppable)
+        )
+        kinds = (
+            mujoco.mjtWarning.mjWARN_BADQACC,
+            mujoco.mjtWarning.mjWARN_BADQPOS,
+            mujoco.mjtWarning.mjWARN_BADQVEL,
+        )
+        self._warning_kinds = np.array([int(k) for k in kinds])
         mujoco.mj_forward(world.mjmodel, self.data)
 
     @property
@@ -232,10 +289,8 @@ class Simulator:
             raise ControllerInputError(f"reset: clearance must be >= 0 m, got {clearance}")
         mujoco.mj_resetData(model, data)
         self._pushes.clear()
-        if world.use_disturbances:
-            for push in world.scenario.disturbances:
-                if isinstance(push, Push):
-                    self._schedule_push(np.array(push.force, dtype=float), push.at, push.duration)
+        for push in world.disturbances.pushes:
+            self._schedule_push(np.array(push.force, dtype=float), push.at, push.duration)
         data.qpos[:] = qpos
         data.qvel[:] = qvel
         self._placement_offset = 0.0
@@ -249,10 +304,16 @@ class Simulator:
             self._placement_offset = clearance - float(min(gaps))
             data.qpos[2] += self._placement_offset
         mujoco.mj_forward(model, data)
-        self._contacts = None
+        self._forget_derived()
         state = self.state()
         self.sensor.reset(state)
         return state
+
+    def _forget_derived(self) -> None:
+        """Drops what was derived from the data (contacts, feet): it changed."""
+        self._contacts = None
+        self._summary = None
+        self._feet = None
 
     def state(self) -> RobotState:
         """The current state in Pinocchio's conventions, with the feet's contact estimate.
@@ -260,20 +321,13 @@ class Simulator:
         Raises:
             SimulationError: On a contact between two robot geoms or two terrain geoms (a bug in the world).
         """
-        qpos, qvel = self.data.qpos, self.data.qvel
+        try:
+            q, v = self.world.pin_state_from_mj(self.data.qpos, self.data.qvel)
+        except ValueError as error:
+            raise SimulationError(f"the simulated state is not valid: {error}") from error
         return RobotState(
-            time=float(self.data.time),
-            q=self.world.pin_from_mj_q(qpos),
-            v=self.world.pin_from_mj_v(qpos, qvel),
-            foot_contact=self._feet_pressing(),
+            time=float(self.data.time), q=q, v=v, foot_contact=self.contact_summary().feet_pressing
         )
-
-    def _feet_pressing(self) -> np.ndarray:
-        """Per foot, whether the terrain pushes on its sphere with at least ``CONTACT_MIN_NORMAL_FORCE``."""
-        normal = np.zeros(4)
-        for c in self.contacts().foot_contacts:
-            normal[c.foot] += float(c.force @ c.normal)
-        return normal >= CONTACT_MIN_NORMAL_FORCE
 
     def step(self, torques: np.ndarray, n_substeps: int = 1) -> RobotState:
         """Applies joint torques for ``n_substeps`` physics steps (time advances ``n_substeps * timestep``).
@@ -291,35 +345,53 @@ class Simulator:
         """
         if not isinstance(n_substeps, int | np.integer) or n_substeps < 1:
             raise ControllerInputError(f"step: n_substeps must be an integer >= 1, got {n_substeps!r}")
-        try:
-            ctrl = self.world.torques_to_ctrl(torques)
-        except ValueError as error:
-            raise ControllerInputError(f"step: {error}") from error
+        torques = np.asarray(torques, dtype=float)
+        if torques.shape != self._torques_shape or not np.isfinite(torques).all():
+            # The checked conversion names what is wrong.
+            try:
+                self.world.torques_to_ctrl(torques)
+            except ValueError as error:
+                raise ControllerInputError(f"step: {error}") from error
         model, data = self.world.mjmodel, self.data
-        data.ctrl[:] = ctrl
+        data.ctrl[self._actuators] = torques  # ctrl[k] is the torque of joint_names[k] (nu == 12)
         warnings = self._instability_warnings()
-        for _ in range(int(n_substeps)):
-            if self._pushes:
-                self._apply_pushes()
-            mujoco.mj_step(model, data)
+        n_substeps = int(n_substeps)
+        if self._pushes_touch(n_substeps):
+            for _ in range(n_substeps):
+                if self._pushes:
+                    self._apply_pushes()
+                mujoco.mj_step(model, data)
+        else:  # no push acts on (or ends in) these steps: the loop in C
+            mujoco.mj_step(model, data, nstep=n_substeps)
         # Checked once per call: MuJoCo counts its warnings, and a NaN stays a NaN.
-        if self._instability_warnings() != warnings or not math.isfinite(float(np.sum(data.qacc))):
+        if self._instability_warnings() != warnings or not math.isfinite(float(data.qacc.sum())):
             raise SimulationError(
                 f"the physics became unstable by t = {data.time:.4f} s "
                 "(MuJoCo reported bad accelerations, positions or velocities)"
             )
         # Positions, contacts and forces of the data at the new state (mj_step leaves those of the old one).
         mujoco.mj_forward(model, data)
-        self._contacts = None
+        self._forget_derived()
         state = self.state()
         self.sensor.record(state)
         return state
 
+    def _pushes_touch(self, n_substeps: int) -> bool:
+        """Whether a scheduled push may act on, or end in, the next ``n_substeps`` physics steps.
+
+        A push starts half a timestep before its time, so one that starts after the last of these steps
+        begins neither acts on them nor changes ``xfrc_applied`` (zero once the last push has ended).
+        """
+        if not self._pushes:
+            return False
+        last_step_begins = float(self.data.time) + (n_substeps - 1) * self.world.timestep
+        return any(p.start_time <= last_step_begins for p in self._pushes)
+
     def measured_state(self) -> RobotState:
         """The state a controller receives, with its ``time`` the time at which it was true.
 
-        The true state delayed and made noisy by the scenario's ``latency`` and ``sensor_noise``
-        disturbances (:mod:`controller.sim.sensing`); the true state without them.
+        The true state delayed and made noisy by the world's resolved ``latency_s`` and ``sensor_noise``
+        (:mod:`controller.sim.sensing`); the true state without them.
         """
         return self.sensor.measure()
 
@@ -352,9 +424,79 @@ class Simulator:
 
     def foot_positions(self) -> np.ndarray:
         """The ``*_FOOT`` frame positions (the soles), world frame [m], shape (4, 3), ``foot_names`` order."""
-        data, height = self.data, self.world.robot.foot_sphere_height
-        ids = self.world.foot_geom_ids
-        return np.array([data.geom_xpos[g] - height * data.geom_xmat[g].reshape(3, 3)[:, 2] for g in ids])
+        if self._feet is None:
+            data, height = self.data, self.world.robot.foot_sphere_height
+            ids = self.world.foot_geom_ids
+            # geom_xmat rows are the flattened rotation: elements 2, 5, 8 are its z column.
+            self._feet = data.geom_xpos[ids] - height * data.geom_xmat[ids][:, 2::3]
+        return self._feet.copy()
+
+    def contact_summary(self) -> ContactSummary:
+        """The contacts' verdicts at the current state (once per state), as :meth:`contacts` would give them.
+
+        Returns:
+            The summary.
+
+        Raises:
+            SimulationError: On a contact between two robot geoms or two terrain geoms (a bug in the world).
+        """
+        if self._summary is not None:
+            return self._summary
+        world, model, data = self.world, self.world.mjmodel, self.data
+        normal = [0.0, 0.0, 0.0, 0.0]
+        touching = [False, False, False, False]
+        torso = leg = violation = False
+        ncon = data.ncon
+        if ncon:
+            # Python lists of MuJoCo's few contacts: cheaper than numpy on arrays of 4 to 10 elements.
+            tables = self._tables
+            geom_foot, geom_box, geom_terrain, geom_part, box_top_z, box_steppable = tables
+            contact = data.contact
+            g1s, g2s = contact.geom1.tolist(), contact.geom2.tolist()
+            excluded, efc = contact.exclude.tolist(), contact.efc_address.tolist()
+            frames = points = None
+            wrench = self._wrench
+            for i in range(ncon):
+                if excluded[i] != 0 or efc[i] < 0:
+                    continue
+                g1, g2 = g1s[i], g2s[i]
+                robot_is_second = geom_terrain[g1]
+                if robot_is_second == geom_terrain[g2]:
+                    self.contacts()  # raises, naming the geoms
+                robot, terrain = (g2, g1) if robot_is_second else (g1, g2)
+                part = geom_part[robot]
+                if part == GEOM_PART_TORSO:
+                    torso = True
+                elif part == GEOM_PART_LEG:
+                    leg = True
+                else:
+                    foot = geom_foot[robot]
+                    touching[foot] = True
+                    mujoco.mj_contactForce(model, data, i, wrench)
+                    normal[foot] += float(wrench[0])  # the normal force, in the contact frame
+                    box = geom_box[terrain]
+                    if box < 0:
+                        allowed = world.terrain.ground_steppable
+                    else:
+                        if frames is None:
+                            frames, points = contact.frame.tolist(), contact.pos.tolist()
+                        # The contact normal (terrain to robot) is +-frame[0]; its z component:
+                        normal_z = frames[i][2] if robot_is_second else -frames[i][2]
+                        allowed = (
+                            box_steppable[box]
+                            and normal_z >= TOP_FACE_MIN_NORMAL_Z
+                            and points[i][2] >= box_top_z[box] - TOP_FACE_TOLERANCE
+                        )
+                    violation = violation or not allowed
+        self._summary = ContactSummary(
+            time=float(data.time),
+            foot_normal_force=normal,
+            feet_touching=touching,
+            torso_contact=torso,
+            leg_contact=leg,
+            foot_violation=violation,
+        )
+        return self._summary
 
     def contacts(self) -> ContactReport:
         """Classifies every active robot-terrain contact at the current state (once per state).
@@ -450,12 +592,7 @@ class Simulator:
         data.xfrc_applied[base, 3:6] = np.cross(lever, force)
 
     def _instability_warnings(self) -> tuple[int, ...]:
-        kinds = (
-            mujoco.mjtWarning.mjWARN_BADQACC,
-            mujoco.mjtWarning.mjWARN_BADQPOS,
-            mujoco.mjtWarning.mjWARN_BADQVEL,
-        )
-        return tuple(int(self.data.warning[k].number) for k in kinds)
+        return tuple(self.data.warning.number[self._warning_kinds].tolist())
 
 
 def _input(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:

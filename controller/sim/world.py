@@ -58,17 +58,14 @@ import mujoco
 import numpy as np
 
 from controller.errors import ControllerInputError, WorldError
+from controller.sim.disturbances import DEFAULT_FRICTION, BoxOffsets, ResolvedDisturbances  # noqa: F401
 from controller.state import rotation_from_xyzw
-from scenarios.disturbances import BoxOffset, Friction, Payload
-from scenarios.errors import ScenarioError
+from scenarios.disturbances import Payload
 from scenarios.terrain import Box, Terrain
 
 if TYPE_CHECKING:
     from library.robot import RobotModel
     from scenarios.model import Scenario
-
-DEFAULT_FRICTION = 0.8
-"""The Coulomb friction coefficient of every contact when the scenario has no ``friction`` disturbance."""
 
 MAX_TIMESTEP = 0.001
 """The coarsest physics step allowed [s]: 1 kHz or finer."""
@@ -86,6 +83,15 @@ CONTYPE_FOOT = 0b0010
 CONTYPE_TORSO = 0b0100
 CONTYPE_LEG = 0b1000
 TERRAIN_CONAFFINITY = CONTYPE_FOOT | CONTYPE_TORSO | CONTYPE_LEG
+
+_XYZW_OF_QPOS = np.array([4, 5, 6, 3])  # qpos indices of the base quaternion's x, y, z, w
+
+GEOM_PART_FOOT = 1
+"""A foot sphere, in :attr:`World.geom_tables`."""
+GEOM_PART_TORSO = 2
+"""A geom of the torso (the base body)."""
+GEOM_PART_LEG = 3
+"""Any other robot geom."""
 
 _BASE_BODY = "base"
 _FOOT_SPHERE_SUFFIX = "_sphere"
@@ -179,10 +185,9 @@ class World:
         scenario: The scenario as the planner knows it.
         mjmodel: The compiled MuJoCo model.
         terrain: The simulated terrain: the scenario's with the box offsets applied (world frame).
-        friction: The Coulomb friction coefficient of every robot-terrain contact.
         timestep: The physics step [s].
-        box_offsets: The applied box displacements ``(box index, offset [m], world frame)``, by index.
-        payload: The point mass added to the torso (mass [kg], offset [m] base frame), or ``None``.
+        disturbances: The disturbances resolved once (:mod:`controller.sim.disturbances`): the world applies
+            the friction, box offsets and payload; the simulator the pushes; the sensor noise and latency.
         qpos_index: For Pinocchio joint ``k`` (``robot.joint_names[k]``), its MuJoCo ``qpos`` address, (12,).
         dof_index: For Pinocchio joint ``k``, its MuJoCo ``qvel`` address, (12,).
         actuator_index: For Pinocchio joint ``k``, the id of its motor, (12,) (``arange(12)``, by design).
@@ -193,18 +198,16 @@ class World:
         ground_geom_id: The ground plane's geom id.
         box_geom_ids: The geom id of each terrain box, in ``terrain.boxes`` order.
         camera_name: The name of the camera following the torso.
-        use_disturbances: Whether the simulator applies the scenario's ``push``, ``sensor_noise`` and
-            ``latency`` disturbances (``build_world(use_disturbances=False)`` turns them off).
+        use_disturbances: Whether ``disturbances`` came from the scenario's (``build_world(use_disturbances=
+            False)`` resolves the scenario as if it had none).
     """
 
     robot: RobotModel
     scenario: Scenario
     mjmodel: mujoco.MjModel
     terrain: Terrain
-    friction: float
     timestep: float
-    box_offsets: tuple[tuple[int, tuple[float, float, float]], ...]
-    payload: Payload | None
+    disturbances: ResolvedDisturbances
     qpos_index: np.ndarray
     dof_index: np.ndarray
     actuator_index: np.ndarray
@@ -218,6 +221,12 @@ class World:
     use_disturbances: bool = True
     _geom_foot: np.ndarray = field(init=False, repr=False, compare=False)
     _geom_box: np.ndarray = field(init=False, repr=False, compare=False)
+    _geom_terrain: np.ndarray = field(init=False, repr=False, compare=False)
+    _geom_part: np.ndarray = field(init=False, repr=False, compare=False)
+    _box_top_z: np.ndarray = field(init=False, repr=False, compare=False)
+    _box_steppable: np.ndarray = field(init=False, repr=False, compare=False)
+    _q_from_qpos: np.ndarray = field(init=False, repr=False, compare=False)
+    _v_from_qvel: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         njoints = len(self.robot.joint_names)
@@ -242,10 +251,43 @@ class World:
         geom_foot[self.foot_geom_ids] = np.arange(len(self.foot_geom_ids))
         geom_box = np.full(self.mjmodel.ngeom, -1, dtype=np.int64)
         geom_box[self.box_geom_ids] = np.arange(len(self.box_geom_ids))
-        for array in (geom_foot, geom_box):
+        geom_terrain = geom_box >= 0
+        geom_terrain[self.ground_geom_id] = True
+        geom_part = np.where(
+            geom_foot >= 0,
+            GEOM_PART_FOOT,
+            np.where(self.mjmodel.geom_bodyid == self.base_body_id, GEOM_PART_TORSO, GEOM_PART_LEG),
+        ).astype(np.int64)
+        box_top_z = np.array([box.top_z for box in self.terrain.boxes], dtype=float)
+        box_steppable = np.array([box.steppable for box in self.terrain.boxes], dtype=bool)
+        tables = {
+            "_geom_foot": geom_foot,
+            "_geom_box": geom_box,
+            "_geom_terrain": geom_terrain,
+            "_geom_part": geom_part,
+            "_box_top_z": box_top_z,
+            "_box_steppable": box_steppable,
+            "_q_from_qpos": np.concatenate([[0, 1, 2], _XYZW_OF_QPOS, self.qpos_index]).astype(np.int64),
+            "_v_from_qvel": np.concatenate([[0, 1, 2, 3, 4, 5], self.dof_index]).astype(np.int64),
+        }
+        for name, array in tables.items():
             array.setflags(write=False)
-        object.__setattr__(self, "_geom_foot", geom_foot)
-        object.__setattr__(self, "_geom_box", geom_box)
+            object.__setattr__(self, name, array)
+
+    @property
+    def friction(self) -> float:
+        """The Coulomb friction coefficient of every robot-terrain contact."""
+        return self.disturbances.friction
+
+    @property
+    def box_offsets(self) -> BoxOffsets:
+        """The applied box displacements ``(box index, offset [m], world frame)``, by index."""
+        return self.disturbances.box_offsets_m
+
+    @property
+    def payload(self) -> Payload | None:
+        """The point mass added to the torso (mass [kg], offset [m] base frame), or ``None``."""
+        return self.disturbances.payload
 
     # --- identification of geoms -------------------------------------------------------------------------
 
@@ -261,7 +303,22 @@ class World:
 
     def is_terrain_geom(self, geom_id: int) -> bool:
         """Whether a geom is the ground plane or a terrain box."""
-        return geom_id == self.ground_geom_id or self._geom_box[geom_id] >= 0
+        return bool(self._geom_terrain[geom_id])
+
+    @property
+    def geom_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Per geom id: its foot index (or -1), its box index (or -1), whether it is terrain and its part.
+
+        The part is :data:`GEOM_PART_FOOT`, :data:`GEOM_PART_TORSO` (a geom of the base body) or
+        :data:`GEOM_PART_LEG` (meaningful for robot geoms only). Read-only arrays of shape (ngeom,), for
+        classifying many contacts at once.
+        """
+        return self._geom_foot, self._geom_box, self._geom_terrain, self._geom_part
+
+    @property
+    def box_tops(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per simulated box: its top face's height [m] (world frame) and whether it is steppable."""
+        return self._box_top_z, self._box_steppable
 
     def geom_name(self, geom_id: int) -> str:
         """A geom's name."""
@@ -366,6 +423,43 @@ class World:
         v[6:] = qvel[self.dof_index]
         return v
 
+    def pin_state_from_mj(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Both state conversions at once: ``(pin_from_mj_q(qpos), pin_from_mj_v(qpos, qvel))``.
+
+        The same arithmetic as the two methods (the same numbers, bit for bit), without their repeated
+        checks: the simulator calls it every control tick on MuJoCo's own (finite, checked) arrays.
+
+        Args:
+            qpos: MuJoCo positions, shape (19,).
+            qvel: MuJoCo velocities, shape (18,).
+
+        Returns:
+            Pinocchio's ``q`` (19,) and ``v`` (18,).
+
+        Raises:
+            ValueError: On a zero or non-finite quaternion.
+        """
+        # np.linalg.norm of a vector is sqrt(x . x): the same number, without its Python-level wrapper.
+        wxyz = qpos[3:7]
+        norm = math.sqrt(float(wxyz.dot(wxyz)))
+        if not (norm >= 1e-9 and math.isfinite(norm)):
+            raise ValueError(f"expected a finite unit quaternion, got {np.array(wxyz)!r}")
+        q = qpos[self._q_from_qpos]  # base position, quaternion x, y, z, w, joints in Pinocchio order
+        q[3:7] /= norm
+        # rotation_from_xyzw, inlined (the same operations on the same numbers).
+        xyzw = qpos[_XYZW_OF_QPOS]
+        x, y, z, w = (xyzw / math.sqrt(float(xyzw.dot(xyzw)))).tolist()
+        rotation = np.array(
+            [
+                [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
+                [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
+                [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
+            ]
+        )
+        v = qvel[self._v_from_qvel]  # base velocities as MuJoCo has them, joints in Pinocchio order
+        v[0:3] = rotation.T @ qvel[0:3]
+        return q, v
+
     def torques_to_ctrl(self, torques: np.ndarray) -> np.ndarray:
         """Orders joint torques as MuJoCo's ``ctrl``.
 
@@ -390,13 +484,15 @@ def build_world(
     box_offsets: Mapping[int, np.ndarray | tuple[float, float, float]] | None = None,
     payload: Payload | tuple[float, np.ndarray | tuple[float, float, float]] | None = None,
     use_disturbances: bool = True,
+    disturbances: ResolvedDisturbances | None = None,
 ) -> World:
     """Builds the MuJoCo world of a scenario.
 
-    The scenario's ``friction``, ``box_offset`` and ``payload`` disturbances change the world (other kinds are
-    the run loop's business: pushes via :meth:`controller.sim.simulator.Simulator.apply_base_force`, sensor
-    noise
-    and latency on the estimated state). An explicit argument overrides what the disturbances say.
+    The scenario's ``friction``, ``box_offset`` and ``payload`` disturbances change the world; they are
+    resolved with the scenario's other disturbances into one
+    :class:`~controller.sim.disturbances.ResolvedDisturbances` (``World.disturbances``), which the simulator
+    (pushes) and its sensor (noise, latency) read. An explicit argument overrides what the disturbances
+    say; or pass ``disturbances`` already resolved.
 
     Args:
         robot: The robot model (:func:`library.robot.load_robot`).
@@ -410,6 +506,8 @@ def build_world(
             :class:`~scenarios.disturbances.Payload`; ``None``: the scenario's ``payload`` disturbances
             (several are lumped into one point mass at their centre of mass).
         use_disturbances: ``False`` ignores the scenario's disturbances (the arguments still apply).
+        disturbances: The disturbances already resolved (:meth:`ResolvedDisturbances.resolve`); then
+            ``friction``, ``box_offsets`` and ``payload`` must be ``None``.
 
     Returns:
         The world.
@@ -418,12 +516,32 @@ def build_world(
         ControllerInputError: On a bad option (timestep, friction, box index or offset, payload).
         WorldError: When the robot description cannot be loaded or compiled by MuJoCo.
     """
-    disturbances = scenario.disturbances if use_disturbances else ()
     timestep = _checked_timestep(timestep)
-    friction = _resolve_friction(friction, disturbances)
-    offsets = _resolve_box_offsets(box_offsets, disturbances, len(scenario.terrain.boxes))
-    payload_value = _resolve_payload(payload, disturbances)
-    terrain = _offset_terrain(scenario.terrain, offsets)
+    if disturbances is None:
+        disturbances = ResolvedDisturbances.resolve(
+            scenario,
+            friction=friction,
+            box_offsets=box_offsets,
+            payload=payload,
+            use_disturbances=use_disturbances,
+        )
+    elif friction is not None or box_offsets is not None or payload is not None:
+        raise ControllerInputError(
+            "build_world: pass either resolved disturbances or friction / box_offsets / payload, not both"
+        )
+    elif not isinstance(disturbances, ResolvedDisturbances):
+        raise ControllerInputError(
+            f"disturbances: expected ResolvedDisturbances, got {type(disturbances).__name__}"
+        )
+    nboxes = len(scenario.terrain.boxes)
+    for index, _ in disturbances.box_offsets_m:
+        if not 0 <= index < nboxes:
+            raise ControllerInputError(
+                f"box_offsets: box {index} does not exist, the terrain has {nboxes} boxes"
+            )
+    friction = disturbances.friction
+    payload_value = disturbances.payload
+    terrain = _offset_terrain(scenario.terrain, disturbances.box_offsets_m)
 
     spec = _robot_spec(robot)
     _configure_robot_geoms(spec, robot, friction)
@@ -442,7 +560,7 @@ def build_world(
         mjmodel = spec.compile()
     except ValueError as error:
         raise WorldError(f"MuJoCo cannot compile the model of {robot.robot_id!r}: {error}") from error
-    world = _assemble(robot, scenario, mjmodel, terrain, friction, timestep, offsets, payload_value)
+    world = _assemble(robot, scenario, mjmodel, terrain, timestep, disturbances)
     object.__setattr__(world, "use_disturbances", bool(use_disturbances))
     return world
 
@@ -460,61 +578,7 @@ def _checked_timestep(timestep: float) -> float:
     return float(timestep)
 
 
-def _resolve_friction(friction: float | None, disturbances: tuple) -> float:
-    if friction is None:
-        values = [d.value for d in disturbances if isinstance(d, Friction)]
-        friction = values[-1] if values else DEFAULT_FRICTION
-    if not (isinstance(friction, int | float) and math.isfinite(friction) and friction > 0.0):
-        raise ControllerInputError(f"friction: got {friction!r}, expected a positive coefficient")
-    return float(friction)
-
-
-def _resolve_box_offsets(
-    box_offsets: Mapping[int, np.ndarray | tuple[float, float, float]] | None,
-    disturbances: tuple,
-    nboxes: int,
-) -> tuple[tuple[int, tuple[float, float, float]], ...]:
-    if box_offsets is None:
-        summed: dict[int, np.ndarray] = {}
-        for d in disturbances:
-            if isinstance(d, BoxOffset):
-                summed[d.box] = summed.get(d.box, np.zeros(3)) + np.array(d.offset)
-        box_offsets = summed
-    result = []
-    for index, offset in sorted(box_offsets.items()):
-        if not isinstance(index, int | np.integer) or not 0 <= index < nboxes:
-            raise ControllerInputError(
-                f"box_offsets: box {index!r} does not exist, the terrain has {nboxes} boxes"
-            )
-        array = np.asarray(offset, dtype=float)
-        if array.shape != (3,) or not np.all(np.isfinite(array)):
-            raise ControllerInputError(f"box_offsets[{index}]: expected 3 finite numbers [m], got {offset!r}")
-        result.append((int(index), (float(array[0]), float(array[1]), float(array[2]))))
-    return tuple(result)
-
-
-def _resolve_payload(
-    payload: Payload | tuple[float, np.ndarray | tuple[float, float, float]] | None, disturbances: tuple
-) -> Payload | None:
-    if payload is None:
-        payloads = [d for d in disturbances if isinstance(d, Payload)]
-        if not payloads:
-            return None
-        mass = sum(p.mass for p in payloads)
-        offset = sum(p.mass * np.array(p.offset) for p in payloads) / mass
-        return Payload(mass=mass, offset=tuple(float(x) for x in offset))
-    if isinstance(payload, Payload):
-        return payload
-    try:
-        mass, offset = payload
-        return Payload(mass=float(mass), offset=tuple(float(x) for x in np.asarray(offset, dtype=float)))
-    except (TypeError, ValueError, ScenarioError) as error:
-        raise ControllerInputError(
-            f"payload: got {payload!r}, expected (mass [kg] > 0, offset [m] base frame, 3 numbers)"
-        ) from error
-
-
-def _offset_terrain(terrain: Terrain, offsets: tuple[tuple[int, tuple[float, float, float]], ...]) -> Terrain:
+def _offset_terrain(terrain: Terrain, offsets: BoxOffsets) -> Terrain:
     moved = dict(offsets)
     boxes = []
     for i, box in enumerate(terrain.boxes):
@@ -796,10 +860,8 @@ def _assemble(
     scenario: Scenario,
     mjmodel: mujoco.MjModel,
     terrain: Terrain,
-    friction: float,
     timestep: float,
-    offsets: tuple[tuple[int, tuple[float, float, float]], ...],
-    payload: Payload | None,
+    disturbances: ResolvedDisturbances,
 ) -> World:
     def object_id(kind: mujoco.mjtObj, name: str) -> int:
         index = mujoco.mj_name2id(mjmodel, kind, name)
@@ -821,10 +883,8 @@ def _assemble(
         scenario=scenario,
         mjmodel=mjmodel,
         terrain=terrain,
-        friction=friction,
         timestep=timestep,
-        box_offsets=offsets,
-        payload=payload,
+        disturbances=disturbances,
         qpos_index=np.array([mjmodel.jnt_qposadr[j] for j in joints]),
         dof_index=np.array([mjmodel.jnt_dofadr[j] for j in joints]),
         actuator_index=np.array([object_id(mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in robot.joint_names]),
