@@ -105,3 +105,18 @@ def test_without_any_solution_targets_raise(robot, mpc):
     bad = _measured(robot, mpc, 0.5, joints=robot.joint_upper + 3.0)
     with pytest.raises(ControllerError, match="no solution"):
         mpc.targets(0.5, bad)
+
+
+def test_fresh_controllers_give_identical_iterations(robot):
+    # The same measurements give bit-identical solutions whatever ran before in the process: the OSQP
+    # adapter fixes the rho interval (OSQP's default depends on timing) and starts the dual iterate at 0.
+    scenario = make_scenario(boxes=PLATFORM)
+    runs = []
+    for _ in range(3):
+        mpc = MpcController(MotionReference(swing_motion(robot), robot), robot, scenario.terrain)
+        solutions = [
+            mpc.iterate(_measured(robot, mpc, 0.4 + 0.02 * k, offset=(0.0, 0.02, 0.0))) for k in range(4)
+        ]
+        runs.append(np.concatenate([s.forces.ravel() for s in solutions]))
+    assert np.array_equal(runs[0], runs[1])
+    assert np.array_equal(runs[1], runs[2])

@@ -160,3 +160,69 @@ def test_inconsistent_qp_shapes_are_refused():
         SparseQP(qp.P, qp.q, qp.A, qp.lower[:2], qp.upper)
     with pytest.raises(ValueError, match="P"):
         SparseQP(qp.P, np.zeros(3), qp.A, qp.lower, qp.upper)
+
+
+def _random_sequence(count: int, n: int = 200, m: int = 400, seed: int = 4) -> list[SparseQP]:
+    """QPs of one pattern whose values change, like a controller's from tick to tick."""
+    rng = np.random.default_rng(seed)
+    base = sparse.random(m, n, density=0.02, random_state=5, format="csc") + sparse.eye(m, n, format="csc")
+    hessian = sparse.random(n, n, density=0.01, random_state=6, format="csc")
+    hessian = (hessian @ hessian.T + sparse.eye(n)).tocsc()
+    P = sparse.triu(hessian, format="csc")
+    qps = []
+    for _ in range(count):
+        A = base.copy()
+        A.data = A.data * (1.0 + 0.1 * rng.standard_normal(A.nnz))
+        at = A @ rng.standard_normal(n)  # a feasible point's row values
+        lower = np.where(rng.random(m) < 0.3, -np.inf, at - rng.random(m))
+        upper = np.where(rng.random(m) < 0.3, np.inf, at + rng.random(m))
+        equal = rng.random(m) < 0.1
+        lower[equal] = upper[equal] = at[equal]
+        qps.append(SparseQP(P, rng.standard_normal(n), A, lower, upper))
+    return qps
+
+
+def test_solves_are_the_same_from_run_to_run_with_a_warm_start() -> None:
+    # The same QP objects solved again by a fresh solver give the same iterates: OSQP's Python wrapper
+    # replaces the data of the matrices it was set up with on every update (so the adapter gives it copies),
+    # and its default rho interval depends on timing (so the adapter fixes it).
+    qps = _random_sequence(8)
+    runs = []
+    for attempt in range(3):
+        solver = OsqpSolver(OsqpSettings(eps_abs=1e-3, eps_rel=1e-3, max_iter=200, check_termination=5))
+        clutter = [np.full(1000 * (attempt + 1), float(attempt)) for _ in range(20)]
+        runs.append([solver.solve(qp, warm_start=np.zeros(qp.n)).x.copy() for qp in qps])
+        del clutter
+    for other in runs[1:]:
+        for a, b in zip(runs[0], other, strict=True):
+            assert np.array_equal(a, b)
+
+
+def test_the_rho_interval_is_fixed() -> None:
+    assert OsqpSettings().as_osqp()["adaptive_rho_interval"] >= 1
+    with pytest.raises(ControllerInputError, match="adaptive_rho_interval"):
+        OsqpSettings(adaptive_rho_interval=0)
+
+
+def test_osqp_runs_with_the_fixed_rho_interval() -> None:
+    qp = _random_sequence(1)[0]
+    solver = OsqpSolver(OsqpSettings(adaptive_rho_interval=35, check_termination=5))
+    solver.solve(qp, warm_start=np.zeros(qp.n))
+    assert solver._solver.settings.adaptive_rho_interval == 35
+
+
+def test_unbounded_rows_go_to_osqp_as_a_finite_bound_with_the_same_solution() -> None:
+    qps = _random_sequence(4, seed=8)
+    plain = OsqpSolver(OsqpSettings(eps_abs=1e-7, eps_rel=1e-7))
+    finite = OsqpSolver(OsqpSettings(eps_abs=1e-7, eps_rel=1e-7, unbounded_as=1e4))
+    for qp in qps:
+        a, b = plain.solve(qp), finite.solve(qp)
+        assert a.solved and b.solved
+        np.testing.assert_allclose(a.x, b.x, atol=1e-4)
+    assert finite._solver is not None
+
+
+@pytest.mark.parametrize("bound", [0.0, -1.0, float("inf"), float("nan")])
+def test_a_bad_unbounded_as_is_refused(bound: float) -> None:
+    with pytest.raises(ControllerInputError, match="unbounded_as"):
+        OsqpSettings(unbounded_as=bound)

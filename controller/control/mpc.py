@@ -114,7 +114,9 @@ def osqp_settings(settings: MpcSettings) -> OsqpSettings:
     """OSQP's settings of the MPC: no polishing, termination checked every 5 iterations on the residuals.
 
     The duality-gap test of OSQP 1.x stalls these problems long after the residuals meet the tolerances;
-    terminate on the residuals as OSQP 0.6 did.
+    terminate on the residuals as OSQP 0.6 did. The contact schedule turns rows on and off every few
+    iterations; infinite bounds go to OSQP as 1e4 so that no row changes its kind (see
+    :attr:`~controller.control.qp_solver.OsqpSettings.unbounded_as`).
     """
     return OsqpSettings(
         eps_abs=settings.osqp_eps,
@@ -124,6 +126,8 @@ def osqp_settings(settings: MpcSettings) -> OsqpSettings:
         check_termination=5,
         check_dualgap=False,
         rho=0.1,
+        # Rows are scaled to order one (m, rad, m/s, body weights): 1e4 is never reached.
+        unbounded_as=1e4,
     )
 
 

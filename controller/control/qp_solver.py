@@ -67,6 +67,15 @@ class OsqpSettings:
         adaptive_rho: Whether OSQP adapts ``rho``.
         scaling: Ruiz equilibration iterations, >= 0 (OSQP's default 10). OSQP scales the data again on
             every matrix update, so fewer iterations make an update cheaper.
+        adaptive_rho_interval: How often OSQP may adapt ``rho`` [iterations], >= 1. OSQP's default (0)
+            picks the interval from the measured setup time, which makes the iterates depend on the
+            machine's speed and load; a fixed interval keeps every solve deterministic.
+        unbounded_as: ``None``, or a bound ``B > 0`` that stands for "no bound" when the QP goes to OSQP:
+            infinite bounds become ``-B`` and ``B``. OSQP gives loose rows (both bounds infinite), equality
+            rows and inequality rows each their own step size; when a schedule turns rows from one kind into
+            another between solves, OSQP refactorises its KKT system once more and restarts its step-size
+            adaptation. With a ``B`` far beyond any value the rows reach, those rows stay inequalities and
+            the solution is the same. Only for QPs whose rows are scaled to order one.
     """
 
     eps_abs: float = 1e-5
@@ -78,15 +87,23 @@ class OsqpSettings:
     rho: float = 0.1
     adaptive_rho: bool = True
     scaling: int = 10
+    adaptive_rho_interval: int = 50
+    unbounded_as: float | None = None
 
     def __post_init__(self) -> None:
+        if self.unbounded_as is not None and not (
+            math.isfinite(self.unbounded_as) and self.unbounded_as > 0.0
+        ):
+            raise ControllerInputError(
+                f"OSQP unbounded_as: expected None or a finite number > 0, got {self.unbounded_as}"
+            )
         for name in ("eps_abs", "rho"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ControllerInputError(f"OSQP {name}: expected a finite number > 0, got {value}")
         if not (math.isfinite(self.eps_rel) and self.eps_rel >= 0.0):
             raise ControllerInputError(f"OSQP eps_rel: expected a finite number >= 0, got {self.eps_rel}")
-        for name in ("max_iter", "check_termination"):
+        for name in ("max_iter", "check_termination", "adaptive_rho_interval"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ControllerInputError(f"OSQP {name}: expected an integer >= 1, got {value!r}")
@@ -107,6 +124,7 @@ class OsqpSettings:
             "rho": self.rho,
             "adaptive_rho": self.adaptive_rho,
             "scaling": self.scaling,
+            "adaptive_rho_interval": self.adaptive_rho_interval,
         }
 
 
@@ -204,23 +222,37 @@ class OsqpSolver:
         """
         began = time.perf_counter()
         _check_bounds(qp.lower, qp.upper, self.name)
+        lower, upper = self._bounds(qp.lower, qp.upper)
         pattern = qp.pattern()
         setup = self._solver is None or not _same_pattern(pattern, self._pattern)
         try:
             if setup:
                 self._solver = osqp.OSQP()
-                self._solver.setup(qp.P, qp.q, qp.A, qp.lower, qp.upper, **self.settings.as_osqp())
+                # OSQP's Python wrapper keeps the matrices given to setup and, on every update, replaces
+                # their ``data`` with the new values: give it copies, never the caller's.
+                self._solver.setup(qp.P.copy(), qp.q, qp.A.copy(), lower, upper, **self.settings.as_osqp())
                 self._pattern = tuple(np.array(a, copy=True) for a in pattern)
                 self.setups += 1
             else:
-                self._solver.update(Px=qp.P.data, q=qp.q, Ax=qp.A.data, l=qp.lower, u=qp.upper)
+                self._solver.update(Px=qp.P.data, q=qp.q, Ax=qp.A.data, l=lower, u=upper)
             if warm_start is not None:
-                self._solver.warm_start(x=warm_start)
+                if setup:
+                    # OSQP 1.x's warm start of x alone on a fresh instance leaves the dual iterate as it
+                    # finds it in memory: the first solve then differs from run to run. Start y at 0.
+                    self._solver.warm_start(x=warm_start, y=np.zeros(qp.A.shape[0]))
+                else:
+                    self._solver.warm_start(x=warm_start)
             result = self._solver.solve(raise_error=False)
         except (ValueError, RuntimeError, TypeError, osqp.OSQPException) as error:
             self._solver = None
             raise ControllerError(f"OSQP failed on the {self.name}: {error!r}") from error
         return _solution(result, time.perf_counter() - began, setup)
+
+    def _bounds(self, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        bound = self.settings.unbounded_as
+        if bound is None:
+            return lower, upper
+        return np.maximum(lower, -bound), np.minimum(upper, bound)
 
     def resolve_with_bounds(self, lower: np.ndarray, upper: np.ndarray) -> QpSolution:
         """Solves the last QP again with other bounds (warm started from the last solve).
@@ -232,6 +264,7 @@ class OsqpSolver:
             raise ControllerError(f"the {self.name} has no QP to solve again")
         began = time.perf_counter()
         _check_bounds(lower, upper, self.name)
+        lower, upper = self._bounds(lower, upper)
         try:
             self._solver.update(l=lower, u=upper)
             result = self._solver.solve(raise_error=False)
