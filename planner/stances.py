@@ -29,14 +29,18 @@ swing), each within the legs' height range over the feet down then.
 The goal is a stance whose four feet the goal pose reaches within ``GOAL_SLACK`` of the reach ellipse,
 with the centre of mass inside their support polygon.
 
-**The search.** Weighted A* (``stance_weight``) with an admissible cost-to-go: a step costs at least 1
-and moves one foot at most ``2 reach_forward``, so no crawl needs fewer steps than the sum over the legs
-of each foot's distance to its goal region over that length (at least one step for a foot outside it).
-Steps are tested lazily, when they leave the queue. The search is complete over this graph: when the
-queue empties, no crawl exists at this resolution; before searching, a leg whose candidates along the
-path fall apart into groups further apart than one step fails at once. The crawl found costs at most
-``stance_weight`` times the cheapest. The work is bounded by ``stance_expansions`` (steps tested), with
-the wall clock as an outer cap only.
+**The search.** Weighted A* (``stance_weight``) with an admissible and consistent cost-to-go: a step
+costs at least 1 and moves one foot along one edge of that leg's candidate graph (candidates at most
+``2 reach_forward`` apart), so no crawl needs fewer steps than the sum over the legs of each foot's
+shortest distance, through its own candidates, to its goal region over that length (at least one step
+for a foot outside it). A backward Dijkstra from each leg's goal region gives it, once per search; it
+follows the candidates around risers, gaps and curves where the straight line misleads, and a foothold
+with no chain of candidates to the goal (infinite cost-to-go) is never a successor. Steps are tested
+lazily, when they leave the queue. The search is complete over this graph (the candidates at
+``foothold_resolution``, the successors named above, the transition test): when the queue empties, no
+crawl exists at this resolution; before searching, a leg whose start candidate has no chain of steps to
+its goal region fails at once. The crawl found costs at most ``stance_weight`` times the cheapest. The
+work is bounded by ``stance_expansions`` (steps tested), with the wall clock as an outer cap only.
 """
 
 from __future__ import annotations
@@ -47,7 +51,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
 from library.robot import LEG_NAMES, RobotModel
@@ -393,7 +397,6 @@ class _CrawlSearch:
             np.append(grid.regions[leg], self._region_of(start_footholds[leg])) for leg in range(4)
         ]
         self.trees = [cKDTree(points[:, :2]) for points in self.points]
-        self.to_go = [self._steps_to_goal(leg, self.points[leg][:, :2]) for leg in range(4)]
         # Per leg and candidate: the cost of standing off the leg's track along the path, and how far
         # along the path the torso stands when that foot is at its standing position (its progress).
         self.off_track, self.progress = [], []
@@ -401,6 +404,8 @@ class _CrawlSearch:
             distance, index = cKDTree(self.tracks[leg]).query(self.points[leg][:, :2])
             self.off_track.append(TRACK_COST * (distance / self.workspace.reach_xy[1]) ** 2)
             self.progress.append(self.arc[index])
+        self._pairs: dict[int, np.ndarray] = {}
+        self.to_go = [self._leg_cost_to_go(leg) for leg in range(4)]
         self.root = (*tuple(len(points) - 1 for points in self.points), -1)
         self.expansions = 0
         self.best_key = self.root
@@ -416,25 +421,45 @@ class _CrawlSearch:
                 return index
         return -1
 
-    def _steps_to_goal(self, leg: int, points_xy: np.ndarray) -> np.ndarray:
-        """A lower bound on the steps a foot needs from each point to its goal region, shape (P,).
-
-        The goal region is the leg's reach ellipse at the goal pose scaled by ``GOAL_SLACK``; one step
-        moves a foot at most ``max_step``, and a foot outside the region needs at least one. The
-        Euclidean distance to that ellipse is at least the larger of ``|d| - slack a`` and
-        ``b (rho - slack)``, with ``a >= b`` its semi-axes, ``d`` the offset from its centre and ``rho``
-        that offset in units of the semi-axes.
-        """
+    def _goal_candidates(self, leg: int) -> np.ndarray:
+        """Indices of the leg's candidates inside its goal region (the ``GOAL_SLACK`` reach ellipse)."""
         centre = self.workspace.nominal_feet_xy(self.goal)[leg]
-        semi = self.workspace.reach_xy
-        offset = points_xy - centre
-        rho = np.linalg.norm(offset @ yaw_rotation(float(self.goal[3])) / semi, axis=1)
-        distance = np.maximum(
-            np.linalg.norm(offset, axis=1) - GOAL_SLACK * semi.max(), semi.min() * (rho - GOAL_SLACK)
-        )
-        steps = np.maximum(distance, 0.0) / self.s.max_step
+        offset = (self.points[leg][:, :2] - centre) @ yaw_rotation(float(self.goal[3]))
+        return np.flatnonzero(np.linalg.norm(offset / self.workspace.reach_xy, axis=1) <= GOAL_SLACK)
+
+    def _leg_cost_to_go(self, leg: int) -> np.ndarray:
+        """A lower bound on the steps the leg needs from each of its candidates to its goal region.
+
+        A Dijkstra from the goal region (the leg's reach ellipse at the goal pose scaled by
+        ``GOAL_SLACK``) over the leg's own candidate graph: an edge joins two candidates at most
+        ``max_step`` apart and weighs its length over ``max_step``. Every step of the leg is such an edge
+        and moves that foot only, so the foot's chain of steps is a path of this graph: it needs at least
+        the path's shortest length over ``max_step`` steps, and at least one outside the region. The bound
+        is at least the straight-line one (the distance to the region over ``max_step``) and follows
+        the candidates around risers, gaps and curves. A candidate with no chain to the region gets
+        ``inf``: no crawl moves the foot through it.
+
+        Returns:
+            Shape (M_l,).
+        """
+        points = self.points[leg][:, :2]
+        n = len(points)
+        pairs = self.trees[leg].query_pairs(self.s.max_step, output_type="ndarray").reshape(-1, 2)
+        self._pairs[leg] = pairs
+        sources = np.concatenate([pairs[:, 0], pairs[:, 1]])
+        targets = np.concatenate([pairs[:, 1], pairs[:, 0]])
+        # An edge's weight: its length in steps of the longest length (at least 1e-9: csgraph drops 0s).
+        weight = np.maximum(np.linalg.norm(points[sources] - points[targets], axis=1) / self.s.max_step, 1e-9)
+        graph = coo_matrix((weight, (sources, targets)), shape=(n, n)).tocsr()
+        at_goal = self._goal_candidates(leg)
+        if len(at_goal) == 0:
+            return np.full(n, np.inf)
+        steps = dijkstra(graph, directed=False, indices=at_goal, min_only=True)
         # A foot outside its goal region needs at least one step, however close it is.
-        return np.where(distance > 1e-9, np.maximum(steps, 1.0), 0.0)
+        outside = np.ones(n, dtype=bool)
+        outside[at_goal] = False
+        steps[outside] = np.maximum(steps[outside], 1.0)
+        return steps
 
     def footholds(self, key: tuple) -> np.ndarray:
         """The four footholds of a stance key, world frame [m], shape (4, 3)."""
@@ -496,30 +521,29 @@ class _CrawlSearch:
 
     def _check_connected(self) -> None:
         """Fails at once when some leg's candidates cannot carry its foot from the start to the goal."""
-        goal_radius = GOAL_SLACK * float(self.workspace.reach_xy.max())
         goal_feet = self.workspace.nominal_feet_xy(self.goal)
         for leg in range(4):
             points = self.points[leg][:, :2]
-            at_goal = np.flatnonzero(np.linalg.norm(points - goal_feet[leg], axis=1) <= goal_radius)
-            if len(at_goal) == 0:
+            if len(self._goal_candidates(leg)) == 0:
                 raise PlanningError(
                     "stances",
                     f"no crawl exists at this resolution: leg {LEG_NAMES[leg]} has no candidate foothold "
-                    f"within {goal_radius:.2f} m of its standing position at the goal",
+                    f"in its goal region (its reach ellipse at the goal pose, scaled by {GOAL_SLACK:g})",
                 )
-            pairs = self.trees[leg].query_pairs(self.s.max_step, output_type="ndarray")
-            n = len(points)
-            graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+            start = len(points) - 1
+            if np.isfinite(self.to_go[leg][start]):
+                continue
+            pairs = self._pairs[leg]
+            graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(points),) * 2)
             _, labels = connected_components(graph, directed=False)
-            if not np.any(labels[at_goal] == labels[n - 1]):
-                reached = points[labels == labels[n - 1]]
-                furthest = reached[np.argmin(np.linalg.norm(reached - goal_feet[leg], axis=1))]
-                raise PlanningError(
-                    "stances",
-                    f"no crawl exists at this resolution: the {LEG_NAMES[leg]} foot cannot get from its "
-                    f"start to the goal; from {furthest.round(3).tolist()} the next steppable candidate is "
-                    f"more than one step ({self.s.max_step:.2f} m) away",
-                )
+            reached = points[labels == labels[start]]
+            furthest = reached[np.argmin(np.linalg.norm(reached - goal_feet[leg], axis=1))]
+            raise PlanningError(
+                "stances",
+                f"no crawl exists at this resolution: the {LEG_NAMES[leg]} foot cannot get from its "
+                f"start to the goal; from {furthest.round(3).tolist()} the next steppable candidate is "
+                f"more than one step ({self.s.max_step:.2f} m) away",
+            )
 
     def _stance_pose_index(self, footholds_xy: np.ndarray) -> int:
         """The path pose whose standing feet fit the given four foot positions best."""
@@ -573,6 +597,7 @@ class _CrawlSearch:
             ideal = (points[keep, :2] - standing[leg]) @ to_unit
             reach = _distance_to_polygon(ideal, region @ to_unit) <= 1.0
             targets = near[keep][reach]
+            targets = targets[np.isfinite(self.to_go[leg][targets])]  # no chain to the goal from there
             if len(targets) == 0:
                 continue
             penalty = 0.0 if last < 0 or leg == _next_in_order(last) else ORDER_PENALTY

@@ -2,9 +2,13 @@
 
 import dataclasses
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import shortest_path
+from scipy.spatial import cKDTree
 
 from planner.budget import WallClock
 from planner.centering import center_path
@@ -120,38 +124,80 @@ def test_the_same_path_gives_the_same_crawl(robot, reference_scenario, reference
         np.testing.assert_array_equal(a.torso_pose, b.torso_pose)
 
 
+def _hand_made_search(points_xy: np.ndarray, max_step: float, goal_feet: np.ndarray) -> _CrawlSearch:
+    """A search over hand-made candidates: only what the cost-to-go reads (no terrain, no path)."""
+    search = object.__new__(_CrawlSearch)
+    search.s = SimpleNamespace(max_step=max_step)
+    search.workspace = SimpleNamespace(
+        reach_xy=np.array([0.26, 0.17]), nominal_feet_xy=lambda pose: goal_feet
+    )
+    search.goal = np.zeros(4)
+    search.points = [np.column_stack([points_xy, np.zeros(len(points_xy))])] * 4
+    search.trees = [cKDTree(points_xy)] * 4
+    search._pairs = {}
+    return search
+
+
+def _true_steps(points_xy: np.ndarray, max_step: float, at_goal: np.ndarray) -> np.ndarray:
+    """The fewest steps (of at most ``max_step``) from each candidate to a goal candidate: a BFS."""
+    distance = np.linalg.norm(points_xy[:, None] - points_xy[None], axis=2)
+    steps = np.where(at_goal, 0.0, np.inf)
+    frontier = at_goal.copy()
+    hops = 0
+    while frontier.any():
+        hops += 1
+        reached = np.any(distance[frontier] <= max_step, axis=0) & ~np.isfinite(steps)
+        steps[reached] = hops
+        frontier = reached
+    return steps
+
+
+def test_the_cost_to_go_never_overestimates_on_a_hand_made_candidate_graph():
+    # Candidates along a line with a gap wider than a step, a detour around a "riser" (a corridor that
+    # folds back) and a cluster at the goal: the bound is at most the true number of steps, at least
+    # the straight-line bound, and infinite where no chain reaches the goal.
+    rng = np.random.default_rng(5)
+    line = np.column_stack([np.arange(0.0, 1.5, 0.05), np.zeros(30)])
+    fold = np.column_stack([np.full(20, 1.5), np.arange(0.0, 1.0, 0.05)])
+    back = np.column_stack([np.arange(1.5, 0.3, -0.05), np.full(24, 1.0)])
+    cut_off = np.column_stack([np.arange(3.0, 3.3, 0.05), np.zeros(6)])  # 1.5 m from everything
+    points = np.vstack([line, fold, back, cut_off, rng.uniform([0.3, 0.9], [0.5, 1.1], (10, 2))])
+    goal = np.array([0.4, 1.0])
+    max_step = 0.52
+    search = _hand_made_search(points, max_step, np.repeat(goal[None], 4, axis=0))
+    bound = search._leg_cost_to_go(0)
+    at_goal = np.linalg.norm((points - goal) / np.array([0.26, 0.17]), axis=1) <= GOAL_SLACK
+    truth = _true_steps(points, max_step, at_goal)
+    np.testing.assert_array_equal(np.isfinite(bound), np.isfinite(truth))
+    finite = np.isfinite(truth)
+    assert np.all(bound[finite] <= truth[finite] + 1e-9)
+    assert np.all(bound[at_goal] == 0.0) and np.all(bound[~at_goal & finite] >= 1.0)
+    straight = np.maximum(np.linalg.norm(points - goal, axis=1) - GOAL_SLACK * 0.26, 0.0) / max_step
+    assert np.all(bound[finite] >= straight[finite] - 1e-9)
+    # Around the fold the bound is far above the straight line: the start of the line is 1.0 m from
+    # the goal but more than 3 m away through the candidates.
+    assert bound[0] > 5.0 > straight[0] + 3.0
+
+
 def test_the_cost_to_go_never_overestimates(robot, reference_scenario, reference_crawl):
-    """Per foot, the bound is at most the distance to the goal ellipse over the longest step, or 1."""
-    sequencer, _sequence, validity = reference_crawl
+    """On the reference path: each leg's bound is at most its true number of steps over its candidates."""
+    sequencer, _sequence, _validity = reference_crawl
     settings = PlannerSettings()
     path = plan_pose_path(robot, reference_scenario, settings)
     search = _CrawlSearch(sequencer, path, WallClock.unlimited())
-    goal = path.poses[-1]
-    angles = np.linspace(0.0, 2.0 * np.pi, 720, endpoint=False)
-    rng = np.random.default_rng(3)
     for leg in range(4):
-        centre = validity.workspace.nominal_feet_xy(goal)[leg]
-        semi = GOAL_SLACK * validity.workspace.reach_xy
-        ellipse = centre + np.column_stack([semi[0] * np.cos(angles), semi[1] * np.sin(angles)]) @ np.array(
-            [[np.cos(goal[3]), np.sin(goal[3])], [-np.sin(goal[3]), np.cos(goal[3])]]
-        )
-        points = centre + rng.uniform(-2.0, 2.0, (200, 2))
-        bound = search._steps_to_goal(leg, points)
-        distance = np.min(np.linalg.norm(points[:, None] - ellipse[None], axis=2), axis=1)
-        inside = (
-            np.linalg.norm(
-                (points - centre)
-                @ np.array([[np.cos(goal[3]), -np.sin(goal[3])], [np.sin(goal[3]), np.cos(goal[3])]])
-                / semi,
-                axis=1,
-            )
-            <= 1.0
-        )
-        assert np.all(bound[inside] == 0.0)
-        outside = ~inside
-        assert np.all(
-            bound[outside] <= np.maximum(np.ceil(distance[outside] / sequencer.max_step - 1e-9), 1.0)
-        )
+        points = search.points[leg][:, :2]
+        at_goal = np.zeros(len(points), dtype=bool)
+        at_goal[search._goal_candidates(leg)] = True
+        pairs = search.trees[leg].query_pairs(sequencer.max_step, output_type="ndarray")
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(points),) * 2)
+        hops = shortest_path(graph, directed=False, unweighted=True, indices=np.flatnonzero(at_goal))
+        truth = hops.min(axis=0)
+        bound = search.to_go[leg]
+        assert np.all(bound[at_goal] == 0.0)
+        finite = np.isfinite(truth)
+        np.testing.assert_array_equal(np.isfinite(bound), finite)
+        assert np.all(bound[finite] <= truth[finite] + 1e-9)
 
 
 def test_step_checks_its_shapes():
@@ -183,3 +229,20 @@ def test_the_torso_pitches_to_pass_under_a_bar_the_level_torso_would_hit(robot):
         )
         clearance = validity.distance.min_distance(step.torso_pose[:3], rotation)
         assert clearance >= settings.torso_clearance - 1e-9
+
+
+@pytest.mark.slow
+def test_a_stair_climb_the_straight_line_cost_to_go_dead_ended_on_now_plans(robot):
+    from scenarios.families import stairs
+
+    # Four rises with the candidates near each riser dropped: the straight-line cost-to-go spent the
+    # whole budget here (1500 tested steps, the torso 0.5 m short of the goal); the cost-to-go through
+    # the candidates finds the crawl within it.
+    scenario = stairs(3)
+    settings = PlannerSettings()
+    validity = PoseValidity(robot, scenario, settings)
+    path = plan_pose_path(robot, scenario, settings)
+    path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))
+    sequence = StanceSequencer(robot, validity, settings).sequence(path)
+    assert 0 < sequence.expansions <= settings.stance_expansions
+    assert validity.workspace.reaches(sequence.goal_pose, sequence.final_footholds)
