@@ -52,11 +52,6 @@ def main() -> None:
     table.add_row("MPC iterations", str(len(stats.iteration_s)), "")
     table.add_row("iteration p50", f"{ms(stats.iteration_s, 50):.2f} ms", "<= 3 ms")
     table.add_row("iteration p95", f"{ms(stats.iteration_s, 95):.2f} ms", "<= 5 ms")
-    table.add_row(
-        "iteration CPU time p50 / p95",
-        f"{ms(stats.iteration_cpu_s, 50):.2f} / {ms(stats.iteration_cpu_s, 95):.2f} ms",
-        "",
-    )
     table.add_row("  linearize + build p50", f"{ms(stats.linearize_build_s, 50):.2f} ms", "")
     table.add_row("  linearize + build p95", f"{ms(stats.linearize_build_s, 95):.2f} ms", "")
     table.add_row("  OSQP p50", f"{ms(stats.osqp_s, 50):.2f} ms", "")

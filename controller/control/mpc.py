@@ -97,12 +97,11 @@ class MpcSolution:
 class MpcStats:
     """Per-iteration timings [s] and counts of one run.
 
-    ``iteration_s`` and its parts are wall times; ``iteration_cpu_s`` is the thread's CPU time of each
-    iteration, which other processes on the machine disturb less.
+    ``iteration_s`` and its parts are wall times (``time.perf_counter``). No CPU time is taken: on this
+    kind of virtual machine ``time.thread_time`` sometimes takes milliseconds, which showed in the loop.
     """
 
     iteration_s: list[float] = field(default_factory=list)
-    iteration_cpu_s: list[float] = field(default_factory=list)
     linearize_build_s: list[float] = field(default_factory=list)
     osqp_s: list[float] = field(default_factory=list)
     osqp_iterations: list[int] = field(default_factory=list)
@@ -309,7 +308,7 @@ class MpcController:
         Returns:
             The new solution, or ``None`` when OSQP did not solve the QP (the previous one is kept).
         """
-        began, began_cpu = time.perf_counter(), time.thread_time()
+        began = time.perf_counter()
         qp = self.build(measured)
         built = time.perf_counter()
         result = self._solve(qp)
@@ -323,7 +322,6 @@ class MpcController:
             stats.failed += 1
             stats.last_failure = status
             stats.iteration_s.append(time.perf_counter() - began)
-            stats.iteration_cpu_s.append(time.thread_time() - began_cpu)
             return None
         solution = self._read(qp, qp.scale * result.x, status)
         self.solution = solution
@@ -331,7 +329,6 @@ class MpcController:
             self.kept.append(solution)
             self._next_keep = solution.t0 + self._keep_every
         stats.iteration_s.append(time.perf_counter() - began)
-        stats.iteration_cpu_s.append(time.thread_time() - began_cpu)
         return solution
 
     def _solve(self, qp: MpcQP) -> QpSolution:
