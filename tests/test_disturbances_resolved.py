@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from controller.errors import ControllerInputError
-from controller.sim.disturbances import DEFAULT_FRICTION, ResolvedDisturbances, SensorNoiseStd
+from controller.sim.disturbances import DEFAULT_FRICTION, ResolvedDisturbances, combined_sensor_noise
 from controller.sim.sensing import Sensor
 from controller.sim.simulator import Simulator
 from controller.sim.world import build_world
@@ -99,9 +99,9 @@ def test_the_value_checks_itself():
         ResolvedDisturbances(pushes=(Latency(delay=0.1),))  # type: ignore[arg-type]
     with pytest.raises(ControllerInputError, match="one entry per box"):
         ResolvedDisturbances(box_offsets_m=((1, (0.0, 0.0, 0.0)), (0, (0.0, 0.0, 0.0))))
-    with pytest.raises(ControllerInputError, match="sensor noise joint_position_std"):
-        SensorNoiseStd(joint_position_std=-1.0)
-    assert SensorNoiseStd.combined(()) is None
+    with pytest.raises(ControllerInputError, match="sensor_noise"):
+        ResolvedDisturbances(sensor_noise=Latency(delay=0.1))  # type: ignore[arg-type]
+    assert combined_sensor_noise(()) is None
 
 
 def test_the_world_the_simulator_and_the_sensor_read_the_one_value(robot, scenario):
@@ -129,8 +129,6 @@ def test_the_world_the_simulator_and_the_sensor_read_the_one_value(robot, scenar
 def test_a_sensor_from_a_tuple_resolves_only_its_kinds():
     sensor = Sensor((Latency(delay=0.01), Push(at=0.0, duration=0.1, force=(1.0, 0.0, 0.0))))
     assert sensor.delay_s == 0.01 and sensor.noise is None
-    resolved = ResolvedDisturbances(
-        latency_s=0.02, sensor_noise=SensorNoiseStd(base_position_std=0.1, seed=5)
-    )
+    resolved = ResolvedDisturbances(latency_s=0.02, sensor_noise=SensorNoise(base_position_std=0.1, seed=5))
     sensor = Sensor(resolved)
     assert sensor.delay_s == 0.02 and sensor.noise is not None and sensor.noise.seed == 5

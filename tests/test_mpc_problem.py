@@ -166,15 +166,28 @@ def test_touchdown_rows_keep_the_foot_on_its_planned_stone(robot, mpc, platform)
     assert np.any(dense[rows[k, i]] @ z > bounds)
 
 
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"intervals": 10}, r"intervals: expected an integer >= 20, got 10"),
+        ({"intervals": 20.0}, "intervals: expected an integer"),
+        ({"rate_hz": 0.0}, r"rate_hz: expected a finite number > 0, got 0.0"),
+        ({"horizon_s": float("nan")}, "horizon_s"),
+        ({"w_foot": -1.0}, r"w_foot: expected a finite number >= 0"),
+        ({"terminal_factor": float("inf")}, "terminal_factor"),
+        ({"osqp_max_iter": 0}, "osqp_max_iter"),
+        ({"measurement_gain_pose": 1.5}, r"measurement_gain_pose: expected a number in \(0, 1\]"),
+        ({"contact": 0.6}, "expected a ContactModel"),
+    ],
+)
+def test_bad_settings_are_refused(changes, match):
+    with pytest.raises(ControllerInputError, match=match):
+        MpcSettings(**changes)
+
+
 def test_settings_are_checked():
-    with pytest.raises(ValueError, match="intervals"):
-        MpcSettings(intervals=10)
-    with pytest.raises(ValueError, match="rate_hz"):
-        MpcSettings(rate_hz=0.0)
     with pytest.raises(ControllerInputError, match="f_max"):
         MpcSettings(contact=ContactModel(f_min=10.0, f_max=5.0))
-    with pytest.raises(ValueError, match="ContactModel"):
-        MpcSettings(contact=0.6)
     assert MpcSettings(contact=ContactModel(friction=0.4)).contact.pyramid_slope == pytest.approx(
         0.4 / np.sqrt(2)
     )

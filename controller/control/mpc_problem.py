@@ -24,7 +24,8 @@ per run.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -66,6 +67,7 @@ from controller.control.mpc_terms import (
     x_index,
 )
 from controller.control.qp_solver import SparseQP
+from controller.errors import ControllerInputError
 from scenarios.terrain import Terrain
 
 __all__ = [
@@ -132,21 +134,37 @@ class MpcSettings:
     osqp_eps: float = 1e-3
 
     def __post_init__(self) -> None:
-        if not self.horizon_s > 0:
-            raise ValueError(f"MpcSettings.horizon_s must be > 0 s, got {self.horizon_s}")
-        if int(self.intervals) != self.intervals or self.intervals < 20:
-            raise ValueError(f"MpcSettings.intervals must be an integer >= 20, got {self.intervals}")
-        if not self.rate_hz > 0:
-            raise ValueError(f"MpcSettings.rate_hz must be > 0 Hz, got {self.rate_hz}")
+        def bad(name: str, expected: str) -> ControllerInputError:
+            return ControllerInputError(
+                f"MpcSettings.{name}: expected {expected}, got {getattr(self, name)!r}"
+            )
+
+        for name in ("horizon_s", "rate_hz", "osqp_eps"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise bad(name, "a finite number > 0")
+        for name in ("intervals", "osqp_max_iter"):
+            value = getattr(self, name)
+            least = 20 if name == "intervals" else 1
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise bad(name, f"an integer >= {least}")
+        for f in fields(self):
+            if f.name.startswith("w_") or f.name in (
+                "terminal_factor",
+                "touchdown_margin",
+                "swing_clearance",
+            ):
+                value = getattr(self, f.name)
+                if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                    raise bad(f.name, "a finite number >= 0")
         if not isinstance(self.contact, ContactModel):
-            raise ValueError(f"MpcSettings.contact must be a ContactModel, got {type(self.contact).__name__}")
-        if int(self.osqp_max_iter) != self.osqp_max_iter or self.osqp_max_iter < 1:
-            raise ValueError(f"MpcSettings.osqp_max_iter must be an integer >= 1, got {self.osqp_max_iter}")
-        if not self.osqp_eps > 0:
-            raise ValueError(f"MpcSettings.osqp_eps must be > 0, got {self.osqp_eps}")
+            raise ControllerInputError(
+                f"MpcSettings.contact: expected a ContactModel, got {type(self.contact).__name__}"
+            )
         for name in ("measurement_gain_pose", "measurement_gain_velocity"):
-            if not 0.0 < getattr(self, name) <= 1.0:
-                raise ValueError(f"MpcSettings.{name} must be in (0, 1], got {getattr(self, name)}")
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and 0.0 < value <= 1.0):
+                raise bad(name, "a number in (0, 1]")
 
     @property
     def dt(self) -> float:

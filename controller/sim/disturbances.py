@@ -39,55 +39,21 @@ BoxOffsets = tuple[tuple[int, tuple[float, float, float]], ...]
 """Box displacements ``(box index, (dx, dy, dz) [m], world frame)``, sorted by index, one per box."""
 
 
-@dataclass(frozen=True)
-class SensorNoiseStd:
-    """The summed standard deviations of the sensor's Gaussian noise, and the generator's seed.
+def combined_sensor_noise(noises: tuple[SensorNoise, ...]) -> SensorNoise | None:
+    """Several ``sensor_noise`` disturbances as one: the variances add, the first one's seed is used.
 
-    Attributes:
-        base_position_std: On the torso position, world frame [m].
-        base_orientation_std: On the torso orientation, a rotation vector in the base frame [rad].
-        base_linear_velocity_std: On the torso linear velocity, world frame [m/s].
-        base_angular_velocity_std: On the torso angular velocity, world frame [rad/s].
-        joint_position_std: On every joint position [rad].
-        joint_velocity_std: On every joint velocity [rad/s].
-        seed: The seed of ``numpy.random.default_rng``.
+    Args:
+        noises: The disturbances, in the scenario's order.
+
+    Returns:
+        The combined noise (a ``sensor_noise`` of the summed standard deviations), or ``None`` when there is
+        none.
     """
-
-    base_position_std: float = 0.0
-    base_orientation_std: float = 0.0
-    base_linear_velocity_std: float = 0.0
-    base_angular_velocity_std: float = 0.0
-    joint_position_std: float = 0.0
-    joint_velocity_std: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == "seed":
-                if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < 0:
-                    raise ControllerInputError(f"sensor noise seed: expected an integer >= 0, got {value!r}")
-                object.__setattr__(self, "seed", int(value))
-            elif not (isinstance(value, int | float) and math.isfinite(value) and value >= 0.0):
-                raise ControllerInputError(f"sensor noise {f.name}: expected a number >= 0, got {value!r}")
-            else:
-                object.__setattr__(self, f.name, float(value))
-
-    @classmethod
-    def combined(cls, noises: tuple[SensorNoise, ...]) -> SensorNoiseStd | None:
-        """Several ``sensor_noise`` disturbances as one: variances add, the first seed is used.
-
-        Args:
-            noises: The disturbances, in the scenario's order.
-
-        Returns:
-            The combined noise, or ``None`` when there is none.
-        """
-        if not noises:
-            return None
-        names = [f.name for f in fields(cls) if f.name != "seed"]
-        stds = {name: math.sqrt(sum(getattr(n, name) ** 2 for n in noises)) for name in names}
-        return cls(**stds, seed=noises[0].seed)
+    if not noises:
+        return None
+    names = [f.name for f in fields(SensorNoise) if f.name != "seed"]
+    stds = {name: math.sqrt(sum(getattr(n, name) ** 2 for n in noises)) for name in names}
+    return SensorNoise(**stds, seed=noises[0].seed)
 
 
 @dataclass(frozen=True)
@@ -107,7 +73,7 @@ class ResolvedDisturbances:
     box_offsets_m: BoxOffsets = ()
     payload: Payload | None = None
     pushes: tuple[Push, ...] = ()
-    sensor_noise: SensorNoiseStd | None = None
+    sensor_noise: SensorNoise | None = None
     latency_s: float = 0.0
 
     def __post_init__(self) -> None:
@@ -126,9 +92,9 @@ class ResolvedDisturbances:
         object.__setattr__(self, "pushes", pushes)
         if self.payload is not None and not isinstance(self.payload, Payload):
             raise ControllerInputError(f"payload: expected a Payload or None, got {self.payload!r}")
-        if self.sensor_noise is not None and not isinstance(self.sensor_noise, SensorNoiseStd):
+        if self.sensor_noise is not None and not isinstance(self.sensor_noise, SensorNoise):
             raise ControllerInputError(
-                f"sensor_noise: expected a SensorNoiseStd or None, got {self.sensor_noise!r}"
+                f"sensor_noise: expected a SensorNoise or None, got {self.sensor_noise!r}"
             )
         indices = [index for index, _ in self.box_offsets_m]
         if indices != sorted(set(indices)):
@@ -165,9 +131,7 @@ class ResolvedDisturbances:
             box_offsets_m=_resolve_box_offsets(box_offsets, disturbances, len(scenario.terrain.boxes)),
             payload=_resolve_payload(payload, disturbances),
             pushes=tuple(d for d in disturbances if isinstance(d, Push)),
-            sensor_noise=SensorNoiseStd.combined(
-                tuple(d for d in disturbances if isinstance(d, SensorNoise))
-            ),
+            sensor_noise=combined_sensor_noise(tuple(d for d in disturbances if isinstance(d, SensorNoise))),
             latency_s=float(sum(d.delay for d in disturbances if isinstance(d, Latency))),
         )
 
@@ -179,9 +143,7 @@ class ResolvedDisturbances:
             disturbances: Disturbances of any kinds (the others are ignored).
         """
         return cls(
-            sensor_noise=SensorNoiseStd.combined(
-                tuple(d for d in disturbances if isinstance(d, SensorNoise))
-            ),
+            sensor_noise=combined_sensor_noise(tuple(d for d in disturbances if isinstance(d, SensorNoise))),
             latency_s=float(sum(d.delay for d in disturbances if isinstance(d, Latency))),
         )
 

@@ -20,10 +20,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from controller.sim.disturbances import ResolvedDisturbances, SensorNoiseStd
+from controller.sim.disturbances import ResolvedDisturbances
 
 if TYPE_CHECKING:
     from controller.state import RobotState
+    from scenarios.disturbances import SensorNoise
 
 _TIME_EPS = 1e-9
 
@@ -46,7 +47,7 @@ class Sensor:
         if not isinstance(disturbances, ResolvedDisturbances):
             disturbances = ResolvedDisturbances.of_sensing(tuple(disturbances))
         self.delay_s = disturbances.latency_s
-        self.noise: SensorNoiseStd | None = disturbances.sensor_noise
+        self.noise: SensorNoise | None = disturbances.sensor_noise
         self._seed = 0 if self.noise is None else self.noise.seed
         self._history: deque[RobotState] = deque()
         self._rng = np.random.default_rng(self._seed)
