@@ -318,8 +318,8 @@ def _check_gains(name: str, weight: float, kp: float, kd: float) -> None:
 
 
 @dataclass(frozen=True)
-class TorsoPositionTask:
-    """The torso's linear acceleration, world [m/s^2]: ``a_des = a_ff + kp (p* - p) + kd (v* - v)``.
+class _PdTask:
+    """A task whose desired acceleration is a PD law: its weight and gains, checked once.
 
     Attributes:
         weight: Task weight.
@@ -332,7 +332,15 @@ class TorsoPositionTask:
     kd: float
 
     def __post_init__(self) -> None:
-        _check_gains("TorsoPositionTask", self.weight, self.kp, self.kd)
+        _check_gains(type(self).__name__, self.weight, self.kp, self.kd)
+
+
+@dataclass(frozen=True)
+class TorsoPositionTask(_PdTask):
+    """The torso's linear acceleration, world [m/s^2]: ``a_des = a_ff + kp (p* - p) + kd (v* - v)``.
+
+    Weight and gains: :class:`_PdTask`.
+    """
 
     def residual(self, kin: Kinematics, targets: Targets) -> TaskResidual:
         """Rows ``J_base,lin a = a_des - Jdot_base,lin v``."""
@@ -347,21 +355,11 @@ class TorsoPositionTask:
 
 
 @dataclass(frozen=True)
-class TorsoOrientationTask:
+class TorsoOrientationTask(_PdTask):
     """The torso's angular acceleration, world [rad/s^2]: ``a_des = w_ff + kp log(R* R') + kd (w* - w)``.
 
-    Attributes:
-        weight: Task weight.
-        kp: Orientation gain [1/s^2].
-        kd: Angular-velocity gain [1/s].
+    Weight and gains: :class:`_PdTask`.
     """
-
-    weight: float
-    kp: float
-    kd: float
-
-    def __post_init__(self) -> None:
-        _check_gains("TorsoOrientationTask", self.weight, self.kp, self.kd)
 
     def residual(self, kin: Kinematics, targets: Targets) -> TaskResidual:
         """Rows ``J_base,ang a = a_des - Jdot_base,ang v``."""
@@ -376,23 +374,13 @@ class TorsoOrientationTask:
 
 
 @dataclass(frozen=True)
-class SwingFootTask:
+class SwingFootTask(_PdTask):
     """Each swing foot's linear acceleration, world [m/s^2]: ``a_des = a_ff + kp (p* - p) + kd (v* - v)``.
 
     Three rows per foot out of contact (``targets.contact`` false); none when all feet are in stance.
 
-    Attributes:
-        weight: Task weight.
-        kp: Position gain [1/s^2].
-        kd: Velocity gain [1/s].
+    Weight and gains: :class:`_PdTask`.
     """
-
-    weight: float
-    kp: float
-    kd: float
-
-    def __post_init__(self) -> None:
-        _check_gains("SwingFootTask", self.weight, self.kp, self.kd)
 
     def residual(self, kin: Kinematics, targets: Targets) -> TaskResidual:
         """Rows ``J_i a = a_des,i - Jdot_i v`` for the swing feet ``i``."""
@@ -416,21 +404,11 @@ _FORCE_IDENTITY.setflags(write=False)
 
 
 @dataclass(frozen=True)
-class JointPostureTask:
+class JointPostureTask(_PdTask):
     """The joints' accelerations [rad/s^2]: ``a_des = kp (q* - q) + kd (qd* - qd)``.
 
-    Attributes:
-        weight: Task weight.
-        kp: Position gain [1/s^2].
-        kd: Velocity gain [1/s].
+    Weight and gains: :class:`_PdTask`.
     """
-
-    weight: float
-    kp: float
-    kd: float
-
-    def __post_init__(self) -> None:
-        _check_gains("JointPostureTask", self.weight, self.kp, self.kd)
 
     def residual(self, kin: Kinematics, targets: Targets) -> TaskResidual:
         """Rows ``S a = a_des`` with ``S`` selecting the joints (no drift)."""
