@@ -38,8 +38,7 @@ def main() -> None:
     settings = MpcSettings(rate_hz=args.rate)
     result = run_motion(scenario, motion, "mpc", mpc_settings=settings)
     stats = result.controller.stats
-    # The run report as a plain mapping (RunReport.to_dict where the report is typed).
-    report = result.report.to_dict() if hasattr(result.report, "to_dict") else result.report
+    report = result.report
     ms = lambda values, q: 1e3 * float(np.percentile(values, q))  # noqa: E731
     table = Table(
         title=f"MPC on {scenario.name}: {settings.intervals} intervals over {settings.horizon_s:g} s, "
@@ -48,7 +47,7 @@ def main() -> None:
     table.add_column("quantity")
     table.add_column("value", justify="right")
     table.add_column("target", justify="right")
-    table.add_row("success", str(report["success"]), "True")
+    table.add_row("success", str(report.success), "True")
     table.add_row("MPC iterations", str(len(stats.iteration_s)), "")
     table.add_row("iteration p50", f"{ms(stats.iteration_s, 50):.2f} ms", "<= 3 ms")
     table.add_row("iteration p95", f"{ms(stats.iteration_s, 95):.2f} ms", "<= 5 ms")
@@ -68,10 +67,10 @@ def main() -> None:
         "",
     )
     table.add_row("failed solves", str(stats.failed), "0")
-    table.add_row("closed-loop real-time factor", f"{report['real_time_factor']:.2f}", ">= 1")
-    for key, share in report["timing"]["share_of_wall_time"].items():
+    table.add_row("closed-loop real-time factor", f"{report.real_time_factor:.2f}", ">= 1")
+    for key, share in report.timing.share_of_wall_time.items():
         table.add_row(f"share of loop wall time: {key}", f"{share * 100:.1f} %", "")
-    table.add_row("torso position RMSE", f"{report['tracking']['base_position_rmse_m'] * 100:.2f} cm", "")
+    table.add_row("torso position RMSE", f"{report.tracking.base_position_rmse_m * 100:.2f} cm", "")
     Console(width=120).print(table)
 
 
