@@ -98,8 +98,11 @@ _KNOWN_KEYS = frozenset(
         *_REQUIRED_ARRAYS,
         *_OPTIONAL_ARRAYS,
         "provenance",
+        "frame",
     }
 )
+MOTION_FRAMES = ("world", "relative")
+"""A motion's ``frame``: tied to the terrain it was planned on, or planned from its own start (movable)."""
 
 
 class _FieldError(MotionFormatError):
@@ -171,6 +174,9 @@ class Motion:
         base_angular_velocity: Torso angular velocity, world frame [rad/s], shape (N, 3), or ``None``.
         joint_velocities: Joint velocities [rad/s], shape (N, J), or ``None``.
         contact_forces: Contact forces on the feet, world frame [N], shape (N, F, 3), or ``None``.
+        frame: ``world`` (tied to the terrain it was planned on) or ``relative`` (planned on a local frame
+            from its own start; a composer may move it by a planar transform and a height offset), one of
+            :data:`MOTION_FRAMES`. cairn's field (``"frame"`` in the document, ``world`` when absent).
         extra: Top-level document fields the format does not define, kept as read (JSON-compatible).
     """
 
@@ -190,6 +196,7 @@ class Motion:
     base_angular_velocity: np.ndarray | None = None
     joint_velocities: np.ndarray | None = None
     contact_forces: np.ndarray | None = None
+    frame: str = "world"
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -197,6 +204,8 @@ class Motion:
             value = getattr(self, name)
             if not isinstance(value, str) or not NAME_PATTERN.fullmatch(value):
                 raise _FieldError(f"got {value!r}, expected a string matching {NAME_PATTERN.pattern}", name)
+        if self.frame not in MOTION_FRAMES:
+            raise _FieldError(f"got {self.frame!r}, expected one of: {', '.join(MOTION_FRAMES)}", "frame")
         object.__setattr__(self, "joint_names", _names(self.joint_names, "joint_names"))
         object.__setattr__(self, "feet", _names(self.feet, "feet"))
         sizes = {"J": len(self.joint_names), "F": len(self.feet)}
@@ -400,6 +409,10 @@ def motion_from_dict(document: Any, source: str = "<motion>") -> Motion:
             f"got {_kind(provenance)}, expected an object", source=source, field="provenance"
         )
     values["provenance"] = provenance
+    frame = document.get("frame", "world")
+    if not isinstance(frame, str):
+        raise MotionFormatError(f"got {_kind(frame)}, expected a string", source=source, field="frame")
+    values["frame"] = frame
     values["extra"] = {key: value for key, value in document.items() if key not in _KNOWN_KEYS}
     try:
         return Motion(**values)
@@ -424,6 +437,7 @@ def motion_to_dict(motion: Motion) -> dict[str, Any]:
         "scenario": motion.scenario,
         "joint_names": list(motion.joint_names),
         "feet": list(motion.feet),
+        "frame": motion.frame,
     }
     for key in ("t", *_REQUIRED_ARRAYS, *_OPTIONAL_ARRAYS):
         value = getattr(motion, key)

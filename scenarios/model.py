@@ -30,6 +30,7 @@ from scenarios.disturbances import (
 )
 from scenarios.errors import FieldError
 from scenarios.limits import INT64_MAX, INT64_MIN, MAX_COORDINATE_M, MAX_DISTURBANCES
+from scenarios.task import Task
 from scenarios.terrain import Box, Terrain
 
 __all__ = [
@@ -198,6 +199,8 @@ class Scenario:
         planner: Planner setting overrides (read-only, hashable).
         disturbances: What the simulator applies, at most 100 (:data:`~scenarios.limits.MAX_DISTURBANCES`);
             the planner never sees them.
+        task: What the planner is asked for (:class:`~scenarios.task.Task`): a ``travel`` in the ``world``
+            frame unless the file has a ``[task]`` table.
         source: The file the scenario was read from, or a ``"<...>"`` description.
         content_sha256: The sha256 hex digest of the file's text (UTF-8), or ``""``.
         text: The TOML text the scenario was parsed from (``content_sha256`` is its digest), or ``None`` for a
@@ -212,6 +215,7 @@ class Scenario:
     terrain: Terrain
     planner: Mapping[str, PlannerValue] = field(default_factory=PlannerSettings)
     disturbances: tuple[Disturbance, ...] = ()
+    task: Task = field(default_factory=Task)
     source: str = field(default="<memory>", compare=False)
     content_sha256: str = field(default="", compare=False)
     text: str | None = field(default=None, compare=False, repr=False)
@@ -237,6 +241,7 @@ class Scenario:
             object.__setattr__(self, "planner", PlannerSettings(self.planner))
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
         self._check_disturbances()
+        self._check_task()
         self._check_outside_boxes("start.base", self.start)
         self._check_outside_boxes("goal.base", self.goal.base)
         if self.text is not None and not isinstance(self.text, str):
@@ -263,6 +268,18 @@ class Scenario:
                     f"{len(self.terrain.boxes)} boxes",
                     key=f"disturbances[{i}].box",
                     expected=_index_expectation(len(self.terrain.boxes)),
+                )
+
+    def _check_task(self) -> None:
+        if not isinstance(self.task, Task):
+            raise FieldError(f"got {type(self.task).__name__}", key="task", expected="a Task")
+        if self.task.kind == "pose":
+            start, goal = np.array(self.start.to_list()), np.array(self.goal.base.to_list())
+            if np.max(np.abs(start - goal)) > 1e-6:
+                raise FieldError(
+                    f"the goal {goal.tolist()} is not the start {start.tolist()}",
+                    key="goal.base",
+                    expected="a pose task's goal equal to its start (the motion returns to where it began)",
                 )
 
     def _check_outside_boxes(self, key: str, pose: BasePose) -> None:

@@ -59,6 +59,7 @@ from scenarios.limits import (
     read_at_most,
 )
 from scenarios.model import KNOWN_ROBOTS, BasePose, Box, Disturbance, Goal, PlannerValue, Scenario, Terrain
+from scenarios.task import MAX_KEYFRAMES, PoseKeyframe, Task
 
 __all__ = [
     "FORMAT",
@@ -121,6 +122,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         _build(source, f"disturbances[{i}]", lambda d=d: _disturbance(d))
         for i, d in enumerate(document.disturbances)
     )
+    task = _task(document.task, source)
     return _build(
         source,
         "",
@@ -133,6 +135,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
             terrain=terrain,
             planner=document.planner,
             disturbances=disturbances,
+            task=task,
             source=source,
             content_sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
             text=text,
@@ -313,6 +316,19 @@ _DisturbanceFile = typing.Annotated[
 ]
 
 
+class _KeyframeFile(FileModel):
+    t: float
+    offset: vector(6)
+
+
+class _TaskFile(FileModel):
+    kind: typing.Literal["travel", "pose", "reposition"] = "travel"
+    frame: typing.Literal["world", "relative"] = "world"
+    keyframes: tables(_KeyframeFile, MAX_KEYFRAMES) = pydantic.Field(default_factory=list)
+    feet_start: typing.Annotated[list[_Vector3], pydantic.Field(min_length=4, max_length=4)] | None = None
+    feet_goal: typing.Annotated[list[_Vector3], pydantic.Field(min_length=4, max_length=4)] | None = None
+
+
 class _ScenarioFile(FileModel):
     format: typing.Annotated[str, pydantic.AfterValidator(_check_format)]
     name: str
@@ -323,6 +339,21 @@ class _ScenarioFile(FileModel):
     terrain: _TerrainFile
     planner: dict[str, _PlannerValue] = pydantic.Field(default_factory=dict)
     disturbances: tables(_DisturbanceFile, MAX_DISTURBANCES) = pydantic.Field(default_factory=list)
+    task: _TaskFile | None = None
+
+
+def _task(task: _TaskFile | None, source: str) -> Task:
+    if task is None:
+        return Task()
+    keyframes = tuple(
+        _build(source, f"task.keyframes[{i}]", lambda k=k: PoseKeyframe(k.t, tuple(k.offset)))
+        for i, k in enumerate(task.keyframes)
+    )
+    feet = {
+        key: None if value is None else tuple(tuple(foot) for foot in value)
+        for key, value in (("feet_start", task.feet_start), ("feet_goal", task.feet_goal))
+    }
+    return _build(source, "task", lambda: Task(task.kind, task.frame, keyframes, **feet))
 
 
 def _build(source: str, prefix: str, make: Callable[[], _T]) -> _T:

@@ -50,6 +50,19 @@ def scenario_to_toml(scenario: Scenario) -> str:
         lines += ["", "[planner]", *_pairs(scenario.planner.items())]
     for disturbance in scenario.disturbances:
         lines += ["", "[[disturbances]]", *_pairs(disturbance.to_dict().items())]
+    if not scenario.task.is_default:
+        lines += [
+            "",
+            "[task]",
+            f"kind = {toml_value(scenario.task.kind)}",
+            f"frame = {toml_value(scenario.task.frame)}",
+        ]
+        for key in ("feet_start", "feet_goal"):
+            feet = getattr(scenario.task, key)
+            if feet is not None:
+                lines.append(f"{key} = [" + ", ".join(toml_value(list(foot)) for foot in feet) + "]")
+        for keyframe in scenario.task.keyframes:
+            lines += ["", "[[task.keyframes]]", *_pairs(keyframe.to_dict().items())]
     return "\n".join(lines) + "\n"
 
 
