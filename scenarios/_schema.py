@@ -131,6 +131,8 @@ def _render(error: ErrorDetails, model: type[BaseModel], source: str) -> Scenari
         noun = what.removesuffix("s")  # the array's name: "disturbances[2]" holds a disturbance
         got = value.get(tag) if isinstance(value, dict) else None
         message = f"unknown {noun} {tag} {short_repr(got)}" if "tag" in ctx else "missing required key"
+    elif error["type"] == "literal_error":
+        expected = "one of: " + str(ctx.get("expected", "")).replace("'", "")
     elif error["type"] in ("list_type", "too_short", "too_long"):
         message, expected = _array_error(error, key, what, info, kind)
     return ScenarioError(message, source=source, key=key or None, expected=expected)

@@ -302,3 +302,27 @@ def _shortened(fields: dict) -> mt.IterationData:
     for name in ("sensitivity", "schedule", "state_target", "feet_target", "terrain_height", "box"):
         out[name] = fields[name][:-1]
     return mt.IterationData(**out)
+
+
+def test_cost_terms_sum_to_the_objective_plus_its_constant(robot, mpc):
+    """``MpcQP.cost_terms`` at any z equals 1/2 z'Pz + q'z (unscaled) plus the constant at z = 0."""
+    qp = mpc.build(_measured(robot, mpc, 1.0))
+    upper = qp.P.toarray()
+    hessian = upper + np.triu(upper, 1).T
+    rng = np.random.default_rng(3)
+    constant = sum(qp.cost_terms(np.zeros(qp.n)).values())
+    assert constant > 0.0  # the measured torso is 1 cm off the reference
+    for _ in range(3):
+        y = rng.normal(scale=1e-2, size=qp.n)
+        objective = 0.5 * y @ hessian @ y + qp.q @ y
+        total = sum(qp.cost_terms(qp.scale * y).values())
+        assert total == pytest.approx(objective + constant, rel=1e-9, abs=1e-9)
+    assert set(qp.cost_terms(np.zeros(qp.n))) == {
+        "state_tracking",
+        "swing_foot",
+        "force",
+        "joint_velocity",
+        "regularization",
+    }
+    with pytest.raises(ValueError, match="expected z of shape"):
+        qp.cost_terms(np.zeros(3))

@@ -331,6 +331,17 @@ class MpcController:
         stats.iteration_s.append(time.perf_counter() - began)
         return solution
 
+    def evaluate(self, measured: RobotState) -> tuple[MpcQP, QpSolution, MpcSolution | None]:
+        """One iteration that changes nothing: the QP, OSQP's answer and the solution (``None`` unsolved).
+
+        The trajectory composer's transition cost (``controller.compose.junction_cost``); the controller's
+        own solution, statistics and warm start stay as they were.
+        """
+        qp = self.build(measured)
+        result = OsqpSolver(osqp_settings(self.settings), name="MPC's QP").solve(qp, warm_start=np.zeros(qp.n))
+        solution = self._read(qp, qp.scale * result.x, result.status.value) if usable(result) else None
+        return qp, result, solution
+
     def _solve(self, qp: MpcQP) -> QpSolution:
         """OSQP on the QP, warm started at zero deviation (the nominal is the shifted previous solution).
 

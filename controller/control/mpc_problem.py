@@ -230,6 +230,8 @@ class MpcQP(SparseQP):
         scale: The variables' scaling: the QP's solution times ``scale`` is ``z`` (forces are solved for in
             units of the robot's weight).
         layout: The fixed structure the QP was assembled in.
+        data: The iteration's data the terms were written from.
+        costs: The cost terms (each with ``value(data, columns, z)``).
     """
 
     rows: dict[str, slice]
@@ -239,11 +241,28 @@ class MpcQP(SparseQP):
     stance: np.ndarray
     scale: np.ndarray
     layout: QpLayout
+    data: IterationData
+    costs: tuple
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.scale.shape != self.q.shape:
             raise ValueError(f"MpcQP.scale: expected shape {self.q.shape}, got {self.scale.shape}")
+
+    def cost_terms(self, z: np.ndarray) -> dict[str, float]:
+        """Each cost term's value at the deviation ``z`` (unscaled: a solution's ``scale * x``).
+
+        The terms' sum is the QP's objective at ``z`` plus the constant the QP leaves out
+        (``1/2 sum w |target|^2``): the full tracking cost of the trajectory ``z`` describes, 0 for a
+        trajectory on the reference.
+
+        Raises:
+            ValueError: ``z`` is not of the QP's size.
+        """
+        if np.shape(z) != self.q.shape:
+            raise ValueError(f"MpcQP.cost_terms: expected z of shape {self.q.shape}, got {np.shape(z)}")
+        columns = self.layout.columns
+        return {term.name: term.value(self.data, columns, np.asarray(z, dtype=float)) for term in self.costs}
 
 
 def mpc_terms(settings: MpcSettings, terrain: Terrain) -> tuple[list, list]:
@@ -377,6 +396,8 @@ def build_mpc_qp(
         data.stance,
         layout.scale,
         layout,
+        data,
+        tuple(costs),
     )
 
 

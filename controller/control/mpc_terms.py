@@ -271,6 +271,14 @@ class StateTrackingCost:
         out.diagonal(columns.x, columns.x, weights)
         out.add_gradient(columns.x, -weights * data.state_target)
 
+    def value(self, data: IterationData, columns: Columns, z: np.ndarray) -> float:
+        """The term at the deviation ``z`` (unscaled): ``1/2 sum_k |dx_k - (x_ref - x_bar)_k|^2_Q``."""
+        weights = np.tile(self.weights, (columns.n + 1, 1))
+        weights[0] = 0.0
+        weights[-1] *= self.terminal_factor
+        dx = np.where(columns.x >= 0, z[np.maximum(columns.x, 0)], 0.0)
+        return 0.5 * float(np.sum(weights * (dx - data.state_target) ** 2))
+
 
 @dataclass(frozen=True)
 class SwingFootCost:
@@ -297,6 +305,15 @@ class SwingFootCost:
         gradient = -w[..., None] * (m_t @ data.feet_target[..., None])[..., 0]
         out.add_gradient(cols, gradient.reshape(count, 9))
 
+    def value(self, data: IterationData, columns: Columns, z: np.ndarray) -> float:
+        """The term at the deviation ``z``: ``1/2 sum w |M dx - (r_ref - r_bar)|^2`` over the swing feet."""
+        swing = ~data.schedule
+        swing[0] = False
+        cols = columns.feet
+        dz = np.where(cols >= 0, z[np.maximum(cols, 0)], 0.0)  # (N + 1, 4, 9)
+        error = (data.sensitivity @ dz[..., None])[..., 0] - data.feet_target
+        return 0.5 * self.weight * float(np.sum(swing[..., None] * error**2))
+
 
 @dataclass(frozen=True)
 class ForceCost:
@@ -314,6 +331,11 @@ class ForceCost:
         cols = columns.u[:, 0:12]
         out.diagonal(cols, cols, self.weight)
         out.add_gradient(cols, -self.weight * data.force_target.reshape(columns.n, 12))
+
+    def value(self, data: IterationData, columns: Columns, z: np.ndarray) -> float:
+        """The term at the deviation ``z`` [N, unscaled]."""
+        error = z[columns.u[:, 0:12]] - data.force_target.reshape(columns.n, 12)
+        return 0.5 * self.weight * float(np.sum(error**2))
 
 
 @dataclass(frozen=True)
@@ -333,6 +355,11 @@ class JointVelocityCost:
         out.diagonal(cols, cols, self.weight)
         out.add_gradient(cols, -self.weight * data.joint_velocity_target)
 
+    def value(self, data: IterationData, columns: Columns, z: np.ndarray) -> float:
+        """The term at the deviation ``z``."""
+        error = z[columns.u[:, QD]] - data.joint_velocity_target
+        return 0.5 * self.weight * float(np.sum(error**2))
+
 
 @dataclass(frozen=True)
 class Regularization:
@@ -349,6 +376,10 @@ class Regularization:
         """Adds ``eps`` to the whole diagonal."""
         every = np.arange(columns.n_z)[None]
         out.diagonal(every, every, self.weight)
+
+    def value(self, data: IterationData, columns: Columns, z: np.ndarray) -> float:
+        """The term at the deviation ``z``."""
+        return 0.5 * self.weight * float(np.sum(z**2))
 
 
 # ---- constraint terms: rows of A and their bounds ----
