@@ -10,8 +10,8 @@ import pytest
 
 from cairn.cli import main
 from controller.errors import ControllerInputError
-from controller.harness.cli import checked_reference
 from controller.harness.failures import FailureKind
+from controller.harness.references import checked_reference
 from controller.harness.report import RunReport
 from controller.harness.run import check_motion_fits, run_motion
 from library.errors import MotionMismatchError

@@ -94,7 +94,8 @@ class Stance:
             or not (np.all(np.isfinite(q)) and np.all(np.isfinite(feet)))
         ):
             raise ControllerInputError(
-                f"Stance: expected a finite configuration (19,) and feet (4, 3), got {q.shape} and {feet.shape}"
+                f"Stance: expected a finite configuration (19,) and feet (4, 3), got {q.shape} and "
+                f"{feet.shape}"
             )
         q.flags.writeable = False
         feet.flags.writeable = False
@@ -222,7 +223,7 @@ class Part:
     label: str
     start_s: float
     end_s: float
-    transform: PlanarTransform = PlanarTransform()
+    transform: PlanarTransform = dataclasses.field(default_factory=PlanarTransform)
 
 
 @dataclass(frozen=True)
@@ -289,7 +290,7 @@ def compose(
         robot: The robot model.
         initial: Where the robot stands; ``None``: standing as the first motion begins, at the scenario's
             start (the first motion aligned onto it when relative).
-        reposition: Plans repositioning gaits; ``None`` refuses ``reposition`` (and leaves it out of ``auto``).
+        reposition: Plans repositioning gaits; ``None`` refuses ``reposition`` (``auto`` then skips it).
         settings: The MPC's settings for the junction costs; the defaults when ``None``.
         progress: Called with a line per junction evaluated.
 
@@ -306,7 +307,6 @@ def compose(
             f"the composition has {len(composition.steps)} motions, {len(motions)} were given"
         )
     report = progress or (lambda line: None)
-    terrain = scenario.terrain
     pieces: list[Motion] = []
     kinds: list[tuple[str, str, PlanarTransform]] = []
     junctions: list[Junction] = []
@@ -373,7 +373,8 @@ def _placement(
     if motion.frame != "relative":
         raise CompositionRefusedError(
             f"{label} was planned in the world frame (tied to the terrain of scenario "
-            f"{motion.scenario!r}), so it cannot be moved onto the previous motion: use align = \"world\" for it"
+            f"{motion.scenario!r}), so it cannot be moved onto the previous motion: use "
+            'align = "world" for it'
         )
     transform = PlanarTransform.between(torso_pose(motion, 0), end_pose)
     if here is None:
@@ -468,10 +469,10 @@ def _join(
             for c in candidates
         )
         raise CompositionRefusedError(
-            f"junction {index} into motions[{index}] ({step.motion}) passes with no allowed strategy: the robot "
-            f"is {gap[0]:.3f} m, {gap[1]:+.3f} m in height and {gap[2]:.3f} rad from the motion's start, its "
-            f"feet up to {gap[3]:.3f} m from the motion's first footholds; the continuous junction costs "
-            f"{baseline.cost:.1f}, the threshold is {limit:.1f}; {tried}"
+            f"junction {index} into motions[{index}] ({step.motion}) passes with no allowed strategy: "
+            f"the robot is {gap[0]:.3f} m, {gap[1]:+.3f} m in height and {gap[2]:.3f} rad from the "
+            f"motion's start, its feet up to {gap[3]:.3f} m from the motion's first footholds; "
+            f"the continuous junction costs {baseline.cost:.1f}, the threshold is {limit:.1f}; {tried}"
         )
     chosen = min(passing, key=lambda c: (c.cost.cost if c.cost is not None else math.inf, c.added_s))
     junction = Junction(

@@ -80,8 +80,9 @@ def concatenate(motions: list[Motion], name: str, frame: str = "world") -> tuple
     for motion in motions[1:]:
         if (motion.robot, motion.joint_names, motion.feet) != (first.robot, first.joint_names, first.feet):
             raise ControllerInputError(
-                f"motion {motion.name!r} is for robot {motion.robot!r} with joints {list(motion.joint_names)} "
-                f"and feet {list(motion.feet)}; motion {first.name!r} for {first.robot!r} with "
+                f"motion {motion.name!r} is for robot {motion.robot!r} with joints "
+                f"{list(motion.joint_names)} and feet {list(motion.feet)}; motion {first.name!r} for "
+                f"{first.robot!r} with "
                 f"{list(first.joint_names)} and {list(first.feet)}: motions of one composition must match"
             )
     starts, times, end = [], [], None

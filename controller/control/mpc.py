@@ -338,7 +338,9 @@ class MpcController:
         own solution, statistics and warm start stay as they were.
         """
         qp = self.build(measured)
-        result = OsqpSolver(osqp_settings(self.settings), name="MPC's QP").solve(qp, warm_start=np.zeros(qp.n))
+        result = OsqpSolver(osqp_settings(self.settings), name="MPC's QP").solve(
+            qp, warm_start=np.zeros(qp.n)
+        )
         solution = self._read(qp, qp.scale * result.x, result.status.value) if usable(result) else None
         return qp, result, solution
 

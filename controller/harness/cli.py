@@ -21,11 +21,12 @@ from rich.table import Table
 
 from controller.control.mpc_problem import MpcSettings
 from controller.errors import ControllerInputError
+from controller.harness.references import checked_reference
 from controller.harness.report import RunReport
 from controller.harness.run import CONTROLLERS, run_motion
 from library.cli_args import endpoint, output_file, positive_seconds
 from library.motion import Motion, load_motion
-from library.store import format_reference, parse_reference
+from library.store import parse_reference
 from scenarios.errors import InputError
 from scenarios.reader import resolve_scenario
 
@@ -52,6 +53,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     source.add_argument(
         "--motion-file", type=Path, metavar="FILE.json", help="a motion file (cairn.motion/1)"
+    )
+    source.add_argument(
+        "--composition",
+        type=Path,
+        metavar="FILE.toml",
+        help="a composition (cairn.composition/1): its motions composed onto the scenario's start and run "
+        "as one trajectory (motions from --library, or from the service with --connect)",
+    )
+    parser.add_argument(
+        "--library",
+        metavar="PATH",
+        help="with --composition: the library file the motions come from (default: the service with "
+        "--connect, else CAIRN_LIBRARY or the per-user library)",
     )
     parser.add_argument(
         "--connect",
@@ -102,10 +116,37 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--viewer", action="store_true", help="show MuJoCo's interactive viewer (needs a display)"
     )
     parser.set_defaults(func=run_command)
-    from controller.harness import batch_cli, demo
+    from controller.harness import batch_cli, compose_cli, demo
 
     demo.register(subparsers)
     batch_cli.register(subparsers)
+    compose_cli.register(subparsers)
+
+
+def _steps(args: argparse.Namespace):
+    from scenarios.composition import load_composition
+
+    return load_composition(args.composition, require_scenario=False).steps
+
+
+def _compose(args: argparse.Namespace, scenario):
+    """The composition of ``--composition`` on the run's scenario, printed junction by junction."""
+    from controller.harness.compose_cli import junction_table
+    from controller.harness.composing import compose_file, fetch_motions
+    from scenarios.composition import load_composition
+
+    composition = load_composition(args.composition, require_scenario=False)
+    motions = fetch_motions(
+        [step.motion for step in composition.steps],
+        library=args.library,
+        connect=args.connect if args.library is None else None,
+        timeout_s=args.timeout,
+    )
+    console = Console(stderr=True, highlight=False)
+    with console.status("composing") as status:
+        composed = compose_file(composition, scenario, motions, progress=lambda line: status.update(line))
+    console.print(junction_table(composed))
+    return composed
 
 
 def _motion_reference(text: str) -> str:
@@ -128,41 +169,6 @@ def _fetch(args: argparse.Namespace) -> Motion:
         return client.get(reference)
 
 
-def checked_reference(entries: list[dict], reference: str, *, allow_unchecked: bool = False) -> str:
-    """The exact ``name@version`` a reference means in a library listing, refusing an unchecked motion.
-
-    Args:
-        entries: The library's listing (:meth:`~library.store.EntrySummary.to_dict` per entry, as the
-            service's ``cairn/library/motions`` answers).
-        reference: ``NAME`` (the latest version) or ``NAME@VERSION``.
-        allow_unchecked: Accept an entry that is not checked.
-
-    Returns:
-        The entry's full reference; the reference as given when the listing has no such entry (fetching it
-        then reports the unknown motion).
-
-    Raises:
-        ControllerInputError: When the entry is unchecked and not ``allow_unchecked`` (exit code 2).
-    """
-    name, version = parse_reference(reference)
-    versions = [
-        entry for entry in entries if entry.get("name") == name and version in (None, entry.get("version"))
-    ]
-    if not versions:
-        return reference
-    entry = max(versions, key=lambda item: item["version"])
-    found = format_reference(name, entry["version"])
-    # A service older than the checked flag stored only validated motions as "validated".
-    checked = entry.get("checked", entry.get("validated", False))
-    if not checked and not allow_unchecked:
-        raise ControllerInputError(
-            f"motion {found} is unchecked: it was not found valid on its scenario when it was stored "
-            "(imported with --unchecked), so it may be unsafe to execute; validate it (cairn library import "
-            "FILE.json --scenario SCENARIO) or run it anyway with --allow-unchecked"
-        )
-    return found
-
-
 def run_command(args: argparse.Namespace) -> int:
     """Runs ``cairn run``.
 
@@ -175,7 +181,16 @@ def run_command(args: argparse.Namespace) -> int:
     scenario = resolve_scenario(args.scenario)
     if args.viewer and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise ControllerInputError("--viewer needs a display (DISPLAY is not set); use --video to record one")
-    motion = _fetch(args)
+    composed = None
+    if args.composition is not None:
+        composed = _compose(args, scenario)
+        motion = composed.motion
+        run_scenario = composed.goal_scenario(scenario)
+    else:
+        if args.library is not None:
+            raise ControllerInputError("--library is for --composition (--motion fetches from the service)")
+        motion = _fetch(args)
+        run_scenario = scenario
     run_id = uuid.uuid4().hex[:12]
     console = Console(highlight=False)
     recorder = None  # built at the first tick, once the world exists
@@ -213,7 +228,7 @@ def run_command(args: argparse.Namespace) -> int:
     try:
         with progress:
             result = run_motion(
-                scenario,
+                run_scenario,
                 motion,
                 args.controller,
                 realtime=args.realtime,
@@ -229,12 +244,20 @@ def run_command(args: argparse.Namespace) -> int:
         if viewer is not None:
             viewer.close()
     report = result.report.with_run_id(run_id)
+    if composed is not None:
+        report = report.with_composition(composed.to_dict(), [step.motion for step in _steps(args)])
     if args.report:
         args.report.write_text(json.dumps(report.to_dict(), indent=1) + "\n")
     if args.plot:
         from controller.harness.plot import plot_run
 
-        plot_run(motion, result.record, scenario, args.plot, mpc=result.controller)
+        if composed is not None:
+            from controller.harness.compose_plot import plot_composition
+
+            mpc = result.controller if getattr(result.controller, "name", "") == "mpc" else None
+            plot_composition(composed, scenario, args.plot, result.record, mpc)
+        else:
+            plot_run(motion, result.record, scenario, args.plot, mpc=result.controller)
     console.print(summary_table(report))
     for label, path in (("report", args.report), ("video", args.video), ("plot", args.plot)):
         if path:

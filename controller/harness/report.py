@@ -608,9 +608,14 @@ class RunReport:
     physics: PhysicsSettings
     run_id: str | None = None
     batch: BatchCell | None = None
+    composition: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "motions", tuple(self.motions))
+        if self.composition is not None and not isinstance(self.composition, dict):
+            raise ControllerInputError(
+                f"composition: expected an object or None, got {_shown(self.composition)}"
+            )
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
         for name in ("scenario", "controller"):
             if not isinstance(getattr(self, name), str):
@@ -645,6 +650,14 @@ class RunReport:
     def with_run_id(self, run_id: str) -> RunReport:
         """This report with ``cairn run``'s id."""
         return replace(self, run_id=run_id)
+
+    def with_composition(self, composition: dict[str, Any], motions: list[str]) -> RunReport:
+        """This report of a composed run, with the composition's summary and its motions.
+
+        The summary is ``controller.compose.composer.ComposedMotion.to_dict``: its parts and junctions, each
+        with the strategy taken and its cost.
+        """
+        return replace(self, composition=composition, motions=tuple(motions))
 
     def in_batch(self, motion_reference: str, profile: str, seed: int) -> RunReport:
         """This report as ``cairn batch`` writes it: the motion as a library reference and the grid cell."""
@@ -681,6 +694,8 @@ class RunReport:
             out["batch"] = self.batch.to_dict()
         if self.run_id is not None:
             out["run_id"] = self.run_id
+        if self.composition is not None:
+            out["composition"] = self.composition
         return out
 
     @classmethod
@@ -745,4 +760,5 @@ class RunReport:
             physics=PhysicsSettings.from_dict(_field(data, "physics", "")),
             run_id=_string(data, "run_id", "", optional=True),
             batch=None if batch is None else BatchCell.from_dict(batch),
+            composition=data.get("composition"),
         )

@@ -1,0 +1,186 @@
+"""The composition's picture (the paper's Fig. 9).
+
+The composed offline trajectory dotted, its junctions marked, against the executed one, and the MPC's
+horizon across one junction.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Polygon
+
+from controller.compose.composer import ComposedMotion, Junction
+from controller.control.mpc import MpcController, MpcSolution
+from controller.harness.run import RunRecord
+from scenarios.model import Scenario
+
+__all__ = ["plot_composition"]
+
+_STRATEGY_COLORS = {"none": "tab:green", "hold": "tab:orange", "time": "tab:orange", "reposition": "tab:red"}
+
+
+def _yaw(quaternions: np.ndarray) -> np.ndarray:
+    x, y, z, w = quaternions.T
+    return np.unwrap(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+def plot_composition(
+    composed: ComposedMotion,
+    scenario: Scenario,
+    path: str | Path,
+    record: RunRecord | None = None,
+    mpc: MpcController | None = None,
+) -> Path:
+    """Draws a composition, and its execution when given.
+
+    Args:
+        composed: The composed motion.
+        scenario: The run's scenario (its terrain is drawn).
+        path: Where to write the PNG.
+        record: What a run of it recorded, or ``None`` (the composition alone).
+        mpc: The run's MPC (its kept solutions), or ``None``: the horizon panel then shows the junction
+            evaluation's own MPC iteration.
+
+    Returns:
+        The written path.
+    """
+    path = Path(path)
+    motion = composed.motion
+    fig = plt.figure(figsize=(14, 11), constrained_layout=True)
+    grid = fig.add_gridspec(3, 2, height_ratios=[1.6, 1.2, 1.2])
+    top = fig.add_subplot(grid[0, :])
+    for box in scenario.terrain.boxes:
+        style = (
+            {"facecolor": "0.85", "edgecolor": "k"}
+            if box.steppable
+            else {"facecolor": "none", "edgecolor": "r"}
+        )
+        top.add_patch(Polygon(box.corners_xy(), closed=True, lw=0.6, **style))
+    top.plot(
+        motion.base_position[:, 0], motion.base_position[:, 1], ":", color="purple", lw=1.6, label="composed"
+    )
+    if record is not None:
+        top.plot(
+            record.base_position[:, 0],
+            record.base_position[:, 1],
+            "-",
+            color="purple",
+            lw=1.0,
+            label="executed",
+        )
+    for junction in composed.junctions:
+        at = int(np.searchsorted(motion.t, junction.motion_start_s))
+        at = min(at, motion.n_samples - 1)
+        x, y = motion.base_position[at, :2]
+        top.plot(x, y, "o", ms=7, mfc="none", color=_STRATEGY_COLORS.get(junction.strategy, "k"))
+        top.annotate(
+            f"{junction.index}: {junction.into}",
+            (x, y),
+            fontsize=7,
+            xytext=(4, 4),
+            textcoords="offset points",
+        )
+    top.set_aspect("equal")
+    top.autoscale_view()
+    top.set_xlabel("x [m]")
+    top.set_ylabel("y [m]")
+    top.set_title(
+        f"{composed.name}: composed (dotted) and executed (solid); circles: junctions "
+        "(green none, orange time, red reposition)"
+    )
+    top.legend(loc="upper left", fontsize=8)
+    series = (
+        ("torso x [m]", motion.base_position[:, 0], None if record is None else record.base_position[:, 0]),
+        ("torso y [m]", motion.base_position[:, 1], None if record is None else record.base_position[:, 1]),
+        ("torso z [m]", motion.base_position[:, 2], None if record is None else record.base_position[:, 2]),
+    )
+    axes = [fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1])]
+    for label, planned, executed in series[:2]:
+        line = axes[0].plot(motion.t, planned, ":", lw=1.6, label=f"{label}, composed")[0]
+        if executed is not None:
+            axes[0].plot(record.t, executed, "-", lw=1.0, color=line.get_color(), label=f"{label}, executed")
+    axes[1].plot(motion.t, series[2][1], ":", lw=1.6, color="purple", label="torso z, composed")
+    if record is not None:
+        axes[1].plot(
+            record.t, record.base_position[:, 2], "-", lw=1.0, color="purple", label="torso z, executed"
+        )
+    yaw = axes[1].twinx()
+    yaw.plot(motion.t, _yaw(motion.base_orientation), ":", color="tab:gray", lw=1.4)
+    yaw.set_ylabel("yaw [rad] (gray)")
+    for axis in axes:
+        for junction in composed.junctions:
+            color = _STRATEGY_COLORS.get(junction.strategy, "k")
+            axis.axvline(junction.motion_start_s, color=color, lw=0.8, ls="--")
+            if junction.time_s < junction.motion_start_s - 1e-9:
+                axis.axvspan(junction.time_s, junction.motion_start_s, color=color, alpha=0.12)
+        axis.set_xlabel("t [s]")
+        axis.legend(loc="upper left", fontsize=7)
+    axes[0].set_title("torso position over time; dashed: junctions, shaded: transitions")
+    axes[1].set_title("torso height and heading over time")
+    junction = _widest(composed.junctions)
+    if junction is not None:
+        solution, t_shift = _horizon(junction, mpc)
+        if solution is not None:
+            for column, vertical in enumerate((1, 2)):
+                _plot_horizon(
+                    fig.add_subplot(grid[2, column]), composed, junction, solution, t_shift, vertical
+                )
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _widest(junctions: tuple[Junction, ...]) -> Junction | None:
+    """The junction with the widest gap (the most interesting horizon), or ``None``."""
+    if not junctions:
+        return None
+    return max(junctions, key=lambda j: (j.torso_gap_m + abs(j.height_gap_m) + j.foot_gap_m, -j.index))
+
+
+def _horizon(junction: Junction, mpc: MpcController | None) -> tuple[MpcSolution | None, float]:
+    """The run's kept MPC solution nearest before the junction, else the evaluation's (time shifted)."""
+    if mpc is not None and mpc.kept:
+        starts = np.array([s.t0 for s in mpc.kept])
+        before = np.flatnonzero(starts <= junction.motion_start_s)
+        if len(before):
+            return mpc.kept[int(before[-1])], 0.0
+    return junction.solution, junction.time_s
+
+
+def _plot_horizon(axis, composed, junction, solution, t_shift: float, vertical: int) -> None:
+    motion = composed.motion
+    times = t_shift + solution.t0 + solution.dt * np.arange(solution.intervals + 1)
+    reference = np.array([motion.sample(t).base_position for t in times])
+    ref_feet = np.array([motion.sample(t).foot_positions for t in times])
+    v = vertical
+    axis.plot(reference[:, 0], reference[:, v], ":", color="purple", lw=1.6, label="torso, composed")
+    axis.plot(
+        solution.torso_position[:, 0],
+        solution.torso_position[:, v],
+        "-",
+        color="purple",
+        lw=1.2,
+        label="torso, MPC",
+    )
+    for leg in range(4):
+        axis.plot(ref_feet[:, leg, 0], ref_feet[:, leg, v], ":", lw=1.0, color=f"C{leg}")
+        axis.plot(
+            solution.feet_world[:, leg, 0], solution.feet_world[:, leg, v], "-", lw=0.9, color=f"C{leg}"
+        )
+    axis.set_xlabel("x [m]")
+    axis.set_ylabel("z [m]" if v == 2 else "y [m]")
+    view = "side" if v == 2 else "top"
+    axis.set_title(
+        f"MPC horizon from t = {times[0]:.2f} s across junction {junction.index} into {junction.into} "
+        f"({junction.strategy}), {view} view",
+        fontsize=9,
+    )
+    axis.legend(loc="best", fontsize=7)
+    if v == 1:
+        axis.set_aspect("equal", adjustable="datalim")
