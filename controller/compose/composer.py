@@ -12,7 +12,7 @@ For each motion of a composition, in order (Bjelonic et al. 2022, section 6):
 3. **join**: the junction from where the robot is to the motion's first sample is bridged by the step's
    strategy, ``none`` (the motions concatenated), ``time`` (the last state held for ``transition_time``),
    ``reposition`` (a repositioning gait planned on the terrain, one foot at a time, validated) or ``auto``
-   (each of those tried, the cheapest that passes taken);
+   (each of those tried, the first that passes in that order taken: the one that adds least);
 4. **cost**: each candidate is evaluated with one MPC iteration over the horizon that spans the junction
    (:mod:`controller.compose.junction_cost`) against the cost of a continuous junction into the same
    motion; when no allowed strategy passes, the composition is refused, naming the junction and the costs.
@@ -56,7 +56,9 @@ __all__ = [
 ]
 
 AUTO_ORDER: tuple[str, ...] = ("none", "time", "reposition")
-"""The strategies ``auto`` tries, in order of the time they add (ties go to the earlier)."""
+"""The strategies ``auto`` tries, in order of what they add (nothing, a held pose, steps); it takes the first
+that passes. Cost alone would not do: the horizon of a held or repositioning transition tracks a still pose
+for its first part, so it always costs less than going straight on, also where going on is fine."""
 
 CONTINUOUS_POSITION_M = 0.005
 """A junction whose torso and feet meet within this [m] (and heading within 0.01 rad) is continuous."""
@@ -474,7 +476,10 @@ def _join(
             f"motion's start, its feet up to {gap[3]:.3f} m from the motion's first footholds; "
             f"the continuous junction costs {baseline.cost:.1f}, the threshold is {limit:.1f}; {tried}"
         )
-    chosen = min(passing, key=lambda c: (c.cost.cost if c.cost is not None else math.inf, c.added_s))
+    # The first that passes, in AUTO_ORDER: a held or repositioning transition's horizon tracks a still pose
+    # and so always costs less than going straight on; cost decides whether a strategy passes, the order
+    # (the time and the steps it adds) which passing one is taken.
+    chosen = passing[0]
     junction = Junction(
         index=index,
         into=step.motion,
