@@ -80,7 +80,7 @@ def test_composition_and_inverse_of_transforms():
 
 
 def test_bad_values_are_refused():
-    with pytest.raises(ControllerInputError, match="PlanarTransform.yaw"):
+    with pytest.raises(ControllerInputError, match=r"PlanarTransform\.yaw"):
         PlanarTransform(yaw=float("nan"))
-    with pytest.raises(ControllerInputError, match="TorsoPose.position"):
+    with pytest.raises(ControllerInputError, match=r"TorsoPose\.position"):
         TorsoPose((0.0, 1.0), 0.0)
