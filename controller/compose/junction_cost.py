@@ -36,9 +36,10 @@ __all__ = [
 
 JUNCTION_COST_RATIO = 4.0
 """A junction passes when its cost is at most this many times the cost of a continuous junction into the
-same motion (plus :data:`JUNCTION_COST_FLOOR`). Calibrated on the packaged primitives (docs/composition.md):
-a torso 10 cm off its reference costs about 60 times a continuous junction, mismatched joints of a foot
-3 cm off about 3 times."""
+same motion (plus :data:`JUNCTION_COST_FLOOR`). Measured on a planned 0.5 m walk on flat ground, whose
+continuous junction costs 21.5 (docs/composition.md): the whole robot standing 2 cm behind the walk's start
+costs 2.7 times that (passes), 5 cm 10.6 times, 10 cm 38 times, the walk's own end stance (feet up to
+13 cm off) 21.5 times (refused: those need a repositioning gait)."""
 
 JUNCTION_COST_FLOOR = 50.0
 """An absolute allowance on the cost (dimensionless, the MPC's weights), so that a junction into a motion
