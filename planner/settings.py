@@ -37,7 +37,15 @@ com_margin          [0.02, 0.2] m      at least the validator's 0.02 m
 sample_dt           [0.005, 0.05] s    the motion's samples grow with its inverse
 nlp_tolerance       [1e-10, 0.01]
 path_resolution     [0.005, 0.5] m     the densified path and its checks grow with its inverse
+final_stance        free, nominal      nominal adds at most four steps at the goal
 =================== ================== ==================================================
+
+``final_stance`` says where a travel plan leaves the feet: ``free`` (the default) where the crawl search's
+goal stance has them (within the goal region, on the foothold grid); ``nominal`` at the nominal stance under
+the goal pose, the same stance the crawl starts from at the start pose (``StanceSequencer.start_footholds``):
+once the torso is at the goal, each foot more than 1 cm off it steps there, one at a time, each after the
+usual shift of the centre of mass over the other three. Library primitives use it, so that a motion starts
+and ends in the same stance relative to its torso and motions compose without foot jumps.
 """
 
 from __future__ import annotations
@@ -52,6 +60,8 @@ from planner.errors import PlannerSettingsError
 from scenarios.limits import short_repr
 
 PLANNERS: tuple[str, ...] = ("rrtconnect", "rrt", "rrtstar")
+FINAL_STANCES: tuple[str, ...] = ("free", "nominal")
+"""The values of ``final_stance``: the crawl's goal stance as found, or squared up to the nominal stance."""
 MAX_SEED = 2**31 - 2
 """The largest seed: OMPL takes a 32-bit seed and reads 0 as "do not reseed", so cairn's N is its N + 1."""
 MAX_TIME_LIMIT_S = 3600.0
@@ -152,6 +162,9 @@ class PlannerSettings:
         nlp_max_iterations: IPOPT's iteration limit.
         nlp_tolerance: IPOPT's convergence tolerance.
         path_resolution: Spacing of the densified torso-pose path and of its motion checks [m].
+        final_stance: Where a travel plan leaves the feet: ``free`` (the crawl's goal stance, the default)
+            or ``nominal`` (every foot stepped to its nominal foothold under the goal pose, one at a time,
+            after the torso reaches the goal; see the module docstring).
     """
 
     planner: str = "rrtconnect"
@@ -180,12 +193,16 @@ class PlannerSettings:
     nlp_max_iterations: int = 500
     nlp_tolerance: float = 1e-6
     path_resolution: float = 0.02
+    final_stance: str = "free"
 
     def __post_init__(self) -> None:
         if not isinstance(self.planner, str) or self.planner not in PLANNERS:
             raise PlannerSettingsError(
                 f"planner: unknown planner {short_repr(self.planner)} (expected one of {', '.join(PLANNERS)})"
             )
+        if not isinstance(self.final_stance, str) or self.final_stance not in FINAL_STANCES:
+            expected = f"final_stance: expected one of {', '.join(FINAL_STANCES)}"
+            raise PlannerSettingsError(f"{expected}, got {short_repr(self.final_stance)}")
         self._check_integer("seed", 0, MAX_SEED)
         for name, high in _INT_RANGES.items():
             self._check_integer(name, 1, high)

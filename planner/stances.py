@@ -41,12 +41,21 @@ lazily, when they leave the queue. The search is complete over this graph (the c
 crawl exists at this resolution; before searching, a leg whose start candidate has no chain of steps to
 its goal region fails at once. The crawl found costs at most ``stance_weight`` times the cheapest. The
 work is bounded by ``stance_expansions`` (steps tested), with the wall clock as an outer cap only.
+
+**Stepping to a given stance** (``StanceSequencer.step_to_stance``): each foot further than
+``STANCE_TOLERANCE`` from its target steps there, one at a time, each step passing the transition test
+above, in the crawl order where that works and in another order (a depth-first search over the at most
+4! orders) where a step fails. ``final_stance = "nominal"`` ends the crawl so (``square_up``): the targets
+are the nominal stance under the goal pose, the stance the crawl starts from at the start pose, and the
+torso stands at the goal pose shifted for each step. ``planner.reposition`` uses it between given stances.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import itertools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -58,7 +67,14 @@ from library.robot import LEG_NAMES, RobotModel
 from planner.budget import WallClock
 from planner.errors import PlanningError
 from planner.footholds import foothold_grid
-from planner.polygons import closest_point, convex_hull_ccw, ellipse_polygon, half_planes, intersect
+from planner.polygons import (
+    closest_point,
+    convex_hull_ccw,
+    ellipse_polygon,
+    half_planes,
+    intersect,
+    polygon_margin,
+)
 from planner.sampler import PosePath, PoseValidity, _rotation_x, _rotation_y, _rotation_z
 from planner.settings import PlannerSettings
 from planner.workspace import FOOT_FRAME_HEIGHT, yaw_rotation
@@ -83,6 +99,9 @@ DUCKING_PITCHES = (-0.5, 0.5, -1.0, 1.0)
 the smaller first, since the reach model is made for a level torso."""
 MIN_FOOT_SEPARATION = 0.12
 """Horizontal distance two feet keep from each other [m]."""
+STANCE_TOLERANCE = 0.01
+"""How far a foot may be from its target foothold and not step there [m]: the square-up of
+``final_stance = "nominal"`` and a reposition step only the feet further off."""
 
 _STEP_TOLERANCE = 0.02  # [m]: a new foothold this close to the old one is no step
 _COM_EXTRA_MARGIN = 0.005  # [m] added to the NLP's margin for the guess
@@ -90,6 +109,7 @@ _INTERIOR_MARGIN = 0.03  # [m] kept from the edges of the torso's feasible regio
 _ELLIPSE_CORNERS = 12  # corners of the polygon inscribed in a reach ellipse
 _COMFORT = 0.8  # scale of the standing legs' reach preferred for the torso during a swing
 _HEIGHT_MARGIN = 0.01  # [m] kept from the legs' height limits when the torso height is adjusted
+_NO_HEIGHT, _NO_POSITION, _COLLIDES = "height", "position", "collision"  # why a transition fails
 
 
 @dataclass(frozen=True)
@@ -169,8 +189,43 @@ class _Node:
     cost: float
 
 
+@dataclass(frozen=True)
+class Transition:
+    """The outcome of the transition test of one step (:meth:`StanceSequencer.transition`).
+
+    Attributes:
+        step: The step, or ``None`` when it is infeasible.
+        ducking_tilts: Torso tilts tried beyond the fitted one (each a tested step of the crawl's budget).
+        reason: Why the step is infeasible, in words; empty for a feasible step.
+    """
+
+    step: Step | None
+    ducking_tilts: int = 0
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class StanceSteps:
+    """Steps from one stance to another, one foot at a time (:meth:`StanceSequencer.step_to_stance`).
+
+    Attributes:
+        steps: The steps in order; one per foot further than ``STANCE_TOLERANCE`` from its target.
+        tested: Steps whose transition test ran (orders that failed included).
+    """
+
+    steps: tuple[Step, ...]
+    tested: int
+
+
 def _next_in_order(leg: int) -> int:
     return CRAWL_ORDER[(CRAWL_ORDER.index(leg) + 1) % 4]
+
+
+def _crawl_order_after(last: int, legs: Sequence[int]) -> list[int]:
+    """``legs`` in the crawl order, beginning with the leg after ``last`` (the order's first for -1)."""
+    begin = 0 if last < 0 else (CRAWL_ORDER.index(last) + 1) % 4
+    order = CRAWL_ORDER[begin:] + CRAWL_ORDER[:begin]
+    return [leg for leg in order if leg in legs]
 
 
 class StanceSequencer:
@@ -332,8 +387,18 @@ class StanceSequencer:
         roll = np.arcsin(np.clip(slope_y, -limit, limit))
         return np.array([roll, pitch])
 
-    def start_footholds(self, start: np.ndarray) -> np.ndarray:
-        """The footholds at the start pose: the steppable points nearest each leg's standing position."""
+    def start_footholds(self, start: np.ndarray, where: str = "start") -> np.ndarray:
+        """The nominal stance at a pose: the steppable points nearest each leg's standing position.
+
+        The crawl starts from it at the start pose; ``final_stance = "nominal"`` ends in it at the goal.
+
+        Args:
+            start: The torso pose ``(x, y, z, yaw)`` [m, rad].
+            where: What the pose is, for the error (``start``, ``goal``).
+
+        Raises:
+            PlanningError: Stage ``stances`` when a leg reaches no steppable point from the pose.
+        """
         nominal = self.workspace.nominal_feet_xy(start)
         footholds = np.zeros((4, 3))
         for leg in range(4):
@@ -346,11 +411,323 @@ class StanceSequencer:
                     footholds[leg] = foothold
                     break
             else:
-                raise PlanningError("stances", f"leg {LEG_NAMES[leg]} reaches no foothold at the start pose")
+                raise PlanningError(
+                    "stances", f"leg {LEG_NAMES[leg]} reaches no foothold at the {where} pose"
+                )
         return footholds
+
+    def region_of(self, foothold: np.ndarray) -> int:
+        """The index of the steppable region a foothold stands on (exactly), -1 for the ground or none."""
+        regions = self.regions
+        for index, polygon in enumerate(regions.polygons_xy):
+            a, b = half_planes(polygon)
+            if (
+                np.all(a @ foothold[:2] <= b + 1e-9)
+                and abs(regions.heights[index] + FOOT_FRAME_HEIGHT - foothold[2]) < 1e-9
+            ):
+                return index
+        return -1
+
+    # -- the transition test, shared by the crawl search, the square-up and repositioning ----------
+
+    def transition(
+        self,
+        pose: np.ndarray,
+        before: np.ndarray,
+        leg: int,
+        foothold: np.ndarray,
+        region: int,
+        parent_pose: np.ndarray,
+        parent_tilt: np.ndarray,
+    ) -> Transition:
+        """The transition test of one step (see the module docstring).
+
+        The torso takes the tilt that follows the footholds' slope; when it does not clear the terrain
+        there (a bar it must duck under), the pitches of ``DUCKING_PITCHES`` (within ``max_torso_tilt``)
+        are tried in turn: nose up lowers the rear of the torso, nose down its front.
+
+        Args:
+            pose: The preferred torso pose ``(x, y, z, yaw)`` during the swing; its height is clipped to
+                the legs' range and its position shifted as the test needs.
+            before: The four footholds before the step, world frame [m], shape (4, 3).
+            leg: The stepping leg.
+            foothold: Its new foothold, world frame [m], shape (3,).
+            region: The foothold's steppable region (-1 for the ground), recorded in the step.
+            parent_pose: The torso pose the shift starts from (the previous step's, or the start).
+            parent_tilt: The torso's roll and pitch there [rad], shape (2,).
+
+        Returns:
+            The step with its torso pose, or why there is none.
+        """
+        others = [j for j in range(4) if j != leg]
+        rows = np.vstack([np.column_stack([others, before[others]]), [leg, *before[leg]], [leg, *foothold]])
+        fitted = self.torso_tilt(rows)
+        args = (pose, rows, before, leg, foothold, region, parent_pose, parent_tilt)
+        step, why = self._transition_at_tilt(*args, fitted)
+        if step is not None or why != _COLLIDES:
+            return Transition(step, 0, self._reason(why))
+        limit = self.settings.max_torso_tilt
+        tried = 0
+        for pitch in DUCKING_PITCHES:
+            tilt = np.array([fitted[0], np.clip(fitted[1] + pitch * limit, -limit, limit)])
+            if abs(tilt[1] - fitted[1]) < 1e-9:
+                continue
+            tried += 1
+            step, _ = self._transition_at_tilt(*args, tilt)
+            if step is not None:
+                return Transition(step, tried)
+        return Transition(None, tried, self._reason(_COLLIDES))
+
+    def _reason(self, why: str | None) -> str:
+        """A failed transition's reason in words (empty when it did not fail)."""
+        if why == _NO_HEIGHT:
+            return (
+                f"no torso height reaches the footholds (the hips {self.workspace.height_min:g} to "
+                f"{self.workspace.height_max:g} m above them)"
+            )
+        if why == _NO_POSITION:
+            return (
+                "no torso position reaches every foothold with the centre of mass "
+                f"{self.com_margin:.3f} m inside the triangle of the other three feet"
+            )
+        if why == _COLLIDES:
+            return f"the torso would come closer than {self.settings.torso_clearance:g} m to the terrain"
+        return ""
+
+    def _transition_at_tilt(
+        self,
+        pose: np.ndarray,
+        rows: np.ndarray,
+        before: np.ndarray,
+        leg: int,
+        foothold: np.ndarray,
+        region: int,
+        parent_pose: np.ndarray,
+        parent_tilt: np.ndarray,
+        tilt: np.ndarray,
+    ) -> tuple[Step | None, str | None]:
+        """The transition test at one torso tilt (see the module docstring).
+
+        Returns:
+            The step (``None`` when infeasible), and why it failed: ``_NO_HEIGHT``, ``_NO_POSITION`` or
+            ``_COLLIDES`` (only the torso's clearance failed); ``None`` for a step.
+        """
+        pose = pose.copy()
+        # The heights the hips stand over the footholds at that tilt bound the base height, at lift-off
+        # (the three standing feet and the old foothold) and at touchdown (the three and the new one).
+        level = rows[:, 3] - self.workspace.hip_offsets(rows[:, 0].astype(int), tilt)
+        heights = []
+        for phase in ([0, 1, 2, 3], [0, 1, 2, 4]):
+            z_low = level[phase].max() + self.workspace.height_min + _HEIGHT_MARGIN
+            z_high = level[phase].min() + self.workspace.height_max - _HEIGHT_MARGIN
+            if z_low > z_high:
+                return None, _NO_HEIGHT
+            heights.append(float(np.clip(pose[2], z_low, z_high)))
+        pose[2] = heights[0]
+        comfort = np.full(5, _COMFORT)
+        comfort[3:] = 1.0
+        collided = False
+        # The standing legs in comfortable reach first, at their full reach when that fails.
+        for scale in (comfort, None):
+            shifted = self.torso_position(
+                pose, rows, (0, 1, 2), self.com_margin, scale, tilt, False, check_clearance=False
+            )
+            if shifted is None:
+                continue
+            landing = shifted.copy()
+            landing[2] = heights[1]
+            if (
+                self._torso_clear(shifted, tilt)
+                and self._torso_clear(landing, tilt)
+                and self._torso_clear(0.5 * (parent_pose + shifted), 0.5 * (parent_tilt + tilt))
+            ):
+                step = Step(leg, shifted, before, foothold.copy(), region, tilt, heights[1])
+                return step, None
+            collided = True
+        return None, _COLLIDES if collided else _NO_POSITION
+
+    # -- stepping to a given stance ----------------------------------------------------------------
+
+    def step_to_stance(
+        self,
+        footholds: np.ndarray,
+        targets: np.ndarray,
+        preferred: Callable[[int, int], np.ndarray],
+        goal_pose: np.ndarray,
+        parent_pose: np.ndarray,
+        parent_tilt: np.ndarray | None = None,
+        last_leg: int = -1,
+        regions: Sequence[int] | None = None,
+        what: str = "the stance",
+    ) -> StanceSteps:
+        """Steps each foot further than ``STANCE_TOLERANCE`` from its target there, one at a time.
+
+        The legs step in the crawl order after ``last_leg`` where every step passes the transition test
+        (the torso shifted before each swing so that the centre of mass is over the other three feet);
+        where one fails, another order is tried, by a depth-first search over the orders (at most 4! of
+        them, the crawl order's first), so the order is chosen per step. A foot within the tolerance of
+        its target is never lifted.
+
+        Args:
+            footholds: The four footholds now, world frame [m], shape (4, 3).
+            targets: The four target footholds, world frame [m], shape (4, 3).
+            preferred: ``preferred(k, n)``: the torso pose ``(x, y, z, yaw)`` preferred during the ``k``-th
+                of ``n`` steps (the transition test moves it as far as it needs).
+            goal_pose: The torso pose after the last step: every foot reached, the centre of mass over
+                the targets' support polygon.
+            parent_pose: The torso pose before the first step.
+            parent_tilt: The torso's roll and pitch there [rad], shape (2,); level when ``None``.
+            last_leg: The leg that stepped last (-1 for none): the crawl order goes on after it.
+            regions: Each target's steppable region (-1 for the ground), recorded in the steps.
+            what: What the steps are for, for errors (e.g. ``final_stance "nominal"``).
+
+        Returns:
+            The steps and how many were tested.
+
+        Raises:
+            PlanningError: Stage ``stances`` when no order steps every foot: the foot that could not step
+                in the order that got furthest, and why.
+        """
+        moving = [leg for leg in range(4) if np.linalg.norm(targets[leg] - footholds[leg]) > STANCE_TOLERANCE]
+        n = len(moving)
+        labels = [-1] * 4 if regions is None else list(regions)
+        tested = 0
+        failure: tuple[int, str] | None = None  # (steps done, why) of the deepest failure
+
+        def fail(depth: int, why: str) -> None:
+            nonlocal failure
+            if failure is None or depth > failure[0]:
+                failure = (depth, why)
+
+        def search(
+            before: np.ndarray, left: list[int], pose: np.ndarray, tilt: np.ndarray, last: int
+        ) -> list[Step] | None:
+            nonlocal tested
+            depth = n - len(left)
+            if not left:
+                return [] if self._ends_at_goal(before, goal_pose, pose, tilt, fail, depth) else None
+            for leg in _crawl_order_after(last, left):
+                foot = (
+                    f"the {LEG_NAMES[leg]} foot cannot step from {before[leg].round(3).tolist()} "
+                    f"to {targets[leg].round(3).tolist()}"
+                )
+                length = float(np.linalg.norm(targets[leg, :2] - before[leg, :2]))
+                gaps = np.linalg.norm(np.delete(before, leg, axis=0)[:, :2] - targets[leg, :2], axis=1)
+                if length > self.max_step:
+                    fail(depth, f"{foot}: {length:.3f} m, longer than a step ({self.max_step:.2f} m)")
+                    continue
+                if gaps.min() < MIN_FOOT_SEPARATION:
+                    fail(
+                        depth,
+                        f"{foot}: it would stand {gaps.min():.3f} m from another foot "
+                        f"(at least {MIN_FOOT_SEPARATION:g} m)",
+                    )
+                    continue
+                tested += 1
+                outcome = self.transition(
+                    preferred(depth, n), before, leg, targets[leg], labels[leg], pose, tilt
+                )
+                tested += outcome.ducking_tilts
+                if outcome.step is None:
+                    fail(depth, f"{foot}: {outcome.reason}")
+                    continue
+                step = outcome.step
+                rest = search(
+                    step.footholds_after, [j for j in left if j != leg], step.torso_pose, step.torso_tilt, leg
+                )
+                if rest is not None:
+                    return [step, *rest]
+            return None
+
+        start_tilt = np.zeros(2) if parent_tilt is None else np.asarray(parent_tilt, dtype=float)
+        steps = search(footholds, moving, parent_pose, start_tilt, last_leg)
+        self.expansions += tested
+        if steps is None:
+            depth, why = failure if failure is not None else (0, "no order of the steps is feasible")
+            raise PlanningError(
+                "stances",
+                f"{what}: no order of one-foot steps gets every foot there ({n} feet to move, "
+                f"at most {depth} stepped in any order): {why}",
+            )
+        return StanceSteps(tuple(steps), tested)
+
+    def _ends_at_goal(
+        self,
+        footholds: np.ndarray,
+        goal_pose: np.ndarray,
+        pose: np.ndarray,
+        tilt: np.ndarray,
+        fail: Callable[[int, str], None],
+        depth: int,
+    ) -> bool:
+        """Whether the torso can shift from ``pose`` to the goal pose over a stance (the last shift).
+
+        The goal pose (level) reaches every foothold, its centre of mass is ``com_margin`` inside their
+        support polygon and the torso clears the terrain halfway; else ``fail(depth, why)`` is called.
+        """
+        offsets = self.workspace.scaled_offsets(goal_pose, footholds)
+        heights = self.workspace.leg_heights(goal_pose, footholds, np.arange(4))
+        low, high = self.workspace.height_min, self.workspace.height_max
+        for leg in range(4):
+            if offsets[leg] > 1.0 or not low <= heights[leg] <= high:
+                fail(
+                    depth,
+                    f"the goal pose does not reach the {LEG_NAMES[leg]} foot at "
+                    f"{footholds[leg].round(3).tolist()} ({offsets[leg]:.2f} reach ellipses off, the base "
+                    f"{heights[leg]:.3f} m above it; reach {low:g} to {high:g} m)",
+                )
+                return False
+        hull = convex_hull_ccw(footholds[:, :2])
+        margin = polygon_margin(self.com_xy(goal_pose), hull) if len(hull) >= 3 else -np.inf
+        if margin < self.settings.com_margin:
+            fail(
+                depth,
+                f"at the goal pose the centre of mass is {margin:.3f} m inside the support polygon "
+                f"(at least com_margin, {self.settings.com_margin:g} m)",
+            )
+            return False
+        if not self._torso_clear(0.5 * (pose + goal_pose), 0.5 * tilt):
+            fail(
+                depth,
+                f"the torso would come closer than {self.settings.torso_clearance:g} m to the terrain "
+                "on its way to the goal pose",
+            )
+            return False
+        return True
+
+    def square_up(self, sequence: StanceSequence) -> StanceSequence:
+        """The crawl followed by the steps to the nominal stance under the goal pose (``final_stance``).
+
+        Once the torso has reached the goal, each foot further than ``STANCE_TOLERANCE`` from its
+        nominal foothold (:meth:`start_footholds` of the goal pose: the stance the crawl starts from at the
+        start pose) steps there, one at a time, the crawl order going on after the crawl's last leg; each
+        step's torso pose is the goal pose shifted by the transition test.
+
+        Raises:
+            PlanningError: Stage ``stances``, naming the foot that cannot step and why.
+        """
+        goal = sequence.goal_pose
+        targets = self.start_footholds(goal, where="goal")
+        last = sequence.steps[-1] if sequence.steps else None
+        stepped = self.step_to_stance(
+            sequence.final_footholds,
+            targets,
+            lambda k, n: goal,
+            goal,
+            last.torso_pose if last is not None else sequence.start_pose,
+            last.torso_tilt if last is not None else None,
+            last.leg if last is not None else -1,
+            [self.region_of(target) for target in targets],
+            what='final_stance "nominal"',
+        )
+        return dataclasses.replace(
+            sequence, steps=sequence.steps + stepped.steps, expansions=sequence.expansions + stepped.tested
+        )
 
     def sequence(self, path: PosePath, clock: WallClock | None = None) -> StanceSequence:
         """Builds the crawl along a pose path.
+
+        With ``final_stance = "nominal"`` the crawl ends with :meth:`square_up`.
 
         Args:
             path: The torso-pose path.
@@ -361,10 +738,14 @@ class StanceSequencer:
 
         Raises:
             PlanningError: Stage ``stances``: no crawl exists at this resolution, or the expansion budget
-                (or the wall-clock cap) was spent first, naming how far the search got.
+                (or the wall-clock cap) was spent first, naming how far the search got; or a foot cannot
+                step to its nominal foothold at the goal.
         """
         search = _CrawlSearch(self, path, clock or WallClock.unlimited())
-        return search.run()
+        sequence = search.run()
+        if self.settings.final_stance == "nominal":
+            sequence = self.square_up(sequence)
+        return sequence
 
 
 class _CrawlSearch:
@@ -411,15 +792,7 @@ class _CrawlSearch:
         self.best_key = self.root
 
     def _region_of(self, foothold: np.ndarray) -> int:
-        regions = self.s.regions
-        for index, polygon in enumerate(regions.polygons_xy):
-            a, b = half_planes(polygon)
-            if (
-                np.all(a @ foothold[:2] <= b + 1e-9)
-                and abs(regions.heights[index] + FOOT_FRAME_HEIGHT - foothold[2]) < 1e-9
-            ):
-                return index
-        return -1
+        return self.s.region_of(foothold)
 
     def _goal_candidates(self, leg: int) -> np.ndarray:
         """Indices of the leg's candidates inside its goal region (the ``GOAL_SLACK`` reach ellipse)."""
@@ -654,79 +1027,23 @@ class _CrawlSearch:
     def _test_step(self, parent_key: tuple, parent: _Node, leg: int, target: int) -> Step | None:
         """The step of ``leg`` to candidate ``target`` from a stance, or ``None`` when it is infeasible.
 
-        The torso takes the tilt that follows the footholds' slope; when it does not clear the terrain
-        there (a bar it must duck under), the pitches of ``DUCKING_PITCHES`` (within ``max_torso_tilt``)
-        are tried in turn: nose up lowers the rear of the torso, nose down its front. Each tilt tried
-        counts as one tested step of the budget.
+        The transition test of :meth:`StanceSequencer.transition` at the path pose that fits the stance;
+        each ducking tilt tried counts as one tested step of the budget.
         """
         before = self.footholds(parent_key)
-        foothold = self.points[leg][target]
-        others = [j for j in range(4) if j != leg]
-        rows = np.vstack([np.column_stack([others, before[others]]), [leg, *before[leg]], [leg, *foothold]])
-        fitted = self.s.torso_tilt(rows)
-        step, collided = self._step_at_tilt(rows, before, parent, leg, target, fitted)
-        if step is not None or not collided:
-            return step
-        limit = self.settings.max_torso_tilt
-        for pitch in DUCKING_PITCHES:
-            tilt = np.array([fitted[0], np.clip(fitted[1] + pitch * limit, -limit, limit)])
-            if abs(tilt[1] - fitted[1]) < 1e-9:
-                continue
-            self.expansions += 1  # each tilt tried is a transition test of the budget
-            step, _ = self._step_at_tilt(rows, before, parent, leg, target, tilt)
-            if step is not None:
-                return step
-        return None
-
-    def _step_at_tilt(
-        self,
-        rows: np.ndarray,
-        before: np.ndarray,
-        parent: _Node,
-        leg: int,
-        target: int,
-        tilt: np.ndarray,
-    ) -> tuple[Step | None, bool]:
-        """The transition test at one torso tilt (see the module docstring).
-
-        Returns:
-            The step (``None`` when infeasible), and whether only the torso's clearance failed.
-        """
-        pose = self.poses[self._stance_pose_index(before[:, :2])].copy()
-        # The heights the hips stand over the footholds at that tilt bound the base height, at lift-off
-        # (the three standing feet and the old foothold) and at touchdown (the three and the new one).
-        level = rows[:, 3] - self.workspace.hip_offsets(rows[:, 0].astype(int), tilt)
-        heights = []
-        for phase in ([0, 1, 2, 3], [0, 1, 2, 4]):
-            z_low = level[phase].max() + self.workspace.height_min + _HEIGHT_MARGIN
-            z_high = level[phase].min() + self.workspace.height_max - _HEIGHT_MARGIN
-            if z_low > z_high:
-                return None, False
-            heights.append(float(np.clip(pose[2], z_low, z_high)))
-        pose[2] = heights[0]
-        comfort = np.full(5, _COMFORT)
-        comfort[3:] = 1.0
+        pose = self.poses[self._stance_pose_index(before[:, :2])]
         parent_tilt = np.zeros(2) if parent.step is None else parent.step.torso_tilt
-        collided = False
-        # The standing legs in comfortable reach first, at their full reach when that fails.
-        for scale in (comfort, None):
-            shifted = self.s.torso_position(
-                pose, rows, (0, 1, 2), self.s.com_margin, scale, tilt, False, check_clearance=False
-            )
-            if shifted is None:
-                continue
-            landing = shifted.copy()
-            landing[2] = heights[1]
-            if (
-                self.s._torso_clear(shifted, tilt)
-                and self.s._torso_clear(landing, tilt)
-                and self.s._torso_clear(0.5 * (parent.pose + shifted), 0.5 * (parent_tilt + tilt))
-            ):
-                foothold = self.points[leg][target].copy()
-                step = Step(leg, shifted, before, foothold, int(self.labels[leg][target]), tilt, heights[1])
-                return step, False
-            collided = True
-        return None, collided
+        outcome = self.s.transition(
+            pose,
+            before,
+            leg,
+            self.points[leg][target],
+            int(self.labels[leg][target]),
+            parent.pose,
+            parent_tilt,
+        )
+        self.expansions += outcome.ducking_tilts
+        return outcome.step
 
     def _is_goal(self, key: tuple, pose: np.ndarray) -> bool:
         footholds = self.footholds(key)
