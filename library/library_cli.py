@@ -1,23 +1,29 @@
-"""``cairn library``: list, show, export, import and remove the motions of the library.
+"""``cairn library``: list, show, export, import and remove the library's motions, and add the primitives.
 
 ``cairn library [--library PATH] list | show NAME[@V] | export NAME[@V] -o FILE.json | import FILE.json
-[--scenario SCENARIO] [--name NAME] [--unchecked] | rm NAME[@V] [--all]``. ``--library PATH`` (before or after
-the subcommand) picks the library file; without it ``$CAIRN_LIBRARY``, else the per-user location (see
-:mod:`library.store`).
+[--scenario SCENARIO] [--name NAME] [--unchecked] | rm NAME[@V] [--all] | add-primitives [--seed N]``.
+``--library PATH`` (before or after the subcommand) picks the library file; without it ``$CAIRN_LIBRARY``,
+else the per-user location (see :mod:`library.store`).
 
 - The reading commands (``list``, ``show``, ``export``) open the library read-only: they never create,
   migrate or change it, and they work on a library in a read-only folder. On a missing library ``list``
   prints that the library is empty and ``show`` and ``export`` fail with "no library at PATH"; neither
   creates a file or a folder. ``import`` creates a missing library, ``rm`` does not (nothing to remove).
+- ``list`` shows each motion's ``frame`` (``world`` or ``relative``), read from the stored motion.
 - ``import`` validates the motion on its scenario (``--scenario``, else the packaged scenario it names) and
   refuses it when it is invalid or no scenario is known, unless ``--unchecked``: then it is stored flagged
   unchecked, which ``list`` and ``show`` display and ``cairn run`` refuses without ``--allow-unchecked``.
 - ``rm NAME`` removes the latest version (a bare name means the latest everywhere), ``rm NAME@V`` that
   version, ``rm NAME --all`` every version; it prints what it removed.
+- ``add-primitives`` plans every packaged primitive (``scenarios.primitive_set``) through the
+  ``cairn.planner`` entry point, or fetches it when the library holds a plan with the same key (scenario
+  content and settings, seed included) under its name, and stores each under its primitive's name,
+  validated; it prints one row per primitive. A primitive that cannot be planned does not stop the others.
 
-Exit codes: 0 done; 2 bad input (a malformed reference or file, an unknown motion, a motion the validator
-refused or could not validate, a missing library for reading, a write to a read-only library, a library path
-that is a folder); 1 when the library file cannot be used (not a cairn library, corrupt, locked).
+Exit codes: 0 done; 3 a primitive could not be planned (``add-primitives``, the others stored); 2 bad input
+(a malformed reference or file, an unknown motion, a motion the validator refused or could not validate, a
+missing library for reading, a write to a read-only library, a library path that is a folder, no planner
+installed); 1 when the library file cannot be used (not a cairn library, corrupt, locked).
 """
 
 from __future__ import annotations
@@ -25,17 +31,29 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
 from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    SpinnerColumn,
+    TextColumn,
+    TimeElapsedColumn,
+)
 from rich.table import Table
 from rich.text import Text
 
-from library.errors import LibraryNotFoundError, MotionRejectedError, MotionUncheckedError
+from library.errors import LibraryError, LibraryNotFoundError, MotionRejectedError, MotionUncheckedError
+from library.planning import PlanRequest, default_planner_backend, fetch_plan, plan_request, store_plan
 from library.provenance import plan_provenance_of
 from library.store import Entry, Library, check_name, format_reference, parse_reference
-from scenarios.errors import InputError
+from scenarios.errors import CairnError, InputError
+from scenarios.primitive_set import load_primitives
 from scenarios.reader import resolve_scenario
 
 EXIT_OK = 0
@@ -48,6 +66,20 @@ REJECTED_HINT = "to store it anyway, flagged unchecked, add --unchecked"
 """What ``import`` tells the user when the validator refused a motion."""
 
 
+class PrimitivesNotPlannedError(LibraryError):
+    """``add-primitives`` could not plan some primitives (the others were stored); exit code 3, as no plan.
+
+    Attributes:
+        failed: The names of the primitives that were not planned.
+    """
+
+    exit_code = 3
+
+    def __init__(self, message: str, failed: tuple[str, ...]) -> None:
+        self.failed = failed
+        super().__init__(message)
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Adds ``cairn library`` and its subcommands.
 
@@ -56,11 +88,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """
     parser = subparsers.add_parser(
         "library",
-        help="list, show, export, import and remove stored motions",
+        help="list, show, export, import and remove stored motions; add the packaged primitives",
         description="The motion library: a versioned store of validated motions. NAME@V names version V of "
         "NAME; a bare NAME means its latest version. list, show and export only read the library (a missing "
         "one is never created). Exit 0: done, 2: bad input, unknown motion, missing or read-only library, 1: "
-        "the library file cannot be used.",
+        "the library file cannot be used, 3: add-primitives could not plan a primitive.",
     )
     _library_option(parser, default=None)
     commands = parser.add_subparsers(dest="library_command", metavar="SUBCOMMAND", parser_class=type(parser))
@@ -132,6 +164,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _library_option(remove)
     remove.set_defaults(func=run_remove)
 
+    primitives = commands.add_parser(
+        "add-primitives",
+        help="plan the packaged motion primitives and store them",
+        description="Plan every packaged primitive (walk, turns, steps, pose motions: scenarios/primitives/) "
+        "and store each under its name, validated; a primitive already stored with the same scenario and "
+        "settings is fetched, not planned again. Exit 0: done, 3: a primitive could not be planned (the "
+        "others are stored), 2: bad input, a read-only library or no planner installed.",
+    )
+    primitives.add_argument(
+        "--seed", type=_seed, default=None, help="the planner's seed (default: each primitive's, else 0)"
+    )
+    _library_option(primitives)
+    primitives.set_defaults(func=run_add_primitives)
+
 
 def list_entries(args: argparse.Namespace) -> list[dict[str, Any]]:
     """The entries ``cairn library list`` shows: from the local library, or a service's (``--connect``).
@@ -140,7 +186,8 @@ def list_entries(args: argparse.Namespace) -> list[dict[str, Any]]:
         args: The parsed arguments (``library``, ``connect``, ``timeout``).
 
     Returns:
-        One :meth:`~library.store.EntrySummary.to_dict` per entry, ordered by name, then version.
+        One :meth:`~library.store.EntrySummary.to_dict` per entry, ordered by name, then version; a local
+        library's entries also have ``frame``, the stored motion's (``world`` or ``relative``).
     """
     if getattr(args, "connect", None):
         from library.client import ServiceClient
@@ -152,7 +199,10 @@ def list_entries(args: argparse.Namespace) -> list[dict[str, Any]]:
     except LibraryNotFoundError:
         return []  # nothing stored yet: an empty list, and nothing is created
     with library:
-        return [summary.to_dict() for summary in library.list()]
+        return [
+            {**summary.to_dict(), "frame": _motion_frame(library.get(summary.reference))}
+            for summary in library.list()
+        ]
 
 
 def run_list(args: argparse.Namespace, out: TextIO | None = None) -> int:
@@ -179,6 +229,7 @@ def run_list(args: argparse.Namespace, out: TextIO | None = None) -> int:
     table.add_column("version", justify="right")
     table.add_column("scenario", no_wrap=True)
     table.add_column("duration", justify="right", no_wrap=True)
+    table.add_column("frame", no_wrap=True)
     table.add_column("created (UTC)", no_wrap=True)
     table.add_column("checked", no_wrap=True)
     for entry in entries:
@@ -187,6 +238,7 @@ def run_list(args: argparse.Namespace, out: TextIO | None = None) -> int:
             str(entry["version"]),
             Text(entry["scenario"]),
             f"{entry['duration_s']:.2f} s",
+            Text(str(entry.get("frame", "unknown"))),
             Text(str(entry["created"])),
             _checked_cell(entry.get("checked")),
         )
@@ -312,6 +364,154 @@ def run_remove(args: argparse.Namespace, out: TextIO | None = None) -> int:
         )
     print(line, file=sys.stdout if out is None else out)
     return EXIT_OK
+
+
+@dataclass(frozen=True)
+class PrimitiveRow:
+    """One row of ``add-primitives``'s table.
+
+    Attributes:
+        name: The primitive's name (its entry's name).
+        kind: Its task's kind (``travel`` or ``pose``).
+        frame: The stored motion's frame (the task's when it was not planned).
+        duration_s: The motion's duration [s], or ``None`` when it was not planned.
+        planning_time_s: How long planning it took [s] (for a fetched motion, when it was planned), or
+            ``None`` when unknown or not planned.
+        outcome: ``stored NAME@V``, ``already stored NAME@V`` or ``FAILED: why``.
+    """
+
+    name: str
+    kind: str
+    frame: str
+    duration_s: float | None
+    planning_time_s: float | None
+    outcome: str
+
+
+def run_add_primitives(args: argparse.Namespace, out: TextIO | None = None) -> int:
+    """Runs ``cairn library add-primitives [--seed N]``: plans or fetches every primitive, stores each.
+
+    Every request is resolved (settings, cache key) before anything is planned, so bad settings fail at once.
+    Each primitive is then fetched from the library when a plan with its key is stored under its name, else
+    planned through the ``cairn.planner`` entry point and stored with the planner's validation report.
+    Progress goes to standard error; the table to ``out``.
+
+    Args:
+        args: The parsed arguments: ``library`` and ``seed``.
+        out: Where to print the table; standard output when ``None``.
+
+    Returns:
+        0 when every primitive is stored.
+
+    Raises:
+        PrimitivesNotPlannedError: When some primitive could not be planned, after the others were stored and
+            the table printed (exit code 3).
+        PlannerUnavailableError: When no planner is installed (exit code 2).
+        ReadOnlyLibraryError: When the library is read-only (exit code 2).
+    """
+    out = sys.stdout if out is None else out
+    backend = default_planner_backend()
+    overrides = {} if args.seed is None else {"seed": args.seed}
+    requests = [plan_request(backend, scenario, overrides, scenario.name) for scenario in load_primitives()]
+    rows: list[PrimitiveRow] = []
+    failures: list[str] = []
+    with Library(args.library) as library:
+        library.check_writable("store the primitives")
+        progress = Progress(
+            SpinnerColumn(),
+            TextColumn("[bold]primitives"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.description}"),
+            TimeElapsedColumn(),
+            console=Console(stderr=True, highlight=False),
+            transient=True,
+        )
+        with progress:
+            task = progress.add_task("", total=len(requests))
+            for request in requests:
+
+                def show(stage: str, event: str, name: str = request.name or "") -> None:
+                    if event == "start":
+                        progress.update(task, description=f"{name}: {stage}")
+
+                row = _add_primitive(library, backend, request, show)
+                rows.append(row)
+                if row.outcome.startswith("FAILED"):
+                    failures.append(f"{row.name}: {row.outcome.removeprefix('FAILED: ')}")
+                    progress.console.print(f"{row.name}: {row.outcome}")
+                progress.update(task, advance=1)
+    _console(out).print(_primitives_table(rows, library.path))
+    if failures:
+        raise PrimitivesNotPlannedError(
+            f"{len(failures)} of {len(rows)} primitives were not planned: " + "; ".join(failures),
+            tuple(row.name for row in rows if row.outcome.startswith("FAILED")),
+        )
+    return EXIT_OK
+
+
+def _add_primitive(
+    library: Library, backend: Any, request: PlanRequest, show: Callable[[str, str], None]
+) -> PrimitiveRow:
+    """Fetches or plans and stores one primitive; a planning failure is a row, not an exception."""
+    scenario = request.scenario
+    name = request.name or scenario.name
+    show("looking it up in the library", "start")
+    cached = fetch_plan(library, request)
+    if cached is not None:
+        entry, outcome = cached, f"already stored {cached.reference}"
+    else:
+        try:
+            planned = backend.plan(scenario, request.settings, name=name, progress=show)
+        except CairnError as error:
+            if error.exit_code != PrimitivesNotPlannedError.exit_code:
+                raise  # bad input is not a failed plan: it stops the command (exit 2)
+            return PrimitiveRow(name, scenario.task.kind, scenario.task.frame, None, None, f"FAILED: {error}")
+        entry = store_plan(library, request, planned.motion, planned.report)
+        outcome = f"stored {entry.reference}"
+    provenance = plan_provenance_of(entry.provenance)
+    planning_time = None if provenance is None else float(provenance.planning_time_s)
+    return PrimitiveRow(
+        name, scenario.task.kind, _motion_frame(entry), entry.duration_s, planning_time, outcome
+    )
+
+
+def _primitives_table(rows: list[PrimitiveRow], path: Path) -> Table:
+    """The table ``add-primitives`` prints: one row per primitive."""
+    stored = sum(1 for row in rows if not row.outcome.startswith("FAILED"))
+    table = Table(title=f"{stored} of {len(rows)} primitives in the library {path}")
+    for header in ("name", "kind", "frame"):
+        table.add_column(header, no_wrap=True)
+    table.add_column(Text("duration [s]"), justify="right", no_wrap=True)  # Text: "[s]" is not markup
+    table.add_column(Text("planning time [s]"), justify="right", no_wrap=True)
+    table.add_column("stored", overflow="fold")
+    for row in rows:
+        table.add_row(
+            Text(row.name),
+            row.kind,
+            row.frame,
+            "-" if row.duration_s is None else f"{row.duration_s:.2f}",
+            "-" if row.planning_time_s is None else f"{row.planning_time_s:.2f}",
+            Text(row.outcome, style="bold" if row.outcome.startswith("FAILED") else ""),
+        )
+    return table
+
+
+def _motion_frame(entry: Entry) -> str:
+    """The stored motion's ``frame`` (``world`` when the document has none, as the motion format reads it)."""
+    frame = json.loads(entry.motion_json).get("frame", "world")
+    return frame if isinstance(frame, str) else "unknown"
+
+
+def _seed(text: str) -> int:
+    """An argparse type: a non-negative integer seed (the planner checks its range)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer seed, got {text!r}")
+    return value
 
 
 def _library_option(parser: argparse.ArgumentParser, default: object = argparse.SUPPRESS) -> None:

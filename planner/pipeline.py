@@ -131,6 +131,16 @@ def plan(
             ``attempts``, and ``cut_short`` when the wall-clock cap ended it.
     """
     robot = robot or load_robot(scenario.robot)
+    if scenario.task.kind == "reposition":  # given footholds, one foot at a time: planner/reposition.py
+        from planner.reposition import plan_reposition
+
+        planned = plan_reposition(scenario, settings, name, robot, progress, package_versions())
+        return PlanResult(**planned.plan_fields())
+    if scenario.task.kind == "pose":  # all four feet fixed, the torso through keyframes: planner/pose_task.py
+        from planner.pose_task import plan_pose_task
+
+        posed = plan_pose_task(scenario, settings, name, robot, progress, package_versions())
+        return PlanResult(**posed.plan_fields())
     report_progress = progress or (lambda stage, event: None)
     times: dict[str, float] = dict.fromkeys(STAGES, 0.0)
     clock = WallClock.start(settings.time_limit)
@@ -171,7 +181,9 @@ def plan(
             timings_s={key: round(value, 4) for key, value in times.items()},
             planning_time_s=round(sum(times.values()), 4),
         )
-        motion = dataclasses.replace(result.motion, provenance=provenance.to_dict())
+        motion = dataclasses.replace(
+            result.motion, provenance=provenance.to_dict(), frame=scenario.task.frame
+        )
         return PlanResult(motion, result.report, result.sequence, result.path.poses, times, tuple(attempts))
     if failure is None:  # pragma: no cover - settings.attempts >= 1
         raise PlanningError("pose_path", "no attempt was made")

@@ -12,7 +12,9 @@ Decision variables per knot ``k``: base position ``p_k`` [m] (world), base roll,
   shapes stay on the free side of the box face that separates them at the initial guess, by
   ``torso_clearance``;
 * the planner's joint ranges (``planner.limits``), roll and pitch within +/- 0.35 rad;
-* the start pose (position, yaw; roll and pitch zero) and the goal's horizontal position and yaw.
+* the start pose (position, yaw; roll and pitch zero) and the goal's horizontal position and yaw;
+* optionally (``base_targets``, a pose task's keyframes, ``planner.pose_task``) given torso coordinates at
+  given knots, as equal lower and upper variable bounds.
 
 The cost keeps the motion smooth (differences between consecutive knots), near the standing posture,
 level, at the guessed height and near the guessed torso and swing-foot positions.
@@ -194,7 +196,11 @@ def _separating_faces(
 
 
 def build_refinement(
-    robot: RobotModel, scenario: Scenario, schedule: KnotSchedule, settings: PlannerSettings
+    robot: RobotModel,
+    scenario: Scenario,
+    schedule: KnotSchedule,
+    settings: PlannerSettings,
+    base_targets: np.ndarray | None = None,
 ) -> RefinementProblem:
     """Builds the refinement NLP of a knot schedule (see the module docstring).
 
@@ -203,9 +209,17 @@ def build_refinement(
         scenario: The scenario (start, goal, boxes).
         schedule: The knots.
         settings: Margins and clearances.
+        base_targets: Torso ``(x, y, z, roll, pitch, yaw)`` the solution must take at some knots [m, rad],
+            shape (N, 6), NaN where a coordinate is free: each finite entry pins its variable (equal lower
+            and upper bounds, so IPOPT treats it as fixed). ``None`` (a travel plan) pins none but the start
+            and goal. A finite target overrides the start's and goal's bounds at its entry.
 
     Returns:
         The problem with its initial guess and bounds.
+
+    Raises:
+        PlanningError: Stage ``refinement`` when ``base_targets`` has the wrong shape, an infinite entry, or
+            a roll or pitch beyond :data:`ROLL_PITCH_LIMIT`.
     """
     n = schedule.n_knots
     x = ca.MX.sym("x", N_VARIABLES, n)
@@ -267,6 +281,8 @@ def build_refinement(
     cost = _cost(robot, schedule, p, rpy, q, feet, swing)
     x0 = np.hstack([schedule.base_guess, initial_joint_guess(robot, schedule)])
     lbx, ubx = _variable_bounds(robot, scenario, n)
+    if base_targets is not None:
+        lbx, ubx = _pin_base(lbx, ubx, base_targets, n)
     x0 = np.clip(x0, lbx.reshape(n, N_VARIABLES), ubx.reshape(n, N_VARIABLES)).ravel()
     labels = tuple((name, k) for name, _, _, _, ks in groups for k in ks)
     return RefinementProblem(
@@ -313,6 +329,30 @@ def _variable_bounds(robot: RobotModel, scenario: Scenario, n: int) -> tuple[np.
     ]
     goal = scenario.goal.base
     lower[-1, [0, 1, 3, 4, 5]] = upper[-1, [0, 1, 3, 4, 5]] = [goal.x, goal.y, 0.0, 0.0, goal.yaw]
+    return lower.ravel(), upper.ravel()
+
+
+def _pin_base(
+    lbx: np.ndarray, ubx: np.ndarray, base_targets: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The variable bounds with each finite ``base_targets`` entry pinned (lower = upper = target)."""
+    targets = np.asarray(base_targets, dtype=float)
+    if targets.shape != (n, 6):
+        raise PlanningError("refinement", f"base_targets: expected shape {(n, 6)}, got {targets.shape}")
+    if np.any(np.isinf(targets)):
+        raise PlanningError("refinement", "base_targets: expected finite targets or NaN (free), got inf")
+    tilt = np.abs(targets[:, 3:5])
+    if np.any(tilt > ROLL_PITCH_LIMIT):
+        knot, axis = np.unravel_index(int(np.nanargmax(tilt)), tilt.shape)
+        raise PlanningError(
+            "refinement",
+            f"base_targets: the {('roll', 'pitch')[axis]} target {targets[knot, 3 + axis]:.4f} rad at knot "
+            f"{knot} is beyond the NLP's roll and pitch limit of +-{ROLL_PITCH_LIMIT} rad",
+        )
+    lower, upper = lbx.reshape(n, N_VARIABLES).copy(), ubx.reshape(n, N_VARIABLES).copy()
+    pinned = np.isfinite(targets)
+    lower[:, :6][pinned] = targets[pinned]
+    upper[:, :6][pinned] = targets[pinned]
     return lower.ravel(), upper.ravel()
 
 

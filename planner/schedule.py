@@ -41,7 +41,8 @@ class KnotSchedule:
             and touchdown knots, the triangle of the three feet that stay)
             ``support_a[k] @ com_xy <= support_b[k]``; rows of unused half-planes are zero.
         support_b: Shape (N, 4).
-        phase: Per knot, ``start``, ``lift``, ``swing``, ``touchdown`` or ``goal``.
+        phase: Per knot, ``start``, ``lift``, ``swing``, ``touchdown`` or ``goal``; a pose motion's knots
+            between its start and goal (``planner.pose_task``, every foot in contact) are ``pose``.
         step_of_knot: Per knot, the index of its step (-1 for start and goal), shape (N,).
     """
 

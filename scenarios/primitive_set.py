@@ -1,0 +1,121 @@
+"""The packaged motion primitives: short, movable scenarios (``frame = "relative"``) in ``primitives/``.
+
+Each primitive is a scenario file of its own, named by its file's stem, planned from the start pose
+``[0, 0, 0.5, 0]`` on flat steppable ground at height 0 (``step_down`` starts on a 15 cm box, 0.5 m over its
+top), with goal tolerances of 0.03 m and 0.05 rad, so that a primitive ends where it says:
+
+=============== ======== =====================================================================
+primitive       kind     what
+=============== ======== =====================================================================
+walk            travel   0.5 m forward
+walk_back       travel   0.5 m backward, facing forward
+side_left       travel   0.2 m to the left
+side_right      travel   0.2 m to the right
+turn_left       travel   90 degrees left on the spot
+turn_right      travel   90 degrees right on the spot
+step_up         travel   up a 15 cm step whose edge is 0.4 m ahead, the goal 0.8 m ahead on it
+step_down       travel   down a 15 cm step whose edge is 0.3 m ahead, the goal 0.7 m ahead
+crouch          pose     the torso 12 cm down, held, and back up
+sway            pose     roll 0.2 rad one way, then the other, and back
+nod             pose     pitch 0.2 rad down, then up, and back
+twist           pose     yaw 0.3 rad left, then right, and back
+=============== ======== =====================================================================
+
+``cairn library add-primitives`` plans (or fetches) every one and stores it under its name. The folder is
+separate from the packaged scenarios (``scenarios.reader.packaged_scenario_names`` lists only this package's
+own ``*.toml`` files), so primitives are loaded by :func:`load_primitive` or by their path.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from scenarios.errors import ScenarioError
+from scenarios.model import Scenario
+from scenarios.reader import load_scenario
+
+__all__ = [
+    "PRIMITIVES_DIR",
+    "PRIMITIVE_NAMES",
+    "load_primitive",
+    "load_primitives",
+    "primitive_names",
+    "primitive_path",
+]
+
+PRIMITIVES_DIR = Path(__file__).resolve().parent / "primitives"
+"""The folder of the primitives' scenario files (package data, shipped with cairn)."""
+
+PRIMITIVE_NAMES: tuple[str, ...] = (
+    "walk",
+    "walk_back",
+    "side_left",
+    "side_right",
+    "turn_left",
+    "turn_right",
+    "step_up",
+    "step_down",
+    "crouch",
+    "sway",
+    "nod",
+    "twist",
+)
+"""The packaged primitives, in the order :func:`primitive_names` gives them (the module docstring's)."""
+
+
+def primitive_names() -> list[str]:
+    """The names of the primitives shipped with cairn.
+
+    Returns:
+        The stems of the ``*.toml`` files in :data:`PRIMITIVES_DIR`: those of :data:`PRIMITIVE_NAMES` in its
+        order, then any other, sorted.
+    """
+    found = {path.stem for path in PRIMITIVES_DIR.glob("*.toml") if path.is_file()}
+    known = [name for name in PRIMITIVE_NAMES if name in found]
+    return known + sorted(found - set(PRIMITIVE_NAMES))
+
+
+def primitive_path(name: str) -> Path:
+    """The scenario file of a packaged primitive.
+
+    Args:
+        name: The primitive's name, e.g. ``"walk"``.
+
+    Returns:
+        The path of ``<name>.toml`` in :data:`PRIMITIVES_DIR`.
+
+    Raises:
+        ScenarioError: When no primitive has that name; the message lists the available ones.
+    """
+    names = primitive_names()
+    if name not in names:
+        raise ScenarioError(
+            f"no packaged primitive named {name!r}",
+            source="<packaged primitives>",
+            expected="one of: " + ", ".join(names),
+        )
+    return PRIMITIVES_DIR / f"{name}.toml"
+
+
+def load_primitive(name: str) -> Scenario:
+    """Reads a packaged primitive's scenario.
+
+    Args:
+        name: The primitive's name.
+
+    Returns:
+        The scenario (read from its file, so its ``text`` and ``content_sha256`` are set).
+
+    Raises:
+        ScenarioError: When no primitive has that name, or its file is not a valid scenario.
+    """
+    return load_scenario(primitive_path(name))
+
+
+def load_primitives() -> list[Scenario]:
+    """Reads every packaged primitive, in the order of :func:`primitive_names`.
+
+    Raises:
+        ScenarioError: When a primitive's file is not a valid scenario.
+    """
+    return [load_primitive(name) for name in primitive_names()]
