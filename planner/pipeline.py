@@ -9,30 +9,29 @@ validator, ``library.validator``). Every plan passes validation before it is ret
 from __future__ import annotations
 
 import dataclasses
-import platform
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
 import numpy as np
 
 from library.motion import Motion
-from library.provenance import (
-    Attempt,
-    NlpStats,
-    PlanProvenance,
-    PosePathStats,
-    StanceStats,
-    ValidationSummary,
-)
+from library.provenance import Attempt, PosePathStats, StanceStats
 from library.robot import LEG_NAMES, RobotModel, load_robot
 from library.validator import ValidationReport, validate_motion
 from planner.budget import WallClock
 from planner.centering import center_path
 from planner.errors import PlanningError
 from planner.footholds import region_components
+from planner.plan_result import (
+    STAGES,
+    PlanResult,
+    StageTimer,
+    common_facts,
+    finished,
+    nlp_stats,
+    package_versions,
+)
 from planner.refinement import build_refinement, solve_refinement
 from planner.sampler import PosePath, PoseValidity, plan_pose_path, valid_endpoints
 from planner.schedule import build_schedule
@@ -41,51 +40,14 @@ from planner.stances import StanceSequence, StanceSequencer
 from planner.trajectory import densify
 from scenarios.model import Scenario
 
-STAGES: tuple[str, ...] = ("pose_path", "stances", "refinement", "validation")
-_PACKAGES = ("cairn", "ompl", "coal", "casadi", "pin", "numpy", "scipy")
-
-
-@dataclass(frozen=True)
-class PlanResult:
-    """A validated plan and how it was made.
-
-    Attributes:
-        motion: The motion; its ``provenance`` is :attr:`provenance`'s dict.
-        report: The validator's report (valid) of the motion on the scenario: ``Library.store(report=...)``
-            takes it instead of validating again.
-        sequence: The stance sequence behind it.
-        pose_path: Torso poses ``(x, y, z, yaw)`` of the sampled path, shape (M, 4).
-        stage_times_s: Wall time per stage over all attempts [s].
-        attempts: The attempts, the last one the plan's.
-    """
-
-    motion: Motion
-    report: ValidationReport
-    sequence: StanceSequence
-    pose_path: np.ndarray
-    stage_times_s: dict[str, float]
-    attempts: tuple[Attempt, ...] = ()
-
-    @property
-    def total_time_s(self) -> float:
-        """Total planning time [s]."""
-        return float(sum(self.stage_times_s.values()))
-
-    @property
-    def provenance(self) -> PlanProvenance:
-        """The motion's provenance, typed."""
-        return PlanProvenance.from_dict(self.motion.provenance)
-
-
-def package_versions() -> dict[str, str]:
-    """Versions of the packages a plan depends on (and of Python)."""
-    versions = {"python": platform.python_version()}
-    for name in _PACKAGES:
-        try:
-            versions[name] = version(name)
-        except PackageNotFoundError:
-            versions[name] = "not installed"
-    return versions
+__all__ = [
+    "STAGES",
+    "PlanResult",
+    "attempt_seed",
+    "effective_settings",
+    "package_versions",
+    "plan",
+]
 
 
 def effective_settings(scenario: Scenario, overrides: dict | None = None) -> PlannerSettings:
@@ -134,25 +96,13 @@ def plan(
     if scenario.task.kind == "reposition":  # given footholds, one foot at a time: planner/reposition.py
         from planner.reposition import plan_reposition
 
-        planned = plan_reposition(scenario, settings, name, robot, progress, package_versions())
-        return PlanResult(**planned.plan_fields())
+        return plan_reposition(scenario, settings, name, robot, progress)
     if scenario.task.kind == "pose":  # all four feet fixed, the torso through keyframes: planner/pose_task.py
         from planner.pose_task import plan_pose_task
 
-        posed = plan_pose_task(scenario, settings, name, robot, progress, package_versions())
-        return PlanResult(**posed.plan_fields())
-    report_progress = progress or (lambda stage, event: None)
-    times: dict[str, float] = dict.fromkeys(STAGES, 0.0)
+        return plan_pose_task(scenario, settings, name, robot, progress)
+    stage = StageTimer(progress)
     clock = WallClock.start(settings.time_limit)
-
-    def stage(label: str, work: Callable):
-        report_progress(label, "start")
-        began = time.perf_counter()
-        try:
-            return work()
-        finally:
-            times[label] += time.perf_counter() - began
-            report_progress(label, "done")
 
     validity = PoseValidity(robot, scenario, settings)
     start, goal = valid_endpoints(validity, scenario)
@@ -174,17 +124,16 @@ def plan(
                 break
             continue
         attempts.append(Attempt(attempt_settings.seed, "validation", "valid"))
-        provenance = PlanProvenance(
-            **result.facts,
-            validation=ValidationSummary.from_report(result.report),
-            attempts=tuple(attempts),
-            timings_s={key: round(value, 4) for key, value in times.items()},
-            planning_time_s=round(sum(times.values()), 4),
+        return finished(
+            result.motion,
+            result.report,
+            result.sequence,
+            result.path.poses,
+            result.facts,
+            tuple(attempts),
+            stage.times,
+            scenario.task.frame,
         )
-        motion = dataclasses.replace(
-            result.motion, provenance=provenance.to_dict(), frame=scenario.task.frame
-        )
-        return PlanResult(motion, result.report, result.sequence, result.path.poses, times, tuple(attempts))
     if failure is None:  # pragma: no cover - settings.attempts >= 1
         raise PlanningError("pose_path", "no attempt was made")
     cut = failure.cut_short or clock.expired()
@@ -235,7 +184,7 @@ def _attempt(
     user_settings: PlannerSettings,
     validity: PoseValidity,
     clock: WallClock,
-    stage: Callable,
+    stage: StageTimer,
     name: str | None,
     searched: dict[bytes, PlanningError],
 ) -> _Attempted:
@@ -278,23 +227,14 @@ def _attempt(
         schedule = build_schedule(sequence, scenario.terrain, settings)
         problem = build_refinement(robot, scenario, schedule, settings)
         refined = solve_refinement(problem, settings, clock)
+        planner = f"cairn sampling+optimization ({settings.planner} + crawl + ipopt refinement)"
         facts: dict[str, Any] = {
-            "planner": f"cairn sampling+optimization ({settings.planner} + crawl + ipopt refinement)",
-            "settings": user_settings.to_dict(),
-            "seed": user_settings.seed,
-            "attempt_seed": settings.seed,
-            "scenario_sha256": scenario.content_sha256,
+            **common_facts(planner, scenario, user_settings, settings.seed),
             "steps": len(sequence.steps),
             "knots": schedule.n_knots,
             "pose_path": PosePathStats(int(path.poses.shape[0]), int(path.validity_checks)),
             "stances": StanceStats(int(sequence.expansions)),
-            "nlp": NlpStats(
-                status=str(refined.status),
-                iterations=int(refined.iterations),
-                variables=int(problem.x0.shape[0]),
-                constraints=int(problem.lbg.shape[0]),
-            ),
-            "versions": package_versions(),
+            "nlp": nlp_stats(problem, refined),
         }
         # The provenance is written once the plan is done (PlanProvenance, in plan()).
         motion = densify(

@@ -34,12 +34,9 @@ A pose plan is deterministic and has no random choice, so it makes one attempt w
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -47,17 +44,15 @@ import pinocchio as pin
 from library.motion import Motion
 from library.provenance import (
     Attempt,
-    NlpStats,
-    PlanProvenance,
     PosePathStats,
     StanceStats,
-    ValidationSummary,
 )
 from library.robot import LEG_NAMES, RobotModel, load_robot, rpy_to_quaternion_xyzw
-from library.validator import ValidationReport, validate_motion
+from library.validator import validate_motion
 from planner.budget import WallClock
 from planner.errors import PlanningError
 from planner.inverse_kinematics import LegIK
+from planner.plan_result import PlanResult, StageTimer, common_facts, finished, nlp_stats
 from planner.polygons import convex_hull_ccw, half_planes
 from planner.refinement import ROLL_PITCH_LIMIT, build_refinement, solve_refinement
 from planner.sampler import PoseValidity, valid_endpoints
@@ -71,7 +66,6 @@ from scenarios.task import PoseKeyframe
 __all__ = [
     "KNOT_SPACING_S",
     "PLANNER_NAME",
-    "PoseTaskPlan",
     "build_pose_schedule",
     "keyframe_world_poses",
     "plan_pose_task",
@@ -83,37 +77,8 @@ KNOT_SPACING_S = 0.25
 PLANNER_NAME = "cairn pose task (fixed nominal stance + ipopt refinement)"
 """The ``planner`` of a pose plan's provenance."""
 
-STAGES: tuple[str, ...] = ("pose_path", "stances", "refinement", "validation")
-"""The stages, as ``planner.pipeline.STAGES`` names them (this module cannot import the pipeline)."""
 
 _ZERO_OFFSET_TOLERANCE = 1e-12  # a last keyframe this close to the start pose is the start pose
-_T = TypeVar("_T")
-
-
-@dataclass(frozen=True)
-class PoseTaskPlan:
-    """A validated pose plan: what ``planner.pipeline.PlanResult`` holds (see :meth:`plan_fields`).
-
-    Attributes:
-        motion: The motion, its provenance written and its ``frame`` the task's.
-        report: The validator's report (valid) of the motion on the scenario.
-        sequence: The stance: the start pose and footholds, no steps, the goal pose (the start).
-        pose_path: The torso poses ``(x, y, z, yaw)`` the motion is pinned to (start, keyframes, return,
-            goal), shape (M, 4).
-        stage_times_s: Wall time per stage [s].
-        attempts: The one attempt.
-    """
-
-    motion: Motion
-    report: ValidationReport
-    sequence: StanceSequence
-    pose_path: np.ndarray
-    stage_times_s: dict[str, float]
-    attempts: tuple[Attempt, ...]
-
-    def plan_fields(self) -> dict[str, Any]:
-        """The keyword arguments of ``planner.pipeline.PlanResult`` (a shallow copy of the fields)."""
-        return {field.name: getattr(self, field.name) for field in dataclasses.fields(self)}
 
 
 def keyframe_world_poses(start: BasePose, keyframes: Sequence[PoseKeyframe]) -> np.ndarray:
@@ -285,8 +250,7 @@ def plan_pose_task(
     name: str | None = None,
     robot: RobotModel | None = None,
     progress: Callable[[str, str], None] | None = None,
-    versions: dict[str, str] | None = None,
-) -> PoseTaskPlan:
+) -> PlanResult:
     """Plans a validated pose motion for a scenario whose task is ``kind = "pose"``.
 
     Args:
@@ -296,7 +260,6 @@ def plan_pose_task(
         name: The motion's name; the scenario's when ``None``.
         robot: The robot model; the scenario's robot when ``None``.
         progress: Called with ``(stage, event)`` where event is ``start`` or ``done``.
-        versions: The provenance's ``versions`` (``planner.pipeline.package_versions``); empty when ``None``.
 
     Returns:
         The plan.
@@ -312,18 +275,8 @@ def plan_pose_task(
     if task.kind != "pose":
         raise PlanningError("pose_path", f"expected a pose task, got kind = {task.kind!r}")
     robot = robot or load_robot(scenario.robot)
-    report_progress = progress or (lambda stage, event: None)
-    times: dict[str, float] = dict.fromkeys(STAGES, 0.0)
+    stage = StageTimer(progress)
     clock = WallClock.start(settings.time_limit)
-
-    def stage(label: str, work: Callable[[], _T]) -> _T:
-        report_progress(label, "start")
-        began = time.perf_counter()
-        try:
-            return work()
-        finally:
-            times[label] += time.perf_counter() - began
-            report_progress(label, "done")
 
     validity = PoseValidity(robot, scenario, settings)
     start = scenario.start
@@ -356,16 +309,9 @@ def plan_pose_task(
             motion = densify(
                 robot, schedule, refined, settings.sample_dt, name or scenario.name, scenario.name, {}
             )
-            nlp = NlpStats(
-                status=str(refined.status),
-                iterations=int(refined.iterations),
-                variables=int(problem.x0.shape[0]),
-                constraints=int(problem.lbg.shape[0]),
-            )
-            facts = {"nlp": nlp, "knots": schedule.n_knots, "targets": targets}
-            return dataclasses.replace(motion, frame=task.frame), facts
+            return motion, (nlp_stats(problem, refined), schedule.n_knots, targets)
 
-        motion, facts = stage("refinement", refine)
+        motion, (nlp, knots, targets) = stage("refinement", refine)
         report = stage("validation", lambda: validate_motion(motion, scenario, robot))
         if not report.valid:
             raise PlanningError("validation", report.summary())
@@ -375,29 +321,18 @@ def plan_pose_task(
             error.stage, f"{error.reason} (a pose task, one attempt)", cut_short=cut, attempts=(error.reason,)
         ) from error
     checks = int(validity.checks) + len(task.keyframes)  # the start and goal, then every keyframe
-    targets = facts["targets"]
     pinned = targets[np.all(np.isfinite(targets), axis=1)]
     pose_path = pinned[:, [0, 1, 2, 5]].copy()
-    attempts = (Attempt(settings.seed, "validation", "valid"),)
-    provenance = PlanProvenance(
-        planner=PLANNER_NAME,
-        settings=settings.to_dict(),
-        seed=settings.seed,
-        attempt_seed=settings.seed,
-        scenario_sha256=scenario.content_sha256,
-        steps=0,
-        knots=facts["knots"],
-        pose_path=PosePathStats(states=int(pose_path.shape[0]), validity_checks=checks),
-        stances=StanceStats(expansions=0),
-        nlp=facts["nlp"],
-        versions=dict(versions or {}),
-        validation=ValidationSummary.from_report(report),
-        attempts=attempts,
-        timings_s={key: round(value, 4) for key, value in times.items()},
-        planning_time_s=round(sum(times.values()), 4),
-    )
-    motion = dataclasses.replace(motion, provenance=provenance.to_dict())
+    facts = {
+        **common_facts(PLANNER_NAME, scenario, settings, settings.seed),
+        "steps": 0,
+        "knots": knots,
+        "pose_path": PosePathStats(states=int(pose_path.shape[0]), validity_checks=checks),
+        "stances": StanceStats(expansions=0),
+        "nlp": nlp,
+    }
     sequence = StanceSequence(
         start_pose=start4, start_footholds=footholds, steps=(), goal_pose=start4.copy(), expansions=0
     )
-    return PoseTaskPlan(motion, report, sequence, pose_path, times, attempts)
+    attempts = (Attempt(settings.seed, "validation", "valid"),)
+    return finished(motion, report, sequence, pose_path, facts, attempts, stage.times, task.frame)

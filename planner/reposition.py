@@ -30,29 +30,24 @@ Every failure is a ``PlanningError`` naming the stage; a foothold's names the fo
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from library.motion import Motion
 from library.provenance import (
     Attempt,
-    NlpStats,
-    PlanProvenance,
     PosePathStats,
     StanceStats,
-    ValidationSummary,
 )
 from library.robot import LEG_NAMES, RobotModel, load_robot
-from library.validator import ValidationReport, validate_motion
+from library.validator import validate_motion
 from planner.budget import WallClock
 from planner.errors import PlanningError
 from planner.footholds import RISER_MARGIN, _uncovered
+from planner.plan_result import PlanResult, StageTimer, common_facts, finished, nlp_stats
 from planner.polygons import closest_point, convex_hull_ccw, polygon_margin
 from planner.refinement import build_refinement, solve_refinement
 from planner.sampler import PoseValidity, _rotation_z
@@ -63,41 +58,13 @@ from planner.trajectory import densify
 from planner.workspace import FOOT_FRAME_HEIGHT
 from scenarios.model import Scenario
 
-__all__ = ["SNAP_HEIGHT", "RepositionPlan", "plan_reposition", "snap_footholds"]
+__all__ = ["SNAP_HEIGHT", "plan_reposition", "snap_footholds"]
 
-_STAGES: tuple[str, ...] = ("pose_path", "stances", "refinement", "validation")  # as planner.pipeline's
 SNAP_HEIGHT = 0.02
 """How far above or below a steppable top a given foot-frame position may be and still be put on it [m]."""
 _ON_TOP_TOLERANCE = 1e-3  # [m] a foothold this far outside a top's edge-margin region still counts as on it
 PLANNER_NAME = "cairn reposition (one foot at a time + ipopt refinement)"
 """The ``planner`` of a reposition motion's provenance."""
-
-
-@dataclass(frozen=True)
-class RepositionPlan:
-    """A validated reposition motion and how it was made: what ``planner.pipeline.PlanResult`` holds.
-
-    Attributes:
-        motion: The motion, its provenance written (``library.provenance.PlanProvenance``), its ``frame``
-            the task's.
-        report: The validator's report (valid) of the motion on the scenario.
-        sequence: The steps (the start footholds, one step per moving foot, the goal pose).
-        pose_path: The torso poses ``(x, y, z, yaw)`` of the stages: the start, each step's swing pose and
-            the goal, shape (n + 2, 4).
-        stage_times_s: Wall time per stage [s].
-        attempts: The one attempt (a reposition is planned once: nothing in it is random).
-    """
-
-    motion: Motion
-    report: ValidationReport
-    sequence: StanceSequence
-    pose_path: np.ndarray
-    stage_times_s: dict[str, float]
-    attempts: tuple[Attempt, ...]
-
-    def plan_fields(self) -> dict[str, Any]:
-        """The keyword arguments of ``planner.pipeline.PlanResult`` (a shallow copy of the fields)."""
-        return {field.name: getattr(self, field.name) for field in dataclasses.fields(self)}
 
 
 @dataclass(frozen=True)
@@ -230,8 +197,7 @@ def plan_reposition(
     name: str | None = None,
     robot: RobotModel | None = None,
     progress: Callable[[str, str], None] | None = None,
-    versions: dict[str, str] | None = None,
-) -> RepositionPlan:
+) -> PlanResult:
     """Plans a validated reposition motion (see the module docstring).
 
     Args:
@@ -240,7 +206,6 @@ def plan_reposition(
         name: The motion's name; the scenario's name when ``None``.
         robot: The robot model; the scenario's robot when ``None``.
         progress: Called with ``(stage, event)`` where event is ``start`` or ``done``.
-        versions: The provenance's ``versions`` (``planner.pipeline.package_versions``); empty when ``None``.
 
     Returns:
         The plan.
@@ -253,18 +218,8 @@ def plan_reposition(
     if task.kind != "reposition" or task.feet_start is None or task.feet_goal is None:
         raise PlanningError("stances", f"the scenario's task is a {task.kind}, not a reposition")
     robot = robot or load_robot(scenario.robot)
-    report_progress = progress or (lambda stage, event: None)
-    times: dict[str, float] = dict.fromkeys(_STAGES, 0.0)
+    stage = StageTimer(progress)
     clock = WallClock.start(settings.time_limit)
-
-    def stage(label: str, work: Callable):
-        report_progress(label, "start")
-        began = time.perf_counter()
-        try:
-            return work()
-        finally:
-            times[label] += time.perf_counter() - began
-            report_progress(label, "done")
 
     try:
         validity = PoseValidity(robot, scenario, settings)
@@ -315,18 +270,9 @@ def plan_reposition(
             motion = densify(
                 robot, schedule, refined, settings.sample_dt, name or scenario.name, scenario.name, {}
             )
-            facts = {
-                "knots": schedule.n_knots,
-                "nlp": NlpStats(
-                    status=str(refined.status),
-                    iterations=int(refined.iterations),
-                    variables=int(problem.x0.shape[0]),
-                    constraints=int(problem.lbg.shape[0]),
-                ),
-            }
-            return motion, facts
+            return motion, (nlp_stats(problem, refined), schedule.n_knots)
 
-        motion, facts = stage("refinement", refine)
+        motion, (nlp, knots) = stage("refinement", refine)
         report = stage("validation", lambda: validate_motion(motion, scenario, robot))
         if not report.valid:
             raise PlanningError("validation", report.summary())
@@ -337,24 +283,13 @@ def plan_reposition(
             cut_short=error.cut_short or clock.expired(),
             attempts=(error.reason,),
         ) from error
+    facts = {
+        **common_facts(PLANNER_NAME, scenario, settings, settings.seed),
+        "steps": len(sequence.steps),
+        "knots": int(knots),
+        "pose_path": PosePathStats(int(poses.shape[0]), int(checks)),
+        "stances": StanceStats(int(sequence.expansions)),
+        "nlp": nlp,
+    }
     attempts = (Attempt(settings.seed, "validation", "valid"),)
-    provenance = PlanProvenance(
-        planner=PLANNER_NAME,
-        settings=settings.to_dict(),
-        seed=settings.seed,
-        attempt_seed=settings.seed,
-        scenario_sha256=scenario.content_sha256,
-        steps=len(sequence.steps),
-        knots=int(facts["knots"]),
-        pose_path=PosePathStats(int(poses.shape[0]), int(checks)),
-        stances=StanceStats(int(sequence.expansions)),
-        nlp=facts["nlp"],
-        versions=dict(versions or {}),
-        validation=ValidationSummary.from_report(report),
-        attempts=attempts,
-        timings_s={key: round(value, 4) for key, value in times.items()},
-        planning_time_s=round(sum(times.values()), 4),
-    )
-    # Neither the provenance nor the frame is part of what the validator judged (the report stays valid).
-    motion = dataclasses.replace(motion, provenance=provenance.to_dict(), frame=task.frame)
-    return RepositionPlan(motion, report, sequence, poses, times, attempts)
+    return finished(motion, report, sequence, poses, facts, attempts, stage.times, task.frame)

@@ -30,9 +30,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from scenarios.errors import ScenarioError
 from scenarios.model import Scenario
-from scenarios.reader import load_scenario
+from scenarios.reader import load_scenario, scenario_names_in, scenario_path_in
 
 __all__ = [
     "PRIMITIVES_DIR",
@@ -70,7 +69,7 @@ def primitive_names() -> list[str]:
         The stems of the ``*.toml`` files in :data:`PRIMITIVES_DIR`: those of :data:`PRIMITIVE_NAMES` in its
         order, then any other, sorted.
     """
-    found = {path.stem for path in PRIMITIVES_DIR.glob("*.toml") if path.is_file()}
+    found = set(scenario_names_in(PRIMITIVES_DIR))
     known = [name for name in PRIMITIVE_NAMES if name in found]
     return known + sorted(found - set(PRIMITIVE_NAMES))
 
@@ -87,14 +86,7 @@ def primitive_path(name: str) -> Path:
     Raises:
         ScenarioError: When no primitive has that name; the message lists the available ones.
     """
-    names = primitive_names()
-    if name not in names:
-        raise ScenarioError(
-            f"no packaged primitive named {name!r}",
-            source="<packaged primitives>",
-            expected="one of: " + ", ".join(names),
-        )
-    return PRIMITIVES_DIR / f"{name}.toml"
+    return scenario_path_in(PRIMITIVES_DIR, name, primitive_names(), "packaged primitive")
 
 
 def load_primitive(name: str) -> Scenario:

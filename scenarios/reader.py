@@ -186,6 +186,30 @@ def load_scenario(path: str | Path) -> Scenario:
 _NOT_SCENARIOS = frozenset({"disturbances"})
 
 
+def scenario_names_in(directory: Path, skip: frozenset[str] = frozenset()) -> list[str]:
+    """The sorted stems of the ``*.toml`` files in a folder, but for those in ``skip``."""
+    return sorted(path.stem for path in directory.glob("*.toml") if path.is_file() and path.stem not in skip)
+
+
+def scenario_path_in(directory: Path, name: str, names: list[str], what: str) -> Path:
+    """The file ``<name>.toml`` of a folder of shipped scenario files.
+
+    Args:
+        directory: The folder.
+        name: The scenario's name.
+        names: The names available there (for the check and the error).
+        what: What the files are, for the error (``"packaged scenario"``).
+
+    Raises:
+        ScenarioError: When ``name`` is not among ``names``; the message lists them.
+    """
+    if name not in names:
+        raise ScenarioError(
+            f"no {what} named {name!r}", source=f"<{what}s>", expected="one of: " + ", ".join(names)
+        )
+    return directory / f"{name}.toml"
+
+
 def packaged_scenario_names() -> list[str]:
     """The names of the scenarios shipped with cairn.
 
@@ -193,9 +217,7 @@ def packaged_scenario_names() -> list[str]:
         The sorted file stems of this package's ``*.toml`` files, but for the disturbance suite
         (``disturbances.toml``, see :mod:`scenarios.profiles`).
     """
-    return sorted(
-        path.stem for path in PACKAGE_DIR.glob("*.toml") if path.is_file() and path.stem not in _NOT_SCENARIOS
-    )
+    return scenario_names_in(PACKAGE_DIR, _NOT_SCENARIOS)
 
 
 def packaged_scenario_path(name: str) -> Path:
@@ -210,14 +232,7 @@ def packaged_scenario_path(name: str) -> Path:
     Raises:
         ScenarioError: When no packaged scenario has that name; the message lists the available ones.
     """
-    names = packaged_scenario_names()
-    if name not in names:
-        raise ScenarioError(
-            f"no packaged scenario named {name!r}",
-            source="<packaged scenarios>",
-            expected="one of: " + ", ".join(names),
-        )
-    return PACKAGE_DIR / f"{name}.toml"
+    return scenario_path_in(PACKAGE_DIR, name, packaged_scenario_names(), "packaged scenario")
 
 
 def resolve_scenario(name_or_path: str | Path) -> Scenario:

@@ -35,11 +35,12 @@ from controller.compose.junction_cost import JunctionCost, evaluate_junction, th
 from controller.compose.pieces import concatenate, hold, window
 from controller.control.mpc import MpcSolution
 from controller.control.mpc_problem import MpcSettings
-from controller.errors import ControllerError, ControllerInputError
+from controller.errors import ControllerInputError
 from library.motion import Motion
 from library.robot import RobotModel
 from library.validator import validate_motion
 from scenarios.composition import DEFAULT_TRANSITION_TIME_S, Composition
+from scenarios.errors import CairnError
 from scenarios.model import BasePose, Goal, Scenario
 from scenarios.task import Task
 
@@ -246,6 +247,11 @@ class ComposedMotion:
     junctions: tuple[Junction, ...]
     goal: TorsoPose
 
+    @property
+    def motion_references(self) -> tuple[str, ...]:
+        """The library references of the composed motions, in order."""
+        return tuple(part.label for part in self.parts if part.kind == "motion")
+
     def to_dict(self) -> dict[str, object]:
         """JSON-able summary (the run report's ``composition``)."""
         return {
@@ -341,10 +347,9 @@ def compose(
         here = Stance.of(aligned, -1, robot)
         end_pose = torso_pose(aligned, -1)
     joined, starts = concatenate(pieces, composition.name)
-    ends = [*(s - (p.t[1] - p.t[0]) for s, p in zip(starts[1:], pieces[1:], strict=True)), joined.duration]
     parts = tuple(
-        Part(kind, label, start, end, transform)
-        for (kind, label, transform), start, end in zip(kinds, starts, ends, strict=True)
+        Part(kind, label, start, start + piece.duration, transform)
+        for (kind, label, transform), start, piece in zip(kinds, starts, pieces, strict=True)
     )
     motion_parts = [i for i, part in enumerate(parts) if part.kind == "motion"]
     placed = []
@@ -437,14 +442,10 @@ def _join(
             bridge = _bridge(
                 strategy, step, here, target, previous, aligned, scenario, robot, reposition, continuous
             )
-        except (ControllerError, CompositionRefusedError) as error:
+        except CompositionRefusedError as error:
             candidates.append(Candidate(strategy, None, False, 0.0, str(error)))
             continue
-        except Exception as error:  # the planner's errors (CairnError subclasses of other packages)
-            from scenarios.errors import CairnError
-
-            if not isinstance(error, CairnError):
-                raise
+        except CairnError as error:  # the planner's (its errors are CairnErrors of another package)
             candidates.append(Candidate(strategy, None, False, 0.0, f"no repositioning gait: {error}"))
             continue
         reference = head if bridge is None else concatenate([bridge[1], head], "junction")[0]

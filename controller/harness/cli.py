@@ -123,12 +123,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     compose_cli.register(subparsers)
 
 
-def _steps(args: argparse.Namespace):
-    from scenarios.composition import load_composition
-
-    return load_composition(args.composition, require_scenario=False).steps
-
-
 def _compose(args: argparse.Namespace, scenario):
     """The composition of ``--composition`` on the run's scenario, printed junction by junction."""
     from controller.harness.compose_cli import junction_table
@@ -245,7 +239,7 @@ def run_command(args: argparse.Namespace) -> int:
             viewer.close()
     report = result.report.with_run_id(run_id)
     if composed is not None:
-        report = report.with_composition(composed.to_dict(), [step.motion for step in _steps(args)])
+        report = report.with_composition(composed.to_dict(), list(composed.motion_references))
     if args.report:
         args.report.write_text(json.dumps(report.to_dict(), indent=1) + "\n")
     if args.plot:
