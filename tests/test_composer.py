@@ -55,8 +55,7 @@ def test_two_motions_joined_without_a_gap_take_none(robot, step, walk, flat):
     second = composed.junctions[1]
     assert second.torso_gap_m < 1e-9 and second.foot_gap_m < 1e-9
     assert second.cost.cost == pytest.approx(second.baseline.cost, rel=1e-6)
-    assert [c.strategy for c in second.candidates] == ["none", "time", "reposition"]
-    assert not second.candidates[2].passed and "no planner" in second.candidates[2].reason
+    assert [c.strategy for c in second.candidates] == ["none"]  # auto stops at the first that passes
     # The second motion starts where the first ended, and the composed motion ends where it predicts.
     start = composed.parts[1].start_s
     index = int(np.searchsorted(composed.motion.t, start))
@@ -139,3 +138,17 @@ def test_the_first_motion_is_aligned_onto_where_the_robot_stands(robot, step, fl
     first = torso_pose(composed.motion, 0)
     assert first.distance_to(here.torso)[0] < 1e-9 and first.distance_to(here.torso)[1] < 1e-9
     assert composed.junctions[0].strategy == "none"
+
+
+def test_auto_tries_every_strategy_before_refusing(robot, step, flat):
+    elsewhere = dataclasses.replace(align_motion(step, PlanarTransform(0.10, 0.0, 0.0, 0.0)), frame="world")
+    with pytest.raises(CompositionRefusedError) as refused:
+        compose(
+            _composition(CompositionStep("a"), CompositionStep("b", transition="auto", align="world")),
+            [step, elsewhere],
+            flat,
+            robot,
+        )
+    message = str(refused.value)
+    assert "none: cost" in message and "time: cost" in message
+    assert "reposition: no planner to plan a repositioning gait" in message

@@ -164,7 +164,7 @@ class Junction:
         strategy: The strategy taken.
         baseline: The cost of a continuous junction into the motion.
         threshold: The highest cost that passes.
-        candidates: Every strategy tried, in order.
+        candidates: The strategies tried, in order, up to the first that passed.
         solution: The MPC's solution of the taken strategy's iteration (for the plot), or ``None``.
     """
 
@@ -465,6 +465,8 @@ def _join(
         )
         candidates.append(Candidate(strategy, cost, passed, added, reason))
         bridges[strategy], solutions[strategy] = bridge, solution
+        if passed:  # the first that passes is taken: the later ones are not built (nor planned)
+            break
     passing = [c for c in candidates if c.passed]
     if not passing:
         tried = "; ".join(
@@ -480,7 +482,7 @@ def _join(
     # The first that passes, in AUTO_ORDER: a held or repositioning transition's horizon tracks a still pose
     # and so always costs less than going straight on; cost decides whether a strategy passes, the order
     # (the time and the steps it adds) which passing one is taken.
-    chosen = passing[0]
+    chosen = passing[-1]
     junction = Junction(
         index=index,
         into=step.motion,

@@ -74,24 +74,22 @@ def plot_composition(
             lw=1.0,
             label="executed",
         )
-    for junction in composed.junctions:
-        at = int(np.searchsorted(motion.t, junction.motion_start_s))
-        at = min(at, motion.n_samples - 1)
-        x, y = motion.base_position[at, :2]
-        top.plot(x, y, "o", ms=7, mfc="none", color=_STRATEGY_COLORS.get(junction.strategy, "k"))
-        top.annotate(
-            f"{junction.index}: {junction.into}",
-            (x, y),
-            fontsize=7,
-            xytext=(4, 4),
-            textcoords="offset points",
-        )
+    places: dict[tuple[float, float], list[Junction]] = {}
+    for junction in composed.junctions:  # junctions at one place share a label
+        at = min(int(np.searchsorted(motion.t, junction.motion_start_s)), motion.n_samples - 1)
+        key = tuple(np.round(motion.base_position[at, :2], 2))
+        places.setdefault(key, []).append(junction)
+    for (x, y), here in places.items():
+        for junction in here:
+            top.plot(x, y, "o", ms=7, mfc="none", color=_STRATEGY_COLORS.get(junction.strategy, "k"))
+        label = ", ".join(str(j.index) for j in here)
+        top.annotate(label, (x, y), fontsize=7, xytext=(4, 4), textcoords="offset points")
     top.set_aspect("equal")
     top.autoscale_view()
     top.set_xlabel("x [m]")
     top.set_ylabel("y [m]")
     top.set_title(
-        f"{composed.name}: composed (dotted) and executed (solid); circles: junctions "
+        f"{composed.name}: composed (dotted) and executed (solid); circles: junctions by index "
         "(green none, orange time, red reposition)"
     )
     top.legend(loc="upper left", fontsize=8)
@@ -137,10 +135,13 @@ def plot_composition(
 
 
 def _widest(junctions: tuple[Junction, ...]) -> Junction | None:
-    """The junction with the widest gap (the most interesting horizon), or ``None``."""
+    """The junction most worth a look: a bridged one, then the widest gap, then the costliest; or ``None``."""
     if not junctions:
         return None
-    return max(junctions, key=lambda j: (j.torso_gap_m + abs(j.height_gap_m) + j.foot_gap_m, -j.index))
+    return max(
+        junctions,
+        key=lambda j: (j.strategy != "none", j.torso_gap_m + abs(j.height_gap_m) + j.foot_gap_m, j.cost.cost),
+    )
 
 
 def _horizon(junction: Junction, mpc: MpcController | None) -> tuple[MpcSolution | None, float]:
@@ -154,33 +155,26 @@ def _horizon(junction: Junction, mpc: MpcController | None) -> tuple[MpcSolution
 
 
 def _plot_horizon(axis, composed, junction, solution, t_shift: float, vertical: int) -> None:
+    """One horizon over time: the composed torso (dotted) and the MPC's (solid); x and y, or z."""
     motion = composed.motion
     times = t_shift + solution.t0 + solution.dt * np.arange(solution.intervals + 1)
     reference = np.array([motion.sample(t).base_position for t in times])
-    ref_feet = np.array([motion.sample(t).foot_positions for t in times])
-    v = vertical
-    axis.plot(reference[:, 0], reference[:, v], ":", color="purple", lw=1.6, label="torso, composed")
-    axis.plot(
-        solution.torso_position[:, 0],
-        solution.torso_position[:, v],
-        "-",
-        color="purple",
-        lw=1.2,
-        label="torso, MPC",
-    )
-    for leg in range(4):
-        axis.plot(ref_feet[:, leg, 0], ref_feet[:, leg, v], ":", lw=1.0, color=f"C{leg}")
-        axis.plot(
-            solution.feet_world[:, leg, 0], solution.feet_world[:, leg, v], "-", lw=0.9, color=f"C{leg}"
-        )
-    axis.set_xlabel("x [m]")
-    axis.set_ylabel("z [m]" if v == 2 else "y [m]")
-    view = "side" if v == 2 else "top"
+    axes = (0, 1) if vertical == 1 else (2,)
+    for k in axes:
+        color = ("tab:blue", "tab:orange", "purple")[k]
+        name = "xyz"[k]
+        axis.plot(times, reference[:, k], ":", color=color, lw=1.6, label=f"torso {name}, composed")
+        axis.plot(times, solution.torso_position[:, k], "-", color=color, lw=1.2, label=f"torso {name}, MPC")
+    color = _STRATEGY_COLORS.get(junction.strategy, "k")
+    for at, style in ((junction.time_s, ":"), (junction.motion_start_s, "--")):
+        if times[0] <= at <= times[-1]:
+            axis.axvline(at, color=color, lw=0.8, ls=style)
+    axis.set_xlim(times[0], times[-1])
+    axis.set_xlabel("t [s]")
+    axis.set_ylabel("[m]")
     axis.set_title(
-        f"MPC horizon from t = {times[0]:.2f} s across junction {junction.index} into {junction.into} "
-        f"({junction.strategy}), {view} view",
+        f"one MPC horizon from t = {times[0]:.2f} s across junction {junction.index} into {junction.into} "
+        f"({junction.strategy}; dotted: the transition's start, dashed: the motion's)",
         fontsize=9,
     )
     axis.legend(loc="best", fontsize=7)
-    if v == 1:
-        axis.set_aspect("equal", adjustable="datalim")
