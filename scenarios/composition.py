@@ -25,9 +25,11 @@ from scenarios._schema import FileModel, tables, validate
 from scenarios._toml import parse_toml
 from scenarios.errors import FieldError, ScenarioError
 from scenarios.limits import MAX_SCENARIO_BYTES, read_at_most
+from scenarios.reader import scenario_names_in, scenario_path_in
 
 __all__ = [
     "ALIGNMENTS",
+    "COMPOSITIONS_DIR",
     "COMPOSITION_FORMAT",
     "MAX_COMPOSED_MOTIONS",
     "MAX_TRANSITION_TIME_S",
@@ -35,7 +37,9 @@ __all__ = [
     "Composition",
     "CompositionStep",
     "load_composition",
+    "packaged_composition_names",
     "parse_composition",
+    "resolve_composition",
 ]
 
 COMPOSITION_FORMAT = "cairn.composition/1"
@@ -55,6 +59,9 @@ MAX_TRANSITION_TIME_S = 10.0
 
 DEFAULT_TRANSITION_TIME_S = 0.5
 """The time a ``time`` transition adds when ``auto`` tries it [s]."""
+
+COMPOSITIONS_DIR = Path(__file__).resolve().parent / "compositions"
+"""The folder of the compositions shipped with cairn (``dance``, ``course``)."""
 
 _NAME = re.compile(r"[a-z0-9_-]+")
 _REFERENCE = re.compile(r"[A-Za-z0-9_.-]+(@[0-9]+)?")
@@ -240,3 +247,24 @@ def load_composition(path: str | Path, *, require_scenario: bool = True) -> Comp
 
 def _one_of(values: tuple[str, ...]) -> str:
     return "one of: " + ", ".join(values)
+
+
+def packaged_composition_names() -> list[str]:
+    """The names of the compositions shipped with cairn (the stems of :data:`COMPOSITIONS_DIR`'s files)."""
+    return scenario_names_in(COMPOSITIONS_DIR)
+
+
+def resolve_composition(name_or_path: str | Path, *, require_scenario: bool = True) -> Composition:
+    """Reads a composition given by a path or by the name of a packaged one (``dance``, ``course``).
+
+    An existing file, a :class:`~pathlib.Path`, or text that looks like a path (a path separator, or ending in
+    ``.toml``) is read as a file; anything else is looked up among the packaged compositions.
+
+    Raises:
+        ScenarioError: When the file or name does not exist, or the composition is invalid.
+    """
+    text = str(name_or_path)
+    if isinstance(name_or_path, Path) or Path(text).exists() or "/" in text or text.endswith(".toml"):
+        return load_composition(name_or_path, require_scenario=require_scenario)
+    path = scenario_path_in(COMPOSITIONS_DIR, text, packaged_composition_names(), "packaged composition")
+    return load_composition(path, require_scenario=require_scenario)

@@ -14,7 +14,6 @@ import os
 import uuid
 from pathlib import Path
 
-import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
@@ -24,13 +23,12 @@ from controller.errors import ControllerInputError
 from controller.harness.references import checked_reference
 from controller.harness.report import RunReport
 from controller.harness.run import CONTROLLERS, run_motion
+from controller.harness.state_publisher import StatePublisher
 from library.cli_args import endpoint, output_file, positive_seconds
 from library.motion import Motion, load_motion
 from library.store import parse_reference
 from scenarios.errors import InputError
 from scenarios.reader import resolve_scenario
-
-STATE_RATE_HZ = 50.0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -56,10 +54,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     source.add_argument(
         "--composition",
-        type=Path,
         metavar="FILE.toml",
-        help="a composition (cairn.composition/1): its motions composed onto the scenario's start and run "
-        "as one trajectory (motions from --library, or from the service with --connect)",
+        help="a composition (cairn.composition/1; a file, or a packaged one: dance, course): its motions "
+        "composed onto the scenario's start and run as one trajectory (motions from --library, or from the "
+        "service with --connect)",
     )
     parser.add_argument(
         "--library",
@@ -127,9 +125,9 @@ def _compose(args: argparse.Namespace, scenario):
     """The composition of ``--composition`` on the run's scenario, printed junction by junction."""
     from controller.harness.compose_cli import junction_table
     from controller.harness.composing import compose_file, fetch_motions
-    from scenarios.composition import load_composition
+    from scenarios.composition import resolve_composition
 
-    composition = load_composition(args.composition, require_scenario=False)
+    composition = resolve_composition(args.composition, require_scenario=False)
     motions = fetch_motions(
         [step.motion for step in composition.steps],
         library=args.library,
@@ -189,7 +187,7 @@ def run_command(args: argparse.Namespace) -> int:
     console = Console(highlight=False)
     recorder = None  # built at the first tick, once the world exists
     viewer = None
-    publisher = _StatePublisher(args.connect, run_id) if args.connect else None
+    publisher = StatePublisher.connected(args.connect, run_id) if args.connect else None
     progress = Progress(
         TextColumn("[bold]running"),
         BarColumn(),
@@ -305,40 +303,3 @@ def positive_hz(text: str) -> float:
             f"expected a rate in (0, 400] Hz (the inverse dynamics' rate), got {text}"
         )
     return value
-
-
-class _StatePublisher:
-    """Publishes the run's state on ``cairn/controller/<run-id>/state`` at 50 Hz of simulated time."""
-
-    def __init__(self, connect: list[str], run_id: str) -> None:
-        import zenoh
-
-        from library.service import zenoh_config
-
-        # A client session: the service (a peer) or a router routes its samples to every watcher.
-        self._session = zenoh.open(zenoh_config((), connect, scouting=False, mode="client"))
-        self.key = f"cairn/controller/{run_id}/state"
-        self._publisher = self._session.declare_publisher(self.key)
-        self._next = 0.0
-
-    def maybe_publish(self, sim) -> None:
-        if sim.time + 1e-9 < self._next:
-            return
-        self._next += 1.0 / STATE_RATE_HZ
-        state = sim.state()
-        contacts = [bool(touching) for touching in sim.contact_summary().feet_touching]
-        self._publisher.put(
-            json.dumps(
-                {
-                    "t": round(state.time, 4),
-                    "base_position": np.round(state.base_position, 5).tolist(),
-                    "base_orientation": np.round(state.base_quaternion_xyzw, 6).tolist(),
-                    "joint_positions": np.round(state.joint_positions, 5).tolist(),
-                    "contact": list(contacts),
-                }
-            )
-        )
-
-    def close(self) -> None:
-        self._publisher.undeclare()
-        self._session.close()

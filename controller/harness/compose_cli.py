@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from pathlib import Path
 
 from rich.console import Console
 from rich.table import Table
@@ -17,7 +16,7 @@ from controller.compose.composer import ComposedMotion
 from controller.harness.composing import compose_file, fetch_motions, scenario_of
 from library.cli_args import endpoint, output_file, positive_seconds
 from library.motion import save_motion
-from scenarios.composition import load_composition
+from scenarios.composition import resolve_composition
 
 __all__ = ["junction_table", "register"]
 
@@ -32,7 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "or the cheapest that passes for auto) and evaluate it with one MPC iteration. Exit 0 when every "
         "junction passes, 2 for bad input or a refused composition.",
     )
-    parser.add_argument("composition", type=Path, help="the composition file (.toml)")
+    parser.add_argument(
+        "composition", help="a composition file (.toml) or a packaged composition's name (dance, course)"
+    )
     source = parser.add_mutually_exclusive_group()
     source.add_argument(
         "--library", metavar="PATH", help="the library file (default: CAIRN_LIBRARY or per-user)"
@@ -54,7 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def compose_command(args: argparse.Namespace) -> int:
     """Runs ``cairn compose``."""
     console = Console(highlight=False)
-    composition = load_composition(args.composition)
+    composition = resolve_composition(args.composition)
     scenario = scenario_of(composition)
     motions = fetch_motions(
         [step.motion for step in composition.steps],

@@ -5,6 +5,12 @@
 3. run ``cairn run ... --motion stepping_stones --connect ...`` as another process, which fetches the
    motion over zenoh, executes it in MuJoCo and writes the report, a video and a plot;
 4. print the report, stop the service, exit 0 when the run succeeded.
+
+``cairn demo --dance`` runs the composer's chain instead: the packaged primitives planned into the library
+(``cairn library add-primitives``, reused when stored), ``cairn serve``, then ``cairn compose dance`` (the
+junction table and the composition's plot) and ``cairn run flat --composition dance --connect ...``, which
+fetches the twelve primitives over zenoh, composes them onto the robot's start and executes the dance with
+the MPC (report, video and the composition's plot: the composed trajectory against the executed one).
 """
 
 from __future__ import annotations
@@ -40,6 +46,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--library", metavar="PATH", help="the library file (default: CAIRN_LIBRARY or per-user)"
     )
     parser.add_argument("--no-video", action="store_true", help="skip the video (faster)")
+    parser.add_argument(
+        "--dance",
+        action="store_true",
+        help="the composer's demo: twelve library primitives composed into a dance and run with the MPC",
+    )
     parser.set_defaults(func=run_demo)
 
 
@@ -53,11 +64,19 @@ def run_demo(args: argparse.Namespace) -> int:
         env["CAIRN_LIBRARY"] = str(Path(args.library).resolve())
     cairn = [sys.executable, "-m", "cairn"]
     endpoint = f"tcp/127.0.0.1:{free_loopback_port()}"
-    console.rule("1. plan the reference scenario (reused when already stored)")
+    if args.dance:
+        console.rule("1. plan the primitives into the library (reused when already stored)")
+        added = subprocess.run([*cairn, "library", "add-primitives"], env=env, check=False)
+        if added.returncode != 0:
+            raise CairnError(f"planning the primitives failed (exit code {added.returncode})")
+    else:
+        console.rule("1. plan the reference scenario (reused when already stored)")
     service = subprocess.Popen(
         [*cairn, "serve", "--listen", endpoint, "--allow-store"], env=env, stderr=subprocess.PIPE, text=True
     )
     try:
+        if args.dance:
+            return _dance(console, cairn, endpoint, env, out, video=not args.no_video)
         planned = subprocess.run(
             [
                 *cairn,
@@ -93,17 +112,58 @@ def run_demo(args: argparse.Namespace) -> int:
         ]
         if not args.no_video:
             command += ["--video", str(out / "run.mp4")]
-        began = time.perf_counter()
-        run = subprocess.run(command, env=env, check=False)
-        console.rule(f"3. report ({time.perf_counter() - began:.0f} s)")
-        report_path = out / "report.json"
-        if report_path.is_file():
-            console.print_json(json.dumps(json.loads(report_path.read_text())))
-        console.print(f"outputs in {out.resolve()}: {', '.join(sorted(p.name for p in out.iterdir()))}")
-        return run.returncode
+        return _run_and_report(console, command, env, out, step=3)
     finally:
         service.send_signal(signal.SIGTERM)
         try:
             service.wait(timeout=30)
         except subprocess.TimeoutExpired:
             service.kill()
+
+
+def _run_and_report(console: Console, command: list[str], env: dict[str, str], out: Path, step: int) -> int:
+    """Runs ``cairn run ...`` as a process, prints its report (step ``step`` of the demo); its exit code."""
+    began = time.perf_counter()
+    run = subprocess.run(command, env=env, check=False)
+    console.rule(f"{step}. report ({time.perf_counter() - began:.0f} s)")
+    report_path = out / "report.json"
+    if report_path.is_file():
+        report = json.loads(report_path.read_text())
+        junctions = report.pop("composition", {}).get("junctions", [])
+        console.print_json(json.dumps(report))
+        if junctions:  # cairn run printed their table; the report's "composition" holds them in full
+            taken = ", ".join(f"{j['index']}: {j['strategy']}" for j in junctions)
+            console.print(f"composition: {len(junctions)} junctions ({taken})")
+    console.print(f"outputs in {out.resolve()}: {', '.join(sorted(p.name for p in out.iterdir()))}")
+    return run.returncode
+
+
+def _dance(
+    console: Console, cairn: list[str], endpoint: str, env: dict[str, str], out: Path, video: bool
+) -> int:
+    """The dance: composed from the service's library, then run with the MPC as another process."""
+    console.rule("2. compose the dance: each junction evaluated with one MPC iteration")
+    composed = subprocess.run(
+        [*cairn, "compose", "dance", "--connect", endpoint, "--plot", str(out / "composed.png")],
+        env=env,
+        check=False,
+    )
+    if composed.returncode != 0:
+        raise CairnError(f"composing the dance failed (exit code {composed.returncode})")
+    console.rule("3. the controller process fetches the primitives over zenoh, composes and runs the dance")
+    command = [
+        *cairn,
+        "run",
+        "flat",
+        "--composition",
+        "dance",
+        "--connect",
+        endpoint,
+        "--report",
+        str(out / "report.json"),
+        "--plot",
+        str(out / "run.png"),
+    ]
+    if video:
+        command += ["--video", str(out / "run.mp4")]
+    return _run_and_report(console, command, env, out, step=4)
