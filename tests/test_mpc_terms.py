@@ -306,23 +306,22 @@ def _shortened(fields: dict) -> mt.IterationData:
 
 def test_cost_terms_sum_to_the_objective_plus_its_constant(robot, mpc):
     """``MpcQP.cost_terms`` at any z equals 1/2 z'Pz + q'z (unscaled) plus the constant at z = 0."""
-    qp = mpc.build(_measured(robot, mpc, 1.0))
+    fresh = MpcController(mpc.motion_reference, robot, mpc.terrain)
+    fresh.iterate(_measured(robot, fresh, 1.0, offset=(0.0, 0.03, 0.0)))
+    # Linearized about the shifted previous solution, not the reference: every target is off zero.
+    qp = fresh.build(_measured(robot, fresh, 1.02, offset=(0.0, 0.03, 0.0)))
     upper = qp.P.toarray()
     hessian = upper + np.triu(upper, 1).T
     rng = np.random.default_rng(3)
-    constant = sum(qp.cost_terms(np.zeros(qp.n)).values())
-    assert constant > 0.0  # the measured torso is 1 cm off the reference
+    at_zero = qp.cost_terms(np.zeros(qp.n))
+    for name in ("state_tracking", "swing_foot", "force", "joint_velocity"):
+        assert at_zero[name] > 1.0, (name, at_zero[name])
+    constant = sum(at_zero.values())
     for _ in range(3):
         y = rng.normal(scale=1e-2, size=qp.n)
         objective = 0.5 * y @ hessian @ y + qp.q @ y
         total = sum(qp.cost_terms(qp.scale * y).values())
         assert total == pytest.approx(objective + constant, rel=1e-9, abs=1e-9)
-    assert set(qp.cost_terms(np.zeros(qp.n))) == {
-        "state_tracking",
-        "swing_foot",
-        "force",
-        "joint_velocity",
-        "regularization",
-    }
+    assert set(at_zero) == {"state_tracking", "swing_foot", "force", "joint_velocity", "regularization"}
     with pytest.raises(ValueError, match="expected z of shape"):
         qp.cost_terms(np.zeros(3))
