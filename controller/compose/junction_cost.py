@@ -88,22 +88,6 @@ class JunctionCost:
             "solved": self.solved,
         }
 
-    @classmethod
-    def from_dict(cls, document: dict) -> JunctionCost:
-        """The inverse of :meth:`to_dict`."""
-        terms = document["terms"]
-        return cls(
-            float(document["cost"]),
-            float(terms["state_tracking"]),
-            float(terms["swing_foot"]),
-            float(terms["force"]),
-            float(terms["joint_velocity"]),
-            float(document["primal_residual"]),
-            str(document["status"]),
-            int(document["iterations"]),
-            bool(document["solved"]),
-        )
-
     def passes(self, baseline: JunctionCost) -> bool:
         """Whether a junction of this cost passes against the continuous junction's ``baseline``."""
         return self.solved and self.cost <= threshold(baseline)
