@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--library", type=Path, help="the library (default: a temporary one)")
     parser.add_argument("--only", default="dance,course,gap", help="which compositions (comma-separated)")
     args = parser.parse_args(argv)
-    console = Console(highlight=False)
+    console = Console(highlight=False, width=150)
     with tempfile.TemporaryDirectory() as folder:
         path = args.library or Path(folder) / "library.sqlite3"
         _library(path, console)
@@ -110,7 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         for composition in _compositions(set(args.only.split(","))):
             motions = fetch_motions([s.motion for s in composition.steps], library=path)
             composed = compose_file(composition, scenario, motions, robot=robot)
-            strategies = ", ".join(j.strategy for j in composed.junctions)
+            taken = [j.strategy for j in composed.junctions]
+            strategies = ", ".join(f"{taken.count(name)} {name}" for name in dict.fromkeys(taken))
             run_scenario = composed.goal_scenario(scenario, GOAL_POSITION_M, GOAL_YAW_RAD)
             for controller in ("mpc", "tracking"):
                 report = run_motion(run_scenario, composed.motion, controller, robot=robot).report
