@@ -1,6 +1,6 @@
 """Composition benchmark: composed maneuvers run by both controllers, against the composer's prediction.
 
-Usage: python benchmarks/composition.py [--library PATH] [--only dance,course,gap]
+Usage: python benchmarks/composition.py [--library PATH] [--only dance,course,gap,blend]
 
 Plans the packaged primitives into a library (``cairn library add-primitives``, reused when stored) and one
 extra motion for the gap case, then for each composition composes it (printing the junctions) and runs the
@@ -10,7 +10,9 @@ composed motion in MuJoCo with the MPC and with the set-point tracker (lockstep,
 * ``course``: walk, turn_left, walk, side_right, crouch, turn_right, walk, every junction ``auto`` (the
   packaged ``course``); the issue's target: the MPC ends within 10 cm and 0.2 rad of the composed end pose;
 * ``gap``: the primitive walk (0.5 m), then a 0.5 m walk planned from x = 0.6 m and kept where it was planned
-  (``align = "world"``): a 10 cm discontinuity, joined ``auto``.
+  (``align = "world"``): a 10 cm discontinuity, joined ``auto``;
+* ``blend``: the same with the second walk planned from x = 0.52 m: a 2 cm discontinuity, which passes with
+  ``none``, so the controllers meet the jump itself.
 
 Prints per composition and controller: success, the end pose's distance to the composed (predicted) end pose,
 the torso and foot RMSE, the real-time factor, and the strategies taken. Timings depend on the machine.
@@ -41,16 +43,19 @@ from scenarios.reader import parse_scenario, resolve_scenario  # noqa: E402
 GOAL_POSITION_M = 0.10
 GOAL_YAW_RAD = 0.2
 
+GAP_STARTS_M = {"gap": 0.6, "blend": 0.52}
+"""Where the second walk of each gap case starts [m] (the first ends at x = 0.5 m)."""
+
 _GAP_WALK = """format = "cairn.scenario/1"
-name = "walk_from_060"
-description = "0.5 m forward from x = 0.6 m on flat ground, relative"
+name = "walk_from_{cm:03d}"
+description = "0.5 m forward from x = {x} m on flat ground, relative"
 robot = "anymal_c"
 
 [start]
-base = [0.6, 0.0, 0.5, 0.0]
+base = [{x}, 0.0, 0.5, 0.0]
 
 [goal]
-base = [1.1, 0.0, 0.5, 0.0]
+base = [{x_goal}, 0.0, 0.5, 0.0]
 position_tolerance = 0.03
 yaw_tolerance = 0.05
 
@@ -68,34 +73,46 @@ frame = "relative"
 
 
 def _library(path: Path, console: Console) -> None:
-    """The primitives and the gap case's extra walk in the library at ``path``."""
+    """The primitives and the gap cases' extra walks in the library at ``path``."""
     done = subprocess.run(
         [sys.executable, "-m", "cairn", "library", "--library", str(path), "add-primitives"], check=False
     )
     if done.returncode != 0:
         raise SystemExit(f"add-primitives failed (exit code {done.returncode})")
     with Library(path) as store:
-        if "walk_from_060" not in store.names():
-            scenario = parse_scenario(_GAP_WALK, source="<benchmark gap walk>")
-            result = plan(scenario, effective_settings(scenario))
-            store.store(result.motion, scenario=scenario, report=result.report)
-            console.print(f"planned walk_from_060 in {result.total_time_s:.1f} s")
+        for x in GAP_STARTS_M.values():
+            name = _gap_walk_name(x)
+            if name not in store.names():
+                text = _GAP_WALK.format(cm=round(100 * x), x=x, x_goal=round(x + 0.5, 6))
+                scenario = parse_scenario(text, source=f"<benchmark {name}>")
+                result = plan(scenario, effective_settings(scenario))
+                store.store(result.motion, scenario=scenario, report=result.report)
+                console.print(f"planned {name} in {result.total_time_s:.1f} s")
+
+
+def _gap_walk_name(x: float) -> str:
+    return f"walk_from_{round(100 * x):03d}"
 
 
 def _compositions(only: set[str]) -> list[Composition]:
-    gap = Composition(
-        "gap",
-        "flat",
-        (CompositionStep("walk"), CompositionStep("walk_from_060", transition="auto", align="world")),
-    )
-    chosen = [resolve_composition("dance"), resolve_composition("course"), gap]
+    gaps = [
+        Composition(
+            name,
+            "flat",
+            (CompositionStep("walk"), CompositionStep(_gap_walk_name(x), transition="auto", align="world")),
+        )
+        for name, x in GAP_STARTS_M.items()
+    ]
+    chosen = [resolve_composition("dance"), resolve_composition("course"), *gaps]
     return [c for c in chosen if c.name in only]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--library", type=Path, help="the library (default: a temporary one)")
-    parser.add_argument("--only", default="dance,course,gap", help="which compositions (comma-separated)")
+    parser.add_argument(
+        "--only", default="dance,course,gap,blend", help="which compositions (comma-separated)"
+    )
     args = parser.parse_args(argv)
     console = Console(highlight=False, width=150)
     with tempfile.TemporaryDirectory() as folder:
