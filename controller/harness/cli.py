@@ -114,11 +114,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--viewer", action="store_true", help="show MuJoCo's interactive viewer (needs a display)"
     )
     parser.set_defaults(func=run_command)
-    from controller.harness import batch_cli, compose_cli, demo
+    from controller.harness import batch_cli, command_cli, compose_cli, control_cli, demo
 
     demo.register(subparsers)
     batch_cli.register(subparsers)
     compose_cli.register(subparsers)
+    control_cli.register(subparsers)
+    command_cli.register(subparsers)
 
 
 def _compose(args: argparse.Namespace, scenario):
