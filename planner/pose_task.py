@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from library.inverse_kinematics import LegIK
 from library.motion import Motion
 from library.provenance import (
     Attempt,
@@ -51,7 +52,7 @@ from library.robot import LEG_NAMES, RobotModel, load_robot, rpy_to_quaternion_x
 from library.validator import validate_motion
 from planner.budget import WallClock
 from planner.errors import PlanningError
-from planner.inverse_kinematics import LegIK
+from planner.limits import planning_joint_limits
 from planner.plan_result import PlanResult, StageTimer, common_facts, finished, nlp_stats
 from planner.polygons import convex_hull_ccw, half_planes
 from planner.refinement import ROLL_PITCH_LIMIT, build_refinement, solve_refinement
@@ -220,7 +221,7 @@ def _check_keyframe_stance(
     Raises:
         PlanningError: Stage ``stances``, naming the keyframe, its time and why.
     """
-    ik = LegIK(robot)
+    ik = LegIK(robot, planning_joint_limits(robot))
     data = robot.create_data()
     a, b = half_planes(convex_hull_ccw(footholds[:, :2]))
     for i, (keyframe, pose) in enumerate(zip(keyframes, poses, strict=True)):

@@ -34,10 +34,10 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from library.inverse_kinematics import LegIK
 from library.robot import RobotModel, rpy_to_quaternion_xyzw
 from planner.budget import WallClock
 from planner.errors import PlanningError
-from planner.inverse_kinematics import LegIK
 from planner.kinematics import kinematics_function_rpy, rotation_rpy
 from planner.limits import planning_joint_limits
 from planner.schedule import KnotSchedule
@@ -146,7 +146,7 @@ def torso_corner_points_base(robot: RobotModel) -> np.ndarray:
 
 def initial_joint_guess(robot: RobotModel, schedule: KnotSchedule) -> np.ndarray:
     """Joint positions per knot by leg inverse kinematics at the guessed torso poses, shape (N, 12)."""
-    ik = LegIK(robot)
+    ik = LegIK(robot, planning_joint_limits(robot))
     joints = np.zeros((schedule.n_knots, 12))
     previous = robot.standing_joint_positions
     for k in range(schedule.n_knots):

@@ -16,10 +16,11 @@ import math
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from library.inverse_kinematics import LegIK
 from library.motion import MAX_MOTION_SAMPLES, Motion
 from library.robot import RobotModel, rpy_to_quaternion_xyzw
 from planner.errors import PlanningError
-from planner.inverse_kinematics import LegIK
+from planner.limits import planning_joint_limits
 from planner.refinement import RefinementResult
 from planner.schedule import KnotSchedule
 
@@ -116,7 +117,7 @@ def densify(
         contact[inside, leg] = False
         feet[inside, leg] = curve(t[inside])
     joints_linear = np.column_stack([np.interp(t, times, refined.joints[:, j]) for j in range(12)])
-    ik = LegIK(robot)
+    ik = LegIK(robot, planning_joint_limits(robot))
     joints = np.zeros((len(t), 12))
     quaternions = np.array([rpy_to_quaternion_xyzw(r) for r in base_t[:, 3:]])
     foot_positions = np.zeros_like(feet)

@@ -21,9 +21,10 @@ def swing_motion(
     The torso moves 60 % of the way to the centroid of the three stance feet in the 0.8 s before the swing
     and back in the 0.8 s after it; joints follow from the planner's leg IK (stance feet stay put).
     """
-    from planner.inverse_kinematics import LegIK
+    from library.inverse_kinematics import LegIK
+    from planner.limits import planning_joint_limits
 
-    ik = LegIK(robot)
+    ik = LegIK(robot, planning_joint_limits(robot))
     quaternion = np.array([0.0, 0.0, 0.0, 1.0])
     base0 = np.array([0.0, 0.0, robot.standing_base_height])
     q0 = robot.configuration(base0, quaternion, robot.standing_joint_positions)

@@ -3,13 +3,14 @@
 import numpy as np
 import pytest
 
+from library.inverse_kinematics import IKResult, LegIK
 from library.robot import rpy_to_quaternion_xyzw
-from planner.inverse_kinematics import IKResult, LegIK
+from planner.limits import planning_joint_limits
 
 
 def test_reaches_forward_kinematics_targets_at_random_configurations(robot):
     rng = np.random.default_rng(0)
-    ik = LegIK(robot)
+    ik = LegIK(robot, planning_joint_limits(robot))
     for _ in range(30):
         joints = rng.uniform(ik.lower, ik.upper)
         # keep targets away from singular, fully stretched legs
@@ -24,7 +25,7 @@ def test_reaches_forward_kinematics_targets_at_random_configurations(robot):
 
 
 def test_unreachable_target_reports_its_error(robot):
-    ik = LegIK(robot)
+    ik = LegIK(robot, planning_joint_limits(robot))
     targets = robot.standing_foot_positions_base.copy()
     targets[0, 2] = -2.0  # two metres below the base
     result = ik.solve(np.zeros(3), np.array([0, 0, 0, 1.0]), targets, robot.standing_joint_positions)
@@ -33,7 +34,7 @@ def test_unreachable_target_reports_its_error(robot):
 
 
 def test_only_the_chosen_legs_move(robot):
-    ik = LegIK(robot)
+    ik = LegIK(robot, planning_joint_limits(robot))
     targets = robot.standing_foot_positions_base + np.array([0.05, 0.0, 0.03])
     start = robot.standing_joint_positions
     result = ik.solve(np.zeros(3), np.array([0, 0, 0, 1.0]), targets, start, legs=(1,))

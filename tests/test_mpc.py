@@ -11,7 +11,8 @@ from controller.control.mpc import MpcController
 from controller.control.reference import MotionReference
 from controller.errors import ControllerError
 from controller.state import RobotState
-from planner.inverse_kinematics import LegIK
+from library.inverse_kinematics import LegIK
+from planner.limits import planning_joint_limits
 
 from .conftest import PLATFORM, make_scenario
 from .mpc_helpers import swing_motion
@@ -28,7 +29,7 @@ def _measured(robot, mpc, time_s, offset=(0.0, 0.0, 0.0), joints=None, v=None):
     sample = mpc.motion_reference.at(time_s)
     base = sample.base_position + np.asarray(offset)
     if joints is None:
-        result = LegIK(robot).solve(
+        result = LegIK(robot, planning_joint_limits(robot)).solve(
             base, sample.base_quaternion_xyzw, sample.foot_positions, sample.joint_positions
         )
         joints = result.joint_positions

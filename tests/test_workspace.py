@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from planner.inverse_kinematics import LegIK
+from library.inverse_kinematics import LegIK
+from planner.limits import planning_joint_limits
 from planner.settings import PlannerSettings
 from planner.workspace import (
     FOOT_FRAME_HEIGHT,
@@ -19,7 +20,7 @@ from .conftest import make_scenario
 def test_every_point_of_the_reach_ellipse_is_reachable(robot, height):
     settings = PlannerSettings()
     workspace = LegWorkspace.from_settings(robot, settings)
-    ik = LegIK(robot)
+    ik = LegIK(robot, planning_joint_limits(robot))
     for angle in np.linspace(0, 2 * np.pi, 24, endpoint=False):
         for scale in (1.0, 0.6, 0.2):
             targets = np.zeros((4, 3))

@@ -61,7 +61,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 import zenoh
 
 from controller.compose.composer import ComposedMotion, CompositionRefusedError, Stance
@@ -105,6 +104,7 @@ from controller.harness.run import (
 from controller.harness.state_publisher import StatePublisher
 from controller.state import RobotState
 from library.errors import LibraryNotFoundError, MotionNotFoundError
+from library.inverse_kinematics import LegIK
 from library.motion import Motion
 from library.robot import RobotModel, load_robot, yaw_quaternion_xyzw
 from library.service import JSON, RequestError, zenoh_config
@@ -147,7 +147,6 @@ _JOIN_S = 0.5  # the longest stop() waits for one thread [s]
 _ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
 _IK_ITERATIONS = 50
 _IK_TOLERANCE_M = 1e-6
-_IK_DAMPING = 1e-6
 
 Log = Callable[[str], None]
 
@@ -172,8 +171,9 @@ def standing_stance(robot: RobotModel, scenario: Scenario) -> Stance:
     Each foot stands on the planned terrain under its standing position (the SRDF's standing posture under
     the start pose, as the planner's nominal stance), its foot frame ``foot_radius - foot_sphere_height``
     above the terrain (the sphere, centred ``foot_sphere_height`` above the frame, touching it). The joints
-    come from a damped Newton iteration on each leg, from the standing posture. This is the stance a motion
-    planned from the same start begins in (a pose primitive's first sample, to 1e-3 rad).
+    come from the leg inverse kinematics (``library.inverse_kinematics``), from the standing posture. This
+    is the stance a motion planned from the same start begins in (a pose primitive's first sample, to
+    1e-8 rad).
 
     Raises:
         ControllerInputError: When a foot cannot reach the terrain from the start pose.
@@ -184,24 +184,17 @@ def standing_stance(robot: RobotModel, scenario: Scenario) -> Stance:
     xy = np.asarray(start.position[:2]) + robot.standing_foot_positions_base[:, :2] @ rotation.T
     lift = robot.foot_radius - robot.foot_sphere_height  # the sphere's bottom is this far below its frame
     targets = np.array([[x, y, scenario.terrain.height_at(np.array([x, y])) + lift] for x, y in xy])
-    model, data = robot.model, robot.create_data()
-    q = robot.configuration(
+    quaternion = yaw_quaternion_xyzw(start.yaw)
+    solved = LegIK(robot).solve(
         np.asarray(start.position, dtype=float),
-        yaw_quaternion_xyzw(start.yaw),
+        quaternion,
+        targets,
         robot.standing_joint_positions,
+        max_iterations=_IK_ITERATIONS,
+        tolerance=_IK_TOLERANCE_M,
     )
-    for _ in range(_IK_ITERATIONS):
-        pin.framesForwardKinematics(model, data, q)
-        errors = targets - np.array([data.oMf[f].translation for f in robot.foot_frame_ids])
-        if float(np.max(np.linalg.norm(errors, axis=1))) < _IK_TOLERANCE_M:
-            break
-        pin.computeJointJacobians(model, data, q)
-        for leg, frame in enumerate(robot.foot_frame_ids):
-            joints = list(robot.leg_joint_indices[leg])
-            jacobian = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3, 6:][:, joints]
-            step = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + _IK_DAMPING * np.eye(3), errors[leg])
-            q[[7 + j for j in joints]] += step
-        q[7:] = np.clip(q[7:], robot.joint_lower, robot.joint_upper)
+    q = robot.configuration(np.asarray(start.position, dtype=float), quaternion, solved.joint_positions)
+    data = robot.create_data()
     feet = robot.foot_positions(q, data)
     miss = float(np.max(np.linalg.norm(targets - feet, axis=1)))
     if miss > 1e-4:

@@ -1,7 +1,9 @@
 """Leg inverse kinematics with Pinocchio: joint positions that put the feet at given positions.
 
 Each leg has three joints and one foot, so the four 3x3 problems are solved together by damped
-Newton iterations on the foot frames' Jacobians, within the planner's joint ranges.
+Newton iterations on the foot frames' Jacobians, within given joint ranges (the model's by default; the
+planner passes its narrower ``planner.limits.planning_joint_limits``). The planner and the controller
+both use it (the controller for the stance its robot stands in), so it lives with the robot model.
 """
 
 from __future__ import annotations
@@ -12,7 +14,6 @@ import numpy as np
 import pinocchio as pin
 
 from library.robot import RobotModel
-from planner.limits import planning_joint_limits
 
 
 @dataclass(frozen=True)
@@ -39,10 +40,18 @@ class IKResult:
 class LegIK:
     """Solves leg inverse kinematics for one robot; holds its own Pinocchio data (one per thread)."""
 
-    def __init__(self, robot: RobotModel) -> None:
+    def __init__(self, robot: RobotModel, joint_limits: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+        """Prepares the solver.
+
+        Args:
+            robot: The robot model.
+            joint_limits: ``(lower, upper)`` joint positions in ``robot.joint_names`` order [rad], each (12,);
+                the model's limits when ``None``.
+        """
         self.robot = robot
         self._data = robot.create_data()
-        self.lower, self.upper = planning_joint_limits(robot)
+        lower, upper = joint_limits if joint_limits is not None else (robot.joint_lower, robot.joint_upper)
+        self.lower, self.upper = np.array(lower, dtype=float), np.array(upper, dtype=float)
 
     def solve(
         self,
