@@ -21,6 +21,7 @@ Python converts is an error naming its line).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import json
 import math
@@ -346,6 +347,61 @@ class Motion:
         return robot.configuration(
             self.base_position[index], self.base_orientation[index], self.joint_positions[index][order]
         )
+
+
+def time_scaled(motion: Motion, factor: float) -> Motion:
+    """The motion executed ``factor`` times faster: its time axis divided by ``factor``.
+
+    The samples (poses, feet, contact flags) are the same, each reached ``factor`` times sooner, so the
+    contact schedule scales with them; velocities, when the motion has them, are multiplied by ``factor``.
+    The gaps between samples shrink, so the result is a valid ``cairn.motion/1`` motion.
+
+    Args:
+        motion: The motion.
+        factor: The speed-up, > 0 (the ``time_scale`` disturbance allows [1, 4]).
+
+    Returns:
+        The faster motion (the motion itself when ``factor`` is 1).
+
+    Raises:
+        ValueError: When ``factor`` is not a finite positive number.
+    """
+    if not (isinstance(factor, int | float) and math.isfinite(factor) and factor > 0.0):
+        raise ValueError(f"time_scaled: expected a positive finite factor, got {factor!r}")
+    if factor == 1.0:
+        return motion
+
+    def faster(array: np.ndarray | None) -> np.ndarray | None:
+        return None if array is None else array * factor
+
+    return dataclasses.replace(
+        motion,
+        t=motion.t / factor,
+        base_linear_velocity=faster(motion.base_linear_velocity),
+        base_angular_velocity=faster(motion.base_angular_velocity),
+        joint_velocities=faster(motion.joint_velocities),
+    )
+
+
+def touchdown_footholds(motion: Motion) -> np.ndarray:
+    """Where the motion's feet touch down: the sole positions at the first sample of each later stance.
+
+    A stance that begins after the first sample (a foot whose contact flag turns on) gives its first
+    sample's foot position; the feet standing at the first sample are not touchdowns. A motion in which no
+    foot touches down (it stands) gives the feet in contact at its first sample instead.
+
+    Args:
+        motion: The motion.
+
+    Returns:
+        The footholds in time order (then in ``feet`` order), world frame [m], shape (K, 3).
+    """
+    contact = motion.contact
+    touchdown = contact[1:] & ~contact[:-1]
+    samples, feet = np.nonzero(touchdown)
+    if samples.size:
+        return np.array(motion.foot_positions[samples + 1, feet])
+    return np.array(motion.foot_positions[0][contact[0]]).reshape(-1, 3)
 
 
 def motion_from_dict(document: Any, source: str = "<motion>") -> Motion:

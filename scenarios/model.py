@@ -24,9 +24,14 @@ from scenarios.disturbances import (
     Disturbance,
     Friction,
     Latency,
+    ModelError,
     Payload,
     Push,
+    Resample,
     SensorNoise,
+    StartOffset,
+    TerrainPatch,
+    TimeScale,
 )
 from scenarios.errors import FieldError
 from scenarios.limits import INT64_MAX, INT64_MIN, MAX_COORDINATE_M, MAX_DISTURBANCES
@@ -44,12 +49,17 @@ __all__ = [
     "Friction",
     "Goal",
     "Latency",
+    "ModelError",
     "Payload",
     "PlannerSettings",
     "Push",
+    "Resample",
     "Scenario",
     "SensorNoise",
+    "StartOffset",
     "Terrain",
+    "TerrainPatch",
+    "TimeScale",
 ]
 
 KNOWN_ROBOTS: tuple[str, ...] = ("anymal_c",)

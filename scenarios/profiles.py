@@ -25,10 +25,17 @@ whose values may also be drawn, per run, from a seeded generator:
   uniformly in ``[lo, hi]``;
 * ``box = "stone"`` (``box_offset`` only): a steppable box, drawn among those not under the scenario's start
   or goal;
-* a ``sensor_noise`` without ``seed`` takes the run's seed.
+* a ``sensor_noise`` without ``seed`` takes the run's seed;
+* ``{ horizontal = [lo, hi] }`` also draws a ``model_error``'s ``com_offset`` and a ``start_offset``'s
+  ``position`` (a 2-vector: random heading in the motion's first heading frame, length in ``[lo, hi]``);
+* ``center = { foothold = "any" }`` (``terrain_patch`` only): the patch is centred under one of the motion's
+  footholds, drawn uniformly among those the caller passes (``footholds``: the batch passes
+  :func:`library.motion.touchdown_footholds`, where the motion's feet touch down): its x and y, and the
+  height of the scenario's (planned) terrain there as z. So the patch is centred on the surface the
+  foot was planned to stand on: a flat patch of ``size[2] = 2 h`` stands ``h`` above it.
 
 :func:`resolve_profile` draws them with ``numpy.random.default_rng([seed, crc32(profile name)])``: the same
-profile, scenario, seed and duration give the same disturbances.
+profile, scenario, seed, duration (and footholds) give the same disturbances.
 
 Limits: a suite file is read as a scenario file is (at most 1 MB, nesting at most 64 deep, 64-bit
 integers: :func:`scenarios._toml.parse_toml`); it holds at most 1000 profiles
@@ -62,6 +69,7 @@ from scenarios.disturbances import (
     BoxOffset,
     Disturbance,
     SensorNoise,
+    TerrainPatch,
 )
 from scenarios.errors import FieldError, ScenarioError
 from scenarios.limits import MAX_CHOICES, MAX_DISTURBANCES, MAX_PROFILES, MAX_SCENARIO_BYTES, read_at_most
@@ -69,7 +77,11 @@ from scenarios.model import NAME_PATTERN, Scenario
 
 SUITE_FORMAT = "cairn.disturbances/1"
 PACKAGED_SUITE = "disturbances.toml"
-_SPEC_KEYS = ("uniform", "choice", "fraction", "horizontal")
+GAP_SUITE = "offline_online_gap.toml"
+"""The offline-online gap suite (issue 14), packaged next to the default one (``packaged_suite_path``)."""
+_SPEC_KEYS = ("uniform", "choice", "fraction", "horizontal", "foothold")
+_HORIZONTAL_FIELDS = {"offset": 3, "force": 3, "com_offset": 3, "position": 2}  # what horizontal draws
+_FOOTHOLDS = ("any",)
 
 
 @dataclass(frozen=True)
@@ -139,9 +151,9 @@ class ProfileSuite:
         return self.profiles if names is None else tuple(self.get(n) for n in names)
 
 
-def packaged_suite_path() -> Path:
-    """The path of the packaged ``disturbances.toml``."""
-    return Path(str(resources.files("scenarios") / PACKAGED_SUITE))
+def packaged_suite_path(name: str = PACKAGED_SUITE) -> Path:
+    """The path of a packaged suite: ``disturbances.toml`` unless ``name`` says otherwise (``GAP_SUITE``)."""
+    return Path(str(resources.files("scenarios") / name))
 
 
 def load_suite(path: str | Path | None = None) -> ProfileSuite:
@@ -234,7 +246,7 @@ class _SuiteFile(FileModel):
     )
 
 
-_DRAW = "{ " + " | ".join(f"{k} = [...]" for k in _SPEC_KEYS) + " }"
+_DRAW = "{ " + " | ".join([*(f"{k} = [...]" for k in _SPEC_KEYS[:-1]), 'foothold = "any"']) + " }"
 
 
 def _check_value(value: Any, name: str, at: str, kind: str) -> None:
@@ -243,6 +255,14 @@ def _check_value(value: Any, name: str, at: str, kind: str) -> None:
         if len(value) != 1 or next(iter(value)) not in _SPEC_KEYS:
             raise refuse(f"bad draw {value!r}", _DRAW, at)
         spec, args = next(iter(value.items()))
+        if spec == "foothold":
+            if name != "center" or kind != TerrainPatch.kind or at:
+                raise refuse(
+                    "a foothold draw is only a terrain_patch's center", 'center = { foothold = "any" }', at
+                )
+            if args not in _FOOTHOLDS:
+                raise refuse(f"bad foothold {args!r}", 'foothold = "any"', at)
+            return
         if not isinstance(args, list) or not args:
             raise refuse(f"{spec} needs a list", f"{spec} = [...]", at)
         if spec in ("uniform", "fraction", "horizontal") and (
@@ -251,8 +271,10 @@ def _check_value(value: Any, name: str, at: str, kind: str) -> None:
             raise refuse(f"bad {spec} range {args!r}", f"{spec} = [lo, hi] with lo <= hi", at)
         if spec == "fraction" and (name != "at" or not 0.0 <= args[0] <= args[1] <= 1.0):
             raise refuse("a fraction is only for `at`, within [0, 1]", "at = { fraction = [lo, hi] }", at)
-        if spec == "horizontal" and name not in ("offset", "force"):
-            raise refuse(f"horizontal draws a vector; {name!r} is not one", "offset or force", at)
+        if spec == "horizontal" and name not in _HORIZONTAL_FIELDS:
+            raise refuse(
+                f"horizontal draws a vector; {name!r} is not one", "offset, force, com_offset or position", at
+            )
         if spec == "choice":
             if len(args) > MAX_CHOICES:
                 raise refuse(f"{len(args)} values", f"at most {MAX_CHOICES} values", at)
@@ -289,7 +311,11 @@ def _is_number(value: Any) -> bool:
 
 
 def resolve_profile(
-    profile: Profile, scenario: Scenario, seed: int, duration_s: float
+    profile: Profile,
+    scenario: Scenario,
+    seed: int,
+    duration_s: float,
+    footholds: np.ndarray | None = None,
 ) -> tuple[Disturbance, ...]:
     """Draws a profile's disturbances for one run.
 
@@ -298,22 +324,24 @@ def resolve_profile(
         scenario: The scenario it is applied to (its boxes, start and goal).
         seed: The run's seed, >= 0.
         duration_s: The motion's duration [s] (for ``fraction`` times).
+        footholds: The motion's footholds, world frame [m], shape (K, 3), for ``{ foothold = "any" }``
+            draws; ``None`` when the caller has none (a profile drawing one is then refused).
 
     Returns:
         The disturbances (to add to the scenario's own).
 
     Raises:
-        ScenarioError: When a drawn value is invalid for its disturbance, or there is no stone to move.
+        ScenarioError: When a drawn value is invalid for its disturbance, there is no stone to move, or no
+            foothold to put a patch under.
     """
     rng = np.random.default_rng([int(seed), zlib.crc32(profile.name.encode())])
+    context = _DrawContext(scenario, duration_s, footholds)
     out: list[Disturbance] = []
     for index, template in enumerate(profile.disturbances):
         kind = template["kind"]
         cls = DISTURBANCE_KINDS[kind]
         values = {
-            name: _draw(value, name, rng, scenario, duration_s)
-            for name, value in template.items()
-            if name != "kind"
+            name: _draw(value, name, rng, context) for name, value in template.items() if name != "kind"
         }
         if cls is SensorNoise and "seed" not in values:
             values["seed"] = int(seed)
@@ -324,20 +352,33 @@ def resolve_profile(
     return tuple(out)
 
 
-def _draw(value: Any, name: str, rng: np.random.Generator, scenario: Scenario, duration_s: float) -> Any:
+@dataclass(frozen=True)
+class _DrawContext:
+    """What a draw may depend on besides the generator: the scenario, the motion's duration and footholds."""
+
+    scenario: Scenario
+    duration_s: float
+    footholds: np.ndarray | None
+
+
+def _draw(value: Any, name: str, rng: np.random.Generator, context: _DrawContext) -> Any:
+    scenario = context.scenario
     if isinstance(value, dict):
         spec, args = next(iter(value.items()))
         if spec == "uniform":
             return float(rng.uniform(args[0], args[1]))
         if spec == "fraction":
-            return float(rng.uniform(args[0], args[1]) * duration_s)
+            return float(rng.uniform(args[0], args[1]) * context.duration_s)
         if spec == "horizontal":
             heading = rng.uniform(-math.pi, math.pi)
             length = rng.uniform(args[0], args[1])
-            return (float(length * math.cos(heading)), float(length * math.sin(heading)), 0.0)
-        return _draw(args[int(rng.integers(len(args)))], name, rng, scenario, duration_s)
+            vector = (float(length * math.cos(heading)), float(length * math.sin(heading)), 0.0)
+            return vector[: _HORIZONTAL_FIELDS[name]]
+        if spec == "foothold":
+            return _foothold(rng, context)
+        return _draw(args[int(rng.integers(len(args)))], name, rng, context)
     if isinstance(value, list):
-        return tuple(_draw(item, name, rng, scenario, duration_s) for item in value)
+        return tuple(_draw(item, name, rng, context) for item in value)
     if isinstance(value, str):  # box = "stone"
         stones = [
             index
@@ -354,9 +395,33 @@ def _draw(value: Any, name: str, rng: np.random.Generator, scenario: Scenario, d
     return value
 
 
-def apply_profile(scenario: Scenario, profile: Profile, seed: int, duration_s: float) -> Scenario:
-    """The scenario with a profile's drawn disturbances added (no longer the file's, so no ``text``)."""
-    drawn = resolve_profile(profile, scenario, seed, duration_s)
+def _foothold(rng: np.random.Generator, context: _DrawContext) -> tuple[float, float, float]:
+    """A patch centre under a drawn foothold: its x, y and the planned terrain's height there."""
+    footholds = context.footholds
+    if footholds is None or len(footholds) == 0:
+        raise ScenarioError(
+            f"scenario {context.scenario.name!r}: a foothold draw needs the motion's footholds, "
+            "none were given",
+            key="center",
+        )
+    points = np.asarray(footholds, dtype=float).reshape(-1, 3)
+    x, y, _ = points[int(rng.integers(len(points)))]
+    z = context.scenario.terrain.height_at(np.array([x, y]))
+    return (float(x), float(y), float(z))
+
+
+def apply_profile(
+    scenario: Scenario,
+    profile: Profile,
+    seed: int,
+    duration_s: float,
+    footholds: np.ndarray | None = None,
+) -> Scenario:
+    """The scenario with a profile's drawn disturbances added (no longer the file's, so no ``text``).
+
+    ``footholds`` are the motion's (see :func:`resolve_profile`), for a patch placed under one.
+    """
+    drawn = resolve_profile(profile, scenario, seed, duration_s, footholds)
     try:
         return dataclasses.replace(
             scenario, disturbances=(*scenario.disturbances, *drawn), text=None, content_sha256=""

@@ -183,7 +183,7 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(text, source=source)
 
 
-_NOT_SCENARIOS = frozenset({"disturbances"})
+_NOT_SCENARIOS = frozenset({"disturbances", "offline_online_gap"})  # the disturbance suites
 
 
 def scenario_names_in(directory: Path, skip: frozenset[str] = frozenset()) -> list[str]:
@@ -214,8 +214,8 @@ def packaged_scenario_names() -> list[str]:
     """The names of the scenarios shipped with cairn.
 
     Returns:
-        The sorted file stems of this package's ``*.toml`` files, but for the disturbance suite
-        (``disturbances.toml``, see :mod:`scenarios.profiles`).
+        The sorted file stems of this package's ``*.toml`` files, but for the disturbance suites
+        (``disturbances.toml`` and ``offline_online_gap.toml``, see :mod:`scenarios.profiles`).
     """
     return scenario_names_in(PACKAGE_DIR, _NOT_SCENARIOS)
 

@@ -2,6 +2,12 @@
 
 Kinematic plans carry no velocities; this module differentiates them once (central differences on
 the sample times) so a controller can ask for the reference state at any time.
+
+:meth:`MotionReference.resampled` builds the reference of a motion resampled coarsely (the ``resample``
+disturbance): its samples at 0, ``interval``, 2 ``interval``, ... and the motion's last one, each the motion
+interpolated there (:meth:`Motion.sample`, contact flags of the sample at or before). The ``cairn.motion/1``
+format allows at most 0.05 s between samples; such a reference is built from arrays in memory, as a
+controller's input only, and never becomes a :class:`Motion` (the format and its reader are unchanged).
 """
 
 from __future__ import annotations
@@ -53,17 +59,88 @@ def _differentiate(t: np.ndarray, values: np.ndarray) -> np.ndarray:
 
 
 class MotionReference:
-    """Positions and velocities of a motion at any time, in the robot model's joint order."""
+    """Positions and velocities of a motion at any time, in the robot model's joint order.
+
+    Attributes:
+        motion: The motion it was made from.
+        sample_interval_s: For a :meth:`resampled` reference, its interval [s]; ``None`` for the motion's
+            own samples.
+    """
+
+    sample_interval_s: float | None = None
 
     def __init__(self, motion: Motion, robot: RobotModel) -> None:
         order = motion.joint_order(robot)
+        feet = [motion.feet.index(name) for name in robot.foot_names]
+        self._build(
+            motion,
+            motion.t,
+            motion.base_position,
+            motion.base_orientation,
+            motion.joint_positions[:, order],
+            motion.foot_positions[:, feet],
+            motion.contact[:, feet],
+        )
+
+    @classmethod
+    def resampled(cls, motion: Motion, robot: RobotModel, interval_s: float) -> MotionReference:
+        """The reference of a motion resampled every ``interval_s`` seconds (see the module docstring).
+
+        Args:
+            motion: The motion.
+            robot: The robot model.
+            interval_s: The time between the kept samples [s], > 0 (may exceed the format's 0.05 s).
+
+        Returns:
+            The reference; its ``t`` are ``0, interval_s, 2 interval_s, ...`` below the motion's duration,
+            and the duration.
+
+        Raises:
+            ValueError: When ``interval_s`` is not a positive finite number.
+        """
+        interval = float(interval_s)
+        if not (np.isfinite(interval) and interval > 0.0):
+            raise ValueError(f"resampled: expected a positive interval [s], got {interval_s!r}")
+        order = motion.joint_order(robot)
+        feet = [motion.feet.index(name) for name in robot.foot_names]
+        duration = motion.duration
+        # Exact multiples of the interval below the duration (one within 1 ns of it is the last sample).
+        times = [k * interval for k in range(int(duration / interval) + 1) if k * interval < duration - 1e-9]
+        times.append(duration)
+        samples = [motion.sample(time) for time in times]
+        reference = cls.__new__(cls)
+        reference._build(
+            motion,
+            np.array(times),
+            np.array([s.base_position for s in samples]),
+            np.array([s.base_orientation for s in samples]),
+            np.array([s.joint_positions for s in samples])[:, order],
+            np.array([s.foot_positions for s in samples])[:, feet],
+            np.array([s.contact for s in samples], dtype=bool)[:, feet],
+        )
+        for name in ("t", "base_position", "base_quaternion", "joint_positions", "foot_positions", "contact"):
+            getattr(reference, name).flags.writeable = False
+        reference.sample_interval_s = interval
+        return reference
+
+    def _build(
+        self,
+        motion: Motion,
+        t: np.ndarray,
+        base_position: np.ndarray,
+        base_quaternion: np.ndarray,
+        joint_positions: np.ndarray,
+        foot_positions: np.ndarray,
+        contact: np.ndarray,
+    ) -> None:
+        """Stores the samples (robot order) and differentiates them."""
         self.motion = motion
-        self.t = motion.t
-        self.base_position = motion.base_position
-        self.base_quaternion = motion.base_orientation
-        self.joint_positions = motion.joint_positions[:, order]
-        self.foot_positions = motion.foot_positions[:, [motion.feet.index(name) for name in robot.foot_names]]
-        self.contact = motion.contact[:, [motion.feet.index(name) for name in robot.foot_names]]
+        self.t = t
+        self.base_position = base_position
+        self.base_quaternion = base_quaternion
+        self.joint_positions = joint_positions
+        self.foot_positions = foot_positions
+        self.contact = contact
         self.base_linear_velocity = _differentiate(self.t, self.base_position)
         self.joint_velocities = _differentiate(self.t, self.joint_positions)
         self.foot_velocities = _differentiate(self.t, self.foot_positions)

@@ -4,8 +4,9 @@
 when the library has none, through the ``cairn.planner`` entry point) and lists the runs. :func:`run_grid`
 hands them to an :class:`Executor` (local worker processes, or a Dask distributed cluster), and each
 worker (:func:`run_cell`) applies the profile's disturbances (drawn with the run's seed) to the scenario,
-runs the motion in MuJoCo and writes its ``cairn.run/1`` report. :func:`write_outputs` writes ``runs.csv``,
-``summary.md`` and ``success.png``.
+runs the motion in MuJoCo and writes its ``cairn.run/1`` report (a ``terrain_patch`` drawn under a foothold
+takes the motion's touchdowns, :func:`library.motion.touchdown_footholds`). :func:`write_outputs` writes
+``runs.csv``, ``summary.md`` and ``success.png``.
 
 The same scenarios, profiles, controllers and seeds give the same runs and outcomes; only timings differ.
 """
@@ -96,14 +97,14 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         The cell's row of ``runs.csv``.
     """
     from controller.harness.run import run_motion
-    from library.motion import motion_from_json
+    from library.motion import motion_from_json, touchdown_footholds
     from scenarios.profiles import apply_profile
     from scenarios.reader import parse_scenario
 
     scenario = parse_scenario(cell.scenario_text, source=f"<{cell.scenario}>")
     motion = motion_from_json(cell.motion_json)
     profile = Profile(cell.profile_name, cell.profile_description, cell.profile_disturbances)
-    disturbed = apply_profile(scenario, profile, cell.seed, motion.duration)
+    disturbed = apply_profile(scenario, profile, cell.seed, motion.duration, touchdown_footholds(motion))
     try:
         report = run_motion(disturbed, motion, cell.controller, wall_time_limit=cell.wall_time_limit).report
     except ControllerError as error:

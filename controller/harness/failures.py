@@ -3,8 +3,9 @@
 The kinds (:class:`FailureKind`, values as in the report):
 
 * ``body_contact``: a torso collision shape touches the terrain;
-* ``off_terrain``: a foot touches the pit floor, a non-steppable box, or a box anywhere but its top; or a
-  foot the motion has in stance stays off every steppable top for ``OFF_TERRAIN_TICKS`` ticks (0.1 s);
+* ``off_terrain``: a foot touches the pit floor, a non-steppable box, or a box (or a ``terrain_patch``)
+  anywhere but its top; or a foot the motion has in stance stays off every steppable top (a patch's top
+  counts) for ``OFF_TERRAIN_TICKS`` ticks (0.1 s);
 * ``fell``: the torso is less than ``FALL_HEIGHT`` above the highest terrain under it;
 * ``controller_error``: the controller or the inverse dynamics cannot be solved;
 * ``goal_missed``: after the motion and a settling time, the torso is outside the goal tolerances;
@@ -24,6 +25,7 @@ from controller.errors import ControllerInputError
 
 if TYPE_CHECKING:
     from controller.sim.simulator import ContactReport
+    from scenarios.disturbances import TerrainPatch
     from scenarios.terrain import Terrain
 
 FALL_HEIGHT = 0.25  # [m] of torso above the terrain under it, below which the robot has fallen
@@ -103,6 +105,8 @@ def contact_failure(report: ContactReport, foot_names: tuple[str, ...] | list[st
         c = report.foot_violations[0]
         if c.surface == "ground":
             where = "the pit floor"
+        elif c.surface == "patch":
+            where = f"terrain patch {c.patch} off its top face"
         elif not c.steppable:
             where = f"box {c.box}, which is not steppable"
         else:
@@ -118,11 +122,14 @@ class SteppableTops:
 
     The test is :meth:`Terrain.footprints_contain`'s (the same operations on the same numbers) restricted to
     the steppable boxes. Each foot remembers the last box that contained it and is tested against that one
-    first, in Python floats: a stance foot stays on its box for many ticks.
+    first, in Python floats: a stance foot stays on its box for many ticks. The simulated world's
+    ``terrain_patch`` boxes (``patches``) are steppable tops too: a foot over a patch's top face
+    (:meth:`TerrainPatch.top_height_at`) is supported.
     """
 
-    def __init__(self, terrain: Terrain) -> None:
+    def __init__(self, terrain: Terrain, patches: tuple[TerrainPatch, ...] = ()) -> None:
         self.terrain = terrain
+        self.patches = tuple(patches)
         self.steppable = np.array([box.steppable for box in terrain.boxes], dtype=bool)
         boxes = [box for box in terrain.boxes if box.steppable]
         self._centre = np.array([box.center[:2] for box in boxes], dtype=float).reshape(-1, 2)
@@ -167,14 +174,21 @@ class SteppableTops:
         for foot, in_stance in enumerate(np.asarray(stance, dtype=bool).tolist()):
             if in_stance:
                 result[foot] = not self._boxes or not self._inside_any(foot, *xy[foot])
+                if result[foot] and self.patches:
+                    result[foot] = not any(p.top_height_at(xy[foot]) is not None for p in self.patches)
         return result
 
 
 class OffTerrainCounter:
     """Counts, per foot, the consecutive ticks a stance foot spends off every steppable top."""
 
-    def __init__(self, terrain: Terrain, foot_names: tuple[str, ...] | list[str]) -> None:
-        self.tops = SteppableTops(terrain)
+    def __init__(
+        self,
+        terrain: Terrain,
+        foot_names: tuple[str, ...] | list[str],
+        patches: tuple[TerrainPatch, ...] = (),
+    ) -> None:
+        self.tops = SteppableTops(terrain, patches)
         self.foot_names = tuple(foot_names)
         self.ticks = [0, 0, 0, 0]
 

@@ -11,6 +11,14 @@ other leg links with the terrain are counted (``leg_contacts``), not failures. T
 resolved once (:class:`~controller.sim.disturbances.ResolvedDisturbances`) for the world, the simulator and
 the sensor. The report is a :class:`~controller.harness.report.RunReport`.
 
+The offline-online gap disturbances act here. ``time_scale``: the motion is executed faster
+(:func:`library.motion.time_scaled`), for the controller and the checks alike, and the run's end (the
+motion's duration and the settling time) follows. ``resample``: the controller alone is given the executed
+motion resampled (:meth:`MotionReference.resampled`); the failure checks and the report's tracking errors
+keep the executed motion. ``start_offset``: the simulated robot is reset at
+:meth:`ResolvedDisturbances.start_pose` of the motion's first pose, its lowest foot
+``START_OFFSET_CLEARANCE`` above the terrain; the motion is not moved.
+
 The loop's steps: ``_Loop.__init__`` sets up the controller, the world and the simulator; ``_Loop.tick``
 runs one control tick and ``_Loop._checks`` its failure checks; ``_report`` assembles the report from what
 the loop recorded. Per tick the loop allocates little: the record is preallocated arrays, the motion's
@@ -67,7 +75,7 @@ from controller.sim.simulator import Simulator
 from controller.sim.world import build_world
 from controller.state import frozen_array
 from library.errors import MotionMismatchError
-from library.motion import Motion
+from library.motion import Motion, time_scaled
 from library.robot import RobotModel, load_robot
 from scenarios.model import Scenario
 
@@ -90,6 +98,8 @@ CONTROL_SUBSTEPS = 5  # physics steps per inverse-dynamics tick: 400 Hz
 SETTLE_TIME = 1.0  # [s] after the motion's end before the goal is judged
 START_POSITION_TOLERANCE = 0.05  # [m]
 START_YAW_TOLERANCE = 0.1  # [rad]
+START_OFFSET_CLEARANCE = 0.01
+"""How high above the terrain [m] the lowest foot starts under a ``start_offset`` (the feet then land)."""
 CONTROLLERS = ("mpc", "tracking")
 """The controllers ``run_motion`` knows: the online MPC (the default) and the set-point tracker."""
 
@@ -163,6 +173,9 @@ def _angle_error(a: float, b: float) -> float:
 
 def check_motion_fits(motion: Motion, scenario: Scenario, robot: RobotModel) -> None:
     """Refuses a motion for another robot, or one that does not start at the scenario's start.
+
+    A ``start_offset`` disturbance does not move the scenario's start: the motion must still start there
+    (the simulated robot is what starts elsewhere), so it is accepted as without one.
 
     Raises:
         MotionMismatchError: Naming what does not fit (exit code 2).
@@ -316,20 +329,31 @@ class _Loop:
         mpc_settings: MpcSettings | None,
     ) -> None:
         self.scenario, self.motion, self.controller_name, self.robot = scenario, motion, controller, robot
-        self.reference = MotionReference(motion, robot)
-        self.policy = _make_controller(controller, self.reference, robot, scenario, mpc_settings)
-        self.disturbances = ResolvedDisturbances.resolve(scenario)
-        world = build_world(robot, scenario, timestep=PHYSICS_DT, disturbances=self.disturbances)
+        self.disturbances = disturbances = ResolvedDisturbances.resolve(scenario)
+        # The motion as executed (time_scale): the controller's and the checks'.
+        executed = time_scaled(motion, disturbances.time_scale)
+        self.reference = MotionReference(executed, robot)
+        # The controller's input: the executed motion, or its coarse resampling (resample).
+        interval = disturbances.resample_interval_s
+        self.controller_reference = (
+            self.reference if interval is None else MotionReference.resampled(executed, robot, interval)
+        )
+        self.policy = _make_controller(controller, self.controller_reference, robot, scenario, mpc_settings)
+        world = build_world(robot, scenario, timestep=PHYSICS_DT, disturbances=disturbances)
         self.sim = Simulator(world)
         first = self.reference.at(0.0)
-        self.sim.reset(first.base_position, first.base_quaternion_xyzw, first.joint_positions)
+        if disturbances.has_start_offset:
+            position, quaternion = disturbances.start_pose(first.base_position, first.base_quaternion_xyzw)
+            self.sim.reset(position, quaternion, first.joint_positions, clearance=START_OFFSET_CLEARANCE)
+        else:
+            self.sim.reset(first.base_position, first.base_quaternion_xyzw, first.joint_positions)
         self.wbc = WholeBodyController(robot, gains)
         self.touchdown = TouchdownHandler()
         self.track = _ReferenceTrack(self.reference)
         self.dt = PHYSICS_DT * CONTROL_SUBSTEPS
         self.end_s = self.reference.duration + SETTLE_TIME
         self.recorder = _Recorder(math.ceil(self.end_s / self.dt) + 2)
-        self.off_terrain = OffTerrainCounter(world.terrain, robot.foot_names)
+        self.off_terrain = OffTerrainCounter(world.terrain, robot.foot_names, world.patches)
         self.fall = FallCheck(world.terrain)
         self.state = self.sim.state()
         self.clock = _Clock()

@@ -23,6 +23,7 @@ from controller.errors import ControllerInputError, SimulationError
 from controller.sim.sensing import Sensor
 from controller.sim.world import GEOM_PART_LEG, GEOM_PART_TORSO, World
 from controller.state import RobotState, frozen_array
+from scenarios.disturbances import TerrainPatch
 
 TOP_FACE_TOLERANCE = 0.03
 """How far below a box's top face [m] a contact point may lie and still count as on the top face."""
@@ -33,7 +34,7 @@ CONTACT_MIN_NORMAL_FORCE = 10.0
 of the robot's weight, above what a grazing swing foot transmits."""
 
 RobotPart = Literal["foot", "torso", "leg"]
-Surface = Literal["ground", "box"]
+Surface = Literal["ground", "box", "patch"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,16 +46,18 @@ class Contact:
         foot: The foot index in ``robot.foot_names`` order for a foot contact, else ``None``.
         robot_geom: The robot geom's name (``LF_FOOT_sphere``, ``base_0``, ``LF_THIGH_1``, ...).
         robot_body: The MuJoCo body of that geom (``base``, ``LF_SHANK``, ...).
-        surface: ``ground`` or ``box``.
+        surface: ``ground``, ``box`` or ``patch`` (a ``terrain_patch`` disturbance's box).
         box: The box index (into ``terrain.boxes``) for a box contact, else ``None``.
-        steppable: Whether that surface is steppable (``ground_steppable`` or the box's ``steppable``).
+        steppable: Whether that surface is steppable (``ground_steppable`` or the box's ``steppable``; a
+            patch always is).
         on_top_face: For a box, whether the contact is on its top face: the normal points up (at least
             :data:`TOP_FACE_MIN_NORMAL_Z`) and the point is at most :data:`TOP_FACE_TOLERANCE` below the
-            top; always true for the ground.
+            top; for a patch the same in the patch's own (tilted) frame; always true for the ground.
         position: The contact point, world frame [m], shape (3,).
         normal: The contact normal pointing from the terrain into the robot, world frame, shape (3,).
         force: The force of the terrain on the robot, world frame [N], shape (3,).
         penetration: How deep the geoms overlap [m] (>= 0 when touching).
+        patch: The patch index (into ``World.patches``) for a patch contact, else ``None``.
     """
 
     part: RobotPart
@@ -69,16 +72,19 @@ class Contact:
     normal: np.ndarray
     force: np.ndarray
     penetration: float
+    patch: int | None = None
 
     def __post_init__(self) -> None:
         if self.part not in ("foot", "torso", "leg"):
             raise ValueError(f"part: expected foot, torso or leg, got {self.part!r}")
         if (self.part == "foot") != (self.foot is not None):
             raise ValueError("foot: expected a foot index exactly for a foot contact")
-        if self.surface not in ("ground", "box"):
-            raise ValueError(f"surface: expected ground or box, got {self.surface!r}")
+        if self.surface not in ("ground", "box", "patch"):
+            raise ValueError(f"surface: expected ground, box or patch, got {self.surface!r}")
         if (self.surface == "box") != (self.box is not None):
             raise ValueError("box: expected a box index exactly for a box contact")
+        if (self.surface == "patch") != (self.patch is not None):
+            raise ValueError("patch: expected a patch index exactly for a patch contact")
         for name in ("position", "normal", "force"):
             object.__setattr__(self, name, frozen_array(getattr(self, name), (3,), name))
 
@@ -224,6 +230,8 @@ class Simulator:
         self._tables = tuple(
             a.tolist() for a in (geom_foot, geom_box, geom_terrain, geom_part, box_top_z, box_steppable)
         )
+        # Per geom, its terrain patch or -1; None without patches (the contact loop then never asks).
+        self._geom_patch = world.geom_patches.tolist() if world.patches else None
         kinds = (
             mujoco.mjtWarning.mjWARN_BADQACC,
             mujoco.mjtWarning.mjWARN_BADQPOS,
@@ -256,8 +264,9 @@ class Simulator:
 
         With ``place_on_terrain`` the torso is shifted vertically so that the foot sphere nearest to the
         terrain below it rests exactly ``clearance`` above it (the terrain height under a sphere is the
-        highest top face of the simulated boxes whose footprint contains the sphere centre, else the ground),
-        so the robot neither falls onto nor starts inside the terrain. :attr:`placement_offset_z` says by
+        highest top face of the simulated boxes whose footprint contains the sphere centre, else the ground;
+        with ``terrain_patch`` disturbances also a patch's top face over it), so the robot neither falls
+        onto nor starts inside the terrain. :attr:`placement_offset_z` says by
         how much.
 
         Args:
@@ -297,9 +306,9 @@ class Simulator:
         if place_on_terrain:
             mujoco.mj_kinematics(model, data)
             radius = world.robot.foot_radius
+            height_at = world.support_height_at if world.patches else world.terrain.height_at
             gaps = [
-                data.geom_xpos[g][2] - radius - world.terrain.height_at(data.geom_xpos[g][:2])
-                for g in world.foot_geom_ids
+                data.geom_xpos[g][2] - radius - height_at(data.geom_xpos[g][:2]) for g in world.foot_geom_ids
             ]
             self._placement_offset = clearance - float(min(gaps))
             data.qpos[2] += self._placement_offset
@@ -475,7 +484,15 @@ class Simulator:
                     mujoco.mj_contactForce(model, data, i, wrench)
                     normal[foot] += float(wrench[0])  # the normal force, in the contact frame
                     box = geom_box[terrain]
-                    if box < 0:
+                    patch = self._geom_patch[terrain] if self._geom_patch is not None else -1
+                    if patch >= 0:
+                        if frames is None:
+                            frames, points = contact.frame.tolist(), contact.pos.tolist()
+                        sign = 1.0 if robot_is_second else -1.0
+                        allowed = _on_patch_top(
+                            world.patches[patch], np.array(points[i]), sign * np.array(frames[i][:3])
+                        )
+                    elif box < 0:
                         allowed = world.terrain.ground_steppable
                     else:
                         if frames is None:
@@ -555,8 +572,12 @@ class Simulator:
         body = int(world.mjmodel.geom_bodyid[robot_geom])
         part: RobotPart = "foot" if foot is not None else "torso" if body == world.base_body_id else "leg"
         box = world.box_of_geom(terrain_geom)
-        if box is None:
-            surface: Surface = "ground"
+        patch = world.patch_of_geom(terrain_geom) if world.patches else None
+        if patch is not None:
+            surface: Surface = "patch"
+            steppable, on_top = True, _on_patch_top(world.patches[patch], position, normal)
+        elif box is None:
+            surface = "ground"
             steppable, on_top = world.terrain.ground_steppable, True
         else:
             surface = "box"
@@ -578,6 +599,7 @@ class Simulator:
             normal=normal,
             force=force,
             penetration=penetration,
+            patch=patch,
         )
 
     def _apply_pushes(self) -> None:
@@ -593,6 +615,20 @@ class Simulator:
 
     def _instability_warnings(self) -> tuple[int, ...]:
         return tuple(self.data.warning.number[self._warning_kinds].tolist())
+
+
+def _on_patch_top(patch: TerrainPatch, point: np.ndarray, normal: np.ndarray) -> bool:
+    """Whether a contact is on a terrain patch's top face, the box test in the patch's own frame.
+
+    The normal (patch to robot, world frame) within 45 degrees of the patch's up axis (its cosine at least
+    :data:`TOP_FACE_MIN_NORMAL_Z`) and the point at most :data:`TOP_FACE_TOLERANCE` below the top face.
+    """
+    up = patch.rotation[:, 2]
+    local_z = float(patch.to_local(point)[2])
+    return bool(
+        float(np.dot(normal, up)) >= TOP_FACE_MIN_NORMAL_Z
+        and local_z >= 0.5 * patch.size[2] - TOP_FACE_TOLERANCE
+    )
 
 
 def _input(value: object, shape: tuple[int, ...], name: str) -> np.ndarray:

@@ -27,7 +27,13 @@ Robot geoms have ``conaffinity = 0`` and the terrain ``contype = 0``, so neither
 collision) nor terrain-terrain pairs ever pass MuJoCo's filter. The terrain geoms have ``priority = 1`` so the
 scenario's friction coefficient is the one of every contact. The foot spheres (radius 3 cm, centred 2.25 cm
 above the ``*_FOOT`` frames) are named ``LF_FOOT_sphere`` etc., the ground ``ground``, box ``i`` ``box_<i>``,
-and every other robot geom ``<URDF link>_<k>``.
+the ``terrain_patch`` disturbances' boxes (terrain geoms like the boxes, in the simulated world only, not in
+:attr:`World.terrain`) ``patch_<i>``, and every other robot geom ``<URDF link>_<k>``.
+
+A ``model_error`` disturbance changes the robot as MuJoCo simulates it (the Pinocchio model is untouched):
+every body's mass and inertia scaled by ``mass_scale`` (after the fixed links are lumped, before a payload
+is added), the torso's centre of mass moved by ``com_offset`` (base frame, its inertia about it kept) and
+every motor's gain and force limit scaled by ``torque_scale`` (the control range stays the URDF's).
 
 State conventions, converted here and nowhere else:
 
@@ -60,7 +66,7 @@ import numpy as np
 from controller.errors import ControllerInputError, WorldError
 from controller.sim.disturbances import DEFAULT_FRICTION, BoxOffsets, ResolvedDisturbances  # noqa: F401
 from controller.state import rotation_from_xyzw
-from scenarios.disturbances import Payload
+from scenarios.disturbances import Payload, TerrainPatch
 from scenarios.terrain import Box, Terrain
 
 if TYPE_CHECKING:
@@ -105,6 +111,7 @@ _RGBA_FOOT = (0.1, 0.1, 0.1, 1.0)
 _RGBA_PAYLOAD = (0.2, 0.4, 0.9, 0.6)
 _RGBA_BOX = (0.62, 0.66, 0.72, 1.0)
 _RGBA_OBSTACLE = (0.8, 0.25, 0.2, 1.0)
+_RGBA_PATCH = (0.55, 0.5, 0.3, 1.0)
 _CAMERA_OFFSET = (0.9, -2.6, 0.9)  # from the torso's centre of mass, world frame [m]
 _PAYLOAD_MARKER_RADIUS = 0.04  # [m]
 
@@ -112,6 +119,11 @@ _PAYLOAD_MARKER_RADIUS = 0.04  # [m]
 def box_geom_name(index: int) -> str:
     """The geom name of terrain box ``index`` (its index into ``terrain.boxes``)."""
     return f"box_{index}"
+
+
+def patch_geom_name(index: int) -> str:
+    """The geom name of terrain patch ``index`` (its index into ``ResolvedDisturbances.patches``)."""
+    return f"patch_{index}"
 
 
 def foot_geom_name(foot: str) -> str:
@@ -200,6 +212,8 @@ class World:
         camera_name: The name of the camera following the torso.
         use_disturbances: Whether ``disturbances`` came from the scenario's (``build_world(use_disturbances=
             False)`` resolves the scenario as if it had none).
+        patch_geom_ids: The geom id of each terrain patch, in ``disturbances.patches`` order (empty
+            without patches).
     """
 
     robot: RobotModel
@@ -219,6 +233,7 @@ class World:
     box_geom_ids: np.ndarray
     camera_name: str = CAMERA_NAME
     use_disturbances: bool = True
+    patch_geom_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     _geom_foot: np.ndarray = field(init=False, repr=False, compare=False)
     _geom_box: np.ndarray = field(init=False, repr=False, compare=False)
     _geom_terrain: np.ndarray = field(init=False, repr=False, compare=False)
@@ -227,6 +242,7 @@ class World:
     _box_steppable: np.ndarray = field(init=False, repr=False, compare=False)
     _q_from_qpos: np.ndarray = field(init=False, repr=False, compare=False)
     _v_from_qvel: np.ndarray = field(init=False, repr=False, compare=False)
+    _geom_patch: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         njoints = len(self.robot.joint_names)
@@ -251,8 +267,17 @@ class World:
         geom_foot[self.foot_geom_ids] = np.arange(len(self.foot_geom_ids))
         geom_box = np.full(self.mjmodel.ngeom, -1, dtype=np.int64)
         geom_box[self.box_geom_ids] = np.arange(len(self.box_geom_ids))
+        patches = self.disturbances.patches
+        object.__setattr__(
+            self, "patch_geom_ids", _index_array(self.patch_geom_ids, len(patches), "patch_geom_ids")
+        )
+        geom_patch = np.full(self.mjmodel.ngeom, -1, dtype=np.int64)
+        geom_patch[self.patch_geom_ids] = np.arange(len(self.patch_geom_ids))
+        geom_patch.setflags(write=False)
+        object.__setattr__(self, "_geom_patch", geom_patch)
         geom_terrain = geom_box >= 0
         geom_terrain[self.ground_geom_id] = True
+        geom_terrain[self.patch_geom_ids] = True
         geom_part = np.where(
             geom_foot >= 0,
             GEOM_PART_FOOT,
@@ -288,6 +313,34 @@ class World:
     def payload(self) -> Payload | None:
         """The point mass added to the torso (mass [kg], offset [m] base frame), or ``None``."""
         return self.disturbances.payload
+
+    @property
+    def patches(self) -> tuple[TerrainPatch, ...]:
+        """The unmapped boxes of the simulated world (``terrain_patch``), not in :attr:`terrain`."""
+        return self.disturbances.patches
+
+    @property
+    def geom_patches(self) -> np.ndarray:
+        """Per geom id, its terrain patch index or -1, read-only, shape (ngeom,)."""
+        return self._geom_patch
+
+    def patch_of_geom(self, geom_id: int) -> int | None:
+        """The terrain patch index of a patch geom, else ``None``."""
+        patch = int(self._geom_patch[geom_id])
+        return None if patch < 0 else patch
+
+    def support_height_at(self, xy: np.ndarray) -> float:
+        """The height of the simulated terrain under a horizontal point [m]: ``terrain`` and the patches.
+
+        Without patches this is ``terrain.height_at(xy)``; a patch counts where its top face is over the
+        point (:meth:`TerrainPatch.top_height_at`).
+        """
+        height = self.terrain.height_at(xy)
+        for patch in self.patches:
+            top = patch.top_height_at(xy)
+            if top is not None and top > height:
+                height = top
+        return height
 
     # --- identification of geoms -------------------------------------------------------------------------
 
@@ -544,10 +597,16 @@ def build_world(
     terrain = _offset_terrain(scenario.terrain, disturbances.box_offsets_m)
 
     spec = _robot_spec(robot)
+    if disturbances.has_model_error:
+        _apply_model_error(spec, disturbances.mass_scale, disturbances.com_offset_m)
     _configure_robot_geoms(spec, robot, friction)
     spec.body(_BASE_BODY).add_freejoint(name=FREE_JOINT_NAME)
     _add_motors(spec, robot)
+    if disturbances.torque_scale != 1.0:
+        _scale_motors(spec, disturbances.torque_scale)
     _add_terrain(spec, terrain, friction)
+    if disturbances.patches:
+        _add_patches(spec, disturbances.patches, friction)
     if payload_value is not None:
         _add_payload(spec, payload_value)
     _add_camera_and_light(spec)
@@ -754,6 +813,35 @@ def _add_motors(spec: mujoco.MjSpec, robot: RobotModel) -> None:
         )
 
 
+def _apply_model_error(
+    spec: mujoco.MjSpec, mass_scale: float, com_offset: tuple[float, float, float]
+) -> None:
+    """Scales every body's mass and inertia and moves the torso's centre of mass (``model_error``).
+
+    Runs on the lumped bodies (:func:`_lump_fixed_link_inertias`), before the payload is added.
+    """
+    for body in spec.bodies:
+        if body.name == "world" or body.parent is None:
+            continue
+        body.mass = float(body.mass) * mass_scale
+        full = np.asarray(body.fullinertia, dtype=float)
+        if np.all(np.isfinite(full)):
+            body.fullinertia = (full * mass_scale).tolist()
+        else:
+            body.inertia = (np.asarray(body.inertia, dtype=float) * mass_scale).tolist()
+        if body.name == _BASE_BODY:
+            body.ipos = (np.asarray(body.ipos, dtype=float) + np.asarray(com_offset, dtype=float)).tolist()
+
+
+def _scale_motors(spec: mujoco.MjSpec, torque_scale: float) -> None:
+    """Scales every motor's gain and force limit (``model_error.torque_scale``); the control range stays."""
+    for actuator in spec.actuators:
+        gain = np.asarray(actuator.gainprm, dtype=float)
+        gain[0] *= torque_scale
+        actuator.gainprm = gain.tolist()
+        actuator.forcerange = (np.asarray(actuator.forcerange, dtype=float) * torque_scale).tolist()
+
+
 def _add_payload(spec: mujoco.MjSpec, payload: Payload) -> None:
     """A point mass welded to the torso (a tiny solid sphere's inertia), drawn as a translucent ball."""
     radius = _PAYLOAD_MARKER_RADIUS
@@ -829,6 +917,25 @@ def _add_terrain(spec: mujoco.MjSpec, terrain: Terrain, friction: float) -> None
         )
 
 
+def _add_patches(spec: mujoco.MjSpec, patches: tuple[TerrainPatch, ...], friction: float) -> None:
+    """The ``terrain_patch`` boxes: terrain geoms like the scenario's boxes, tilted as each patch says."""
+    for i, patch in enumerate(patches):
+        spec.worldbody.add_geom(
+            name=patch_geom_name(i),
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.5 * s for s in patch.size],
+            pos=list(patch.center),
+            quat=list(patch.quaternion_wxyz),
+            rgba=_RGBA_PATCH,
+            contype=0,
+            conaffinity=TERRAIN_CONAFFINITY,
+            priority=_TERRAIN_PRIORITY,
+            friction=[friction, 0.005, 0.0001],
+            condim=3,
+            group=_GEOM_GROUP_TERRAIN,
+        )
+
+
 def _add_camera_and_light(spec: mujoco.MjSpec) -> None:
     """A camera at a fixed world offset from the torso's centre of mass, looking at it; a sun light."""
     position = np.array(_CAMERA_OFFSET)
@@ -875,6 +982,9 @@ def _assemble(
         raise WorldError("the free joint of the base is not the model's first joint")
     foot_geoms = [object_id(mujoco.mjtObj.mjOBJ_GEOM, foot_geom_name(f)) for f in robot.foot_names]
     box_geoms = [object_id(mujoco.mjtObj.mjOBJ_GEOM, box_geom_name(i)) for i in range(len(terrain.boxes))]
+    patch_geoms = [
+        object_id(mujoco.mjtObj.mjOBJ_GEOM, patch_geom_name(i)) for i in range(len(disturbances.patches))
+    ]
     robot_geoms = [g for g in range(mjmodel.ngeom) if mjmodel.geom_contype[g] != 0]
     torso = tuple(g for g in robot_geoms if mjmodel.geom_contype[g] == CONTYPE_TORSO)
     legs = tuple(g for g in robot_geoms if mjmodel.geom_contype[g] == CONTYPE_LEG)
@@ -894,4 +1004,5 @@ def _assemble(
         leg_geom_ids=legs,
         ground_geom_id=object_id(mujoco.mjtObj.mjOBJ_GEOM, GROUND_NAME),
         box_geom_ids=np.array(box_geoms, dtype=np.int64),
+        patch_geom_ids=np.array(patch_geoms, dtype=np.int64),
     )
