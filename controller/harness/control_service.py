@@ -73,33 +73,19 @@ from controller.control.touchdown import TouchdownStats
 from controller.control.tracking import Controller, TrackingController
 from controller.errors import ControllerError, ControllerInputError
 from controller.harness.composing import compose_file, fetch_motions
-from controller.harness.failures import Failure, FailureKind, goal_failure
+from controller.harness.failures import Failure, FailureKind
 from controller.harness.report import (
     REALTIME_LAG_TOLERANCE_S,
-    GoalError,
-    InverseDynamicsTiming,
-    LateTouchdowns,
-    PhysicsSettings,
     RealtimePacing,
-    RunReport,
-    Timing,
-    TimingStats,
-    TrackingErrors,
-    WallTimeShares,
 )
 from controller.harness.run import (
     CONTROLLERS,
-    FALL_HEIGHT,
-    PHYSICS_DT,
     SETTLE_TIME,
-    _angle_error,
     _Clock,
     _Loop,
-    _mpc_timing,
     _Recorder,
     _ReferenceTrack,
-    _rmse,
-    yaw_of,
+    loop_report,
 )
 from controller.harness.state_publisher import StatePublisher
 from controller.state import RobotState
@@ -680,78 +666,31 @@ class ControlLoop:
 
     def _report(self, running: _Running, failure: Failure | None) -> dict[str, Any]:
         """The ``cairn.run/1`` report of an execution, with its composition."""
-        loop, item = self.loop, running.item
+        item, pacer = running.item, self.pacer
         wall_s = time.perf_counter() - running.wall_began
-        record = loop.recorder.freeze(loop.track)
-        final = loop.sim.state()
-        goal = item.composed.goal_scenario(self.scenario).goal
-        position_error = float(np.hypot(*(final.base_position[:2] - goal.base.position[:2])))
-        yaw_error = _angle_error(yaw_of(final.base_quaternion_xyzw), goal.base.yaw)
-        if failure is None:
-            failure = goal_failure(
-                position_error, yaw_error, goal.position_tolerance, goal.yaw_tolerance, final.time
+        pacing = (
+            RealtimePacing(
+                kept_up=pacer.max_lag_s <= REALTIME_LAG_TOLERANCE_S,
+                late_ticks=pacer.late_ticks - running.late_ticks_before,
+                max_lag_s=round(pacer.max_lag_s, 4),
+                sleep_share=round(self.loop.clock.sleep / wall_s, 4) if wall_s > 0 else None,
             )
-        sim_s = final.time - running.started_at_s
-        if len(record):
-            base, ref_base = record.base_position, record.reference_base_position
-            feet, ref_feet = record.foot_positions, record.reference_foot_positions
-        else:
-            base = ref_base = np.zeros((1, 3))
-            feet = ref_feet = np.zeros((1, 4, 3))
-        clock = loop.clock
-        parts = {
-            "mujoco": clock.mujoco,
-            "pinocchio": clock.pinocchio,
-            "osqp": clock.osqp,
-            "qp_build": clock.qp_build,
-            "controller": clock.controller,
-        }
-
-        def share(seconds: float) -> float | None:
-            return round(seconds / wall_s, 4) if wall_s > 0 else None
-
-        harness = wall_s - sum(parts.values()) - clock.sleep
-        inner = item.driver.policy
-        pacer = self.pacer
-        stats = loop.touchdown.stats
-        report = RunReport(
-            scenario=self.scenario.name,
-            motions=tuple(item.composed.motion_references),
-            controller=self.kind,
-            disturbances=tuple(self.scenario.disturbances),
-            failure=failure,
-            sim_time_s=round(sim_s, 4),
-            wall_time_s=round(wall_s, 4),
-            real_time_factor=round(sim_s / wall_s, 3) if wall_s > 0 else None,
-            goal_error=GoalError(round(position_error, 4), round(yaw_error, 4)),
-            tracking=TrackingErrors(round(_rmse(base, ref_base, 1), 5), round(_rmse(feet, ref_feet, 2), 5)),
-            leg_contacts=record.leg_contact_ticks,
-            late_touchdowns=LateTouchdowns(stats.late, round(float(stats.longest_late_s), 4), stats.missed),
-            timing=Timing(
-                inverse_dynamics=InverseDynamicsTiming(
-                    rate_hz=round(1.0 / loop.dt),
-                    solve_ms=TimingStats.of_ms(record.solve_ms),
-                    torque_limits_relaxed_ticks=record.torque_limits_relaxed,
-                ),
-                share_of_wall_time=WallTimeShares(
-                    **{k: share(v) for k, v in parts.items()}, harness=share(harness)
-                ),
-                mpc=_mpc_timing(inner) if isinstance(inner, MpcController) else None,
-                realtime=(
-                    RealtimePacing(
-                        kept_up=pacer.max_lag_s <= REALTIME_LAG_TOLERANCE_S,
-                        late_ticks=pacer.late_ticks - running.late_ticks_before,
-                        max_lag_s=round(pacer.max_lag_s, 4),
-                        sleep_share=share(clock.sleep),
-                    )
-                    if self.realtime
-                    else None
-                ),
-            ),
-            physics=PhysicsSettings(PHYSICS_DT, FALL_HEIGHT, SETTLE_TIME),
-            run_id=f"{self.controller_id}-{item.id}",
-        ).with_composition(item.composed.to_dict(), list(item.composed.motion_references))
-        return report.to_dict()
+            if self.realtime
+            else None
+        )
+        motions = tuple(item.composed.motion_references)
+        report, _ = loop_report(
+            self.loop,
+            failure,
+            wall_s,
+            goal=item.composed.goal_scenario(self.scenario).goal,
+            started_at_s=running.started_at_s,
+            policy=item.driver.policy,
+            motions=motions,
+            pacing=pacing,
+        )
+        report = report.with_run_id(f"{self.controller_id}-{item.id}")
+        return report.with_composition(item.composed.to_dict(), list(motions)).to_dict()
 
 
 # --- the process: zenoh, the threads ----------------------------------------------------------------------

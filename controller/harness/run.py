@@ -77,7 +77,7 @@ from controller.state import frozen_array
 from library.errors import MotionMismatchError
 from library.motion import Motion, time_scaled
 from library.robot import RobotModel, load_robot
-from scenarios.model import Scenario
+from scenarios.model import Goal, Scenario
 
 __all__ = [
     "CONTROLLERS",
@@ -438,9 +438,56 @@ def _report(
     loop: _Loop, failure: Failure | None, wall_s: float, realtime: bool
 ) -> tuple[RunReport, RunRecord]:
     """The run's report and record, from what the loop recorded."""
+    clock = loop.clock
+    pacing = (
+        RealtimePacing(
+            kept_up=clock.max_lag_s <= REALTIME_LAG_TOLERANCE_S,
+            late_ticks=clock.late_ticks,
+            max_lag_s=round(clock.max_lag_s, 4),
+            sleep_share=round(clock.sleep / wall_s, 4) if wall_s > 0 else None,
+        )
+        if realtime
+        else None
+    )
+    return loop_report(
+        loop,
+        failure,
+        wall_s,
+        goal=loop.scenario.goal,
+        started_at_s=0.0,
+        policy=loop.policy,
+        motions=(loop.motion.name,),
+        pacing=pacing,
+    )
+
+
+def loop_report(
+    loop: _Loop,
+    failure: Failure | None,
+    wall_s: float,
+    *,
+    goal: Goal,
+    started_at_s: float,
+    policy: Controller,
+    motions: tuple[str, ...],
+    pacing: RealtimePacing | None,
+) -> tuple[RunReport, RunRecord]:
+    """A report of what a loop recorded since ``started_at_s``, judged against ``goal``.
+
+    A run is recorded from 0; ``cairn control`` records each composition from when it was switched in.
+
+    Args:
+        loop: The loop.
+        failure: The run's failure, or ``None`` (a missed goal is then looked for).
+        wall_s: Its wall time [s].
+        goal: The goal the final torso is judged against.
+        started_at_s: The simulated time it began [s].
+        policy: The controller (its MPC timing when it is the MPC).
+        motions: The motions it ran.
+        pacing: How the realtime pacing went, or ``None`` when not paced.
+    """
     record = loop.recorder.freeze(loop.track)
     final = loop.sim.state()
-    goal = loop.scenario.goal
     position_error = float(np.hypot(*(final.base_position[:2] - goal.base.position[:2])))
     yaw_error = _angle_error(yaw_of(final.base_quaternion_xyzw), goal.base.yaw)
     if failure is None:
@@ -474,27 +521,19 @@ def _report(
             torque_limits_relaxed_ticks=record.torque_limits_relaxed,
         ),
         share_of_wall_time=WallTimeShares(**{k: share(v) for k, v in parts.items()}, harness=share(harness)),
-        mpc=_mpc_timing(loop.policy) if isinstance(loop.policy, MpcController) else None,
-        realtime=(
-            RealtimePacing(
-                kept_up=clock.max_lag_s <= REALTIME_LAG_TOLERANCE_S,
-                late_ticks=clock.late_ticks,
-                max_lag_s=round(clock.max_lag_s, 4),
-                sleep_share=share(clock.sleep),
-            )
-            if realtime
-            else None
-        ),
+        mpc=_mpc_timing(policy) if isinstance(policy, MpcController) else None,
+        realtime=pacing,
     )
+    sim_s = final.time - started_at_s
     report = RunReport(
         scenario=loop.scenario.name,
-        motions=(loop.motion.name,),
+        motions=motions,
         controller=loop.controller_name,
         disturbances=tuple(loop.scenario.disturbances),
         failure=failure,
-        sim_time_s=round(final.time, 4),
+        sim_time_s=round(sim_s, 4),
         wall_time_s=round(wall_s, 4),
-        real_time_factor=round(final.time / wall_s, 3) if wall_s > 0 else None,
+        real_time_factor=round(sim_s / wall_s, 3) if wall_s > 0 else None,
         goal_error=GoalError(round(position_error, 4), round(yaw_error, 4)),
         tracking=TrackingErrors(round(_rmse(base, ref_base, 1), 5), round(_rmse(feet, ref_feet, 2), 5)),
         leg_contacts=record.leg_contact_ticks,
