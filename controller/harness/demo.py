@@ -97,19 +97,7 @@ def run_demo(args: argparse.Namespace) -> int:
         if planned.returncode != 0:
             raise CairnError(f"planning failed (exit code {planned.returncode})")
         console.rule("2. the controller process fetches the motion over zenoh and runs it in MuJoCo")
-        command = [
-            *cairn,
-            "run",
-            "stepping_stones",
-            "--motion",
-            "stepping_stones",
-            "--connect",
-            endpoint,
-            "--report",
-            str(out / "report.json"),
-            "--plot",
-            str(out / "run.png"),
-        ]
+        command = _run_command(cairn, "stepping_stones", ["--motion", "stepping_stones"], endpoint, out)
         if not args.no_video:
             command += ["--video", str(out / "run.mp4")]
         return _run_and_report(console, command, env, out, step=3)
@@ -151,19 +139,13 @@ def _dance(
     if composed.returncode != 0:
         raise CairnError(f"composing the dance failed (exit code {composed.returncode})")
     console.rule("3. the controller process fetches the primitives over zenoh, composes and runs the dance")
-    command = [
-        *cairn,
-        "run",
-        "flat",
-        "--composition",
-        "dance",
-        "--connect",
-        endpoint,
-        "--report",
-        str(out / "report.json"),
-        "--plot",
-        str(out / "run.png"),
-    ]
+    command = _run_command(cairn, "flat", ["--composition", "dance"], endpoint, out)
     if video:
         command += ["--video", str(out / "run.mp4")]
     return _run_and_report(console, command, env, out, step=4)
+
+
+def _run_command(cairn: list[str], scenario: str, source: list[str], endpoint: str, out: Path) -> list[str]:
+    """``cairn run SCENARIO SOURCE... --connect ENDPOINT`` writing its report and plot into ``out``."""
+    report, plot = str(out / "report.json"), str(out / "run.png")
+    return [*cairn, "run", scenario, *source, "--connect", endpoint, "--report", report, "--plot", plot]
