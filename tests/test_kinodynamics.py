@@ -53,18 +53,23 @@ def test_leg_kinematics_equal_pinocchio_in_the_base_frame(robot, legs):
                 np.testing.assert_allclose(jacobians[k, i, :, j], derivative, atol=1e-5)
 
 
-def test_the_linearization_equals_finite_differences_of_the_step(robot, body, legs):
+@pytest.mark.parametrize("with_wrench", [False, True])
+def test_the_linearization_equals_finite_differences_of_the_step(robot, body, legs, with_wrench):
     rng = np.random.default_rng(0)
     count, dt, eps = 4, 0.05, 1e-6
     states = _random_states(robot, rng, count)
     forces = 50 * rng.normal(size=(count, 4, 3)) + np.array([0.0, 0.0, 120.0])
     joint_velocities = rng.normal(size=(count, 12))
-    lin = kd.linearize(body, legs, states, forces, dt)
-    base = kd.step(body, legs, states, forces, joint_velocities, dt)
+    # An external wrench (world force, torque about the COM) as the observer's estimate enters.
+    external = (np.array([5.0, -3.0, -90.0]), np.array([2.0, -8.0, 1.0])) if with_wrench else None
+    lin = kd.linearize(body, legs, states, forces, dt, None if external is None else external[1])
+    base = kd.step(body, legs, states, forces, joint_velocities, dt, external=external)
     for j in range(kd.NX):
         delta = np.zeros((count, kd.NX))
         delta[:, j] = eps
-        moved = kd.step(body, legs, kd.retract(states, delta), forces, joint_velocities, dt)
+        moved = kd.step(
+            body, legs, kd.retract(states, delta), forces, joint_velocities, dt, external=external
+        )
         np.testing.assert_allclose(kd.difference(moved, base) / eps, lin.A[:, :, j], atol=2e-5)
     for j in range(kd.NU):
         f, qd = forces.reshape(count, 12).copy(), joint_velocities.copy()
@@ -72,7 +77,7 @@ def test_the_linearization_equals_finite_differences_of_the_step(robot, body, le
             f[:, j] += eps
         else:
             qd[:, j - 12] += eps
-        moved = kd.step(body, legs, states, f.reshape(count, 4, 3), qd, dt)
+        moved = kd.step(body, legs, states, f.reshape(count, 4, 3), qd, dt, external=external)
         np.testing.assert_allclose(kd.difference(moved, base) / eps, lin.B[:, :, j], atol=2e-5)
 
 

@@ -19,7 +19,7 @@ from library.motion import Motion, save_motion
 from library.service import free_loopback_port
 from library.store import Library
 from planner.pipeline import effective_settings, plan
-from scenarios.disturbances import Push
+from scenarios.disturbances import Payload, Push
 from scenarios.profiles import apply_profile, load_suite
 from scenarios.reader import parse_scenario
 from scenarios.writer import scenario_to_toml
@@ -183,6 +183,31 @@ offset = [0.0, 0.0, 0.1]
     ).report
     assert report.failure_kind is FailureKind.FELL, report
     assert report.disturbances[0].kind == "payload"
+
+
+def test_the_wrench_observer_holds_the_torso_up_under_a_payload(flat_scenario, flat_motion):
+    # 10 kg, 10 cm behind and above the torso's origin: 98 N down and 9.8 N m nose-up about -y.
+    scenario = dataclasses.replace(
+        flat_scenario,
+        goal=dataclasses.replace(flat_scenario.goal, base=flat_scenario.start),
+        disturbances=(Payload(10.0, (-0.1, 0.0, 0.1)),),
+    )
+    stand = _standing(flat_motion, 4.0)
+    sag = {}
+    for observer in (True, False):
+        result = run_motion(scenario, stand, "mpc", wrench_observer=observer)
+        assert result.report.success, result.report.failure_detail
+        last = result.record.t > result.record.t[-1] - 1.0  # the last second
+        error = result.record.base_position[last, 2] - result.record.reference_base_position[last, 2]
+        sag[observer] = -float(np.mean(error))
+        if observer:
+            wrench = result.report.external_wrench
+            assert -115.0 < wrench.force_world[2] < -80.0, wrench
+            assert -12.0 < wrench.torque_world[1] < -6.0, wrench
+            assert RunReport.from_dict(result.report.to_dict()).external_wrench is not None
+        else:
+            assert result.report.external_wrench is None
+    assert sag[True] < 0.005 and sag[False] > 0.015, sag
 
 
 def test_viewer_without_a_display_exits_2(monkeypatch, capsys, tmp_path, flat_motion):

@@ -1,10 +1,13 @@
 """The inverse dynamics' terms, each on its own: against Pinocchio and finite differences."""
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from controller.control.contact_model import ContactModel
+from controller.control.external_wrench import ExternalWrench
 from controller.control.targets import Targets
 from controller.control.wbc_terms import (
     ACCELERATION,
@@ -174,10 +177,17 @@ def test_the_dynamics_rows_and_torque_map_are_the_equations_of_motion(robot, sta
     x = np.concatenate([a, f])
     # rnea gives M a + h; the contact forces add J_c' f.
     generalized = pin.rnea(robot.model, robot.create_data(), q, v, a) - kin.contact_jacobian.T @ f
-    rows = FloatingBaseDynamics().rows(kin, None)
+    targets = _targets(robot, q, rng)
+    rows = FloatingBaseDynamics().rows(kin, targets)
     assert rows.matrix.shape == (6, N_X)
     np.testing.assert_allclose(rows.matrix @ x - rows.lower, generalized[:6], atol=1e-8)
     np.testing.assert_array_equal(rows.lower, rows.upper)  # equalities
+    # An external wrench on the torso is one more generalized force on the base rows: J_base' w.
+    wrench = ExternalWrench(rng.normal(scale=30.0, size=3), rng.normal(scale=5.0, size=3))
+    rows = FloatingBaseDynamics().rows(kin, dataclasses.replace(targets, external_wrench=wrench))
+    external = kin.base_jacobian.T @ np.concatenate([wrench.force_world, wrench.torque_world])
+    np.testing.assert_allclose(rows.matrix @ x - rows.lower, generalized[:6] - external[:6], atol=1e-8)
+    np.testing.assert_allclose(external[6:], 0.0)  # a wrench on the torso moves no joint
     matrix, offset = joint_torque_map(kin)
     np.testing.assert_allclose(matrix @ x + offset, generalized[6:], atol=1e-8)
     np.testing.assert_allclose(kin.mass_matrix, kin.mass_matrix.T)

@@ -48,6 +48,7 @@ import numpy as np
 from scipy import sparse
 
 from controller.control.contact_model import ContactModel
+from controller.control.external_wrench import ExternalWrench, ObserverSettings, WrenchObserver
 from controller.control.qp_solver import OsqpSettings, OsqpSolver, SparseQP
 from controller.control.targets import Targets
 from controller.control.wbc_terms import (
@@ -422,6 +423,9 @@ class WholeBodyController:
         gains: Task weights and gains; the documented defaults when ``None``.
         contact_model: Friction and force bounds; ``ContactModel()`` when ``None``.
         settings: OSQP's settings; :data:`OSQP_SETTINGS` when ``None``.
+        observer: The external-wrench observer's settings (:mod:`controller.control.external_wrench`);
+            ``None`` for the defaults, ``False`` for no observer (the floating base then counts on no
+            external wrench).
     """
 
     def __init__(
@@ -430,8 +434,15 @@ class WholeBodyController:
         gains: Gains | None = None,
         contact_model: ContactModel | None = None,
         settings: OsqpSettings | None = None,
+        observer: ObserverSettings | bool | None = None,
     ) -> None:
         self.robot = robot
+        self.observer: WrenchObserver | None = None
+        if observer is not False:
+            legs = 6 + np.array([np.asarray(ix) for ix in robot.leg_joint_indices], dtype=int)
+            self.observer = WrenchObserver(
+                robot.mass, legs, observer if isinstance(observer, ObserverSettings) else None
+            )
         self.gains = gains or Gains()
         self.contact_model = contact_model or ContactModel()
         self._data = robot.create_data()
@@ -454,10 +465,26 @@ class WholeBodyController:
             self._formulation_gains = gains
         return self._formulation
 
+    @property
+    def external_wrench(self) -> ExternalWrench | None:
+        """The observer's estimate of the unmodelled wrench on the torso, ``None`` without an observer."""
+        return None if self.observer is None else self.observer.estimate
+
     def solve(
-        self, q: np.ndarray, v: np.ndarray, targets: Targets, *, measurement_age_s: float = 0.0
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        targets: Targets,
+        *,
+        measurement_age_s: float = 0.0,
+        measured_time_s: float | None = None,
+        foot_contact: np.ndarray | None = None,
     ) -> Solution:
         """Torques that realize the targets as well as the constraints allow.
+
+        With an observer and ``measured_time_s``, the measured state first updates the external-wrench
+        estimate, which the floating-base rows then count on (``targets.external_wrench`` is replaced by
+        it), and the torques are recorded from ``measured_time_s + measurement_age_s`` on.
 
         Args:
             q: Configuration, Pinocchio convention, (19,).
@@ -465,6 +492,10 @@ class WholeBodyController:
             targets: The controller's targets.
             measurement_age_s: How old ``q, v`` are [s]; past ``Gains.full_gain_age_s`` the feedback gains
                 are lowered (:meth:`Gains.for_measurement_age`).
+            measured_time_s: When ``q, v`` were true [s] (the observer's clock); ``None`` leaves the
+                observer alone.
+            foot_contact: The contact estimate of the measured state (4,), the observer's stance; the
+                targets' schedule when ``None``.
 
         Returns:
             The solution.
@@ -475,6 +506,19 @@ class WholeBodyController:
         """
         began = time.perf_counter()
         kin = self.kinematics(q, v)
+        observer = self.observer if measured_time_s is not None else None
+        if observer is not None:
+            stance = targets.contact if foot_contact is None else foot_contact
+            wrench = observer.update(
+                measured_time_s,
+                v,
+                kin.mass_matrix,
+                kin.nonlinear,
+                kin.contact_jacobian,
+                kin.base_jacobian,
+                np.asarray(stance, dtype=bool),
+            )
+            targets = replace(targets, external_wrench=wrench)
         kinematics_done = time.perf_counter()
         qp = build_qp(kin, targets, self.formulation(self.gains.for_measurement_age(measurement_age_s)))
         self.pattern.gather(qp, self._P, self._A)
@@ -502,6 +546,8 @@ class WholeBodyController:
         x = result.x
         torques = qp.torque_map[0] @ x + qp.torque_map[1]
         np.clip(torques, -self.robot.effort_limit, self.robot.effort_limit, out=torques)
+        if observer is not None:
+            observer.record_torques(measured_time_s + measurement_age_s, torques)
         return Solution(
             x[:N_V].copy(),
             x[FORCES].reshape(4, 3).copy(),

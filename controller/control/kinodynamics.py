@@ -11,13 +11,16 @@ rotation vector ``theta`` in the world frame, ``R = Exp(theta) R_bar``), COM vel
 the four foot forces [N] (world, ``FOOT_NAMES`` order) and the 12 joint velocities [rad/s]. Joint
 vectors are in the robot model's joint order.
 
+``f_ext, tau_ext`` (world, the torque about the COM) are a constant external wrench, the observer's
+estimate (:mod:`controller.control.external_wrench`), zero by default.
+
 Dynamics (explicit Euler over ``dt``; the gyroscopic term ``omega x I omega`` is neglected, as it is
 in quadruped MPCs at walking speeds)::
 
     c+     = c + dt c_dot
     R+     = Exp(dt omega) R
-    c_dot+ = c_dot + dt (sum f / m + g)
-    omega+ = omega + dt R I_b^-1 R^T sum (r_i - c) x f_i,    r_i = c + R (fk_i(q) - c_b)
+    c_dot+ = c_dot + dt ((sum f + f_ext) / m + g)
+    omega+ = omega + dt R I_b^-1 R^T (sum (r_i - c) x f_i + tau_ext),    r_i = c + R (fk_i(q) - c_b)
     q+     = q + dt q_dot
 
 :func:`linearize` gives the Jacobians of this step in the error state ``[dc, dtheta, dc_dot, domega, dq]``
@@ -378,6 +381,7 @@ def step(
     joint_velocities: np.ndarray,
     dt: float,
     feet_base: np.ndarray | None = None,
+    external: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> KnotStates:
     """The nonlinear Euler step of the model at each knot.
 
@@ -389,6 +393,8 @@ def step(
         joint_velocities: (K, 12) [rad/s].
         dt: [s].
         feet_base: The feet in the base frame at ``states`` (K, 4, 3) [m], if known; else computed.
+        external: A constant external wrench: force [N] and torque about the COM [N m], world (3,) each,
+            added to the feet's (the estimate of :mod:`controller.control.external_wrench`); ``None``: none.
 
     Returns:
         The states ``dt`` later.
@@ -397,13 +403,17 @@ def step(
         feet_base, _ = legs(states.joint_positions)
     levers = foot_positions_world(body, states, feet_base) - states.com[:, None, :]
     torque = cross(levers, forces).sum(axis=1)
+    external_force = np.zeros(3)
+    if external is not None:
+        external_force = np.asarray(external[0], dtype=float)
+        torque = torque + np.asarray(external[1], dtype=float)
     inverse_base = np.linalg.inv(body.inertia_base)
     rotation = states.rotation
     alpha = (rotation @ (inverse_base @ (np.swapaxes(rotation, -1, -2) @ torque[..., None])))[..., 0]
     return KnotStates(
         states.com + dt * states.com_velocity,
         exp_so3(dt * states.angular_velocity) @ states.rotation,
-        states.com_velocity + dt * (forces.sum(axis=1) / body.mass + GRAVITY_WORLD),
+        states.com_velocity + dt * ((forces.sum(axis=1) + external_force) / body.mass + GRAVITY_WORLD),
         states.angular_velocity + dt * alpha,
         states.joint_positions + dt * joint_velocities,
     )
@@ -510,6 +520,7 @@ def linearize(
     states: KnotStates,
     forces: np.ndarray,
     dt: float,
+    external_torque: np.ndarray | None = None,
 ) -> Linearization:
     """Jacobians of :func:`step` in the error state at each knot (derivation in the module source).
 
@@ -526,6 +537,8 @@ def linearize(
         states: The linearization points, K knots.
         forces: The forces there, world [N], (K, 4, 3).
         dt: [s].
+        external_torque: The external torque about the COM [N m], world (3,), as :func:`step` takes it (a
+            constant external force does not change the Jacobians); ``None``: none.
 
     Returns:
         The linearization (the step's joint velocities enter linearly, so they are not needed).
@@ -539,6 +552,8 @@ def linearize(
     inverse_base = np.linalg.inv(body.inertia_base)
     inverse_world = rotations @ inverse_base @ np.swapaxes(rotations, -1, -2)
     torque = cross(levers, forces).sum(axis=1)
+    if external_torque is not None:
+        torque = torque + np.asarray(external_torque, dtype=float)
     alpha = (inverse_world @ torque[..., None])[..., 0]
     skew_f, skew_l = skew(forces), skew(levers)
     d_torque_d_theta = (skew_f @ skew_l).sum(axis=1)

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from controller.control.external_wrench import ExternalWrench
 from controller.control.kinodynamics import (
     NU,
     NX,
@@ -223,15 +224,23 @@ class MpcController:
         self._next_solve = -np.inf
         self._solver = OsqpSolver(osqp_settings(self.settings), name="MPC's QP")
         self._terms = mpc_terms(self.settings, terrain)
+        self.external_wrench: ExternalWrench | None = None
+        """The estimated external wrench the model carries (:meth:`targets` sets it), ``None``: none."""
 
     # ---- the controller interface ----
 
-    def targets(self, time_s: float, measured: RobotState) -> Targets:
+    def targets(
+        self, time_s: float, measured: RobotState, external_wrench: ExternalWrench | None = None
+    ) -> Targets:
         """Re-solves when due (every ``1 / rate_hz`` s), then the solution's prediction at ``time_s``.
+
+        ``external_wrench`` (the inverse dynamics' estimate) is what the next iterations' model carries.
 
         Raises:
             ControllerError: When no MPC solution exists yet.
         """
+        if external_wrench is not None:
+            self.external_wrench = external_wrench
         if time_s >= self._next_solve - 1e-9:
             self._next_solve = time_s + 1.0 / self.settings.rate_hz
             self.iterate(measured)
@@ -272,7 +281,7 @@ class MpcController:
         measured_state = states_from_pinocchio(self.body, measured.q, measured.v)
         if predicted is not None:
             measured_state = self._observe(measured_state, predicted)
-        return Horizon(t0, dt, measured_state, nominal, forces, joint_velocities, grid)
+        return Horizon(t0, dt, measured_state, nominal, forces, joint_velocities, grid, self.external_wrench)
 
     def _observe(self, measured: KnotStates, predicted: KnotStates) -> KnotStates:
         """The initial state: the measurement blended with the previous solution's prediction for its time.

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from controller.control.contact_model import STANDARD_GRAVITY, ContactModel
+from controller.control.external_wrench import ExternalWrench
 from controller.control.kinodynamics import (
     CD,
     NX,
@@ -44,6 +45,7 @@ from controller.control.kinodynamics import (
     difference,
     linearize,
     step,
+    torso_from_states,
 )
 from controller.control.mpc_reference import MpcReference
 from controller.control.mpc_terms import (
@@ -195,6 +197,8 @@ class Horizon:
         nominal_forces: The linearization forces (N, 4, 3) [N].
         nominal_joint_velocities: (N, 12) [rad/s].
         grid: Indices into the reference grid of the knots (N + 1,).
+        external_wrench: The estimated unmodelled wrench on the torso, held constant over the horizon
+            (:mod:`controller.control.external_wrench`), or ``None`` for none.
     """
 
     t0: float
@@ -204,6 +208,7 @@ class Horizon:
     nominal_forces: np.ndarray
     nominal_joint_velocities: np.ndarray
     grid: np.ndarray
+    external_wrench: ExternalWrench | None = None
 
     def __post_init__(self) -> None:
         n = len(self.nominal) - 1
@@ -308,9 +313,13 @@ def iteration_data(
         np.concatenate([measured.angular_velocity, nominal.angular_velocity[1:]]),
         np.concatenate([measured.joint_positions, nominal.joint_positions[1:]]),
     )
+    external, force_target = None, reference.forces[grid[:-1]]
+    if horizon.external_wrench is not None:
+        external = _external_about_com(body, measured, horizon.external_wrench)
+        force_target = _force_target_with(force_target, reference.contact[grid[:-1]], external[0])
     # Linearize at every knot (the last knot's A, B are unused but its feet are).
     forces_all = np.concatenate([horizon.nominal_forces, horizon.nominal_forces[-1:]])
-    lin = linearize(body, legs, nominal, forces_all, dt)
+    lin = linearize(body, legs, nominal, forces_all, dt, None if external is None else external[1])
     next_states = step(
         body,
         legs,
@@ -319,6 +328,7 @@ def iteration_data(
         horizon.nominal_joint_velocities,
         dt,
         feet_base=lin.feet_base[:-1],
+        external=external,
     )
     return IterationData(
         body=body,
@@ -335,11 +345,26 @@ def iteration_data(
         schedule=reference.contact[grid],
         state_target=difference(reference.states.take(grid), nominal),
         feet_target=reference.feet_world[grid] - lin.feet_world,
-        force_target=reference.forces[grid[:-1]] - horizon.nominal_forces,
+        force_target=force_target - horizon.nominal_forces,
         joint_velocity_target=reference.joint_velocities[grid[:-1]] - horizon.nominal_joint_velocities,
         terrain_height=reference.terrain_height[grid],
         box=reference.box[grid],
     )
+
+
+def _external_about_com(
+    body: BodyModel, measured: KnotStates, wrench: ExternalWrench
+) -> tuple[np.ndarray, np.ndarray]:
+    """The wrench as the model takes it: the force and the torque about the measured COM [N, N m], world."""
+    torso, _ = torso_from_states(body, measured)
+    return wrench.force_world.copy(), wrench.torque_about(measured.com[0], torso[0])
+
+
+def _force_target_with(forces: np.ndarray, stance: np.ndarray, external_force: np.ndarray) -> np.ndarray:
+    """The static forces (N, 4, 3) [N] with ``-external_force`` shared evenly by each stage's stance feet."""
+    count = stance.sum(axis=1, keepdims=True)
+    share = np.where(stance, 1.0 / np.maximum(count, 1), 0.0)  # (N, 4)
+    return forces - share[..., None] * external_force
 
 
 # Forces in units of the robot's weight (variables and friction rows), so every row's residual is of order

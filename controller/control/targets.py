@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.control.external_wrench import ExternalWrench
+
 
 @dataclass(frozen=True)
 class Targets:
@@ -30,6 +32,8 @@ class Targets:
         foot_accelerations: [m/s^2], (4, 3).
         contact: Which feet bear weight, (4,).
         contact_forces: Reference forces [N], (4, 3), or ``None`` for an even split of the weight.
+        external_wrench: The unmodelled wrench on the torso the inverse dynamics counts on (its observer's
+            estimate, :mod:`controller.control.external_wrench`), or ``None`` for none.
     """
 
     base_position: np.ndarray
@@ -45,6 +49,7 @@ class Targets:
     foot_accelerations: np.ndarray
     contact: np.ndarray
     contact_forces: np.ndarray | None = None
+    external_wrench: ExternalWrench | None = None
 
     def __post_init__(self) -> None:
         shapes = {
@@ -67,3 +72,8 @@ class Targets:
                 raise ValueError(f"Targets.{name}: expected shape {shape}, got {value.shape}")
         if self.contact_forces is not None and np.asarray(self.contact_forces).shape != (4, 3):
             raise ValueError("Targets.contact_forces: expected shape (4, 3)")
+        if self.external_wrench is not None and not isinstance(self.external_wrench, ExternalWrench):
+            raise ValueError(
+                "Targets.external_wrench: expected an ExternalWrench or None, got "
+                f"{type(self.external_wrench).__name__}"
+            )

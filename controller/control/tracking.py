@@ -11,6 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
+from controller.control.external_wrench import ExternalWrench
 from controller.control.reference import MotionReference
 from controller.control.targets import Targets
 from controller.state import RobotState
@@ -21,10 +22,14 @@ class Controller(Protocol):
 
     name: str
 
-    def targets(self, time_s: float, measured: RobotState) -> Targets:
+    def targets(
+        self, time_s: float, measured: RobotState, external_wrench: ExternalWrench | None = None
+    ) -> Targets:
         """Targets for the inverse dynamics at ``time_s`` [s] from the measured state.
 
         ``measured.time`` is when the measured state was true (earlier than ``time_s`` under latency).
+        ``external_wrench`` is the inverse dynamics' estimate of the unmodelled wrench on the torso (a
+        controller may use it in its model; the inverse dynamics counts on it in any case).
         """
         ...
 
@@ -37,8 +42,13 @@ class TrackingController:
     def __init__(self, reference: MotionReference) -> None:
         self.reference = reference
 
-    def targets(self, time_s: float, measured: RobotState) -> Targets:
-        """The motion's sample at ``time_s`` as targets (velocities from the motion, no accelerations)."""
+    def targets(
+        self, time_s: float, measured: RobotState, external_wrench: ExternalWrench | None = None
+    ) -> Targets:
+        """The motion's sample at ``time_s`` as targets (velocities from the motion, no accelerations).
+
+        A set point has no model, so ``external_wrench`` is not used here.
+        """
         sample = self.reference.at(time_s)
         zeros = np.zeros(3)
         return Targets(

@@ -533,7 +533,11 @@ def joint_torque_map(kin: Kinematics) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class FloatingBaseDynamics:
-    """The six unactuated rows of the equations of motion: ``M_b a - J_c,b' f = -h_b``."""
+    """The six unactuated rows of the equations of motion: ``M_b a - J_c,b' f = -h_b + J_base,b' w``.
+
+    ``w`` is ``targets.external_wrench`` (the observer's estimate of the unmodelled wrench on the torso), zero
+    when ``None``.
+    """
 
     def rows(self, kin: Kinematics, targets: Targets) -> ConstraintRows:
         """Six equality rows."""
@@ -541,6 +545,8 @@ class FloatingBaseDynamics:
         matrix[:, ACCELERATION] = kin.mass_matrix[:6]
         matrix[:, FORCES] = -kin.contact_jacobian[:, :6].T
         bound = -kin.nonlinear[:6]
+        if targets.external_wrench is not None:
+            bound = bound + targets.external_wrench.generalized(kin.base_jacobian)[:6]
         return ConstraintRows("floating-base dynamics", matrix, bound, bound.copy())
 
 

@@ -65,6 +65,7 @@ import zenoh
 
 from controller.compose.composer import ComposedMotion, CompositionRefusedError, Stance
 from controller.compose.pieces import HOLD_SAMPLE_DT_S, hold
+from controller.control.external_wrench import ExternalWrench
 from controller.control.mpc import MpcController, MpcStats
 from controller.control.mpc_problem import MpcSettings
 from controller.control.reference import MotionReference
@@ -231,10 +232,12 @@ class ShiftedController:
         """The wrapped controller's name."""
         return self.inner.name
 
-    def targets(self, time_s: float, measured: RobotState) -> Targets:
+    def targets(
+        self, time_s: float, measured: RobotState, external_wrench: ExternalWrench | None = None
+    ) -> Targets:
         """The wrapped controller's targets at the motion's own time."""
         local = dataclasses.replace(measured, time=measured.time - self.offset_s)
-        return self.inner.targets(time_s - self.offset_s, local)
+        return self.inner.targets(time_s - self.offset_s, local, external_wrench)
 
 
 @dataclass(frozen=True)

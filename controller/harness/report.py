@@ -22,6 +22,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from controller.control.external_wrench import ExternalWrench
 from controller.errors import ControllerInputError
 from controller.harness.failures import Failure, FailureKind
 from scenarios.disturbances import DISTURBANCE_KINDS, Disturbance
@@ -590,6 +591,9 @@ class RunReport:
         physics: The physics settings.
         run_id: ``cairn run``'s id of the run, else ``None``.
         batch: The run's place in a ``cairn batch`` grid, else ``None``.
+        composition: A composed run's junctions, else ``None``.
+        external_wrench: The observer's estimate of the unmodelled wrench on the torso at the run's end
+            (:mod:`controller.control.external_wrench`), ``None`` without an observer.
     """
 
     scenario: str
@@ -609,9 +613,14 @@ class RunReport:
     run_id: str | None = None
     batch: BatchCell | None = None
     composition: dict[str, Any] | None = None
+    external_wrench: ExternalWrench | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "motions", tuple(self.motions))
+        if self.external_wrench is not None and not isinstance(self.external_wrench, ExternalWrench):
+            raise ControllerInputError(
+                f"external_wrench: expected an ExternalWrench or None, got {_shown(self.external_wrench)}"
+            )
         if self.composition is not None and not isinstance(self.composition, dict):
             raise ControllerInputError(
                 f"composition: expected an object or None, got {_shown(self.composition)}"
@@ -664,7 +673,8 @@ class RunReport:
         return replace(self, motions=(motion_reference,), batch=BatchCell(profile, seed))
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON object, in the documented key order (``run_id`` and ``batch`` last, when set)."""
+        """The JSON object, in the documented key order (``external_wrench``, ``batch``, ``run_id`` and
+        ``composition`` last, when set)."""
         out: dict[str, Any] = {
             "format": RUN_FORMAT,
             "scenario": self.scenario,
@@ -690,6 +700,8 @@ class RunReport:
                 "physics": self.physics.to_dict(),
             }
         )
+        if self.external_wrench is not None:
+            out["external_wrench"] = self.external_wrench.to_dict()
         if self.batch is not None:
             out["batch"] = self.batch.to_dict()
         if self.run_id is not None:
@@ -761,4 +773,26 @@ class RunReport:
             run_id=_string(data, "run_id", "", optional=True),
             batch=None if batch is None else BatchCell.from_dict(batch),
             composition=data.get("composition"),
+            external_wrench=_wrench_from_dict(data.get("external_wrench"), "external_wrench"),
         )
+
+
+def _wrench_from_dict(data: object, where: str) -> ExternalWrench | None:
+    """Reads ``external_wrench``: ``null`` (or absent, in reports of before it) or two 3-vectors."""
+    if data is None:
+        return None
+    data = _mapping(data, where)
+    vectors = []
+    for key in ("force_world", "torque_world"):
+        value = _field(data, key, where)
+        if (
+            not isinstance(value, list)
+            or len(value) != 3
+            or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in value)
+        ):
+            raise ControllerInputError(f"run report: {where}.{key}: expected 3 numbers, got {_shown(value)}")
+        vectors.append(np.array(value, dtype=float))
+    try:
+        return ExternalWrench(*vectors)
+    except ValueError as error:
+        raise ControllerInputError(f"run report: {where}: {error}") from error

@@ -327,6 +327,7 @@ class _Loop:
         robot: RobotModel,
         gains: Gains | None,
         mpc_settings: MpcSettings | None,
+        wrench_observer: bool = True,
     ) -> None:
         self.scenario, self.motion, self.controller_name, self.robot = scenario, motion, controller, robot
         self.disturbances = disturbances = ResolvedDisturbances.resolve(scenario)
@@ -347,7 +348,7 @@ class _Loop:
             self.sim.reset(position, quaternion, first.joint_positions, clearance=START_OFFSET_CLEARANCE)
         else:
             self.sim.reset(first.base_position, first.base_quaternion_xyzw, first.joint_positions)
-        self.wbc = WholeBodyController(robot, gains)
+        self.wbc = WholeBodyController(robot, gains, observer=None if wrench_observer else False)
         self.touchdown = TouchdownHandler()
         self.track = _ReferenceTrack(self.reference)
         self.dt = PHYSICS_DT * CONTROL_SUBSTEPS
@@ -391,11 +392,16 @@ class _Loop:
         measured = sim.measured_state()
         try:
             began = time.perf_counter()
-            targets = self.policy.targets(t, measured)
+            targets = self.policy.targets(t, measured, self.wbc.external_wrench)
             clock.controller += time.perf_counter() - began
             targets = self.touchdown.adjust(t, targets, measured)
             solution = self.wbc.solve(
-                measured.q, measured.v, targets, measurement_age_s=max(t - measured.time, 0.0)
+                measured.q,
+                measured.v,
+                targets,
+                measurement_age_s=max(t - measured.time, 0.0),
+                measured_time_s=measured.time,
+                foot_contact=measured.foot_contact,
             )
         except ControllerError as error:
             return Failure(FailureKind.CONTROLLER_ERROR, f"at t = {t:.3f} s: {error}", t)
@@ -540,6 +546,7 @@ def loop_report(
         late_touchdowns=LateTouchdowns(stats.late, round(float(stats.longest_late_s), 4), stats.missed),
         timing=timing,
         physics=PhysicsSettings(PHYSICS_DT, FALL_HEIGHT, SETTLE_TIME),
+        external_wrench=loop.wbc.external_wrench,
     )
     return report, record
 
@@ -572,6 +579,7 @@ def run_motion(
     gains: Gains | None = None,
     wall_time_limit: float | None = None,
     mpc_settings: MpcSettings | None = None,
+    wrench_observer: bool = True,
 ) -> RunResult:
     """Runs a motion in MuJoCo with a controller and the inverse dynamics.
 
@@ -586,6 +594,8 @@ def run_motion(
         gains: The inverse dynamics' weights and gains; the documented defaults when ``None``.
         wall_time_limit: End the run as ``timeout`` when it has taken this long [s] of wall time.
         mpc_settings: The MPC's horizon, rate and weights; the documented defaults when ``None``.
+        wrench_observer: Estimate the unmodelled wrench on the torso (the inverse dynamics counts on it,
+            the MPC's model carries it); ``False`` for neither (an ablation).
 
     Returns:
         The report and the record.
@@ -596,7 +606,7 @@ def run_motion(
     """
     robot = robot or load_robot(scenario.robot)
     check_motion_fits(motion, scenario, robot)
-    loop = _Loop(scenario, motion, controller, robot, gains, mpc_settings)
+    loop = _Loop(scenario, motion, controller, robot, gains, mpc_settings, wrench_observer)
     failure = loop.run(realtime=realtime, on_tick=on_tick, wall_time_limit=wall_time_limit)
     wall = loop.clock.elapsed()
     report, record = _report(loop, failure, wall, realtime)

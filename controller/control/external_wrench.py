@@ -1,0 +1,260 @@
+"""The unmodelled external wrench on the torso: its value type and the observer that estimates it.
+
+A payload, a centre of mass off its model's, a robot heavier than its model or motors weaker than
+commanded all show as a steady wrench the model does not have. :class:`WrenchObserver` estimates it from
+the equations of motion, with no force sensor, every inverse-dynamics tick:
+
+1. The residual of the model's dynamics over the last tick, ``r = M a + h - S' tau`` (18), with ``a`` the
+   finite difference of the measured velocities and ``tau`` the torques commanded over that interval
+   (the measured state is as late as the sensor makes it; the torques are looked up at its time).
+2. The contact forces from each stance leg's three joint rows: ``J_leg' f_i = r_leg``, so
+   ``f_i = J_leg'^-1 r_leg`` (the way a legged robot without foot sensors estimates them). Stance is the
+   contact estimate's (``RobotState.foot_contact``), else the schedule's.
+3. What the contact forces do not explain on the six rows of the floating base is the external wrench:
+   ``J_base' w = r_base - J_c,base' f`` with ``J_base`` the torso frame's world-aligned Jacobian, so ``w`` is
+   a force [N] and a torque about the torso's origin [N m], both world frame.
+4. Each sample is clipped (``sample_limit_*``: an impact is not a payload) and low-pass filtered with the
+   time constant ``time_constant_s``; the estimate is clipped to ``estimate_limit_*``.
+
+The estimate is the inverse dynamics' (``WholeBodyController``): its floating-base rows count on it, and the
+closed loop passes it to the MPC, whose kinodynamic model carries it over the horizon
+(``controller.control.kinodynamics.step``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.control.contact_model import STANDARD_GRAVITY
+from controller.errors import ControllerInputError
+
+_TIME_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class ExternalWrench:
+    """A wrench on the torso, world frame.
+
+    Attributes:
+        force_world: The force [N], (3,).
+        torque_world: The torque about the torso frame's origin [N m], (3,).
+    """
+
+    force_world: np.ndarray
+    torque_world: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("force_world", "torque_world"):
+            value = np.array(getattr(self, name), dtype=float)
+            if value.shape != (3,) or not np.all(np.isfinite(value)):
+                raise ValueError(f"ExternalWrench.{name}: expected 3 finite numbers, got {value!r}")
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def zero(cls) -> ExternalWrench:
+        """No wrench."""
+        return cls(np.zeros(3), np.zeros(3))
+
+    def torque_about(self, point_world: np.ndarray, torso_origin_world: np.ndarray) -> np.ndarray:
+        """The torque about another point [N m]: ``tau_p = tau_o + (o - p) x F``."""
+        lever = np.asarray(torso_origin_world, dtype=float) - np.asarray(point_world, dtype=float)
+        return self.torque_world + np.cross(lever, self.force_world)
+
+    def generalized(self, base_jacobian: np.ndarray) -> np.ndarray:
+        """Its generalized force (18,): ``J_base' [F; tau_o]``, the torso's world-aligned Jacobian (6, 18)."""
+        return base_jacobian.T @ np.concatenate([self.force_world, self.torque_world])
+
+    def to_dict(self) -> dict[str, list[float]]:
+        """``{"force_world": [..], "torque_world": [..]}`` rounded to 0.1 mN (m)."""
+        return {
+            "force_world": [round(float(x), 4) for x in self.force_world],
+            "torque_world": [round(float(x), 4) for x in self.torque_world],
+        }
+
+
+@dataclass(frozen=True)
+class ObserverSettings:
+    """The observer's filter and limits.
+
+    Attributes:
+        time_constant_s: The low-pass filter's time constant [s], > 0.
+        sample_limit_force: The largest force a single sample contributes, in body weights, > 0.
+        sample_limit_torque: The largest torque a single sample contributes [N m], > 0.
+        estimate_limit_force: The largest force estimated, in body weights, > 0.
+        estimate_limit_torque: The largest torque estimated [N m], > 0.
+        history_s: How long the commanded torques are kept [s] (longer than any latency), > 0.
+    """
+
+    time_constant_s: float = 0.25
+    sample_limit_force: float = 0.5
+    sample_limit_torque: float = 60.0
+    estimate_limit_force: float = 0.35
+    estimate_limit_torque: float = 40.0
+    history_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
+                raise ControllerInputError(
+                    f"ObserverSettings.{name}: expected a finite number > 0, got {value!r}"
+                )
+
+
+def _clip_norm(vector: np.ndarray, limit: float) -> np.ndarray:
+    norm = float(np.linalg.norm(vector))
+    return vector if norm <= limit else vector * (limit / norm)
+
+
+class WrenchObserver:
+    """Estimates the external wrench on the torso from the measured states and the commanded torques.
+
+    Feed it every tick: :meth:`record_torques` with the torques commanded from a tick's time on, and
+    :meth:`update` with each measured state's kinematics (see the module docstring).
+
+    Args:
+        mass_kg: The model's mass [kg] (the limits are in body weights), > 0.
+        leg_columns: Per leg, its three joints' columns of ``v`` (after the six of the base), (4, 3).
+        settings: Filter and limits; the defaults when ``None``.
+    """
+
+    def __init__(
+        self, mass_kg: float, leg_columns: np.ndarray, settings: ObserverSettings | None = None
+    ) -> None:
+        if not (math.isfinite(mass_kg) and mass_kg > 0.0):
+            raise ControllerInputError(f"WrenchObserver: expected a mass > 0 kg, got {mass_kg}")
+        columns = np.asarray(leg_columns, dtype=int)
+        if columns.shape != (4, 3):
+            raise ControllerInputError(f"WrenchObserver: expected leg columns (4, 3), got {columns.shape}")
+        self.settings = settings or ObserverSettings()
+        self.weight = mass_kg * STANDARD_GRAVITY
+        self._legs = columns
+        self._commands: deque[tuple[float, np.ndarray]] = deque()
+        self._previous: tuple[float, np.ndarray] | None = None  # (time, v) of the last measurement
+        self._force = np.zeros(3)
+        self._torque = np.zeros(3)
+        self.samples = 0
+
+    @property
+    def estimate(self) -> ExternalWrench:
+        """The filtered estimate (zero until the first sample)."""
+        return ExternalWrench(self._force, self._torque)
+
+    def reset(self) -> None:
+        """Forgets everything (a new run, or a robot set down elsewhere)."""
+        self._commands.clear()
+        self._previous = None
+        self._force = np.zeros(3)
+        self._torque = np.zeros(3)
+        self.samples = 0
+
+    def record_torques(self, time_s: float, torques: np.ndarray) -> None:
+        """The joint torques [N m] (12,) commanded from ``time_s`` [s] on (until the next record)."""
+        torques = np.asarray(torques, dtype=float)
+        if torques.shape != (12,):
+            raise ControllerInputError(f"WrenchObserver.record_torques: expected (12,), got {torques.shape}")
+        commands = self._commands
+        commands.append((float(time_s), torques.copy()))
+        while len(commands) > 1 and commands[1][0] <= time_s - self.settings.history_s:
+            commands.popleft()
+
+    def _torques_at(self, time_s: float) -> np.ndarray | None:
+        """The torques commanded at ``time_s``: the newest record at or before it."""
+        found = None
+        for t, torques in self._commands:
+            if t <= time_s + _TIME_EPS:
+                found = torques
+            else:
+                break
+        return found
+
+    def sample(
+        self,
+        dt_s: float,
+        velocity: np.ndarray,
+        previous_velocity: np.ndarray,
+        torques: np.ndarray,
+        mass_matrix: np.ndarray,
+        nonlinear: np.ndarray,
+        contact_jacobian: np.ndarray,
+        base_jacobian: np.ndarray,
+        stance: np.ndarray,
+    ) -> np.ndarray:
+        """One unfiltered sample ``[F (3), tau_o (3)]`` (world) of the wrench, before clipping.
+
+        Args:
+            dt_s: The time between the two velocities [s], > 0.
+            velocity: ``v`` now, Pinocchio convention (18,).
+            previous_velocity: ``v`` ``dt_s`` earlier.
+            torques: The joint torques commanded in between [N m] (12,).
+            mass_matrix: ``M`` (18, 18) at the state.
+            nonlinear: ``h`` (18,).
+            contact_jacobian: The feet's world-aligned linear Jacobians, stacked (12, 18).
+            base_jacobian: The torso frame's world-aligned Jacobian (6, 18).
+            stance: Which feet bear weight (4,).
+        """
+        acceleration = (np.asarray(velocity) - np.asarray(previous_velocity)) / dt_s
+        residual = mass_matrix @ acceleration + nonlinear
+        residual[6:] -= torques
+        base_residual = residual[:6].copy()
+        for i in np.flatnonzero(stance):
+            rows = slice(3 * i, 3 * i + 3)
+            leg = self._legs[i]
+            leg_jacobian = contact_jacobian[rows][:, leg]  # (3, 3): foot velocity per leg joint velocity
+            try:
+                force = np.linalg.solve(leg_jacobian.T, residual[leg])
+            except np.linalg.LinAlgError:
+                continue  # a singular (straight) leg tells nothing of its force
+            base_residual -= contact_jacobian[rows, :6].T @ force
+        return np.linalg.solve(base_jacobian[:, :6].T, base_residual)
+
+    def update(
+        self,
+        time_s: float,
+        velocity: np.ndarray,
+        mass_matrix: np.ndarray,
+        nonlinear: np.ndarray,
+        contact_jacobian: np.ndarray,
+        base_jacobian: np.ndarray,
+        stance: np.ndarray,
+    ) -> ExternalWrench:
+        """Takes a measured state (its time [s], ``v`` and the model's terms there); returns the estimate.
+
+        A measurement no newer than the last one, or one with no torques recorded before the last one,
+        changes nothing.
+        """
+        velocity = np.asarray(velocity, dtype=float)
+        previous, self._previous = self._previous, (float(time_s), velocity.copy())
+        if previous is None or time_s <= previous[0] + _TIME_EPS:
+            if previous is not None and time_s <= previous[0] + _TIME_EPS:
+                self._previous = previous
+            return self.estimate
+        torques = self._torques_at(previous[0])
+        if torques is None:
+            return self.estimate
+        dt = float(time_s) - previous[0]
+        raw = self.sample(
+            dt,
+            velocity,
+            previous[1],
+            torques,
+            mass_matrix,
+            nonlinear,
+            contact_jacobian,
+            base_jacobian,
+            stance,
+        )
+        s = self.settings
+        force = _clip_norm(raw[:3], s.sample_limit_force * self.weight)
+        torque = _clip_norm(raw[3:], s.sample_limit_torque)
+        gain = min(dt / s.time_constant_s, 1.0)
+        self._force = _clip_norm(
+            self._force + gain * (force - self._force), s.estimate_limit_force * self.weight
+        )
+        self._torque = _clip_norm(self._torque + gain * (torque - self._torque), s.estimate_limit_torque)
+        self.samples += 1
+        return self.estimate
