@@ -97,18 +97,10 @@ def _support(footholds: np.ndarray, contact: np.ndarray, margin: float) -> tuple
 def swing_apex_height(terrain: Terrain, lift: np.ndarray, land: np.ndarray) -> float:
     """The highest terrain a swing foot passes over between two footholds [m].
 
-    Counts the boxes within ``_FOOT_CLEARANCE_RADIUS`` of the straight line between the footholds whose
-    bottom lies below the higher foothold plus 0.3 m: boxes a foot could hit from above, not overhead
-    obstacles such as a bar the torso ducks under.
+    :meth:`Terrain.swing_apex_height` with ``_FOOT_CLEARANCE_RADIUS``: boxes a foot could hit from above,
+    not overhead obstacles such as a bar the torso ducks under.
     """
-    height = max(float(lift[2]), float(land[2]), terrain.ground_height)
-    ceiling = height + 0.3
-    for box in terrain.boxes:
-        if box.bottom_z >= ceiling or box.top_z <= height:
-            continue
-        if box.distance_xy_to_segment(lift[:2], land[:2]) <= _FOOT_CLEARANCE_RADIUS:
-            height = max(height, box.top_z)
-    return height
+    return terrain.swing_apex_height(lift, land, _FOOT_CLEARANCE_RADIUS)
 
 
 def build_schedule(sequence: StanceSequence, terrain: Terrain, settings: PlannerSettings) -> KnotSchedule:

@@ -242,6 +242,27 @@ class Terrain:
         """
         return tuple((i, box) for i, box in enumerate(self.boxes) if box.steppable)
 
+    def swing_apex_height(self, lift: np.ndarray, land: np.ndarray, radius: float = 0.05) -> float:
+        """The highest terrain a swing foot passes over between two footholds [m].
+
+        Counts the boxes within ``radius`` [m] of the straight line between the footholds (horizontally)
+        whose bottom lies below the higher foothold plus 0.3 m: boxes a foot could hit from above, not
+        overhead obstacles such as a bar the torso ducks under.
+
+        Args:
+            lift: The lift-off foothold, world frame (3,) [m].
+            land: The landing foothold (3,) [m].
+            radius: How far from the line a box still counts [m].
+        """
+        height = max(float(lift[2]), float(land[2]), self.ground_height)
+        ceiling = height + 0.3
+        for box in self.boxes:
+            if box.bottom_z >= ceiling or box.top_z <= height:
+                continue
+            if box.distance_xy_to_segment(lift[:2], land[:2]) <= radius:
+                height = max(height, box.top_z)
+        return height
+
     def height_at(self, xy: np.ndarray) -> float:
         """The terrain height at a horizontal point.
 

@@ -106,7 +106,7 @@ class ObserverSettings:
 
 
 def _clip_norm(vector: np.ndarray, limit: float) -> np.ndarray:
-    norm = float(np.linalg.norm(vector))
+    norm = math.sqrt(float(vector @ vector))
     return vector if norm <= limit else vector * (limit / norm)
 
 
@@ -137,12 +137,16 @@ class WrenchObserver:
         self._previous: tuple[float, np.ndarray] | None = None  # (time, v) of the last measurement
         self._force = np.zeros(3)
         self._torque = np.zeros(3)
+        self._estimate = ExternalWrench.zero()
         self.samples = 0
+        # Index arrays that gather each leg's (3, 3) block of the stacked foot Jacobians (12, 18).
+        self._block_rows = (3 * np.arange(4))[:, None, None] + np.arange(3)[None, :, None]
+        self._block_columns = columns[:, None, :]
 
     @property
     def estimate(self) -> ExternalWrench:
         """The filtered estimate (zero until the first sample)."""
-        return ExternalWrench(self._force, self._torque)
+        return self._estimate
 
     def reset(self) -> None:
         """Forgets everything (a new run, or a robot set down elsewhere)."""
@@ -150,6 +154,7 @@ class WrenchObserver:
         self._previous = None
         self._force = np.zeros(3)
         self._torque = np.zeros(3)
+        self._estimate = ExternalWrench.zero()
         self.samples = 0
 
     def record_torques(self, time_s: float, torques: np.ndarray) -> None:
@@ -159,7 +164,11 @@ class WrenchObserver:
             raise ControllerInputError(f"WrenchObserver.record_torques: expected (12,), got {torques.shape}")
         commands = self._commands
         commands.append((float(time_s), torques.copy()))
-        while len(commands) > 1 and commands[1][0] <= time_s - self.settings.history_s:
+        # Keep the record in force at the last measurement and the newer ones (within history_s).
+        oldest = time_s - self.settings.history_s
+        if self._previous is not None:
+            oldest = max(oldest, self._previous[0])
+        while len(commands) > 1 and commands[1][0] <= oldest + _TIME_EPS:
             commands.popleft()
 
     def _torques_at(self, time_s: float) -> np.ndarray | None:
@@ -200,16 +209,16 @@ class WrenchObserver:
         acceleration = (np.asarray(velocity) - np.asarray(previous_velocity)) / dt_s
         residual = mass_matrix @ acceleration + nonlinear
         residual[6:] -= torques
-        base_residual = residual[:6].copy()
-        for i in np.flatnonzero(stance):
-            rows = slice(3 * i, 3 * i + 3)
-            leg = self._legs[i]
-            leg_jacobian = contact_jacobian[rows][:, leg]  # (3, 3): foot velocity per leg joint velocity
+        base_residual = residual[:6]
+        if stance.any():
+            # (4, 3, 3): each foot's velocity per its leg's joint velocities; solved transposed.
+            blocks = contact_jacobian[self._block_rows, self._block_columns]
             try:
-                force = np.linalg.solve(leg_jacobian.T, residual[leg])
+                forces = np.linalg.solve(blocks.transpose(0, 2, 1), residual[self._legs][..., None])[..., 0]
             except np.linalg.LinAlgError:
-                continue  # a singular (straight) leg tells nothing of its force
-            base_residual -= contact_jacobian[rows, :6].T @ force
+                return np.zeros(6)  # a singular (straight) leg tells nothing of its force: no sample
+            forces[~stance] = 0.0
+            base_residual = base_residual - contact_jacobian[:, :6].T @ forces.ravel()
         return np.linalg.solve(base_jacobian[:, :6].T, base_residual)
 
     def update(
@@ -256,5 +265,6 @@ class WrenchObserver:
             self._force + gain * (force - self._force), s.estimate_limit_force * self.weight
         )
         self._torque = _clip_norm(self._torque + gain * (torque - self._torque), s.estimate_limit_torque)
+        self._estimate = ExternalWrench(self._force, self._torque)
         self.samples += 1
-        return self.estimate
+        return self._estimate

@@ -453,6 +453,8 @@ class WholeBodyController:
         # OSQP's matrices, overwritten every tick (QpPattern.gather).
         self._P = self.pattern.P.copy()
         self._A = self.pattern.A.copy()
+        self.last_kinematics: Kinematics | None = None
+        """The kinematics of the last :meth:`solve`'s state (the measured one)."""
 
     def kinematics(self, q: np.ndarray, v: np.ndarray) -> Kinematics:
         """Pinocchio's kinematics and dynamics at ``(q, v)``."""
@@ -506,6 +508,7 @@ class WholeBodyController:
         """
         began = time.perf_counter()
         kin = self.kinematics(q, v)
+        self.last_kinematics = kin
         observer = self.observer if measured_time_s is not None else None
         if observer is not None:
             stance = targets.contact if foot_contact is None else foot_contact

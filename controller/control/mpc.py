@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from controller.control.external_wrench import ExternalWrench
+from controller.control.keyframes import DENSIFY_ABOVE_S, densify
 from controller.control.kinodynamics import (
     NU,
     NX,
@@ -39,9 +40,10 @@ from controller.control.kinodynamics import (
     torso_from_states,
 )
 from controller.control.mpc_problem import Horizon, MpcQP, MpcSettings, build_mpc_qp, mpc_terms
-from controller.control.mpc_reference import MpcReference
+from controller.control.mpc_reference import GRID_DT, MpcReference
 from controller.control.qp_solver import OsqpSettings, OsqpSolver, QpSolution, SolveStatus
 from controller.control.reference import MotionReference
+from controller.control.reference_clock import ReferenceClock
 from controller.control.targets import Targets
 from controller.errors import ControllerError
 from controller.state import RobotState
@@ -68,6 +70,7 @@ class MpcSolution:
         torso_velocity: (N + 1, 3) [m/s].
         stance: The contact schedule per stage (N, 4).
         status: OSQP's status.
+        reference_feet_world: The motion's feet at the knots (N + 1, 4, 3) [m], or ``None``.
     """
 
     t0: float
@@ -80,6 +83,7 @@ class MpcSolution:
     torso_velocity: np.ndarray
     stance: np.ndarray
     status: str
+    reference_feet_world: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.states) - 1
@@ -198,6 +202,7 @@ class MpcController:
         settings: MpcSettings | None = None,
         *,
         keep_solutions_every_s: float | None = 0.5,
+        clock: ReferenceClock | None = None,
     ) -> None:
         """Prepares the MPC for one motion.
 
@@ -208,15 +213,22 @@ class MpcController:
             settings: Horizon, rate, weights and limits; the defaults when ``None``.
             keep_solutions_every_s: Keep a solution this often [s] of simulated time (for plots);
                 ``None`` keeps none.
+            clock: The reference clock: each horizon samples the motion from the clock's time of the
+                measurement on at its rate (velocities scaled by it); the identity when ``None``.
         """
         self.settings = settings or MpcSettings()
         self.robot = robot
         self.terrain = terrain
+        interval = reference.sample_interval_s
+        if interval is not None and interval > DENSIFY_ABOVE_S:
+            # Coarse keyframes: the swings the MPC tracks and its contact schedule, reconstructed.
+            reference = densify(reference, robot, terrain)
         self.motion_reference = reference
         self.body: BodyModel = body_model(robot)
         self.legs = LegKinematics(robot)
         self.reference = MpcReference(reference, self.body, terrain)
         self.solution: MpcSolution | None = None
+        self.clock = clock or ReferenceClock.identity()
         self.stats = MpcStats()
         self.kept: list[MpcSolution] = []
         self._keep_every = keep_solutions_every_s
@@ -256,7 +268,10 @@ class MpcController:
         n, dt = settings.intervals, settings.dt
         t0 = float(measured.time)
         times = t0 + dt * np.arange(n + 1)
-        grid = self.reference.indices(times)
+        # The reference at the clock's times: from its time of the measurement on, at its rate now.
+        clock = self.clock
+        rate = clock.rate
+        grid = self.reference.indices(clock.reference_time(t0) + rate * dt * np.arange(n + 1))
         ref = self.reference
         nominal = ref.states.take(grid)
         forces = ref.forces[grid[:-1]].copy()
@@ -281,7 +296,9 @@ class MpcController:
         measured_state = states_from_pinocchio(self.body, measured.q, measured.v)
         if predicted is not None:
             measured_state = self._observe(measured_state, predicted)
-        return Horizon(t0, dt, measured_state, nominal, forces, joint_velocities, grid, self.external_wrench)
+        return Horizon(
+            t0, dt, measured_state, nominal, forces, joint_velocities, grid, self.external_wrench, rate
+        )
 
     def _observe(self, measured: KnotStates, predicted: KnotStates) -> KnotStates:
         """The initial state: the measurement blended with the previous solution's prediction for its time.
@@ -383,15 +400,21 @@ class MpcController:
             torso_velocity,
             qp.stance,
             status,
+            self.reference.feet_world[horizon.grid],
         )
 
     # ---- what the inverse dynamics tracks ----
 
     def prediction(self, time_s: float) -> Targets:
-        """The solution's state and input at ``time_s`` [s], as targets for the inverse dynamics."""
+        """The solution's state and input at ``time_s`` [s], as targets for the inverse dynamics.
+
+        The solution is a trajectory in simulated time (its reference was sampled at the clock's times);
+        the contact schedule is the motion's at the clock's time of ``time_s``.
+        """
         sol = self.solution
         if sol is None:
             raise ControllerError("the MPC has no solution yet")
+        tau = self.clock.reference_time(time_s)
         s = float(np.clip((time_s - sol.t0) / sol.dt, 0.0, sol.intervals - 1e-9))
         i = int(s)
         a = s - i
@@ -402,7 +425,21 @@ class MpcController:
 
         rotation = _interpolate_rotations(st.rotation, np.array([i]), np.array([a]))[0]
         quaternion = pin.Quaternion(rotation).coeffs()
-        contact = self.motion_reference.contact_at(time_s)
+        contact = self.motion_reference.contact_at(tau)
+        feet = lerp(sol.feet_world)
+        foot_velocities = (sol.feet_world[i + 1] - sol.feet_world[i]) / sol.dt
+        if sol.reference_feet_world is not None and not contact.all():
+            # Between knots a swing foot follows the motion's own curve (its apex over an edge), not the
+            # straight line between the knots' feet: add the motion's departure from that line, and its rate.
+            ref, knots = self.reference, sol.reference_feet_world
+            j = int(ref.indices(np.array([tau]))[0])
+            lo, hi = max(j - 1, 0), min(j + 1, len(ref.feet_world) - 1)
+            ref_velocity = (ref.feet_world[hi] - ref.feet_world[lo]) / (max(hi - lo, 1) * GRID_DT)
+            swing = ~contact[:, None]
+            feet = feet + np.where(swing, ref.feet_world[j] - lerp(knots), 0.0)
+            foot_velocities = foot_velocities + np.where(
+                swing, self.clock.rate * ref_velocity - (knots[i + 1] - knots[i]) / sol.dt, 0.0
+            )
         j = min(i + 1, sol.intervals - 1)
         joint_velocities = (1 - a) * sol.joint_velocities[i] + a * sol.joint_velocities[j]
         return Targets(
@@ -414,8 +451,8 @@ class MpcController:
             base_angular_acceleration=(st.angular_velocity[i + 1] - st.angular_velocity[i]) / sol.dt,
             joint_positions=lerp(st.joint_positions),
             joint_velocities=joint_velocities,
-            foot_positions=lerp(sol.feet_world),
-            foot_velocities=(sol.feet_world[i + 1] - sol.feet_world[i]) / sol.dt,
+            foot_positions=feet,
+            foot_velocities=foot_velocities,
             foot_accelerations=np.zeros((4, 3)),
             contact=contact,
             contact_forces=sol.forces[i],

@@ -199,6 +199,9 @@ class Horizon:
         grid: Indices into the reference grid of the knots (N + 1,).
         external_wrench: The estimated unmodelled wrench on the torso, held constant over the horizon
             (:mod:`controller.control.external_wrench`), or ``None`` for none.
+        reference_rate: The reference clock's rate, in [0, 1]: the knots sample the motion this much
+            slower than the simulation runs, so its velocities are scaled by it
+            (:mod:`controller.control.reference_clock`).
     """
 
     t0: float
@@ -209,6 +212,7 @@ class Horizon:
     nominal_joint_velocities: np.ndarray
     grid: np.ndarray
     external_wrench: ExternalWrench | None = None
+    reference_rate: float = 1.0
 
     def __post_init__(self) -> None:
         n = len(self.nominal) - 1
@@ -343,12 +347,26 @@ def iteration_data(
         sensitivity=lin.foot_sensitivity(),
         residual=difference(next_states, nominal.take(slice(1, n + 1))),
         schedule=reference.contact[grid],
-        state_target=difference(reference.states.take(grid), nominal),
+        state_target=difference(_at_rate(reference.states.take(grid), horizon.reference_rate), nominal),
         feet_target=reference.feet_world[grid] - lin.feet_world,
         force_target=force_target - horizon.nominal_forces,
-        joint_velocity_target=reference.joint_velocities[grid[:-1]] - horizon.nominal_joint_velocities,
+        joint_velocity_target=horizon.reference_rate * reference.joint_velocities[grid[:-1]]
+        - horizon.nominal_joint_velocities,
         terrain_height=reference.terrain_height[grid],
         box=reference.box[grid],
+    )
+
+
+def _at_rate(states: KnotStates, rate: float) -> KnotStates:
+    """Reference states whose velocities are scaled by the reference clock's rate."""
+    if rate == 1.0:
+        return states
+    return KnotStates(
+        states.com,
+        states.rotation,
+        rate * states.com_velocity,
+        rate * states.angular_velocity,
+        states.joint_positions,
     )
 
 

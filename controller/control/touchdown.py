@@ -75,6 +75,15 @@ class TouchdownHandler:
     _schedule: np.ndarray | None = field(default=None, init=False, repr=False)
     _landed: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=bool), init=False, repr=False)
     _late_since: np.ndarray = field(default_factory=lambda: np.full(4, np.nan), init=False, repr=False)
+    _late: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=bool), init=False, repr=False)
+
+    def lateness(self, time_s: float) -> np.ndarray:
+        """Per foot, how long it has been late at ``time_s`` [s] (0 for a foot that is not late), (4,).
+
+        As of the last :meth:`adjust`; the reference clock waits on it.
+        """
+        waited = np.nan_to_num(time_s - self._late_since, nan=0.0)
+        return np.where(self._late, np.maximum(waited, 0.0), 0.0)
 
     def adjust(self, time_s: float, targets: Targets, measured: RobotState) -> Targets:
         """The targets with every late foot made a swing foot that steps down.
@@ -108,6 +117,7 @@ class TouchdownHandler:
         self.stats.missed += int(np.count_nonzero(missed))
         self._late_since[landed | missed] = np.nan
         late = schedule & ~self._landed
+        self._late = late
         if not late.any():
             return targets
         s = self.settings

@@ -525,7 +525,7 @@ class ControlLoop:
         self.schedule, self.controller_id, self.realtime, self.log = schedule, controller_id, realtime, log
         stand = hold_motion(standing_stance(robot, scenario), robot, scenario.name)
         # The world, the simulator (the robot placed on the terrain), the inverse dynamics and the checks.
-        self.loop = _Loop(scenario, stand, controller, robot, None, settings)
+        self.loop = _Loop(scenario, stand, controller, robot, None, settings, reference_clock=False)
         self.pacer = _Pacer()
         self.publisher: StatePublisher | None = None
         self.running: _Running | None = None

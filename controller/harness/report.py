@@ -571,6 +571,56 @@ def _disturbance_from_dict(data: object, where: str) -> Disturbance:
 
 
 @dataclass(frozen=True)
+class ReferenceClockSummary:
+    """What the reference clock did (:mod:`controller.control.reference_clock`).
+
+    Attributes:
+        final_lag_s: How far the reference lagged the simulation when the motion's time ran out [s].
+        max_lag_s: The largest lag [s].
+        slowed_s: Simulated time at a rate below 0.99 [s].
+        stopped_s: Simulated time at a rate below 0.01 [s].
+        waits: Late touchdowns it waited for.
+        lag_capped: Whether the lag reached its cap (the clock then marched on).
+        max_torso_error_m: The largest torso error [m].
+    """
+
+    final_lag_s: float
+    max_lag_s: float
+    slowed_s: float
+    stopped_s: float
+    waits: int
+    lag_capped: bool
+    max_torso_error_m: float
+
+    def __post_init__(self) -> None:
+        for name in ("final_lag_s", "max_lag_s", "slowed_s", "stopped_s", "max_torso_error_m"):
+            _check_number(getattr(self, name), f"reference_clock.{name}")
+        _check_count(self.waits, "reference_clock.waits")
+        if not isinstance(self.lag_capped, bool):
+            raise ControllerInputError(
+                f"reference_clock.lag_capped: expected true or false, got {_shown(self.lag_capped)}"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON ``reference_clock``."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: object, where: str = "reference_clock") -> ReferenceClockSummary:
+        """Reads ``reference_clock``."""
+        data = _mapping(data, where)
+        return cls(
+            final_lag_s=_number(data, "final_lag_s", where),  # type: ignore[arg-type]
+            max_lag_s=_number(data, "max_lag_s", where),  # type: ignore[arg-type]
+            slowed_s=_number(data, "slowed_s", where),  # type: ignore[arg-type]
+            stopped_s=_number(data, "stopped_s", where),  # type: ignore[arg-type]
+            waits=_integer(data, "waits", where),
+            lag_capped=_boolean(data, "lag_capped", where),
+            max_torso_error_m=_number(data, "max_torso_error_m", where),  # type: ignore[arg-type]
+        )
+
+
+@dataclass(frozen=True)
 class RunReport:
     """A ``cairn.run/1`` report (``docs/formats.md``).
 
@@ -594,6 +644,7 @@ class RunReport:
         composition: A composed run's junctions, else ``None``.
         external_wrench: The observer's estimate of the unmodelled wrench on the torso at the run's end
             (:mod:`controller.control.external_wrench`), ``None`` without an observer.
+        reference_clock: What the reference clock did, ``None`` when it marched on with the simulation.
     """
 
     scenario: str
@@ -614,6 +665,7 @@ class RunReport:
     batch: BatchCell | None = None
     composition: dict[str, Any] | None = None
     external_wrench: ExternalWrench | None = None
+    reference_clock: ReferenceClockSummary | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "motions", tuple(self.motions))
@@ -673,8 +725,7 @@ class RunReport:
         return replace(self, motions=(motion_reference,), batch=BatchCell(profile, seed))
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON object, in the documented key order (``external_wrench``, ``batch``, ``run_id`` and
-        ``composition`` last, when set)."""
+        """The JSON object in the documented key order; the optional keys last, when set."""
         out: dict[str, Any] = {
             "format": RUN_FORMAT,
             "scenario": self.scenario,
@@ -702,6 +753,8 @@ class RunReport:
         )
         if self.external_wrench is not None:
             out["external_wrench"] = self.external_wrench.to_dict()
+        if self.reference_clock is not None:
+            out["reference_clock"] = self.reference_clock.to_dict()
         if self.batch is not None:
             out["batch"] = self.batch.to_dict()
         if self.run_id is not None:
@@ -774,6 +827,9 @@ class RunReport:
             batch=None if batch is None else BatchCell.from_dict(batch),
             composition=data.get("composition"),
             external_wrench=_wrench_from_dict(data.get("external_wrench"), "external_wrench"),
+            reference_clock=None
+            if data.get("reference_clock") is None
+            else ReferenceClockSummary.from_dict(data["reference_clock"]),
         )
 
 

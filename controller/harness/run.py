@@ -42,6 +42,7 @@ from controller.control.inverse_dynamics import Gains, WholeBodyController
 from controller.control.mpc import MpcController
 from controller.control.mpc_problem import MpcSettings
 from controller.control.reference import MotionReference
+from controller.control.reference_clock import ClockSettings, ReferenceClock, torso_error
 from controller.control.touchdown import TouchdownHandler
 from controller.control.tracking import Controller, TrackingController
 from controller.errors import ControllerError
@@ -64,6 +65,7 @@ from controller.harness.report import (
     MpcTiming,
     PhysicsSettings,
     RealtimePacing,
+    ReferenceClockSummary,
     RunReport,
     Timing,
     TimingStats,
@@ -113,12 +115,14 @@ class RunRecord:
     Attributes:
         t: The tick's simulated time after its physics steps, shape (N,).
         base_position: The torso position, shape (N, 3).
-        reference_base_position: The motion's torso position at ``t``, shape (N, 3).
+        reference_base_position: The motion's torso position at the reference time, shape (N, 3).
         foot_positions: The soles (``robot.foot_names`` order), shape (N, 4, 3).
-        reference_foot_positions: The motion's soles at ``t``, shape (N, 4, 3).
+        reference_foot_positions: The motion's soles at the reference time, shape (N, 4, 3).
         solve_ms: The inverse dynamics' solve time [ms], shape (N,).
         leg_contact_ticks: The ticks with a leg (not foot) contact.
         torque_limits_relaxed: The ticks the inverse dynamics relaxed the torque limits.
+        reference_time: The reference clock's time at ``t`` (:mod:`controller.control.reference_clock`),
+            shape (N,); ``t`` itself when ``None`` is given.
     """
 
     t: np.ndarray
@@ -129,11 +133,14 @@ class RunRecord:
     solve_ms: np.ndarray
     leg_contact_ticks: int = 0
     torque_limits_relaxed: int = 0
+    reference_time: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = int(np.shape(self.t)[0]) if np.ndim(self.t) == 1 else -1
         if n < 0:
             raise ValueError(f"t: expected shape (N,), got {np.shape(self.t)}")
+        if self.reference_time is None:
+            object.__setattr__(self, "reference_time", self.t)
         shapes = {
             "t": (n,),
             "base_position": (n, 3),
@@ -141,6 +148,7 @@ class RunRecord:
             "foot_positions": (n, 4, 3),
             "reference_foot_positions": (n, 4, 3),
             "solve_ms": (n,),
+            "reference_time": (n,),
         }
         for name, shape in shapes.items():
             object.__setattr__(self, name, frozen_array(getattr(self, name), shape, name))
@@ -221,6 +229,12 @@ class _ReferenceTrack:
         _, i, alpha = self._interval(time_s)
         return self.reference.contact[i + 1 if alpha >= 1.0 else i]
 
+    def base_position(self, time_s: float) -> np.ndarray:
+        """The motion's torso at ``time_s`` [s], world (3,) [m] (one time, no arrays of times)."""
+        _, i, alpha = self._interval(time_s)
+        base = self.reference.base_position
+        return (1 - alpha) * base[i] + alpha * base[i + 1]
+
     def positions(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The torso (N, 3) and soles (N, 4, 3) at many times [s], world frame [m]."""
         t = self.reference.t
@@ -244,11 +258,12 @@ def _make_controller(
     robot: RobotModel,
     scenario: Scenario,
     mpc_settings: MpcSettings | None,
+    clock: ReferenceClock | None = None,
 ) -> Controller:
     if name == "tracking":
-        return TrackingController(reference)
+        return TrackingController(reference, clock)
     if name == "mpc":
-        return MpcController(reference, robot, scenario.terrain, mpc_settings)
+        return MpcController(reference, robot, scenario.terrain, mpc_settings, clock=clock)
     raise ControllerError(f"unknown controller {name!r} (expected one of {', '.join(CONTROLLERS)})")
 
 
@@ -258,19 +273,21 @@ class _Recorder:
     def __init__(self, capacity: int) -> None:
         self.n = 0
         self.t = np.zeros(capacity)
+        self.tau = np.zeros(capacity)
         self.base = np.zeros((capacity, 3))
         self.feet = np.zeros((capacity, 4, 3))
         self.solve_ms = np.zeros(capacity)
         self.leg_contact_ticks = 0
         self.torque_limits_relaxed = 0
 
-    def add(self, time_s: float, base: np.ndarray, feet: np.ndarray, solve_ms: float) -> None:
+    def add(self, time_s: float, tau_s: float, base: np.ndarray, feet: np.ndarray, solve_ms: float) -> None:
         k = self.n
         if k == len(self.t):
-            for name in ("t", "base", "feet", "solve_ms"):
+            for name in ("t", "tau", "base", "feet", "solve_ms"):
                 array = getattr(self, name)
                 setattr(self, name, np.concatenate([array, np.zeros_like(array)]))
         self.t[k] = time_s
+        self.tau[k] = tau_s
         self.base[k] = base
         self.feet[k] = feet
         self.solve_ms[k] = solve_ms
@@ -278,7 +295,7 @@ class _Recorder:
 
     def freeze(self, track: _ReferenceTrack) -> RunRecord:
         n = self.n
-        reference_base, reference_feet = track.positions(self.t[:n])
+        reference_base, reference_feet = track.positions(self.tau[:n])
         return RunRecord(
             t=self.t[:n],
             base_position=self.base[:n],
@@ -288,6 +305,7 @@ class _Recorder:
             solve_ms=self.solve_ms[:n],
             leg_contact_ticks=self.leg_contact_ticks,
             torque_limits_relaxed=self.torque_limits_relaxed,
+            reference_time=self.tau[:n],
         )
 
 
@@ -328,6 +346,7 @@ class _Loop:
         gains: Gains | None,
         mpc_settings: MpcSettings | None,
         wrench_observer: bool = True,
+        reference_clock: bool | ClockSettings = True,
     ) -> None:
         self.scenario, self.motion, self.controller_name, self.robot = scenario, motion, controller, robot
         self.disturbances = disturbances = ResolvedDisturbances.resolve(scenario)
@@ -339,7 +358,14 @@ class _Loop:
         self.controller_reference = (
             self.reference if interval is None else MotionReference.resampled(executed, robot, interval)
         )
-        self.policy = _make_controller(controller, self.controller_reference, robot, scenario, mpc_settings)
+        self.reference_clock = ReferenceClock(
+            self.reference.duration,
+            reference_clock if isinstance(reference_clock, ClockSettings) else None,
+            enabled=reference_clock is not False,
+        )
+        self.policy = _make_controller(
+            controller, self.controller_reference, robot, scenario, mpc_settings, self.reference_clock
+        )
         world = build_world(robot, scenario, timestep=PHYSICS_DT, disturbances=disturbances)
         self.sim = Simulator(world)
         first = self.reference.at(0.0)
@@ -412,13 +438,35 @@ class _Loop:
         after = sim.step(solution.torques, CONTROL_SUBSTEPS)
         clock.mujoco += time.perf_counter() - began
         self.state = after
+        tau = self._advance_reference(t, after.time)
         feet = sim.foot_positions()
         recorder = self.recorder
-        recorder.add(after.time, after.base_position, feet, solution.solve_time_s * 1e3)
+        recorder.add(after.time, tau, after.base_position, feet, solution.solve_time_s * 1e3)
         recorder.torque_limits_relaxed += int(solution.torque_limits_relaxed)
-        return self._checks(after.time, after.base_position, feet)
+        return self._checks(after.time, after.base_position, feet, tau)
 
-    def _checks(self, time_s: float, base_position: np.ndarray, feet: np.ndarray) -> Failure | None:
+    def _advance_reference(self, time_s: float, next_time_s: float) -> float:
+        """Decides the reference clock's rate from the measured state and advances it; ``tau`` then.
+
+        The torso error is the measured torso's (the inverse dynamics' kinematics of the measured state)
+        from the motion's at the clock's time; the late feet are the touchdown handler's. A run ends
+        ``SETTLE_TIME`` after the reference reached the motion's end.
+        """
+        reference_clock = self.reference_clock
+        if not reference_clock.enabled:
+            return reference_clock.advance(next_time_s, None)
+        kin = self.wbc.last_kinematics
+        tau = reference_clock.tau
+        error = torso_error(kin.base_position, self.track.base_position(tau))
+        decision = reference_clock.decide(error, self.touchdown.lateness(time_s))
+        tau = reference_clock.advance(next_time_s, decision)
+        if not reference_clock.finished:
+            self.end_s = self.reference.duration + SETTLE_TIME + reference_clock.lag_s
+        return tau
+
+    def _checks(
+        self, time_s: float, base_position: np.ndarray, feet: np.ndarray, tau_s: float
+    ) -> Failure | None:
         """The failures of a tick; the full contact report is classified only to describe one."""
         summary = self.sim.contact_summary()
         if summary.leg_contact:
@@ -427,7 +475,7 @@ class _Loop:
             failure = contact_failure(self.sim.contacts(), self.robot.foot_names)
             if failure is not None:
                 return failure
-        failure = self.off_terrain.update(time_s, feet, self.track.stance(time_s))
+        failure = self.off_terrain.update(time_s, feet, self.track.stance(tau_s))
         if failure is not None:
             return failure
         return self.fall.check(time_s, base_position)
@@ -547,8 +595,24 @@ def loop_report(
         timing=timing,
         physics=PhysicsSettings(PHYSICS_DT, FALL_HEIGHT, SETTLE_TIME),
         external_wrench=loop.wbc.external_wrench,
+        reference_clock=_clock_summary(loop.reference_clock),
     )
     return report, record
+
+
+def _clock_summary(clock: ReferenceClock) -> ReferenceClockSummary | None:
+    if not clock.enabled:
+        return None
+    stats = clock.stats
+    return ReferenceClockSummary(
+        final_lag_s=round(clock.lag_s if stats.finish_lag_s is None else stats.finish_lag_s, 4),
+        max_lag_s=round(stats.max_lag_s, 4),
+        slowed_s=round(stats.slowed_s, 4),
+        stopped_s=round(stats.stopped_s, 4),
+        waits=stats.waits,
+        lag_capped=stats.lag_capped,
+        max_torso_error_m=round(stats.max_torso_error_m, 4),
+    )
 
 
 def _mpc_timing(mpc: MpcController) -> MpcTiming:
@@ -580,6 +644,7 @@ def run_motion(
     wall_time_limit: float | None = None,
     mpc_settings: MpcSettings | None = None,
     wrench_observer: bool = True,
+    reference_clock: bool | ClockSettings = True,
 ) -> RunResult:
     """Runs a motion in MuJoCo with a controller and the inverse dynamics.
 
@@ -596,6 +661,8 @@ def run_motion(
         mpc_settings: The MPC's horizon, rate and weights; the documented defaults when ``None``.
         wrench_observer: Estimate the unmodelled wrench on the torso (the inverse dynamics counts on it,
             the MPC's model carries it); ``False`` for neither (an ablation).
+        reference_clock: The reference clock's settings (``True``: the defaults); ``False`` for the
+            clock that marches on with the simulation (an ablation).
 
     Returns:
         The report and the record.
@@ -606,7 +673,7 @@ def run_motion(
     """
     robot = robot or load_robot(scenario.robot)
     check_motion_fits(motion, scenario, robot)
-    loop = _Loop(scenario, motion, controller, robot, gains, mpc_settings, wrench_observer)
+    loop = _Loop(scenario, motion, controller, robot, gains, mpc_settings, wrench_observer, reference_clock)
     failure = loop.run(realtime=realtime, on_tick=on_tick, wall_time_limit=wall_time_limit)
     wall = loop.clock.elapsed()
     report, record = _report(loop, failure, wall, realtime)
