@@ -19,7 +19,7 @@ from library.motion import Motion, save_motion
 from library.service import free_loopback_port
 from library.store import Library
 from planner.pipeline import effective_settings, plan
-from scenarios.disturbances import Payload, Push
+from scenarios.disturbances import Payload, Push, StartOffset
 from scenarios.profiles import apply_profile, load_suite
 from scenarios.reader import parse_scenario
 from scenarios.writer import scenario_to_toml
@@ -210,6 +210,22 @@ def test_the_wrench_observer_holds_the_torso_up_under_a_payload(flat_scenario, f
     assert sag[True] < 0.005 and sag[False] > 0.015, sag
 
 
+def test_the_reference_clock_waits_for_the_torso_and_the_run_ends_later(flat_scenario, flat_motion):
+    # 12 cm behind the motion's start: the clock stops until the torso is within 10 cm, then slows.
+    scenario = dataclasses.replace(flat_scenario, disturbances=(StartOffset((-0.12, 0.0), 0.0),))
+    report = run_motion(scenario, flat_motion, "tracking").report
+    clock = report.reference_clock
+    assert report.success, report.failure_detail
+    assert clock.stopped_s > 0.0 and clock.slowed_s >= clock.stopped_s and clock.final_lag_s > 0.0
+    assert clock.max_torso_error_m >= 0.1 and not clock.lag_capped
+    assert report.sim_time_s == pytest.approx(flat_motion.duration + 1.0 + clock.final_lag_s, abs=0.01)
+    assert RunReport.from_dict(report.to_dict()).reference_clock == clock
+    # Without the clock the motion marches on from the start: the run ends on time, no clock reported.
+    marching = run_motion(scenario, flat_motion, "tracking", reference_clock=False).report
+    assert marching.reference_clock is None and "reference_clock" not in marching.to_dict()
+    assert marching.sim_time_s == pytest.approx(flat_motion.duration + 1.0, abs=0.01)
+
+
 def test_viewer_without_a_display_exits_2(monkeypatch, capsys, tmp_path, flat_motion):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
@@ -234,7 +250,9 @@ def test_an_unsolvable_inverse_dynamics_is_a_controller_error(flat_scenario, fla
     object.__setattr__(infeasible, "f_max", 50.0)
     monkeypatch.setattr(
         "controller.harness.run.WholeBodyController",
-        lambda robot, gains=None: WholeBodyController(robot, gains, contact_model=infeasible),
+        lambda robot, gains=None, observer=None: WholeBodyController(
+            robot, gains, contact_model=infeasible, observer=observer
+        ),
     )
     report = run_motion(flat_scenario, flat_motion, "tracking").report
     assert report.failure_kind is FailureKind.CONTROLLER_ERROR and "QP" in report.failure_detail
