@@ -1,16 +1,20 @@
 """MPC benchmark: the real-time iteration's cost and the closed loop's real-time factor.
 
-Usage: python benchmarks/mpc.py [--scenario stepping_stones] [--rate 50]
+Usage: python benchmarks/mpc.py [--scenario stepping_stones] [--rate 50] [--payload KG]
 
-Plans the scenario (seed 0) and runs it with the MPC in this process (lockstep, no video). Prints the
-MPC iteration (linearize, build, solve, read) p50/p95, its parts' p50/p95, the share of the iteration spent
-in OSQP, the OSQP iterations, and the closed loop's real-time factor with the MPC at the given rate. The
+Plans the scenario (seed 0) and runs it with the MPC in this process (lockstep, no video), with the
+external-wrench observer in the loop (its estimate in the MPC's model and the inverse dynamics) and the
+reference clock, as ``cairn run`` runs; ``--payload`` adds an unmodelled payload of that mass 10 cm behind
+and above the torso's origin, so the estimate is not zero. Prints the MPC iteration (linearize, build,
+solve, read) p50/p95, its parts' p50/p95, the share of the iteration spent in OSQP, the OSQP iterations,
+the closed loop's real-time factor with the MPC at the given rate and the wrench estimated at the end. The
 machine's other load shows in every time: compare runs back to back.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -24,6 +28,7 @@ from rich.table import Table  # noqa: E402
 from controller.control.mpc_problem import MpcSettings  # noqa: E402
 from controller.harness.run import run_motion  # noqa: E402
 from planner.pipeline import effective_settings, plan  # noqa: E402
+from scenarios.disturbances import Payload  # noqa: E402
 from scenarios.reader import resolve_scenario  # noqa: E402
 
 
@@ -32,9 +37,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="stepping_stones")
     parser.add_argument("--rate", type=float, default=50.0, help="MPC rate [Hz]")
+    parser.add_argument(
+        "--payload", type=float, default=0.0, help="an unmodelled payload [kg] (default none)"
+    )
     args = parser.parse_args()
     scenario = resolve_scenario(args.scenario)
     motion = plan(scenario, effective_settings(scenario)).motion
+    if args.payload > 0.0:
+        scenario = dataclasses.replace(
+            scenario, disturbances=(*scenario.disturbances, Payload(args.payload, (-0.1, 0.0, 0.1)))
+        )
     settings = MpcSettings(rate_hz=args.rate)
     result = run_motion(scenario, motion, "mpc", mpc_settings=settings)
     stats = result.controller.stats
@@ -71,6 +83,15 @@ def main() -> None:
     for key, share in report.timing.share_of_wall_time.items():
         table.add_row(f"share of loop wall time: {key}", f"{share * 100:.1f} %", "")
     table.add_row("torso position RMSE", f"{report.tracking.base_position_rmse_m * 100:.2f} cm", "")
+    wrench = report.external_wrench
+    if wrench is not None:
+        force, torque = wrench.force_world, wrench.torque_world
+        table.add_row(
+            "external wrench estimated at the end",
+            f"[{force[0]:.1f}, {force[1]:.1f}, {force[2]:.1f}] N, [{torque[0]:.1f}, {torque[1]:.1f}, "
+            f"{torque[2]:.1f}] N m",
+            f"{-9.81 * args.payload:.1f} N down" if args.payload > 0 else "",
+        )
     Console(width=120).print(table)
 
 

@@ -226,6 +226,22 @@ def test_the_reference_clock_waits_for_the_torso_and_the_run_ends_later(flat_sce
     assert marching.sim_time_s == pytest.approx(flat_motion.duration + 1.0, abs=0.01)
 
 
+def test_cairn_run_ablations_turn_the_clock_and_the_observer_off(tmp_path, flat_motion):
+    path = tmp_path / "m.json"
+    save_motion(flat_motion, path)
+    out = tmp_path / "r.json"
+    args = ["run", "flat", "--motion-file", str(path), "--controller", "tracking", "--report", str(out)]
+    assert main([*args, "--no-clock", "--no-observer"]) == 0
+    document = json.loads(out.read_text())
+    assert "reference_clock" not in document and "external_wrench" not in document
+    assert main(args) == 0
+    document = json.loads(out.read_text())
+    assert (
+        document["reference_clock"]["lag_capped"] is False
+        and len(document["external_wrench"]["force_world"]) == 3
+    )
+
+
 def test_viewer_without_a_display_exits_2(monkeypatch, capsys, tmp_path, flat_motion):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)

@@ -113,6 +113,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--viewer", action="store_true", help="show MuJoCo's interactive viewer (needs a display)"
     )
+    parser.add_argument(
+        "--no-clock",
+        action="store_true",
+        help="no reference clock: the motion's time marches on with the simulation's (an ablation)",
+    )
+    parser.add_argument(
+        "--no-observer",
+        action="store_true",
+        help="no external-wrench observer in the inverse dynamics and the MPC's model (an ablation)",
+    )
     parser.set_defaults(func=run_command)
     from controller.harness import batch_cli, command_cli, compose_cli, control_cli, demo
 
@@ -229,6 +239,8 @@ def run_command(args: argparse.Namespace) -> int:
                 on_tick=on_tick,
                 wall_time_limit=args.wall_limit,
                 mpc_settings=MpcSettings(rate_hz=args.mpc_rate),
+                wrench_observer=not args.no_observer,
+                reference_clock=not args.no_clock,
             )
     finally:
         if recorder is not None:
