@@ -1,7 +1,7 @@
 """How much faster than planned can each controller walk the reference course? (issue 14)
 
-Usage: python benchmarks/time_scale.py [--seeds N] [--factors 1,1.5,2,3,4,5,6] [--controllers mpc,tracking]
-                                       [--jobs N] [--library PATH] [--out DIR]
+Usage: python benchmarks/time_scale.py [--seeds N] [--factors 1,1.5,2,2.5,3,3.5,4]
+                                       [--controllers mpc,tracking] [--jobs N] [--library PATH] [--out DIR]
 
 Plans the reference scenario (``scenarios/stepping_stones.toml``) once per seed (or takes the plans from the
 library), then runs every seed's motion executed ``factor`` times faster than planned (the ``time_scale``
@@ -39,7 +39,9 @@ from scenarios.reader import packaged_scenario_path, parse_scenario  # noqa: E40
 
 REFERENCE = "stepping_stones"
 SUCCESS_TARGET = 0.9
-DEFAULT_FACTORS = (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0)
+DEFAULT_FACTORS = (1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
+MAX_FACTOR = 4.0
+"""The ``time_scale`` disturbance's largest factor (``scenarios/disturbances.py``)."""
 
 
 def _factors(text: str) -> list[float]:
@@ -47,8 +49,8 @@ def _factors(text: str) -> list[float]:
         values = [float(x) for x in text.split(",") if x.strip()]
     except ValueError as error:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from error
-    if not values or any(not (1.0 <= v <= 10.0) for v in values):
-        raise argparse.ArgumentTypeError(f"expected factors in [1, 10], got {text!r}")
+    if not values or any(not (1.0 <= v <= MAX_FACTOR) for v in values):
+        raise argparse.ArgumentTypeError(f"expected factors in [1, {MAX_FACTOR:g}], got {text!r}")
     return sorted(set(values))
 
 
