@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [c for c in controllers if c not in CONTROLLERS]
     if unknown:
         parser.error(f"unknown controllers {unknown} (expected {', '.join(CONTROLLERS)})")
-    console = Console()
+    console = Console(width=160)
     path = packaged_scenario_path(REFERENCE)
     text = path.read_text()
     scenario = parse_scenario(text, source=str(path))
