@@ -70,7 +70,7 @@ class ExternalWrench:
         return base_jacobian.T @ np.concatenate([self.force_world, self.torque_world])
 
     def to_dict(self) -> dict[str, list[float]]:
-        """``{"force_world": [..], "torque_world": [..]}`` rounded to 0.1 mN (m)."""
+        """``{"force_world": [..], "torque_world": [..]}``, each component rounded to 4 decimals [N, N m]."""
         return {
             "force_world": [round(float(x), 4) for x in self.force_world],
             "torque_world": [round(float(x), 4) for x in self.torque_world],

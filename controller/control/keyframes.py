@@ -169,12 +169,9 @@ def densify(
     for k in range(len(times)):
         result = ik.solve(base[k], quaternions[k], feet[k], guess, max_iterations=30, tolerance=1e-5)
         joints[k] = guess = result.joint_positions
-    out = MotionReference.__new__(MotionReference)
-    out._build(reference.motion, times, base, quaternions, joints, feet, contact)
-    for name in ("t", "base_position", "base_quaternion", "joint_positions", "foot_positions", "contact"):
-        getattr(out, name).flags.writeable = False
-    out.sample_interval_s = dt_s
-    return out
+    return MotionReference.from_samples(
+        reference.motion, times, base, quaternions, joints, feet, contact, dt_s
+    )
 
 
 def _pin_stance(

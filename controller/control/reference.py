@@ -108,8 +108,7 @@ class MotionReference:
         times = [k * interval for k in range(int(duration / interval) + 1) if k * interval < duration - 1e-9]
         times.append(duration)
         samples = [motion.sample(time) for time in times]
-        reference = cls.__new__(cls)
-        reference._build(
+        return cls.from_samples(
             motion,
             np.array(times),
             np.array([s.base_position for s in samples]),
@@ -117,10 +116,38 @@ class MotionReference:
             np.array([s.joint_positions for s in samples])[:, order],
             np.array([s.foot_positions for s in samples])[:, feet],
             np.array([s.contact for s in samples], dtype=bool)[:, feet],
+            interval,
         )
+
+    @classmethod
+    def from_samples(
+        cls,
+        motion: Motion,
+        t: np.ndarray,
+        base_position: np.ndarray,
+        base_quaternion: np.ndarray,
+        joint_positions: np.ndarray,
+        foot_positions: np.ndarray,
+        contact: np.ndarray,
+        interval_s: float,
+    ) -> MotionReference:
+        """A reference of ``motion`` from samples other than its own (robot order, read-only after).
+
+        Args:
+            motion: The motion the samples stand for.
+            t: Sample times (K,) [s].
+            base_position: (K, 3) [m].
+            base_quaternion: (K, 4) x, y, z, w.
+            joint_positions: (K, 12) [rad], the model's joint order.
+            foot_positions: (K, 4, 3) [m], ``robot.foot_names`` order.
+            contact: (K, 4) bool.
+            interval_s: The samples' interval [s] (``sample_interval_s``).
+        """
+        reference = cls.__new__(cls)
+        reference._build(motion, t, base_position, base_quaternion, joint_positions, foot_positions, contact)
         for name in ("t", "base_position", "base_quaternion", "joint_positions", "foot_positions", "contact"):
             getattr(reference, name).flags.writeable = False
-        reference.sample_interval_s = interval
+        reference.sample_interval_s = interval_s
         return reference
 
     def _build(
