@@ -180,22 +180,37 @@ class StanceStats:
 
     Attributes:
         expansions: Steps the search tested.
+        swing_steps: Steps of the crawl whose torso moves during the swing or whose swinging leg
+            stretches past the standing reach (``planner.stances``: the swing test).
+        crouched_steps: Steps of the crawl with the legs crouched below their height range, under an
+            obstacle.
     """
 
     expansions: int
+    swing_steps: int = 0
+    crouched_steps: int = 0
 
     def to_dict(self) -> dict[str, int]:
-        """``{"expansions"}``."""
-        return {"expansions": self.expansions}
+        """``{"expansions", "swing_steps", "crouched_steps"}``."""
+        return {
+            "expansions": self.expansions,
+            "swing_steps": self.swing_steps,
+            "crouched_steps": self.crouched_steps,
+        }
 
     @classmethod
     def from_dict(cls, document: Mapping[str, Any], where: str = "stances") -> StanceStats:
-        """The statistics of their dict.
+        """The statistics of their dict (motions planned before the step counts have only expansions).
 
         Raises:
-            ProvenanceError: When ``expansions`` is missing or not an integer.
+            ProvenanceError: When ``expansions`` is missing, or a count is not an integer.
         """
-        return cls(_integer(document, "expansions", where))
+        counts = {
+            key: _integer(document, key, where)
+            for key in ("swing_steps", "crouched_steps")
+            if key in document
+        }
+        return cls(_integer(document, "expansions", where), **counts)
 
 
 @dataclass(frozen=True)

@@ -306,7 +306,13 @@ def _provenance_rows(table: Table, provenance: PlanProvenance) -> None:
         if stage in provenance.timings_s:
             table.add_row(f"time: {stage}", f"{provenance.timings_s[stage]:.2f} s")
     table.add_row("time: total", f"{provenance.planning_time_s:.2f} s")
-    table.add_row("steps", str(provenance.steps))
+    stances = provenance.stances
+    special = [
+        f"{count} {what}"
+        for count, what in ((stances.swing_steps, "swing"), (stances.crouched_steps, "crouched"))
+        if count
+    ]
+    table.add_row("steps", str(provenance.steps) + (f" ({', '.join(special)})" if special else ""))
     failed = [attempt for attempt in provenance.attempts if attempt.outcome != "valid"]
     detail = ", ".join(f"seed {attempt.seed} ended in {attempt.stage}" for attempt in failed)
     table.add_row("attempts", f"{len(provenance.attempts)}" + (f" ({detail})" if detail else ""))

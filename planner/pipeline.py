@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from library.motion import Motion
-from library.provenance import Attempt, PosePathStats, StanceStats
+from library.provenance import Attempt, PosePathStats
 from library.robot import LEG_NAMES, RobotModel, load_robot
 from library.validator import ValidationReport, validate_motion
 from planner.budget import WallClock
@@ -160,7 +160,7 @@ def _check_terrain_connected(validity: PoseValidity, start: np.ndarray, goal: np
     if regions.ground_height is not None or regions.polygons_xy.shape[0] == 0:
         return
     workspace = validity.workspace
-    max_step = 2.0 * float(workspace.reach_xy.max())
+    max_step = workspace.max_swing_step
     labels = region_components(regions, max_step)
     at_start, _ = workspace.region_distances(start, regions)
     at_goal, _ = workspace.region_distances(goal, regions)
@@ -172,8 +172,8 @@ def _check_terrain_connected(validity: PoseValidity, start: np.ndarray, goal: np
                 "stances",
                 f"no crawl exists at this resolution: the steppable tops the {LEG_NAMES[leg]} foot reaches "
                 f"at the start and those it reaches at the goal are separated by gaps wider than one step "
-                f"({max_step:.2f} m, the reach ellipse's diameter, footholds {validity.edge_margin:g} m from "
-                "the edges)",
+                f"({max_step:.2f} m, the swing's reach ellipse's diameter, footholds "
+                f"{validity.edge_margin:g} m from the edges)",
             )
 
 
@@ -233,7 +233,7 @@ def _attempt(
             "steps": len(sequence.steps),
             "knots": schedule.n_knots,
             "pose_path": PosePathStats(int(path.poses.shape[0]), int(path.validity_checks)),
-            "stances": StanceStats(int(sequence.expansions)),
+            "stances": sequence.stats(),
             "nlp": nlp_stats(problem, refined),
         }
         # The provenance is written once the plan is done (PlanProvenance, in plan()).

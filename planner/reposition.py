@@ -40,7 +40,6 @@ from library.motion import Motion
 from library.provenance import (
     Attempt,
     PosePathStats,
-    StanceStats,
 )
 from library.robot import LEG_NAMES, RobotModel, load_robot
 from library.validator import validate_motion
@@ -288,7 +287,7 @@ def plan_reposition(
         "steps": len(sequence.steps),
         "knots": int(knots),
         "pose_path": PosePathStats(int(poses.shape[0]), int(checks)),
-        "stances": StanceStats(int(sequence.expansions)),
+        "stances": sequence.stats(),
         "nlp": nlp,
     }
     attempts = (Attempt(settings.seed, "validation", "valid"),)

@@ -136,8 +136,7 @@ def build_schedule(sequence: StanceSequence, terrain: Terrain, settings: Planner
     for k, step in enumerate(sequence.steps):
         pose = _pose6(step.torso_pose, step.torso_tilt)
         landing = pose.copy()
-        if step.touchdown_height is not None:
-            landing[2] = step.touchdown_height
+        landing[:3] = step.landing_pose[:3]
         t += settings.shift_duration
         lift, land = step.footholds_before[step.leg], step.foothold
         others = all_down.copy()
@@ -157,8 +156,8 @@ def build_schedule(sequence: StanceSequence, terrain: Terrain, settings: Planner
             heights[step.leg] = apex - (0.0 if fraction == 0.5 else 0.02)
             boxes = np.zeros(4)
             boxes[step.leg] = half
-            swing_pose = pose.copy()  # the torso's height moves from lift-off's to touchdown's
-            swing_pose[2] = pose[2] + fraction * (landing[2] - pose[2])
+            swing_pose = pose.copy()  # the torso moves from its lift-off position to its touchdown one
+            swing_pose[:3] = pose[:3] + fraction * (landing[:3] - pose[:3])
             add(t + fraction * settings.swing_duration, in_air, f, swing_pose, "swing", k, heights, boxes)
         t += settings.swing_duration
         add(t, all_down, step.footholds_after, landing, "touchdown", k, support=others)

@@ -25,6 +25,7 @@ torso_clearance     (0, 0.5] m
 edge_margin         (0, 0.5] m
 reach_forward       (0, 1] m
 reach_lateral       (0, 1] m
+swing_reach_forward (0, 1] m           at least reach_forward
 leg_height_min      (0, 1] m           below leg_height_max
 leg_height_max      (0, 1] m
 base_height         (0, 1] m           between leg_height_min and leg_height_max
@@ -107,6 +108,7 @@ FLOAT_RANGES: dict[str, FloatRange] = {
     "edge_margin": FloatRange(0.0, 0.5, "m", open_low=True),
     "reach_forward": FloatRange(0.0, 1.0, "m", open_low=True),
     "reach_lateral": FloatRange(0.0, 1.0, "m", open_low=True),
+    "swing_reach_forward": FloatRange(0.0, 1.0, "m", open_low=True),
     "leg_height_min": FloatRange(0.0, 1.0, "m", open_low=True),
     "leg_height_max": FloatRange(0.0, 1.0, "m", open_low=True),
     "base_height": FloatRange(0.0, 1.0, "m", open_low=True),
@@ -148,6 +150,10 @@ class PlannerSettings:
         reach_forward: Semi-axis of a leg's reachable ellipse along the heading, about the standing
             foot position [m] (see ``planner.workspace``).
         reach_lateral: Semi-axis of a leg's reachable ellipse across the heading [m].
+        swing_reach_forward: Semi-axis along the heading of the ellipse a swinging leg reaches at
+            lift-off and touchdown, where it bears little weight [m], at least ``reach_forward``: used
+            only where the ``reach_forward`` ellipse allows no step (a gap), and only while that leg's
+            base-to-foothold height is at most ``planner.workspace.SWING_REACH_HEIGHT_MAX``.
         leg_height_min: Smallest base-to-foothold height a leg reaches [m].
         leg_height_max: Largest base-to-foothold height a leg reaches [m].
         base_height: Preferred height of the base over the footholds [m].
@@ -180,6 +186,7 @@ class PlannerSettings:
     edge_margin: float = 0.05
     reach_forward: float = 0.26
     reach_lateral: float = 0.17
+    swing_reach_forward: float = 0.33
     leg_height_min: float = 0.35
     leg_height_max: float = 0.55
     base_height: float = 0.50
@@ -208,6 +215,8 @@ class PlannerSettings:
             self._check_integer(name, 1, high)
         for name, allowed in FLOAT_RANGES.items():
             self._check_float(name, allowed)
+        if self.swing_reach_forward < self.reach_forward:
+            raise PlannerSettingsError("swing_reach_forward: expected at least reach_forward")
         if self.leg_height_min >= self.leg_height_max:
             raise PlannerSettingsError("leg_height_min: expected less than leg_height_max")
         if not self.leg_height_min <= self.base_height <= self.leg_height_max:

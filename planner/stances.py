@@ -5,13 +5,14 @@ during the step; and a *swing* of one leg to its new foothold.
 
 **The graph.** A stance is the four footholds and the leg that stepped last. Footholds are candidates
 of ``planner.footholds``: a grid of ``foothold_resolution`` on the steppable tops, ``edge_margin`` from
-their edges, along each leg's track. A step moves one leg, any leg, at most ``2 reach_forward`` (the
-reach ellipse's diameter), to the candidate nearest, on each top face, to that leg's standing position
-at each of ``LOOKAHEADS`` (a quarter to one stride further along the path than the stance) and at the
-goal that passes the transition test (of the ``ALTERNATES`` nearest, tried in turn). Its cost is 1,
-plus ``STEP_LENGTH_COST`` for its length, ``TRACK_COST`` for the foothold's distance from the leg's
-track, ``ORDER_PENALTY`` when the leg is not the crawl order's next (left-hind, left-front, right-hind,
-right-front) and ``REPEAT_PENALTY`` when it steps twice in a row: the regular crawl where it works,
+their edges, along each leg's track. A step moves one leg, any leg, at most ``2 swing_reach_forward``
+(the swing's reach ellipse's diameter), to the candidate nearest, on each top face, to that leg's
+standing position at each of ``LOOKAHEADS`` (a quarter to one stride further along the path than the
+stance) and at the goal that passes the transition test (of the ``ALTERNATES`` nearest, tried in turn).
+Its cost is 1, plus ``STEP_LENGTH_COST`` for its length (over ``2 reach_forward``), ``TRACK_COST`` for
+the foothold's distance from the leg's track, ``ORDER_PENALTY`` when the leg is not the crawl order's
+next (left-hind, left-front, right-hind, right-front), ``REPEAT_PENALTY`` when it steps twice in a row
+and ``SWING_REACH_PENALTY`` when it needs the swing test below: the regular crawl where it works,
 another order where it blocks (turns, step downs).
 
 **The transition test.** A step is feasible when a torso pose exists, at the heading and, within the
@@ -26,17 +27,31 @@ legs' height range, the height of the path pose that fits the stance best, whose
 The torso may stand at another height at touchdown than at lift-off (a step down lowers it during the
 swing), each within the legs' height range over the feet down then.
 
+Where no such position exists (a step across a gap: the old and the new foothold are further apart than
+one position reaches with the centre of mass over the other three), the step is queued again for the
+*swing test*: the torso moves during the swing, from a lift-off position that reaches the old foothold
+to a touchdown position that reaches the new one (at most ``MAX_SWING_TRAVEL`` apart, the centre of mass
+over the three standing feet at both, so all the way), and the swinging leg may stretch to the swing's
+reach (``swing_reach_forward``) at lift-off and touchdown, where it bears little weight, while its hip
+is at most ``planner.workspace.SWING_REACH_HEIGHT_MAX`` above the foothold.
+
+Where the torso would touch the terrain (a bar it must pass under), it ducks: pitches of
+``DUCKING_PITCHES`` first, then a crouch (``CROUCH_DEPTHS`` below ``leg_height_min``, the torso as low as
+the legs then allow, every leg's reach ellipse shrunk by :meth:`StanceSequencer.crouch_reach_scale`, the
+region inverse kinematics reaches at that height). Each tilt and crouch tried counts as a tested step.
+
 The goal is a stance whose four feet the goal pose reaches within ``GOAL_SLACK`` of the reach ellipse,
 with the centre of mass inside their support polygon.
 
 **The search.** Weighted A* (``stance_weight``) with an admissible and consistent cost-to-go: a step
-costs at least 1 and moves one foot along one edge of that leg's candidate graph (candidates at most
-``2 reach_forward`` apart), so no crawl needs fewer steps than the sum over the legs of each foot's
-shortest distance, through its own candidates, to its goal region over that length (at least one step
-for a foot outside it). A backward Dijkstra from each leg's goal region gives it, once per search; it
-follows the candidates around risers, gaps and curves where the straight line misleads, and a foothold
-with no chain of candidates to the goal (infinite cost-to-go) is never a successor. Steps are tested
-lazily, when they leave the queue. The search is complete over this graph (the candidates at
+costs at least ``max(1, x)`` (``1 + STEP_LENGTH_COST x^2`` with ``x`` its length over ``2
+reach_forward``) and moves one foot along one edge of that leg's candidate graph (candidates at most
+``2 swing_reach_forward`` apart, an edge weighing its ``x``), so no crawl needs fewer steps than the sum
+over the legs of each foot's shortest path, through its own candidates, to its goal region (at least one
+step for a foot outside it). A backward Dijkstra from each leg's goal region gives it, once per search;
+it follows the candidates around risers, gaps and curves where the straight line misleads, and a
+foothold with no chain of candidates to the goal (infinite cost-to-go) is never a successor. Steps are
+tested lazily, when they leave the queue. The search is complete over this graph (the candidates at
 ``foothold_resolution``, the successors named above, the transition test): when the queue empties, no
 crawl exists at this resolution; before searching, a leg whose start candidate has no chain of steps to
 its goal region fails at once. The crawl found costs at most ``stance_weight`` times the cheapest. The
@@ -63,6 +78,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
+from library.provenance import StanceStats
 from library.robot import LEG_NAMES, RobotModel
 from planner.budget import WallClock
 from planner.errors import PlanningError
@@ -77,7 +93,7 @@ from planner.polygons import (
 )
 from planner.sampler import PosePath, PoseValidity, _rotation_x, _rotation_y, _rotation_z
 from planner.settings import PlannerSettings
-from planner.workspace import FOOT_FRAME_HEIGHT, yaw_rotation
+from planner.workspace import FOOT_FRAME_HEIGHT, SWING_REACH_HEIGHT_MAX, yaw_rotation
 
 CRAWL_ORDER: tuple[int, ...] = (2, 0, 3, 1)  # LH, LF, RH, RF in FOOT_NAMES order
 ORDER_PENALTY = 3.0
@@ -97,11 +113,25 @@ ALTERNATES = 6
 DUCKING_PITCHES = (-0.5, 0.5, -1.0, 1.0)
 """Pitches tried, as fractions of ``max_torso_tilt`` added to the fitted one, when the torso collides:
 the smaller first, since the reach model is made for a level torso."""
+CROUCH_DEPTHS = (0.025, 0.05)
+"""How far below ``leg_height_min`` the crawl lowers the torso, in turn, when it cannot duck under an
+obstacle by pitching [m]."""
+CROUCH_REACH_SCALE = 0.65
+"""The reach ellipse's scale for a leg ``CROUCH_DEPTHS[-1]`` below ``leg_height_min`` (linear between):
+the region inverse kinematics reaches there (``tests/test_workspace.py``)."""
+SWING_REACH_PENALTY = 2.0
+"""Added cost of a step whose torso moves during the swing or whose swinging leg stretches past the
+standing reach (the ``swing`` transition test): such steps are taken only where the plain ones fail."""
+MAX_SWING_TRAVEL = 0.15
+"""The farthest the torso moves during a swing [m], when no one position reaches both footholds."""
 MIN_FOOT_SEPARATION = 0.12
 """Horizontal distance two feet keep from each other [m]."""
 STANCE_TOLERANCE = 0.01
 """How far a foot may be from its target foothold and not step there [m]: the square-up of
 ``final_stance = "nominal"`` and a reposition step only the feet further off."""
+
+STEP_TESTS = ("standing", "swing", "crouch")
+"""The transition tests a step can pass (``Step.test``)."""
 
 _STEP_TOLERANCE = 0.02  # [m]: a new foothold this close to the old one is no step
 _COM_EXTRA_MARGIN = 0.005  # [m] added to the NLP's margin for the guess
@@ -125,6 +155,13 @@ class Step:
         torso_tilt: The torso's roll and pitch during the swing [rad], shape (2,).
         touchdown_height: The torso's height at touchdown [m] (its height at lift-off is
             ``torso_pose[2]``); ``None`` for the same.
+        touchdown_xy: The torso's horizontal position at touchdown, world frame [m], shape (2,), when
+            it moves during the swing (its position at lift-off is ``torso_pose[:2]``); ``None`` when
+            it stays.
+        test: The transition test that passed it: ``standing`` (the torso still during the swing, the
+            legs within the standing reach), ``swing`` (the torso moving, the swinging leg stretched at
+            most to the swing's reach) or ``crouch`` (the legs below their height range, under an
+            obstacle).
     """
 
     leg: int
@@ -134,10 +171,16 @@ class Step:
     region: int
     torso_tilt: np.ndarray = field(default_factory=lambda: np.zeros(2))
     touchdown_height: float | None = None
+    touchdown_xy: np.ndarray | None = None
+    test: str = "standing"
 
     def __post_init__(self) -> None:
+        if self.test not in STEP_TESTS:
+            raise ValueError(f"Step expects a test in {', '.join(STEP_TESTS)}, got {self.test!r}")
         if self.torso_tilt.shape != (2,):
             raise ValueError("Step expects a tilt (roll, pitch) of shape (2,)")
+        if self.touchdown_xy is not None and self.touchdown_xy.shape != (2,):
+            raise ValueError("Step expects a touchdown position of shape (2,)")
         if (
             self.torso_pose.shape != (4,)
             or self.footholds_before.shape != (4, 3)
@@ -146,6 +189,16 @@ class Step:
             raise ValueError("Step expects a pose (4,), footholds (4, 3) and a foothold (3,)")
         if self.leg not in range(4):
             raise ValueError(f"Step expects a leg index in 0..3, got {self.leg}")
+
+    @property
+    def landing_pose(self) -> np.ndarray:
+        """The torso pose ``(x, y, z, yaw)`` at touchdown, where the next shift starts [m, rad]."""
+        pose = self.torso_pose.copy()
+        if self.touchdown_xy is not None:
+            pose[:2] = self.touchdown_xy
+        if self.touchdown_height is not None:
+            pose[2] = self.touchdown_height
+        return pose
 
     @property
     def footholds_after(self) -> np.ndarray:
@@ -178,6 +231,11 @@ class StanceSequence:
         """The footholds after the last step, world frame [m], shape (4, 3)."""
         return self.steps[-1].footholds_after if self.steps else self.start_footholds
 
+    def stats(self) -> StanceStats:
+        """The provenance's ``stances``: the steps tested, the swing and the crouched steps."""
+        tests = [step.test for step in self.steps]
+        return StanceStats(int(self.expansions), tests.count("swing"), tests.count("crouch"))
+
 
 @dataclass(frozen=True)
 class _Node:
@@ -197,11 +255,13 @@ class Transition:
         step: The step, or ``None`` when it is infeasible.
         ducking_tilts: Torso tilts tried beyond the fitted one (each a tested step of the crawl's budget).
         reason: Why the step is infeasible, in words; empty for a feasible step.
+        why: The same as a code: ``height``, ``position`` or ``collision``; empty for a feasible step.
     """
 
     step: Step | None
     ducking_tilts: int = 0
     reason: str = ""
+    why: str = ""
 
 
 @dataclass(frozen=True)
@@ -241,23 +301,22 @@ class StanceSequencer:
         q = robot.configuration(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), robot.standing_joint_positions)
         self.com_offset_base_xy = robot.center_of_mass(q)[:2]
         self.com_margin = settings.com_margin + _COM_EXTRA_MARGIN
-        self.max_step = 2.0 * float(self.workspace.reach_xy.max())
+        self.max_step = self.workspace.max_step
+        self.max_swing_step = self.workspace.max_swing_step
         self.expansions = 0
-        self._ellipses: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
+        self._ellipses: dict[tuple[float, float, float], tuple[np.ndarray, np.ndarray]] = {}
 
     def com_xy(self, pose: np.ndarray) -> np.ndarray:
         """The expected horizontal centre of mass at a torso pose, standing posture [m], shape (2,)."""
         return pose[:2] + yaw_rotation(pose[3]) @ self.com_offset_base_xy
 
-    def _ellipse_half_planes(self, scale: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
-        """Half-planes of the reach ellipse (scaled, turned by ``yaw``) about the origin, cached."""
-        key = (scale, yaw)
+    def _ellipse_half_planes(self, semi_axes: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+        """Half-planes of an ellipse with these semi-axes, turned by ``yaw``, about the origin, cached."""
+        key = (float(semi_axes[0]), float(semi_axes[1]), yaw)
         if key not in self._ellipses:
             if len(self._ellipses) > 4096:
                 self._ellipses.clear()
-            polygon = ellipse_polygon(
-                np.zeros(2), scale * self.workspace.reach_xy, yaw, corners=_ELLIPSE_CORNERS
-            )
+            polygon = ellipse_polygon(np.zeros(2), semi_axes, yaw, corners=_ELLIPSE_CORNERS)
             self._ellipses[key] = half_planes(polygon)
         return self._ellipses[key]
 
@@ -268,6 +327,7 @@ class StanceSequencer:
         support: tuple[int, ...],
         com_margin: float,
         reach_scale: np.ndarray | None = None,
+        semi_axes: np.ndarray | None = None,
     ) -> np.ndarray:
         """The torso positions at a heading that reach ``footholds`` with the COM over ``support``.
 
@@ -279,6 +339,8 @@ class StanceSequencer:
             support: Indices into ``footholds`` of the feet supporting the centre of mass.
             com_margin: The COM's distance from the support polygon's edges [m].
             reach_scale: Per row of ``footholds``, a scale (at most 1) of the reach ellipse.
+            semi_axes: Per row of ``footholds``, the reach ellipse's semi-axes [m], shape (M, 2), before
+                ``reach_scale``; the workspace's ``reach_xy`` when ``None``.
 
         Returns:
             A convex CCW polygon of horizontal base positions, world frame [m], shape (K, 2); empty
@@ -294,7 +356,8 @@ class StanceSequencer:
         centers = (
             footholds[:, 1:3] - self.workspace.standing_feet_base_xy[footholds[:, 0].astype(int)] @ rotation.T
         )
-        semi_axes = scales[:, None] * self.workspace.reach_xy
+        base_axes = self.workspace.reach_xy[None, :] if semi_axes is None else semi_axes
+        semi_axes = scales[:, None] * base_axes
         c, s = abs(np.cos(yaw)), abs(np.sin(yaw))
         half = np.column_stack(
             [
@@ -308,8 +371,8 @@ class StanceSequencer:
         region = np.array([[low[0], low[1]], [high[0], low[1]], [high[0], high[1]], [low[0], high[1]]])
         a, b = half_planes(hull - com_offset, com_margin)
         planes_a, planes_b = [a], [b]
-        for center, scale in zip(centers, scales, strict=True):
-            ea, eb = self._ellipse_half_planes(float(scale), float(yaw))
+        for center, axes in zip(centers, np.broadcast_to(semi_axes, (len(centers), 2)), strict=True):
+            ea, eb = self._ellipse_half_planes(axes, float(yaw))
             planes_a.append(ea)
             planes_b.append(eb + ea @ center)
         region = intersect(region, np.vstack(planes_a), np.concatenate(planes_b))
@@ -439,6 +502,7 @@ class StanceSequencer:
         region: int,
         parent_pose: np.ndarray,
         parent_tilt: np.ndarray,
+        reach: str = "any",
     ) -> Transition:
         """The transition test of one step (see the module docstring).
 
@@ -455,17 +519,22 @@ class StanceSequencer:
             region: The foothold's steppable region (-1 for the ground), recorded in the step.
             parent_pose: The torso pose the shift starts from (the previous step's, or the start).
             parent_tilt: The torso's roll and pitch there [rad], shape (2,).
+            reach: ``standing``: the torso stands still during the swing, every leg within the
+                standing reach; ``swing``: the torso may move during the swing and the swinging leg
+                stretch to the swing's reach (``_moving_swing``); ``any``: the first, else the second.
 
         Returns:
             The step with its torso pose, or why there is none.
         """
+        if reach not in ("any", "standing", "swing"):
+            raise ValueError(f"reach: expected any, standing or swing, got {reach!r}")
         others = [j for j in range(4) if j != leg]
         rows = np.vstack([np.column_stack([others, before[others]]), [leg, *before[leg]], [leg, *foothold]])
         fitted = self.torso_tilt(rows)
-        args = (pose, rows, before, leg, foothold, region, parent_pose, parent_tilt)
+        args = (pose, rows, before, leg, foothold, region, parent_pose, parent_tilt, reach)
         step, why = self._transition_at_tilt(*args, fitted)
         if step is not None or why != _COLLIDES:
-            return Transition(step, 0, self._reason(why))
+            return Transition(step, 0, self._reason(why), why or "")
         limit = self.settings.max_torso_tilt
         tried = 0
         for pitch in DUCKING_PITCHES:
@@ -476,7 +545,21 @@ class StanceSequencer:
             step, _ = self._transition_at_tilt(*args, tilt)
             if step is not None:
                 return Transition(step, tried)
-        return Transition(None, tried, self._reason(_COLLIDES))
+        # Crouching: the legs below their standing height range, their reach shrunk to match.
+        for crouch in CROUCH_DEPTHS:
+            for pitch in (0.0, *DUCKING_PITCHES[:2]):
+                tilt = np.array([fitted[0], np.clip(fitted[1] + pitch * limit, -limit, limit)])
+                tried += 1
+                step, _ = self._transition_at_tilt(*args, tilt, crouch)
+                if step is not None:
+                    return Transition(step, tried)
+        return Transition(None, tried, self._reason(_COLLIDES), _COLLIDES)
+
+    def crouch_reach_scale(self, leg_heights: np.ndarray) -> np.ndarray:
+        """The scale of the reach ellipse of legs at these base-to-foothold heights [m] (see ``CROUCH``)."""
+        low = self.workspace.height_min
+        below = np.clip((low - np.asarray(leg_heights, dtype=float)) / CROUCH_DEPTHS[-1], 0.0, 1.0)
+        return 1.0 - (1.0 - CROUCH_REACH_SCALE) * below
 
     def _reason(self, why: str | None) -> str:
         """A failed transition's reason in words (empty when it did not fail)."""
@@ -504,9 +587,14 @@ class StanceSequencer:
         region: int,
         parent_pose: np.ndarray,
         parent_tilt: np.ndarray,
+        reach: str,
         tilt: np.ndarray,
+        crouch: float = 0.0,
     ) -> tuple[Step | None, str | None]:
-        """The transition test at one torso tilt (see the module docstring).
+        """The transition test at one torso tilt (see the module docstring and :meth:`transition`).
+
+        With ``crouch`` > 0 the torso stands as low as the legs allow with their height range lowered
+        by ``crouch`` [m], every leg's reach ellipse scaled by :meth:`crouch_reach_scale`.
 
         Returns:
             The step (``None`` when infeasible), and why it failed: ``_NO_HEIGHT``, ``_NO_POSITION`` or
@@ -518,17 +606,19 @@ class StanceSequencer:
         level = rows[:, 3] - self.workspace.hip_offsets(rows[:, 0].astype(int), tilt)
         heights = []
         for phase in ([0, 1, 2, 3], [0, 1, 2, 4]):
-            z_low = level[phase].max() + self.workspace.height_min + _HEIGHT_MARGIN
+            z_low = level[phase].max() + self.workspace.height_min - crouch + _HEIGHT_MARGIN
             z_high = level[phase].min() + self.workspace.height_max - _HEIGHT_MARGIN
             if z_low > z_high:
                 return None, _NO_HEIGHT
-            heights.append(float(np.clip(pose[2], z_low, z_high)))
+            heights.append(float(np.clip(-np.inf if crouch > 0.0 else pose[2], z_low, z_high)))
         pose[2] = heights[0]
-        comfort = np.full(5, _COMFORT)
-        comfort[3:] = 1.0
+        full = np.ones(5)
+        if crouch > 0.0:  # each leg's reach at the lower of its heights at lift-off and touchdown
+            full = self.crouch_reach_scale(np.minimum(heights[0] - level, heights[1] - level))
+        comfort = full * np.array([_COMFORT, _COMFORT, _COMFORT, 1.0, 1.0])
         collided = False
         # The standing legs in comfortable reach first, at their full reach when that fails.
-        for scale in (comfort, None):
+        for scale in (comfort, full) if reach != "swing" else ():
             shifted = self.torso_position(
                 pose, rows, (0, 1, 2), self.com_margin, scale, tilt, False, check_clearance=False
             )
@@ -541,10 +631,80 @@ class StanceSequencer:
                 and self._torso_clear(landing, tilt)
                 and self._torso_clear(0.5 * (parent_pose + shifted), 0.5 * (parent_tilt + tilt))
             ):
-                step = Step(leg, shifted, before, foothold.copy(), region, tilt, heights[1])
+                kind = "crouch" if crouch > 0.0 else "standing"
+                step = Step(leg, shifted, before, foothold.copy(), region, tilt, heights[1], None, kind)
                 return step, None
             collided = True
-        return None, _COLLIDES if collided else _NO_POSITION
+        if collided:
+            return None, _COLLIDES
+        if reach == "standing":
+            return None, _NO_POSITION
+        # No one position reaches the old and the new foothold: the torso moves during the swing, from
+        # a lift-off position that reaches the old one to a touchdown position that reaches the new one,
+        # both with the centre of mass over the three standing feet (so it stays there on the way).
+        semi_axes = np.tile(self.workspace.reach_xy, (5, 1))
+        leg_heights = (heights[0] - level[3], heights[1] - level[4])
+        for row, leg_height in zip((3, 4), leg_heights, strict=True):
+            if leg_height <= SWING_REACH_HEIGHT_MAX and crouch == 0.0:
+                semi_axes[row] = self.workspace.swing_reach_xy
+        semi_axes = semi_axes * full[:, None]
+        moving = self._moving_swing(pose, rows, heights, semi_axes)
+        if moving is None:
+            return None, _NO_POSITION
+        shifted, landing = moving
+        travel = landing[:2] - shifted[:2]
+        if (
+            self._torso_clear(shifted, tilt)
+            and self._torso_clear(landing, tilt)
+            and self._torso_clear(0.5 * (shifted + landing), tilt)
+            and self._torso_clear(0.5 * (parent_pose + shifted), 0.5 * (parent_tilt + tilt))
+        ):
+            touchdown_xy = landing[:2].copy() if np.linalg.norm(travel) > _STEP_TOLERANCE / 10 else None
+            kind = "crouch" if crouch > 0.0 else "swing"
+            step = Step(leg, shifted, before, foothold.copy(), region, tilt, heights[1], touchdown_xy, kind)
+            return step, None
+        return None, _COLLIDES
+
+    def _moving_swing(
+        self, pose: np.ndarray, rows: np.ndarray, heights: list[float], semi_axes: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Lift-off and touchdown torso poses of a swing during which the torso may move, or ``None``.
+
+        The lift-off position is in the region that reaches the three standing feet and the old
+        foothold (rows 0-3 of ``rows``), the touchdown position in the one that reaches them and the new
+        foothold (rows 0-2 and 4), both with the centre of mass over the three standing feet. Of each
+        region the point nearest the other's is taken (alternating projections from the preferred pose,
+        so the torso moves as little as it can), keeping ``_INTERIOR_MARGIN`` from the edges where the
+        region is wide enough. The move is at most ``MAX_SWING_TRAVEL``.
+
+        Args:
+            pose: The preferred torso pose ``(x, y, z, yaw)``.
+            rows: The footholds ``(leg, x, y, z)``: the three standing feet, the old and the new one.
+            heights: The torso's height at lift-off and at touchdown [m].
+            semi_axes: Each row's reach ellipse [m], shape (5, 2) (the swing's reach where it applies).
+        """
+        yaw = float(pose[3])
+        regions = []
+        for phase in ([0, 1, 2, 3], [0, 1, 2, 4]):
+            region = self.torso_region(
+                yaw, rows[phase], (0, 1, 2), self.com_margin, semi_axes=semi_axes[phase]
+            )
+            if len(region) < 3:
+                return None
+            ra, rb = half_planes(region, _INTERIOR_MARGIN)
+            interior = intersect(region, ra, rb)
+            regions.append(interior if len(interior) >= 3 else region)
+        lift = closest_point(regions[0], pose[:2])
+        land = closest_point(regions[1], lift)
+        for _ in range(3):
+            lift = closest_point(regions[0], land)
+            land = closest_point(regions[1], lift)
+        if np.linalg.norm(land - lift) > MAX_SWING_TRAVEL:
+            return None
+        shifted, landing = pose.copy(), pose.copy()
+        shifted[:2], shifted[2] = lift, heights[0]
+        landing[:2], landing[2] = land, heights[1]
+        return shifted, landing
 
     # -- stepping to a given stance ----------------------------------------------------------------
 
@@ -613,8 +773,8 @@ class StanceSequencer:
                 )
                 length = float(np.linalg.norm(targets[leg, :2] - before[leg, :2]))
                 gaps = np.linalg.norm(np.delete(before, leg, axis=0)[:, :2] - targets[leg, :2], axis=1)
-                if length > self.max_step:
-                    fail(depth, f"{foot}: {length:.3f} m, longer than a step ({self.max_step:.2f} m)")
+                if length > self.max_swing_step:
+                    fail(depth, f"{foot}: {length:.3f} m, longer than a step ({self.max_swing_step:.2f} m)")
                     continue
                 if gaps.min() < MIN_FOOT_SEPARATION:
                     fail(
@@ -633,7 +793,11 @@ class StanceSequencer:
                     continue
                 step = outcome.step
                 rest = search(
-                    step.footholds_after, [j for j in left if j != leg], step.torso_pose, step.torso_tilt, leg
+                    step.footholds_after,
+                    [j for j in left if j != leg],
+                    step.landing_pose,
+                    step.torso_tilt,
+                    leg,
                 )
                 if rest is not None:
                     return [step, *rest]
@@ -714,7 +878,7 @@ class StanceSequencer:
             targets,
             lambda k, n: goal,
             goal,
-            last.torso_pose if last is not None else sequence.start_pose,
+            last.landing_pose if last is not None else sequence.start_pose,
             last.torso_tilt if last is not None else None,
             last.leg if last is not None else -1,
             [self.region_of(target) for target in targets],
@@ -817,7 +981,7 @@ class _CrawlSearch:
         """
         points = self.points[leg][:, :2]
         n = len(points)
-        pairs = self.trees[leg].query_pairs(self.s.max_step, output_type="ndarray").reshape(-1, 2)
+        pairs = self.trees[leg].query_pairs(self.s.max_swing_step, output_type="ndarray").reshape(-1, 2)
         self._pairs[leg] = pairs
         sources = np.concatenate([pairs[:, 0], pairs[:, 1]])
         targets = np.concatenate([pairs[:, 1], pairs[:, 0]])
@@ -861,21 +1025,25 @@ class _CrawlSearch:
                     nodes,
                     cut=True,
                 )
-            parent_key, leg, target, cost, group, position, penalty = queue.pop()
+            parent_key, leg, target, cost, group, position, penalty, reach = queue.pop()
             child_key = (*parent_key[:leg], target, *parent_key[leg + 1 : 4], leg)
             if child_key in nodes:
                 continue
             self.expansions += 1
-            step = self._test_step(parent_key, nodes[parent_key], leg, target)
+            step, why = self._test_step(parent_key, nodes[parent_key], leg, target, reach)
             if step is None:
-                if position + 1 < len(group):  # the group's next-nearest candidate instead
-                    self._push_edge(queue, parent_key, nodes[parent_key], leg, group, position + 1, penalty)
+                parent = nodes[parent_key]
+                if reach == "standing" and why == _NO_POSITION:
+                    # the same step with the torso moving and the leg stretching, at a higher cost
+                    self._push_edge(queue, parent_key, parent, leg, group, position, penalty, "swing")
+                elif position + 1 < len(group):  # the group's next-nearest candidate instead
+                    self._push_edge(queue, parent_key, parent, leg, group, position + 1, penalty)
                 continue
-            node = _Node(parent_key, step, step.torso_pose, cost)
+            node = _Node(parent_key, step, step.landing_pose, cost)
             nodes[child_key] = node
             if self._lagging(child_key) > self._lagging(self.best_key):
                 self.best_key = child_key
-            if self._is_goal(child_key, step.torso_pose):
+            if self._is_goal(child_key, step.landing_pose):
                 return self._sequence(child_key, nodes)
             self._push_successors(queue, child_key, node)
         raise self._failure(
@@ -915,7 +1083,7 @@ class _CrawlSearch:
                 "stances",
                 f"no crawl exists at this resolution: the {LEG_NAMES[leg]} foot cannot get from its "
                 f"start to the goal; from {furthest.round(3).tolist()} the next steppable candidate is "
-                f"more than one step ({self.s.max_step:.2f} m) away",
+                f"more than one step ({self.s.max_swing_step:.2f} m) away",
             )
 
     def _stance_pose_index(self, footholds_xy: np.ndarray) -> int:
@@ -930,8 +1098,8 @@ class _CrawlSearch:
         pose = self.poses[stance_index]
         yaw = float(pose[3])
         rotation = yaw_rotation(yaw)
-        # Maps a horizontal offset to the reach ellipse's unit disc.
-        to_unit = rotation / self.workspace.reach_xy[None, :]  # rows: x . axis / semi-axis after transposing
+        # Maps a horizontal offset to the swing's reach ellipse's unit disc.
+        to_unit = rotation / self.workspace.swing_reach_xy[None, :]
         standing = self.workspace.standing_feet_base_xy @ rotation.T  # (4, 2)
         last = key[4]
         height_min, height_max = self.workspace.height_min, self.workspace.height_max
@@ -941,7 +1109,15 @@ class _CrawlSearch:
         for leg in range(4):
             others = [j for j in range(4) if j != leg]
             rows = np.column_stack([[*others, leg], footholds[[*others, leg]]])
-            region = self.s.torso_region(yaw, rows, (0, 1, 2), self.s.com_margin)
+            # The torso may move during the swing, and the swinging leg may stretch to the swing's reach
+            # at lift-off and touchdown: the lift-off needs a torso position over the three standing
+            # feet within that reach of the old foothold, the new foothold one within it of such a
+            # position (the heights are checked when the step is tested).
+            standing_region = self.s.torso_region(yaw, rows[:3], (0, 1, 2), self.s.com_margin)
+            if len(standing_region) < 3:
+                continue
+            ea, eb = self.s._ellipse_half_planes(self.workspace.swing_reach_xy, yaw)
+            region = intersect(standing_region, ea, eb + ea @ (footholds[leg, :2] - standing[leg]))
             if len(region) < 3:
                 continue
             # Heights: a tilt within max_torso_tilt can raise or lower a hip by up to ``slack``.
@@ -949,7 +1125,9 @@ class _CrawlSearch:
             z_high = rows[:, 3].min() + height_max - _HEIGHT_MARGIN + tilt_slack
             if z_low > z_high:
                 continue
-            near = np.array(self.trees[leg].query_ball_point(footholds[leg, :2], self.s.max_step), dtype=int)
+            near = np.array(
+                self.trees[leg].query_ball_point(footholds[leg, :2], self.s.max_swing_step), dtype=int
+            )
             if len(near) == 0:
                 continue
             points = self.points[leg][near]
@@ -968,7 +1146,7 @@ class _CrawlSearch:
             # Reachable from some torso position of the region: the new foothold's ideal torso position
             # lies within one reach ellipse of the region (a unit disc after the map).
             ideal = (points[keep, :2] - standing[leg]) @ to_unit
-            reach = _distance_to_polygon(ideal, region @ to_unit) <= 1.0
+            reach = _distance_to_polygon(ideal, standing_region @ to_unit) <= 1.0
             targets = near[keep][reach]
             targets = targets[np.isfinite(self.to_go[leg][targets])]  # no chain to the goal from there
             if len(targets) == 0:
@@ -988,15 +1166,25 @@ class _CrawlSearch:
         group: np.ndarray,
         position: int,
         penalty: float,
+        reach: str = "standing",
     ) -> None:
-        """Queues the step of ``leg`` to candidate ``group[position]`` (its cost and cost-to-go)."""
+        """Queues the step of ``leg`` to candidate ``group[position]`` (its cost and cost-to-go).
+
+        ``reach`` is the transition test's (:meth:`StanceSequencer.transition`): a step is first
+        queued ``standing``; when no torso position passes that, it is queued again as ``swing``, with
+        ``SWING_REACH_PENALTY`` added.
+        """
         target = int(group[position])
         length = float(np.linalg.norm(self.points[leg][target, :2] - self.points[leg][key[leg], :2]))
         cost = node.cost + 1.0 + penalty + STEP_LENGTH_COST * (length / self.s.max_step) ** 2
+        if reach == "swing":
+            cost += SWING_REACH_PENALTY
         cost += float(self.off_track[leg][target])
         h = self.heuristic(key) - self.to_go[leg][key[leg]] + self.to_go[leg][target]
         queue.push(
-            cost + self.settings.stance_weight * h, -cost, (key, leg, target, cost, group, position, penalty)
+            cost + self.settings.stance_weight * h,
+            -cost,
+            (key, leg, target, cost, group, position, penalty, reach),
         )
 
     def _lookahead_groups(self, leg: int, targets: np.ndarray, stance_arc: float) -> list[np.ndarray]:
@@ -1024,11 +1212,13 @@ class _CrawlSearch:
 
     # -- the transition test -----------------------------------------------------------------------
 
-    def _test_step(self, parent_key: tuple, parent: _Node, leg: int, target: int) -> Step | None:
-        """The step of ``leg`` to candidate ``target`` from a stance, or ``None`` when it is infeasible.
+    def _test_step(
+        self, parent_key: tuple, parent: _Node, leg: int, target: int, reach: str
+    ) -> tuple[Step | None, str]:
+        """The step of ``leg`` to candidate ``target`` from a stance, or ``None`` and why it fails.
 
-        The transition test of :meth:`StanceSequencer.transition` at the path pose that fits the stance;
-        each ducking tilt tried counts as one tested step of the budget.
+        The transition test of :meth:`StanceSequencer.transition` at the path pose that fits the stance,
+        with that ``reach``; each ducking tilt tried counts as one tested step of the budget.
         """
         before = self.footholds(parent_key)
         pose = self.poses[self._stance_pose_index(before[:, :2])]
@@ -1041,9 +1231,10 @@ class _CrawlSearch:
             int(self.labels[leg][target]),
             parent.pose,
             parent_tilt,
+            reach,
         )
         self.expansions += outcome.ducking_tilts
-        return outcome.step
+        return outcome.step, outcome.why
 
     def _is_goal(self, key: tuple, pose: np.ndarray) -> bool:
         footholds = self.footholds(key)

@@ -16,6 +16,14 @@ of that region is reached by inverse kinematics within the planner's joint range
 (``planner.limits``), which ``tests/test_workspace.py`` checks on a grid. The region is narrower across
 the heading because the hip abduction joints allow little inward reach when the base is low.
 
+**The swing's reach.** The forward reach shrinks as the base rises: by inverse kinematics, ANYmal C's
+foot reaches 0.49 m ahead of its standing position with the base 0.35 m above it, 0.38 m at 0.5 m and
+0.30 m at 0.55 m. ``reach_forward`` holds over the whole height range, with a margin. A swinging leg
+bears little weight at lift-off and touchdown, so there it may stretch to ``swing_reach_forward``
+(0.33 m by default; the ellipse with ``reach_lateral`` across) while its base-to-foothold height is at
+most ``SWING_REACH_HEIGHT_MAX``; the test checks that region by inverse kinematics too. The crawl search
+uses it only where the ``reach_forward`` ellipse allows no step, to cross gaps.
+
 **Footholds.** The steppable regions are the top faces of steppable boxes shrunk by the edge margin
 (and the ground, when it is steppable). A foothold is a point of a region; its height is the top's
 height plus the foot frame's height over the sole contact (``FOOT_FRAME_HEIGHT``).
@@ -34,6 +42,9 @@ from scenarios.terrain import Terrain
 # The foot frame's height over the contact point on a flat top when the shank is upright [m]:
 # the contact sphere (radius 0.03 m) is centred 0.0225 m above the frame.
 FOOT_FRAME_HEIGHT = 0.0075
+
+SWING_REACH_HEIGHT_MAX = 0.52
+"""The largest base-to-foothold height at which a swinging leg may use ``swing_reach_forward`` [m]."""
 
 
 def yaw_rotation(yaw: float) -> np.ndarray:
@@ -158,18 +169,35 @@ class LegWorkspace:
         reach_xy: The ellipse's semi-axes along and across the heading [m], shape (2,).
         height_min: Smallest base-to-foothold height [m].
         height_max: Largest base-to-foothold height [m].
+        swing_reach_xy: The semi-axes of a swinging leg's ellipse at lift-off and touchdown, at most
+            ``SWING_REACH_HEIGHT_MAX`` above the foothold [m], shape (2,); ``reach_xy`` when ``None``.
     """
 
     standing_feet_base_xy: np.ndarray
     reach_xy: np.ndarray
     height_min: float
     height_max: float
+    swing_reach_xy: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.standing_feet_base_xy.shape != (4, 2) or self.reach_xy.shape != (2,):
             raise ValueError("LegWorkspace expects standing feet (4, 2) and reach (2,)")
         if not 0.0 < self.height_min < self.height_max:
             raise ValueError("LegWorkspace expects 0 < height_min < height_max")
+        if self.swing_reach_xy is None:
+            object.__setattr__(self, "swing_reach_xy", self.reach_xy.copy())
+        if self.swing_reach_xy.shape != (2,) or np.any(self.swing_reach_xy < self.reach_xy):
+            raise ValueError("LegWorkspace expects a swing reach (2,) at least the reach")
+
+    @property
+    def max_step(self) -> float:
+        """The longest step within the standing reach: the reach ellipse's diameter [m]."""
+        return 2.0 * float(self.reach_xy.max())
+
+    @property
+    def max_swing_step(self) -> float:
+        """The longest step of any kind: the swing's reach ellipse's diameter [m]."""
+        return 2.0 * float(self.swing_reach_xy.max())
 
     @classmethod
     def from_settings(cls, robot: RobotModel, settings: PlannerSettings) -> LegWorkspace:
@@ -179,6 +207,7 @@ class LegWorkspace:
             reach_xy=np.array([settings.reach_forward, settings.reach_lateral]),
             height_min=settings.leg_height_min,
             height_max=settings.leg_height_max,
+            swing_reach_xy=np.array([settings.swing_reach_forward, settings.reach_lateral]),
         )
 
     def nominal_feet_xy(self, pose: np.ndarray) -> np.ndarray:

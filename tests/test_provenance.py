@@ -48,7 +48,7 @@ def _provenance() -> PlanProvenance:
         steps=18,
         knots=92,
         pose_path=PosePathStats(states=121, validity_checks=745),
-        stances=StanceStats(expansions=160),
+        stances=StanceStats(expansions=160, swing_steps=3, crouched_steps=1),
         nlp=NlpStats(status="Solve_Succeeded", iterations=11, variables=1656, constraints=1382),
         versions={"python": "3.11.9", "pin": "4.1.0"},
         validation=ValidationSummary(
@@ -73,7 +73,7 @@ def test_to_dict_writes_the_documented_keys_in_order_and_from_dict_reads_them_ba
     assert list(document) == DOCUMENTED_ORDER
     assert document["attempts"][-1] == {"seed": 123456, "stage": "validation", "outcome": "valid"}
     assert document["pose_path"] == {"states": 121, "validity_checks": 745}
-    assert document["stances"] == {"expansions": 160}
+    assert document["stances"] == {"expansions": 160, "swing_steps": 3, "crouched_steps": 1}
     assert document["validation"]["leg_clearance_by_group_m"] == {
         "hip": 0.4351,
         "shank": 0.0293,
@@ -199,3 +199,13 @@ def test_a_real_plans_provenance_round_trips_exactly(flat_scenario):
     assert typed.validation == ValidationSummary.from_report(result.report)
     assert typed.attempts == result.attempts and typed.scenario_sha256 == flat_scenario.content_sha256
     assert '"provenance": ' + json.dumps(document) in motion_to_json(result.motion)
+
+
+def test_stances_of_a_motion_planned_before_the_step_counts_read_as_zero():
+    document = _provenance().to_dict()
+    document["stances"] = {"expansions": 160}
+    stances = PlanProvenance.from_dict(document).stances
+    assert (stances.expansions, stances.swing_steps, stances.crouched_steps) == (160, 0, 0)
+    document["stances"] = {"expansions": 160, "swing_steps": "3"}
+    with pytest.raises(ProvenanceError, match="swing_steps"):
+        PlanProvenance.from_dict(document)

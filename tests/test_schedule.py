@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from planner.polygons import convex_hull_ccw, polygon_margin
-from planner.schedule import KnotSchedule, build_schedule, swing_apex_height
+from planner.schedule import SWING_FRACTIONS, KnotSchedule, build_schedule, swing_apex_height
 from scenarios.model import Box, Terrain
 
 
@@ -102,3 +102,27 @@ def test_the_torso_moves_to_its_touchdown_height_during_a_swing(flat_crawl, flat
         assert z[0] == pytest.approx(step.torso_pose[2])  # lift-off
         assert z[-1] == pytest.approx(step.touchdown_height)  # touchdown
         assert np.all(np.diff(z) <= 1e-12)  # lowered through the swing
+
+
+def test_the_torso_moves_to_its_touchdown_position_during_a_swing(flat_crawl, flat_scenario):
+    import dataclasses
+
+    sequence, settings = flat_crawl
+    moved = [
+        dataclasses.replace(step, touchdown_xy=step.torso_pose[:2] + np.array([0.08, -0.02]))
+        for step in sequence.steps
+    ]
+    schedule = build_schedule(
+        dataclasses.replace(sequence, steps=tuple(moved)), flat_scenario.terrain, settings
+    )
+    for k, step in enumerate(moved):
+        knots = np.flatnonzero(schedule.step_of_knot == k)
+        xy = schedule.base_guess[knots, :2]
+        np.testing.assert_allclose(xy[0], step.torso_pose[:2])  # lift-off
+        np.testing.assert_allclose(xy[-1], step.touchdown_xy)  # touchdown
+        # the swing knots on the straight line between, at their fractions of the swing
+        for fraction, point in zip(SWING_FRACTIONS, xy[1:-1], strict=True):
+            np.testing.assert_allclose(
+                point, step.torso_pose[:2] + fraction * (step.touchdown_xy - step.torso_pose[:2])
+            )
+        np.testing.assert_allclose(step.landing_pose[:2], step.touchdown_xy)

@@ -16,7 +16,15 @@ from planner.errors import PlanningError
 from planner.polygons import convex_hull_ccw, polygon_margin
 from planner.sampler import PosePath, PoseValidity, _rotation_x, _rotation_y, _rotation_z, plan_pose_path
 from planner.settings import PlannerSettings
-from planner.stances import CRAWL_ORDER, GOAL_SLACK, StanceSequencer, Step, _CrawlSearch
+from planner.stances import (
+    CRAWL_ORDER,
+    GOAL_SLACK,
+    MAX_SWING_TRAVEL,
+    StanceSequencer,
+    Step,
+    _CrawlSearch,
+)
+from planner.workspace import yaw_rotation
 
 from .conftest import GAP_07, make_scenario
 
@@ -39,7 +47,7 @@ def test_one_leg_moves_per_step_mostly_in_crawl_order(reference_crawl):
         np.testing.assert_array_equal(step.footholds_before, footholds)
         moved = np.flatnonzero(np.linalg.norm(step.footholds_after - footholds, axis=1) > 0)
         assert list(moved) == [step.leg]
-        assert np.linalg.norm(step.foothold[:2] - footholds[step.leg, :2]) <= sequencer.max_step + 1e-9
+        assert np.linalg.norm(step.foothold[:2] - footholds[step.leg, :2]) <= sequencer.max_swing_step + 1e-9
         if previous is not None:
             in_order += step.leg == CRAWL_ORDER[(CRAWL_ORDER.index(previous) + 1) % 4]
         previous = step.leg
@@ -48,14 +56,33 @@ def test_one_leg_moves_per_step_mostly_in_crawl_order(reference_crawl):
     assert 0 < sequence.expansions <= PlannerSettings().stance_expansions
 
 
+def _assert_step_is_feasible(sequencer: StanceSequencer, step: Step) -> None:
+    """The transition test's promises: reach at lift-off and touchdown, the COM over the triangle."""
+    workspace = sequencer.workspace
+    others = [leg for leg in range(4) if leg != step.leg]
+    hull = convex_hull_ccw(step.footholds_before[others, :2])
+    for pose, footholds in (
+        (step.torso_pose, step.footholds_before),
+        (step.landing_pose, step.footholds_after),
+    ):
+        offsets = (footholds[:, :2] - workspace.nominal_feet_xy(pose)) @ yaw_rotation(pose[3])
+        scaled = np.linalg.norm(offsets / workspace.reach_xy, axis=1)
+        stretched = np.linalg.norm(offsets / workspace.swing_reach_xy, axis=1)
+        assert np.all(scaled[others] <= 1 + 1e-9)  # the standing legs within the standing reach
+        assert stretched[step.leg] <= 1 + 1e-9  # the swinging leg at most stretched to the swing's
+        # the COM over the three standing feet at both ends, so all the way in between
+        assert polygon_margin(sequencer.com_xy(pose), hull) >= sequencer.com_margin - 1e-6
+    travel = step.landing_pose[:2] - step.torso_pose[:2]
+    assert np.linalg.norm(travel) <= MAX_SWING_TRAVEL + 1e-9
+
+
 def test_every_swing_pose_reaches_its_footholds_with_the_com_over_the_triangle(reference_crawl):
     sequencer, sequence, validity = reference_crawl
     for step in sequence.steps:
-        assert validity.workspace.reaches(step.torso_pose, step.footholds_before, slack=1 + 1e-9)
-        assert validity.workspace.reaches(step.torso_pose, step.footholds_after, slack=1 + 1e-9)
-        others = [leg for leg in range(4) if leg != step.leg]
-        hull = convex_hull_ccw(step.footholds_before[others, :2])
-        assert polygon_margin(sequencer.com_xy(step.torso_pose), hull) >= sequencer.com_margin - 1e-6
+        _assert_step_is_feasible(sequencer, step)
+        if step.test == "standing":  # a plain step: one torso position reaches both footholds
+            assert validity.workspace.reaches(step.torso_pose, step.footholds_before, slack=1 + 1e-9)
+            assert validity.workspace.reaches(step.torso_pose, step.footholds_after, slack=1 + 1e-9)
 
 
 def test_footholds_lie_on_steppable_tops_away_from_edges(reference_crawl, reference_scenario):
@@ -76,7 +103,8 @@ def test_the_crawl_ends_at_the_goal(reference_crawl, reference_scenario):
 
 
 def test_a_gap_wider_than_a_step_fails_in_the_stances_stage(robot):
-    # 0.7 m between two platforms; no leg can step that far with a reach window of 2 x 0.26 m. The
+    # 0.7 m between two platforms; no leg can step that far even stretched to the swing's reach (a window
+    # of 2 x 0.33 m). The
     # sampler finds no pose path here, so the crawl is given a straight one.
     scenario = make_scenario(boxes=GAP_07, goal="[2.1, 0, 0.5, 0]")
     settings = PlannerSettings(time_limit=5.0)
@@ -124,10 +152,12 @@ def test_the_same_path_gives_the_same_crawl(robot, reference_scenario, reference
         np.testing.assert_array_equal(a.torso_pose, b.torso_pose)
 
 
-def _hand_made_search(points_xy: np.ndarray, max_step: float, goal_feet: np.ndarray) -> _CrawlSearch:
+def _hand_made_search(
+    points_xy: np.ndarray, max_step: float, goal_feet: np.ndarray, max_swing_step: float | None = None
+) -> _CrawlSearch:
     """A search over hand-made candidates: only what the cost-to-go reads (no terrain, no path)."""
     search = object.__new__(_CrawlSearch)
-    search.s = SimpleNamespace(max_step=max_step)
+    search.s = SimpleNamespace(max_step=max_step, max_swing_step=max_swing_step or max_step)
     search.workspace = SimpleNamespace(
         reach_xy=np.array([0.26, 0.17]), nominal_feet_xy=lambda pose: goal_feet
     )
@@ -177,6 +207,25 @@ def test_the_cost_to_go_never_overestimates_on_a_hand_made_candidate_graph():
     # Around the fold the bound is far above the straight line: the start of the line is 1.0 m from
     # the goal but more than 3 m away through the candidates.
     assert bound[0] > 5.0 > straight[0] + 3.0
+    # With swing steps of up to 0.66 m the cut-off cluster (1.5 m away) stays cut off, and the bound
+    # stays below the least cost of the steps, each at least max(1, length / max_step).
+    swing = _hand_made_search(points, max_step, np.repeat(goal[None], 4, axis=0), max_swing_step=0.66)
+    bound = swing._leg_cost_to_go(0)
+    least = _least_step_costs(points, max_step, 0.66, at_goal)
+    np.testing.assert_array_equal(np.isfinite(bound), np.isfinite(least))
+    assert np.all(bound[np.isfinite(least)] <= least[np.isfinite(least)] + 1e-9)
+    assert not np.isfinite(bound[len(line) + len(fold) + len(back)])
+
+
+def _least_step_costs(points_xy: np.ndarray, max_step: float, max_swing_step: float, at_goal) -> np.ndarray:
+    """The least cost of a chain of one foot's steps to a goal candidate: each step (at most
+    ``max_swing_step`` long) costs at least ``max(1, length / max_step)`` (``planner.stances``)."""
+    pairs = cKDTree(points_xy).query_pairs(max_swing_step, output_type="ndarray").reshape(-1, 2)
+    length = np.linalg.norm(points_xy[pairs[:, 0]] - points_xy[pairs[:, 1]], axis=1)
+    n = len(points_xy)
+    graph = coo_matrix((np.maximum(1.0, length / max_step), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    costs = shortest_path(graph.tocsr(), directed=False, indices=np.flatnonzero(at_goal))
+    return costs.min(axis=0)
 
 
 def test_the_cost_to_go_never_overestimates(robot, reference_scenario, reference_crawl):
@@ -189,10 +238,7 @@ def test_the_cost_to_go_never_overestimates(robot, reference_scenario, reference
         points = search.points[leg][:, :2]
         at_goal = np.zeros(len(points), dtype=bool)
         at_goal[search._goal_candidates(leg)] = True
-        pairs = search.trees[leg].query_pairs(sequencer.max_step, output_type="ndarray")
-        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(points),) * 2)
-        hops = shortest_path(graph, directed=False, unweighted=True, indices=np.flatnonzero(at_goal))
-        truth = hops.min(axis=0)
+        truth = _least_step_costs(points, sequencer.max_step, sequencer.max_swing_step, at_goal)
         bound = search.to_go[leg]
         assert np.all(bound[at_goal] == 0.0)
         finite = np.isfinite(truth)
@@ -246,3 +292,113 @@ def test_a_stair_climb_the_straight_line_cost_to_go_dead_ended_on_now_plans(robo
     sequence = StanceSequencer(robot, validity, settings).sequence(path)
     assert 0 < sequence.expansions <= settings.stance_expansions
     assert validity.workspace.reaches(sequence.goal_pose, sequence.final_footholds)
+
+
+def _crawl(robot, scenario, settings=None):
+    settings = settings or PlannerSettings()
+    validity = PoseValidity(robot, scenario, settings)
+    path = plan_pose_path(robot, scenario, settings)
+    path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))
+    sequencer = StanceSequencer(robot, validity, settings)
+    return sequencer, sequencer.sequence(path)
+
+
+@pytest.mark.slow
+def test_a_36_cm_gap_is_crossed_by_stretched_swings(robot):
+    from scenarios.families import benchmark_suite
+
+    # gaps_00: gaps of 36 and 34 cm, steps of at least 46 cm between the edge margins. No torso position
+    # reaches both ends of such a step with the centre of mass over the other three feet within the
+    # standing reach: the crawl search spent its budget here before the swing test.
+    scenario = dict((s.name, s) for _, s in benchmark_suite(8))["gaps_00"]
+    sequencer, sequence = _crawl(robot, scenario)
+    swings = [step for step in sequence.steps if step.test == "swing"]
+    assert swings
+    assert len(swings) < 0.5 * len(sequence.steps)  # only where a plain step fails
+    longest = max(np.linalg.norm(s.foothold[:2] - s.footholds_before[s.leg, :2]) for s in swings)
+    assert longest > 0.46 + 1e-9
+    for step in sequence.steps:
+        _assert_step_is_feasible(sequencer, step)
+    assert sequence.stats().swing_steps == len(swings)
+    # with the swing's reach no longer than the standing one, the same search fails
+    settings = PlannerSettings(swing_reach_forward=PlannerSettings().reach_forward)
+    with pytest.raises(PlanningError, match="stance_expansions"):
+        _crawl(robot, scenario, settings)
+
+
+def test_the_swing_test_is_used_only_where_the_standing_one_fails(robot, reference_crawl):
+    sequencer, sequence, _ = reference_crawl
+    for step in sequence.steps[:6]:
+        before, leg = step.footholds_before, step.leg
+        standing = sequencer.transition(
+            step.torso_pose,
+            before,
+            leg,
+            step.foothold,
+            step.region,
+            step.torso_pose,
+            step.torso_tilt,
+            "standing",
+        )
+        anyway = sequencer.transition(
+            step.torso_pose, before, leg, step.foothold, step.region, step.torso_pose, step.torso_tilt, "any"
+        )
+        if standing.step is not None:  # "any" takes the standing step when there is one
+            np.testing.assert_array_equal(anyway.step.torso_pose, standing.step.torso_pose)
+            assert anyway.step.touchdown_xy is None
+    with pytest.raises(ValueError, match="reach"):
+        step = sequence.steps[0]
+        sequencer.transition(
+            step.torso_pose,
+            step.footholds_before,
+            step.leg,
+            step.foothold,
+            0,
+            step.torso_pose,
+            np.zeros(2),
+            "far",
+        )
+
+
+@pytest.mark.slow
+def test_the_torso_crouches_under_a_bar_pitching_cannot_pass(robot):
+    from scenarios.families import benchmark_suite
+
+    # overhead_01: a bar 0.56 m over the walkway. The level torso needs its base 0.592 m up there
+    # (0.368 m, the lowest within leg_height_min, plus the lidar cage and the clearance), and pitching
+    # raises the hips it lowers the cage by.
+    scenario = dict((s.name, s) for _, s in benchmark_suite(8))["overhead_01"]
+    settings = PlannerSettings()
+    sequencer, sequence = _crawl(robot, scenario, settings)
+    workspace = sequencer.workspace
+    lowest = np.inf
+    for step in sequence.steps:
+        rotation = (
+            _rotation_z(step.torso_pose[3])
+            @ _rotation_y(step.torso_tilt[1])
+            @ _rotation_x(step.torso_tilt[0])
+        )
+        assert (
+            sequencer.validity.distance.min_distance(step.torso_pose[:3], rotation)
+            >= settings.torso_clearance - 1e-9
+        )
+        heights = workspace.leg_heights(step.torso_pose, step.footholds_before, np.arange(4), step.torso_tilt)
+        lowest = min(lowest, float(heights.min()))
+        scale = sequencer.crouch_reach_scale(heights)
+        offsets = (step.footholds_before[:, :2] - workspace.nominal_feet_xy(step.torso_pose)) @ yaw_rotation(
+            step.torso_pose[3]
+        )
+        # a crouched leg keeps within its shrunk ellipse
+        crouched = heights < workspace.height_min
+        assert np.all(
+            np.linalg.norm(offsets / workspace.reach_xy, axis=1)[crouched] <= scale[crouched] + 1e-9
+        )
+    assert lowest < settings.leg_height_min  # it crouched
+    assert lowest >= settings.leg_height_min - 0.05 - 1e-9
+
+
+def test_the_crouch_reach_scale_shrinks_linearly_below_the_height_range(robot, reference_crawl):
+    sequencer = reference_crawl[0]
+    low = sequencer.workspace.height_min
+    scale = sequencer.crouch_reach_scale(np.array([low + 0.1, low, low - 0.025, low - 0.05, low - 0.2]))
+    np.testing.assert_allclose(scale, [1.0, 1.0, 0.825, 0.65, 0.65])

@@ -4,10 +4,12 @@ import numpy as np
 import pytest
 
 from library.inverse_kinematics import LegIK
+from planner.errors import PlannerSettingsError
 from planner.limits import planning_joint_limits
 from planner.settings import PlannerSettings
 from planner.workspace import (
     FOOT_FRAME_HEIGHT,
+    SWING_REACH_HEIGHT_MAX,
     LegWorkspace,
     SteppableRegions,
     _closest_polygon_points_to_origin,
@@ -31,6 +33,53 @@ def test_every_point_of_the_reach_ellipse_is_reachable(robot, height):
             targets[:, 2] = -height
             result = ik.solve(np.zeros(3), np.array([0, 0, 0, 1.0]), targets, robot.standing_joint_positions)
             assert result.converged(1e-4), (height, angle, scale, result.foot_errors)
+
+
+def _ik_reaches_the_ellipse(robot, semi_axes, height) -> list:
+    """The (angle, scale) points of an ellipse about the standing feet the IK does not reach."""
+    workspace = LegWorkspace.from_settings(robot, PlannerSettings())
+    ik = LegIK(robot, planning_joint_limits(robot))
+    missed = []
+    for angle in np.linspace(0, 2 * np.pi, 24, endpoint=False):
+        for scale in (1.0, 0.6, 0.2):
+            targets = np.zeros((4, 3))
+            targets[:, :2] = workspace.standing_feet_base_xy + scale * semi_axes * [
+                np.cos(angle),
+                np.sin(angle),
+            ]
+            targets[:, 2] = -height
+            result = ik.solve(np.zeros(3), np.array([0, 0, 0, 1.0]), targets, robot.standing_joint_positions)
+            if not result.converged(1e-4):
+                missed.append((angle, scale))
+    return missed
+
+
+@pytest.mark.parametrize("height", [0.35, 0.42, 0.48, SWING_REACH_HEIGHT_MAX])
+def test_every_point_of_the_swing_reach_ellipse_is_reachable_up_to_its_height(robot, height):
+    workspace = LegWorkspace.from_settings(robot, PlannerSettings())
+    assert _ik_reaches_the_ellipse(robot, workspace.swing_reach_xy, height) == []
+
+
+def test_the_swing_reach_is_out_of_reach_at_the_top_of_the_height_range(robot):
+    # why the swing's reach stops at SWING_REACH_HEIGHT_MAX: at leg_height_max the IK misses it
+    workspace = LegWorkspace.from_settings(robot, PlannerSettings())
+    assert _ik_reaches_the_ellipse(robot, workspace.swing_reach_xy, PlannerSettings().leg_height_max)
+
+
+@pytest.mark.parametrize("depth", [0.01, 0.025, 0.04, 0.05])
+def test_every_point_of_a_crouched_legs_shrunk_ellipse_is_reachable(robot, depth):
+    from planner.stances import CROUCH_DEPTHS, CROUCH_REACH_SCALE
+
+    settings = PlannerSettings()
+    height = settings.leg_height_min - depth
+    scale = 1.0 - (1.0 - CROUCH_REACH_SCALE) * min(depth / CROUCH_DEPTHS[-1], 1.0)
+    workspace = LegWorkspace.from_settings(robot, settings)
+    assert _ik_reaches_the_ellipse(robot, scale * workspace.reach_xy, height) == []
+
+
+def test_a_swing_reach_below_the_standing_reach_is_refused():
+    with pytest.raises(PlannerSettingsError, match="swing_reach_forward: expected at least reach_forward"):
+        PlannerSettings(swing_reach_forward=0.2)
 
 
 def test_reaches_matches_the_documented_model(robot):
