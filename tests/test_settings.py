@@ -64,7 +64,7 @@ def test_bad_overrides_name_the_key(overrides, message):
 FLOAT_FIELDS = [f.name for f in dataclasses.fields(PlannerSettings) if f.type == "float"]
 INT_FIELDS = [f.name for f in dataclasses.fields(PlannerSettings) if f.type == "int"]
 # Settings tied to others (leg_height_min < base_height < leg_height_max): their endpoints are tested apart.
-_COUPLED = {"leg_height_min", "leg_height_max", "base_height"}
+_COUPLED = {"leg_height_min", "leg_height_max", "base_height", "reach_forward", "swing_reach_forward"}
 
 
 def test_every_setting_has_a_documented_range():
@@ -96,6 +96,19 @@ def test_the_ends_of_every_float_range_are_accepted(name):
     low = allowed.low * (1.0 + 1e-9) + (1e-9 if allowed.open_low else 0.0)
     for value in (low, allowed.high):
         assert getattr(PlannerSettings().replace({name: value}), name) == value
+
+
+def test_coupled_reaches_accept_their_whole_range_and_refuse_a_swing_reach_below_the_standing_one():
+    settings = PlannerSettings().replace({"reach_forward": 1.0, "swing_reach_forward": 1.0})
+    assert settings.reach_forward == settings.swing_reach_forward == 1.0
+    low = FLOAT_RANGES["reach_forward"].low + 1e-9
+    settings = PlannerSettings().replace({"reach_forward": low, "swing_reach_forward": low})
+    assert settings.swing_reach_forward == low
+    for overrides in ({"reach_forward": 0.34}, {"swing_reach_forward": 0.25}):
+        with pytest.raises(
+            PlannerSettingsError, match="swing_reach_forward: expected at least reach_forward"
+        ):
+            PlannerSettings().replace(overrides)
 
 
 def test_coupled_leg_heights_accept_their_whole_range():
