@@ -121,3 +121,64 @@ def test_fresh_controllers_give_identical_iterations(robot):
         runs.append(np.concatenate([s.forces.ravel() for s in solutions]))
     assert np.array_equal(runs[0], runs[1])
     assert np.array_equal(runs[1], runs[2])
+
+
+def test_the_asynchronous_mpc_solves_in_a_worker_and_hands_over_the_same_solution(robot):
+    # The first iteration runs in the loop; the next ones on the worker, from the horizon the loop took.
+    # Given the same measurements, the worker's solution is the loop's bit for bit.
+    scenario = make_scenario(boxes=PLATFORM)
+    reference = MotionReference(swing_motion(robot), robot)
+    inline = MpcController(reference, robot, scenario.terrain)
+    worker = MpcController(reference, robot, scenario.terrain, asynchronous=True)
+    try:
+        for k in range(3):
+            t = 0.4 + 0.02 * k
+            inline.targets(t, _measured(robot, inline, t, offset=(0.0, 0.02, 0.0)))
+            worker.targets(t, _measured(robot, worker, t, offset=(0.0, 0.02, 0.0)))
+            if worker._pending is not None:  # wait for the worker: compare like for like
+                worker._pending.result()
+        assert worker._pending is not None  # the last one ran on the worker
+        np.testing.assert_array_equal(worker.solution.forces, inline.solution.forces)
+        assert len(worker.stats.iteration_s) == 3 and worker.stats.skipped == 0
+    finally:
+        worker.close()
+    worker.close()  # idempotent
+    assert worker._worker is None and worker._pending is None
+
+
+def test_an_iteration_due_while_the_worker_solves_is_skipped(robot):
+    scenario = make_scenario(boxes=PLATFORM)
+    mpc = MpcController(
+        MotionReference(swing_motion(robot), robot), robot, scenario.terrain, asynchronous=True
+    )
+    try:
+        mpc.targets(0.4, _measured(robot, mpc, 0.4))  # in the loop: the first solution
+        first = mpc.solution
+        mpc.targets(0.42, _measured(robot, mpc, 0.42))  # submitted
+        mpc.targets(0.44, _measured(robot, mpc, 0.44))  # due again at once: skipped unless done
+        mpc.close()
+        assert len(mpc.stats.iteration_s) + mpc.stats.skipped == 3
+        assert mpc.solution is not first  # the worker's solution took over
+    finally:
+        mpc.close()
+
+
+def test_a_worker_error_is_raised_in_the_loop_and_counted_at_close(robot, monkeypatch):
+    scenario = make_scenario(boxes=PLATFORM)
+    mpc = MpcController(
+        MotionReference(swing_motion(robot), robot), robot, scenario.terrain, asynchronous=True
+    )
+    mpc.targets(0.4, _measured(robot, mpc, 0.4))
+
+    def fail(*args, **kwargs):
+        raise ControllerError("OSQP refused the QP")
+
+    monkeypatch.setattr(mpc, "_iterate_horizon", fail)
+    mpc.targets(0.42, _measured(robot, mpc, 0.42))
+    mpc._pending.exception()  # wait for it
+    with pytest.raises(ControllerError, match="refused"):
+        mpc.targets(0.44, _measured(robot, mpc, 0.44))  # the next due iteration collects it
+    mpc.targets(0.46, _measured(robot, mpc, 0.46))
+    mpc._pending.exception()
+    mpc.close()  # the run is over: counted, not raised
+    assert mpc.stats.failed == 1 and "refused" in mpc.stats.last_failure
