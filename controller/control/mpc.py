@@ -19,7 +19,6 @@ solution.
 from __future__ import annotations
 
 import time
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -113,8 +112,6 @@ class MpcStats:
     osqp_iterations: list[int] = field(default_factory=list)
     failed: int = 0
     last_failure: str | None = None
-    skipped: int = 0
-    """Iterations not started because the previous one was still running (asynchronous MPC only)."""
 
 
 def osqp_settings(settings: MpcSettings) -> OsqpSettings:
@@ -206,7 +203,6 @@ class MpcController:
         *,
         keep_solutions_every_s: float | None = 0.5,
         clock: ReferenceClock | None = None,
-        asynchronous: bool = False,
     ) -> None:
         """Prepares the MPC for one motion.
 
@@ -219,12 +215,6 @@ class MpcController:
                 ``None`` keeps none.
             clock: The reference clock: each horizon samples the motion from the clock's time of the
                 measurement on at its rate (velocities scaled by it); the identity when ``None``.
-            asynchronous: Build and solve in a worker thread (for a loop paced to wall time): the
-                loop takes the horizon at the due time and goes on with the last solution while the
-                worker builds and solves (OSQP releases the GIL), and the new solution takes over when
-                it is ready; an iteration due while one is running is skipped (``stats.skipped``). The
-                first iteration, and every one of a lockstep run (``False``, the default), runs in the
-                loop, so a lockstep run is deterministic. :meth:`close` stops the worker.
         """
         self.settings = settings or MpcSettings()
         self.robot = robot
@@ -246,8 +236,6 @@ class MpcController:
         self._next_solve = -np.inf
         self._solver = OsqpSolver(osqp_settings(self.settings), name="MPC's QP")
         self._terms = mpc_terms(self.settings, terrain)
-        self._worker = ThreadPoolExecutor(1, thread_name_prefix="cairn-mpc") if asynchronous else None
-        self._pending: Future | None = None
         self.external_wrench: ExternalWrench | None = None
         """The estimated external wrench the model carries (:meth:`targets` sets it), ``None``: none."""
 
@@ -267,10 +255,7 @@ class MpcController:
             self.external_wrench = external_wrench
         if time_s >= self._next_solve - 1e-9:
             self._next_solve = time_s + 1.0 / self.settings.rate_hz
-            if self._worker is not None and self.solution is not None:
-                self._iterate_in_background(measured)
-            else:
-                self.iterate(measured)
+            self.iterate(measured)
         if self.solution is None:
             raise ControllerError(f"the MPC has no solution (OSQP: {self.stats.last_failure})")
         return self.prediction(time_s)
@@ -343,37 +328,6 @@ class MpcController:
             self.body, self.legs, self.reference, self.terrain, horizon, self.settings, terms=self._terms
         )
 
-    def close(self) -> None:
-        """Waits for a running iteration and stops the worker thread (asynchronous MPC); idempotent.
-
-        A controller error of that last iteration is counted in ``stats`` (the run is over), not raised.
-        """
-        if self._worker is not None:
-            self._worker.shutdown(wait=True)
-            self._worker = None
-        try:
-            self._collect()
-        except ControllerError as error:
-            self.stats.failed += 1
-            self.stats.last_failure = str(error)
-
-    def _collect(self) -> None:
-        """Re-raises, in the loop's thread, an error of the finished background iteration."""
-        pending, self._pending = self._pending, None
-        if pending is not None:
-            pending.result()
-
-    def _iterate_in_background(self, measured: RobotState) -> None:
-        """Starts an iteration on the worker, unless one is still running (then it is skipped)."""
-        if self._pending is not None and not self._pending.done():
-            self.stats.skipped += 1
-            return
-        self._collect()
-        # The horizon reads the reference clock, which the loop advances: take it here, in the loop.
-        began = time.perf_counter()
-        horizon = self.horizon(measured)
-        self._pending = self._worker.submit(self._iterate_horizon, horizon, began)
-
     def iterate(self, measured: RobotState) -> MpcSolution | None:
         """One real-time iteration: linearize, build, solve; keeps the solution.
 
@@ -381,13 +335,7 @@ class MpcController:
             The new solution, or ``None`` when OSQP did not solve the QP (the previous one is kept).
         """
         began = time.perf_counter()
-        return self._iterate_horizon(self.horizon(measured), began)
-
-    def _iterate_horizon(self, horizon: Horizon, began: float) -> MpcSolution | None:
-        """:meth:`iterate` from its horizon; ``began`` is when the iteration began (``perf_counter``)."""
-        qp = build_mpc_qp(
-            self.body, self.legs, self.reference, self.terrain, horizon, self.settings, terms=self._terms
-        )
+        qp = self.build(measured)
         built = time.perf_counter()
         result = self._solve(qp)
         solved = time.perf_counter()
