@@ -3,6 +3,8 @@ and a QP OSQP cannot solve keeps the previous solution."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -121,3 +123,83 @@ def test_fresh_controllers_give_identical_iterations(robot):
         runs.append(np.concatenate([s.forces.ravel() for s in solutions]))
     assert np.array_equal(runs[0], runs[1])
     assert np.array_equal(runs[1], runs[2])
+
+
+def test_the_asynchronous_mpc_solves_in_a_child_and_hands_over_the_same_solution(robot):
+    # The first iteration runs in the loop; the next ones in the child, from the horizon the loop took.
+    # Given the same measurements, the child's solution is the loop's bit for bit.
+    scenario = make_scenario(boxes=PLATFORM)
+    reference = MotionReference(swing_motion(robot), robot)
+    inline = MpcController(reference, robot, scenario.terrain)
+    child = MpcController(reference, robot, scenario.terrain, asynchronous=True)
+    try:
+        for k in range(3):
+            t = 0.4 + 0.02 * k
+            inline.targets(t, _measured(robot, inline, t, offset=(0.0, 0.02, 0.0)))
+            child.targets(t, _measured(robot, child, t, offset=(0.0, 0.02, 0.0)))
+            if child._worker is not None:  # wait for the child: compare like for like
+                child._take(child._worker.wait())
+            np.testing.assert_array_equal(child.solution.forces, inline.solution.forces)
+        assert child._worker is not None and child._worker._process.pid != os.getpid()
+        assert len(child.stats.iteration_s) == 3 and child.stats.skipped == 0
+        assert len(child.stats.handover_s) == 2
+    finally:
+        child.close()
+    child.close()  # idempotent
+    assert child._worker is None
+
+
+def test_an_iteration_due_while_the_child_solves_is_skipped_and_close_takes_the_last(robot):
+    scenario = make_scenario(boxes=PLATFORM)
+    mpc = MpcController(
+        MotionReference(swing_motion(robot), robot), robot, scenario.terrain, asynchronous=True
+    )
+    try:
+        mpc.targets(0.4, _measured(robot, mpc, 0.4))  # in the loop: the first solution
+        first = mpc.solution
+        mpc.targets(0.42, _measured(robot, mpc, 0.42))  # submitted
+        assert mpc._worker.busy
+        mpc.targets(0.44, _measured(robot, mpc, 0.44))  # due again: skipped unless already received
+        mpc.close()  # waits for the child's iteration and takes it
+        assert len(mpc.stats.iteration_s) + mpc.stats.skipped == 3
+        assert mpc.solution is not first and mpc.solution.t0 >= 0.42
+    finally:
+        mpc.close()
+
+
+def test_a_child_error_is_raised_in_the_loop(robot):
+    scenario = make_scenario(boxes=PLATFORM)
+    mpc = MpcController(
+        MotionReference(swing_motion(robot), robot), robot, scenario.terrain, asynchronous=True
+    )
+    try:
+        mpc.targets(0.4, _measured(robot, mpc, 0.4))
+
+        def fail(horizon, began=None):
+            raise ControllerError("OSQP refused the QP")
+
+        mpc._solve_horizon = fail  # forked into the child with the controller
+        mpc.targets(0.42, _measured(robot, mpc, 0.42))
+        mpc._worker._connection.poll(10.0)
+        with pytest.raises(ControllerError, match="refused"):
+            mpc.targets(0.43, _measured(robot, mpc, 0.43))  # the next tick receives it
+    finally:
+        mpc.close()
+
+
+def test_a_dead_child_is_a_controller_error(robot):
+    scenario = make_scenario(boxes=PLATFORM)
+    mpc = MpcController(
+        MotionReference(swing_motion(robot), robot), robot, scenario.terrain, asynchronous=True
+    )
+    try:
+        mpc.targets(0.4, _measured(robot, mpc, 0.4))
+        mpc.targets(0.42, _measured(robot, mpc, 0.42))
+        mpc._take(mpc._worker.wait())  # the child is idle now
+        mpc._worker._process.kill()
+        mpc._worker._process.join()
+        with pytest.raises(ControllerError, match="worker process"):
+            mpc.targets(0.44, _measured(robot, mpc, 0.44))  # due: sent to the dead child, or
+            mpc.targets(0.4425, _measured(robot, mpc, 0.4425))  # its answer polled at the next tick
+    finally:
+        mpc.close()

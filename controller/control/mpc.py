@@ -41,6 +41,7 @@ from controller.control.kinodynamics import (
 )
 from controller.control.mpc_problem import Horizon, MpcQP, MpcSettings, build_mpc_qp, mpc_terms
 from controller.control.mpc_reference import GRID_DT, MpcReference
+from controller.control.mpc_worker import MpcWorker, WorkerIteration
 from controller.control.qp_solver import OsqpSettings, OsqpSolver, QpSolution, SolveStatus
 from controller.control.reference import MotionReference
 from controller.control.reference_clock import ReferenceClock
@@ -112,6 +113,10 @@ class MpcStats:
     osqp_iterations: list[int] = field(default_factory=list)
     failed: int = 0
     last_failure: str | None = None
+    skipped: int = 0
+    """Iterations not started because the previous one was still being solved (asynchronous only)."""
+    handover_s: list[float] = field(default_factory=list)
+    """Asynchronous only: per iteration, from taking its horizon to the solution taking over [s]."""
 
 
 def osqp_settings(settings: MpcSettings) -> OsqpSettings:
@@ -203,6 +208,7 @@ class MpcController:
         *,
         keep_solutions_every_s: float | None = 0.5,
         clock: ReferenceClock | None = None,
+        asynchronous: bool = False,
     ) -> None:
         """Prepares the MPC for one motion.
 
@@ -215,6 +221,12 @@ class MpcController:
                 ``None`` keeps none.
             clock: The reference clock: each horizon samples the motion from the clock's time of the
                 measurement on at its rate (velocities scaled by it); the identity when ``None``.
+            asynchronous: Solve beside the loop, in a child process (``controller.control.mpc_worker``;
+                for a loop paced to wall time): the first iteration runs in the loop, every later one
+                is solved while the loop goes on with the last solution, and its solution takes over
+                at the first tick after it is ready; an iteration due while one is being solved is
+                skipped (``stats.skipped``). :meth:`close` stops the child. ``False`` (the default)
+                solves in the loop, deterministically.
         """
         self.settings = settings or MpcSettings()
         self.robot = robot
@@ -236,6 +248,9 @@ class MpcController:
         self._next_solve = -np.inf
         self._solver = OsqpSolver(osqp_settings(self.settings), name="MPC's QP")
         self._terms = mpc_terms(self.settings, terrain)
+        self._asynchronous = asynchronous
+        self._worker: MpcWorker | None = None
+        self._submitted_at = 0.0
         self.external_wrench: ExternalWrench | None = None
         """The estimated external wrench the model carries (:meth:`targets` sets it), ``None``: none."""
 
@@ -253,9 +268,14 @@ class MpcController:
         """
         if external_wrench is not None:
             self.external_wrench = external_wrench
+        if self._worker is not None:
+            self._take(self._worker.receive())
         if time_s >= self._next_solve - 1e-9:
             self._next_solve = time_s + 1.0 / self.settings.rate_hz
-            self.iterate(measured)
+            if self._asynchronous and self.solution is not None:
+                self._submit(measured)
+            else:
+                self.iterate(measured)
         if self.solution is None:
             raise ControllerError(f"the MPC has no solution (OSQP: {self.stats.last_failure})")
         return self.prediction(time_s)
@@ -335,27 +355,74 @@ class MpcController:
             The new solution, or ``None`` when OSQP did not solve the QP (the previous one is kept).
         """
         began = time.perf_counter()
-        qp = self.build(measured)
+        iteration = self._solve_horizon(self.horizon(measured), began)
+        self._record(iteration)
+        return iteration.solution
+
+    def _solve_horizon(self, horizon: Horizon, began: float | None = None) -> WorkerIteration:
+        """Builds, solves and reads one horizon's QP; changes nothing (the worker's iteration too).
+
+        ``began`` is when the iteration began (``perf_counter``), before its horizon was taken.
+        """
+        began = time.perf_counter() if began is None else began
+        qp = build_mpc_qp(
+            self.body, self.legs, self.reference, self.terrain, horizon, self.settings, terms=self._terms
+        )
         built = time.perf_counter()
         result = self._solve(qp)
         solved = time.perf_counter()
-        stats = self.stats
-        stats.linearize_build_s.append(built - began)
-        stats.osqp_s.append(solved - built)
-        stats.osqp_iterations.append(result.iterations)
         status = result.status.value
-        if not usable(result):
+        solution = self._read(qp, qp.scale * result.x, status) if usable(result) else None
+        return WorkerIteration(
+            solution, status, built - began, solved - built, result.iterations, time.perf_counter() - began
+        )
+
+    def _record(self, iteration: WorkerIteration) -> None:
+        """Counts an iteration and keeps its solution (the previous one when it did not solve)."""
+        stats = self.stats
+        stats.linearize_build_s.append(iteration.linearize_build_s)
+        stats.osqp_s.append(iteration.osqp_s)
+        stats.osqp_iterations.append(iteration.osqp_iterations)
+        stats.iteration_s.append(iteration.iteration_s)
+        solution = iteration.solution
+        if solution is None:
             stats.failed += 1
-            stats.last_failure = status
-            stats.iteration_s.append(time.perf_counter() - began)
-            return None
-        solution = self._read(qp, qp.scale * result.x, status)
+            stats.last_failure = iteration.status
+            return
         self.solution = solution
         if self._keep_every is not None and solution.t0 >= self._next_keep - 1e-9:
             self.kept.append(solution)
             self._next_keep = solution.t0 + self._keep_every
-        stats.iteration_s.append(time.perf_counter() - began)
-        return solution
+
+    def _submit(self, measured: RobotState) -> None:
+        """Hands the iteration due now to the worker (started on first use), unless it is still busy."""
+        if self._worker is None:
+            self._worker = MpcWorker(self._solve_horizon)
+        if self._worker.busy:
+            self.stats.skipped += 1
+            return
+        self._submitted_at = time.perf_counter()
+        self._worker.submit(self.horizon(measured))
+
+    def _take(self, iteration: WorkerIteration | None) -> None:
+        """Takes over a worker's finished iteration (nothing when ``None``)."""
+        if iteration is None:
+            return
+        self.stats.handover_s.append(time.perf_counter() - self._submitted_at)
+        self._record(iteration)
+
+    def close(self) -> None:
+        """Stops the asynchronous MPC's worker, counting the iteration it was solving; idempotent."""
+        worker, self._worker = self._worker, None
+        if worker is None:
+            return
+        try:
+            self._take(worker.wait())
+        except ControllerError as error:  # the run is over: counted, not raised
+            self.stats.failed += 1
+            self.stats.last_failure = str(error)
+        finally:
+            worker.close()
 
     def evaluate(self, measured: RobotState) -> tuple[MpcQP, QpSolution, MpcSolution | None]:
         """One iteration that changes nothing: the QP, OSQP's answer and the solution (``None`` unsolved).

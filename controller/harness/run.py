@@ -259,11 +259,14 @@ def _make_controller(
     scenario: Scenario,
     mpc_settings: MpcSettings | None,
     clock: ReferenceClock | None = None,
+    asynchronous: bool = False,
 ) -> Controller:
     if name == "tracking":
         return TrackingController(reference, clock)
     if name == "mpc":
-        return MpcController(reference, robot, scenario.terrain, mpc_settings, clock=clock)
+        return MpcController(
+            reference, robot, scenario.terrain, mpc_settings, clock=clock, asynchronous=asynchronous
+        )
     raise ControllerError(f"unknown controller {name!r} (expected one of {', '.join(CONTROLLERS)})")
 
 
@@ -347,6 +350,7 @@ class _Loop:
         mpc_settings: MpcSettings | None,
         wrench_observer: bool = True,
         reference_clock: bool | ClockSettings = True,
+        asynchronous_mpc: bool = False,
     ) -> None:
         self.scenario, self.motion, self.controller_name, self.robot = scenario, motion, controller, robot
         self.disturbances = disturbances = ResolvedDisturbances.resolve(scenario)
@@ -364,7 +368,13 @@ class _Loop:
             enabled=reference_clock is not False,
         )
         self.policy = _make_controller(
-            controller, self.controller_reference, robot, scenario, mpc_settings, self.reference_clock
+            controller,
+            self.controller_reference,
+            robot,
+            scenario,
+            mpc_settings,
+            self.reference_clock,
+            asynchronous=asynchronous_mpc,
         )
         world = build_world(robot, scenario, timestep=PHYSICS_DT, disturbances=disturbances)
         self.sim = Simulator(world)
@@ -652,7 +662,8 @@ def run_motion(
         scenario: The scenario (terrain, goal, disturbances applied by the simulator).
         motion: The motion to execute.
         controller: ``mpc`` (the default) or ``tracking``.
-        realtime: Pace the loop to wall time (``timing.realtime`` says whether it kept up).
+        realtime: Pace the loop to wall time (``timing.realtime`` says whether it kept up). The MPC then
+            solves beside the loop, in a child process (``MpcController(asynchronous=True)``).
         on_tick: Called after every control tick with the simulator and the wall time [s] (video,
             progress, state publishing).
         robot: The robot model; the scenario's when ``None``.
@@ -673,8 +684,16 @@ def run_motion(
     """
     robot = robot or load_robot(scenario.robot)
     check_motion_fits(motion, scenario, robot)
-    loop = _Loop(scenario, motion, controller, robot, gains, mpc_settings, wrench_observer, reference_clock)
-    failure = loop.run(realtime=realtime, on_tick=on_tick, wall_time_limit=wall_time_limit)
+    # Paced to wall time, the MPC solves beside the loop (a child process), as on a robot; lockstep, in it.
+    loop = _Loop(
+        scenario, motion, controller, robot, gains, mpc_settings, wrench_observer, reference_clock, realtime
+    )
+    try:
+        failure = loop.run(realtime=realtime, on_tick=on_tick, wall_time_limit=wall_time_limit)
+    finally:
+        close = getattr(loop.policy, "close", None)
+        if close is not None:
+            close()
     wall = loop.clock.elapsed()
     report, record = _report(loop, failure, wall, realtime)
     return RunResult(report, record, loop.policy)
