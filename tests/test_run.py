@@ -71,6 +71,27 @@ def test_standing_five_seconds_drifts_less_than_a_centimetre(flat_scenario, flat
     assert result.report.success and drift < 0.01
 
 
+def test_a_realtime_run_solves_the_mpc_beside_the_loop_and_reports_it(flat_scenario, flat_motion):
+    # Paced to wall time (3 s of standing), the MPC solves in a child process; a lockstep run has no
+    # asynchronous timing (its report is as before).
+    stand = _standing(flat_motion, 3.0)
+    scenario = dataclasses.replace(
+        flat_scenario, goal=dataclasses.replace(flat_scenario.goal, base=flat_scenario.start)
+    )
+    result = run_motion(scenario, stand, "mpc", realtime=True)
+    report = result.report
+    assert report.success, report.failure_detail
+    mpc = report.timing.mpc
+    assert mpc.asynchronous is not None and mpc.iterations > 10
+    assert mpc.asynchronous.handover_ms.p50 > 0.0
+    assert result.controller._worker is None  # closed at the run's end
+    assert "asynchronous" in report.to_dict()["timing"]["mpc"]
+    lockstep = run_motion(scenario, stand, "mpc").report
+    assert (
+        lockstep.timing.mpc.asynchronous is None and "asynchronous" not in lockstep.to_dict()["timing"]["mpc"]
+    )
+
+
 def test_a_foot_planned_into_the_pit_ends_off_terrain(reference_scenario, reference_motion):
     # The world lacks the first left stone the motion steps on: the foot lands in the pit.
     text = scenario_to_toml(reference_scenario)

@@ -109,7 +109,12 @@ def test_round_trip_of_the_types_with_the_added_fields():
     data["failure_time_s"] = 3.215
     data["timing"]["share_of_wall_time"]["harness"] = 0.1
     data["timing"]["realtime"] = {"kept_up": True, "late_ticks": 4, "max_lag_s": 0.002, "sleep_share": 0.3}
+    data["timing"]["mpc"]["asynchronous"] = {
+        "skipped_iterations": 2,
+        "handover_ms": {"p50": 7.1, "p95": 9.5, "max": 12.0},
+    }
     report = RunReport.from_dict(data)
+    assert report.timing.mpc.asynchronous.skipped_iterations == 2
     assert report.failure is not None and report.failure.time_s == 3.215
     assert report.timing.realtime is not None and report.timing.realtime.kept_up
     assert RunReport.from_dict(report.to_dict()) == report
@@ -180,6 +185,7 @@ def _broken(path: tuple, value: object) -> dict:
         ),
         (("timing", "share_of_wall_time", "osqp"), KeyError, r"share_of_wall_time\.osqp: missing"),
         (("timing", "mpc", "failed_solves"), True, r"timing\.mpc\.failed_solves: expected an integer >= 0"),
+        (("timing", "mpc", "asynchronous"), {"skipped_iterations": 1}, r"asynchronous\.handover_ms: missing"),
         (("physics", "timestep_s"), KeyError, r"physics\.timestep_s: missing"),
         (("motions",), "stepping_stones", r"motions: expected a list of strings"),
         (

@@ -254,6 +254,11 @@ class MpcController:
         self.external_wrench: ExternalWrench | None = None
         """The estimated external wrench the model carries (:meth:`targets` sets it), ``None``: none."""
 
+    @property
+    def asynchronous(self) -> bool:
+        """Whether iterations after the first are solved beside the loop, in a child process."""
+        return self._asynchronous
+
     # ---- the controller interface ----
 
     def targets(

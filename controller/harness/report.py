@@ -292,6 +292,8 @@ class MpcTiming:
         osqp_share: OSQP's share of the iterations' time, ``None`` when none ran.
         osqp_iterations_p50: OSQP's median iteration count.
         failed_solves: Iterations whose QP failed.
+        asynchronous: How the MPC solved beside the loop (``--realtime``); ``None`` (and no key in the
+            JSON) when it solved in the loop.
     """
 
     rate_hz: float
@@ -304,6 +306,7 @@ class MpcTiming:
     osqp_share: float | None
     osqp_iterations_p50: float
     failed_solves: int
+    asynchronous: AsyncMpcTiming | None = None
 
     def __post_init__(self) -> None:
         _check_number(self.rate_hz, "timing.mpc.rate_hz")
@@ -327,6 +330,7 @@ class MpcTiming:
             "osqp_share": self.osqp_share,
             "osqp_iterations_p50": self.osqp_iterations_p50,
             "failed_solves": self.failed_solves,
+            **({} if self.asynchronous is None else {"asynchronous": self.asynchronous.to_dict()}),
         }
 
     @classmethod
@@ -342,11 +346,46 @@ class MpcTiming:
             osqp_share=_number(data, "osqp_share", where, optional=True),
             osqp_iterations_p50=_number(data, "osqp_iterations_p50", where),  # type: ignore[arg-type]
             failed_solves=_integer(data, "failed_solves", where),
+            asynchronous=(
+                AsyncMpcTiming.from_dict(data["asynchronous"], f"{where}.asynchronous")
+                if "asynchronous" in data
+                else None
+            ),
             **stats,
         )
 
 
 _MPC_STATS = ("solve_ms", "linearize_build_ms", "osqp_ms")
+
+
+@dataclass(frozen=True)
+class AsyncMpcTiming:
+    """The MPC solving beside the loop, in a child process (an added field, ``timing.mpc.asynchronous``).
+
+    Attributes:
+        skipped_iterations: Iterations not started because the child was still solving the previous one.
+        handover_ms: From the loop taking an iteration's horizon to its solution taking over [ms] (the
+            solution is then this old; the prediction bridges it).
+    """
+
+    skipped_iterations: int
+    handover_ms: TimingStats
+
+    def __post_init__(self) -> None:
+        _check_count(self.skipped_iterations, "timing.mpc.asynchronous.skipped_iterations")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON ``timing.mpc.asynchronous``."""
+        return {"skipped_iterations": self.skipped_iterations, "handover_ms": self.handover_ms.to_dict()}
+
+    @classmethod
+    def from_dict(cls, data: object, where: str = "timing.mpc.asynchronous") -> AsyncMpcTiming:
+        """Reads ``timing.mpc.asynchronous``."""
+        data = _mapping(data, where)
+        return cls(
+            skipped_iterations=_integer(data, "skipped_iterations", where),
+            handover_ms=TimingStats.from_dict(_field(data, "handover_ms", where), f"{where}.handover_ms"),
+        )
 
 
 @dataclass(frozen=True)
