@@ -8,7 +8,8 @@ Plans the scenario (seed 0, about 3 s), then runs it in this process, no video:
   solve time p50/p95, the MPC iteration p50/p95 (MPC runs), and the shares of the loop's wall time spent in
   MuJoCo, Pinocchio, OSQP, building the inverse dynamics' QP, the controller and the harness (the rest);
 * ``--realtime`` (paced to the wall clock, as ``cairn run --realtime``) with the MPC under a
-  ``latency`` disturbance: the real-time factor and whether the loop kept up with the wall clock.
+  ``latency`` disturbance: the real-time factor and whether the loop kept up with the wall clock; the MPC
+  solves beside the loop there (a child process), so also its handover time and skipped iterations.
 
 Timings depend on the machine and on what else runs on it: compare runs on an idle core.
 """
@@ -138,6 +139,10 @@ def _realtime_table(scenario_name: str, latency_ms: float, report: RunReport) ->
         table.add_row(
             "MPC iteration p50 / p95", f"{mpc.solve_ms.p50:.2f} / {mpc.solve_ms.p95:.2f} ms", "", ""
         )
+        if mpc.asynchronous is not None:  # solved beside the loop, in a child process
+            handover = mpc.asynchronous.handover_ms
+            table.add_row("MPC handover p50 / p95", f"{handover.p50:.2f} / {handover.p95:.2f} ms", "", "")
+            table.add_row("MPC iterations skipped", str(mpc.asynchronous.skipped_iterations), "", "")
     solve = report.timing.inverse_dynamics.solve_ms
     table.add_row("inverse dynamics p50 / p95", f"{solve.p50:.3f} / {solve.p95:.3f} ms", "", "")
     table.add_row("late touchdowns", str(report.late_touchdowns.count), "", "")
