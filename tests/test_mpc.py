@@ -10,6 +10,7 @@ import pytest
 
 from controller.control import kinodynamics as kd
 from controller.control.mpc import MpcController
+from controller.control.mpc_worker import MpcWorker
 from controller.control.reference import MotionReference
 from controller.errors import ControllerError
 from controller.state import RobotState
@@ -126,27 +127,47 @@ def test_fresh_controllers_give_identical_iterations(robot):
 
 
 def test_the_asynchronous_mpc_solves_in_a_child_and_hands_over_the_same_solution(robot):
-    # The first iteration runs in the loop; the next ones in the child, from the horizon the loop took.
-    # Given the same measurements, the child's solution is the loop's bit for bit.
+    # Until the spawned child is ready the loop solves; then the child, from the horizon the loop took.
+    # Given the same measurements, the child's solution is the loop's within OSQP's tolerance (not bit for
+    # bit: the child's OSQP instance did not adapt its step size on the loop's earlier iterations).
     scenario = make_scenario(boxes=PLATFORM)
     reference = MotionReference(swing_motion(robot), robot)
     inline = MpcController(reference, robot, scenario.terrain)
     child = MpcController(reference, robot, scenario.terrain, asynchronous=True)
     try:
+        assert child._worker.poll_ready(timeout_s=120.0)
         for k in range(3):
             t = 0.4 + 0.02 * k
             inline.targets(t, _measured(robot, inline, t, offset=(0.0, 0.02, 0.0)))
             child.targets(t, _measured(robot, child, t, offset=(0.0, 0.02, 0.0)))
-            if child._worker is not None:  # wait for the child: compare like for like
+            if child._worker.busy:  # wait for the child: compare like for like
                 child._take(child._worker.wait())
-            np.testing.assert_array_equal(child.solution.forces, inline.solution.forces)
-        assert child._worker is not None and child._worker._process.pid != os.getpid()
+            np.testing.assert_allclose(child.solution.forces, inline.solution.forces, atol=1.0)  # [N]
+            np.testing.assert_allclose(
+                child.solution.torso_position, inline.solution.torso_position, atol=1e-3
+            )
+        assert child._worker._process.pid != os.getpid()
         assert len(child.stats.iteration_s) == 3 and child.stats.skipped == 0
-        assert len(child.stats.handover_s) == 2
+        assert len(child.stats.handover_s) == 2  # the first iteration ran in the loop
     finally:
         child.close()
     child.close()  # idempotent
     assert child._worker is None
+
+
+def test_until_the_child_is_ready_the_loop_solves(robot):
+    scenario = make_scenario(boxes=PLATFORM)
+    mpc = MpcController(
+        MotionReference(swing_motion(robot), robot), robot, scenario.terrain, asynchronous=True
+    )
+    try:
+        mpc._worker.ready = False  # as if it were still starting
+        mpc._worker.poll_ready = lambda timeout_s=0.0: False
+        for k in range(3):
+            mpc.targets(0.4 + 0.02 * k, _measured(robot, mpc, 0.4 + 0.02 * k))
+        assert len(mpc.stats.iteration_s) == 3 and mpc.stats.handover_s == [] and not mpc._worker.busy
+    finally:
+        mpc.close()
 
 
 def test_an_iteration_due_while_the_child_solves_is_skipped_and_close_takes_the_last(robot):
@@ -155,6 +176,7 @@ def test_an_iteration_due_while_the_child_solves_is_skipped_and_close_takes_the_
         MotionReference(swing_motion(robot), robot), robot, scenario.terrain, asynchronous=True
     )
     try:
+        assert mpc._worker.poll_ready(timeout_s=120.0)
         mpc.targets(0.4, _measured(robot, mpc, 0.4))  # in the loop: the first solution
         first = mpc.solution
         mpc.targets(0.42, _measured(robot, mpc, 0.42))  # submitted
@@ -167,24 +189,35 @@ def test_an_iteration_due_while_the_child_solves_is_skipped_and_close_takes_the_
         mpc.close()
 
 
-def test_a_child_error_is_raised_in_the_loop(robot):
-    scenario = make_scenario(boxes=PLATFORM)
-    mpc = MpcController(
-        MotionReference(swing_motion(robot), robot), robot, scenario.terrain, asynchronous=True
-    )
+def _refusing_solver():
+    """A child solver whose every iteration fails (module level: the spawned child imports it)."""
+    return _refuse
+
+
+def _refuse(horizon):
+    raise ControllerError("OSQP refused the QP")
+
+
+def _unbuildable_solver():
+    raise ControllerError("no robot 'spot'")
+
+
+def test_the_childs_errors_are_raised_in_the_loop():
+    worker = MpcWorker(_refusing_solver, ())
     try:
-        mpc.targets(0.4, _measured(robot, mpc, 0.4))
-
-        def fail(horizon, began=None):
-            raise ControllerError("OSQP refused the QP")
-
-        mpc._solve_horizon = fail  # forked into the child with the controller
-        mpc.targets(0.42, _measured(robot, mpc, 0.42))
-        mpc._worker._connection.poll(10.0)
+        assert worker.poll_ready(timeout_s=120.0)
+        worker.submit("a horizon")
         with pytest.raises(ControllerError, match="refused"):
-            mpc.targets(0.43, _measured(robot, mpc, 0.43))  # the next tick receives it
+            worker.wait()
+        assert not worker.busy
     finally:
-        mpc.close()
+        worker.close()
+    broken = MpcWorker(_unbuildable_solver, ())
+    try:
+        with pytest.raises(ControllerError, match="spot"):
+            broken.poll_ready(timeout_s=120.0)
+    finally:
+        broken.close()
 
 
 def test_a_dead_child_is_a_controller_error(robot):
@@ -193,13 +226,12 @@ def test_a_dead_child_is_a_controller_error(robot):
         MotionReference(swing_motion(robot), robot), robot, scenario.terrain, asynchronous=True
     )
     try:
+        assert mpc._worker.poll_ready(timeout_s=120.0)
         mpc.targets(0.4, _measured(robot, mpc, 0.4))
-        mpc.targets(0.42, _measured(robot, mpc, 0.42))
-        mpc._take(mpc._worker.wait())  # the child is idle now
         mpc._worker._process.kill()
         mpc._worker._process.join()
         with pytest.raises(ControllerError, match="worker process"):
-            mpc.targets(0.44, _measured(robot, mpc, 0.44))  # due: sent to the dead child, or
-            mpc.targets(0.4425, _measured(robot, mpc, 0.4425))  # its answer polled at the next tick
+            mpc.targets(0.42, _measured(robot, mpc, 0.42))  # due: sent to the dead child, or
+            mpc.targets(0.4225, _measured(robot, mpc, 0.4225))  # its answer polled at the next tick
     finally:
         mpc.close()

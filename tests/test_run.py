@@ -72,9 +72,9 @@ def test_standing_five_seconds_drifts_less_than_a_centimetre(flat_scenario, flat
 
 
 def test_a_realtime_run_solves_the_mpc_beside_the_loop_and_reports_it(flat_scenario, flat_motion):
-    # Paced to wall time (3 s of standing), the MPC solves in a child process; a lockstep run has no
-    # asynchronous timing (its report is as before).
-    stand = _standing(flat_motion, 3.0)
+    # Paced to wall time (6 s of standing), the MPC solves in a child process once it is ready (about
+    # 1 s after the start here); a lockstep run has no asynchronous timing (its report is as before).
+    stand = _standing(flat_motion, 6.0)
     scenario = dataclasses.replace(
         flat_scenario, goal=dataclasses.replace(flat_scenario.goal, base=flat_scenario.start)
     )

@@ -19,6 +19,7 @@ solution.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,7 +49,8 @@ from controller.control.reference_clock import ReferenceClock
 from controller.control.targets import Targets
 from controller.errors import ControllerError
 from controller.state import RobotState
-from library.robot import RobotModel
+from library.motion import Motion
+from library.robot import RobotModel, load_robot
 from scenarios.terrain import Terrain
 
 ITERATE_MAX_RESIDUAL = 1e-2
@@ -184,6 +186,23 @@ def _states_at(solution: MpcSolution, s: np.ndarray) -> KnotStates:
     )
 
 
+def _child_solver(
+    motion: Motion,
+    sample_interval_s: float | None,
+    robot_id: str,
+    terrain: Terrain,
+    settings: MpcSettings,
+) -> Callable[[Horizon], WorkerIteration]:
+    """The asynchronous MPC's child's solver: the same controller, built there from picklable inputs."""
+    robot = load_robot(robot_id)
+    reference = (
+        MotionReference(motion, robot)
+        if sample_interval_s is None
+        else MotionReference.resampled(motion, robot, sample_interval_s)
+    )
+    return MpcController(reference, robot, terrain, settings, keep_solutions_every_s=None)._solve_horizon
+
+
 def _replace_knots(states: KnotStates, mask: np.ndarray, new: KnotStates) -> KnotStates:
     """``states`` with the knots where ``mask`` holds replaced by ``new`` (in order)."""
     out = []
@@ -250,6 +269,9 @@ class MpcController:
         self._terms = mpc_terms(self.settings, terrain)
         self._asynchronous = asynchronous
         self._worker: MpcWorker | None = None
+        if asynchronous:  # the child starts now and is ready a few seconds later
+            spec = (reference.motion, reference.sample_interval_s, robot.robot_id, terrain, self.settings)
+            self._worker = MpcWorker(_child_solver, spec)
         self._submitted_at = 0.0
         self.external_wrench: ExternalWrench | None = None
         """The estimated external wrench the model carries (:meth:`targets` sets it), ``None``: none."""
@@ -400,9 +422,10 @@ class MpcController:
             self._next_keep = solution.t0 + self._keep_every
 
     def _submit(self, measured: RobotState) -> None:
-        """Hands the iteration due now to the worker (started on first use), unless it is still busy."""
-        if self._worker is None:
-            self._worker = MpcWorker(self._solve_horizon)
+        """Hands the iteration due now to the worker, unless it is busy; solves here until it is ready."""
+        if self._worker is None or not self._worker.poll_ready():
+            self.iterate(measured)
+            return
         if self._worker.busy:
             self.stats.skipped += 1
             return
@@ -422,7 +445,8 @@ class MpcController:
         if worker is None:
             return
         try:
-            self._take(worker.wait())
+            if worker.ready:
+                self._take(worker.wait())
         except ControllerError as error:  # the run is over: counted, not raised
             self.stats.failed += 1
             self.stats.last_failure = str(error)

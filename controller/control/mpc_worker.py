@@ -2,26 +2,25 @@
 
 On a robot the MPC runs beside the whole-body controller: the 400 Hz loop never waits for OSQP. In
 Python a thread does not give that (the loop and the MPC's Python serialise on the GIL; measured, a
-worker thread made ``--realtime`` fall 14 s behind), so the iterations run in a forked child process:
+worker thread made ``--realtime`` fall 14 s behind), so the iterations run in a child process:
 
+* the child is *spawned*, not forked (the parent may hold a zenoh session and other threads): it builds
+  its own solver from picklable inputs (the motion, the robot's id, the terrain, the settings) and says
+  ``ready``, a few seconds after it starts; until then the loop solves in the loop;
 * the loop takes each iteration's horizon (it reads the reference clock, which the loop advances) and
   sends it down a pipe (:meth:`MpcWorker.submit`);
-* the child, a fork of the controller as it was when the worker started (its models, terms and OSQP
-  instance; nothing is pickled), builds and solves the QP and sends back the solution and the
-  iteration's timings (:class:`WorkerIteration`);
+* the child builds and solves the QP and sends back the solution and the iteration's timings
+  (:class:`WorkerIteration`);
 * the loop polls the pipe every tick (:meth:`MpcWorker.receive`) and goes on with the last solution
   meanwhile.
 
-The child never touches what the parent holds besides the controller (a zenoh session, a renderer) and
-leaves with ``os._exit``, so no finaliser of the parent's objects runs twice. Only for loops paced to wall
-time: a lockstep run solves in the loop and is deterministic.
+Only for loops paced to wall time: a lockstep run solves in the loop and is deterministic.
 """
 
 from __future__ import annotations
 
 import contextlib
 import multiprocessing
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
@@ -53,9 +52,20 @@ class WorkerIteration:
     iteration_s: float
 
 
-def _serve(solve: Callable[[Any], WorkerIteration], connection: Connection) -> None:
-    """The child's loop: a horizon in, an iteration (or the controller error) out, until ``None``."""
+_READY = "ready"
+
+
+def _serve(
+    factory: Callable[..., Callable[[Any], WorkerIteration]], args: tuple, connection: Connection
+) -> None:
+    """The child: builds its solver, says ready, then a horizon in, an iteration (or the error) out."""
     try:
+        try:
+            solve = factory(*args)
+        except ControllerError as error:
+            connection.send(error)
+            return
+        connection.send(_READY)
         while True:
             horizon = connection.recv()
             if horizon is None:
@@ -68,24 +78,48 @@ def _serve(solve: Callable[[Any], WorkerIteration], connection: Connection) -> N
         pass
     finally:
         connection.close()
-        os._exit(0)
 
 
 class MpcWorker:
     """The child process of an asynchronous MPC (see the module docstring).
 
     Args:
-        solve: The iteration from a horizon, run in the child (a bound method of the forked controller).
+        factory: A module-level function the child calls with ``args`` to build its solver: a function
+            from a horizon to a :class:`WorkerIteration`. Both are pickled to the child.
+        args: Its arguments.
     """
 
-    def __init__(self, solve: Callable[[Any], WorkerIteration]) -> None:
-        context = multiprocessing.get_context("fork")
+    def __init__(self, factory: Callable[..., Callable[[Any], WorkerIteration]], args: tuple) -> None:
+        context = multiprocessing.get_context("spawn")
         self._connection, child = context.Pipe()
-        self._process = context.Process(target=_serve, args=(solve, child), daemon=True, name="cairn-mpc")
+        self._process = context.Process(
+            target=_serve, args=(factory, args, child), daemon=True, name="cairn-mpc"
+        )
         self._process.start()
         child.close()
+        self.ready = False
+        """Whether the child has built its solver (until then the loop solves in the loop)."""
         self.busy = False
         """Whether an iteration was submitted and its answer not received yet."""
+
+    def poll_ready(self, timeout_s: float = 0.0) -> bool:
+        """Whether the child is ready, waiting at most ``timeout_s`` [s] for it to say so.
+
+        Raises:
+            ControllerError: The child's error building its solver, or the child is gone.
+        """
+        if not self.ready:
+            try:
+                if self._connection.poll(timeout_s):
+                    answer = self._connection.recv()
+                    if isinstance(answer, ControllerError):
+                        raise answer
+                    self.ready = answer == _READY
+                elif not self._process.is_alive():
+                    raise ControllerError("the MPC worker process died before it was ready")
+            except (EOFError, OSError) as error:
+                raise ControllerError(f"the MPC worker process is gone: {error}") from error
+        return self.ready
 
     def submit(self, horizon: Any) -> None:
         """Sends a horizon to the child.
@@ -93,8 +127,8 @@ class MpcWorker:
         Raises:
             ControllerError: When an iteration is still running, or the child is gone.
         """
-        if self.busy:
-            raise ControllerError("the MPC worker is still solving the previous iteration")
+        if self.busy or not self.ready:
+            raise ControllerError("the MPC worker is not ready or still solving the previous iteration")
         try:
             self._connection.send(horizon)
         except OSError as error:

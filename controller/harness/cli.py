@@ -103,7 +103,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--plot", type=output_file(".png"), metavar="FILE.png", help="plot motion against execution"
     )
-    parser.add_argument("--realtime", action="store_true", help="pace the loop to wall time")
+    parser.add_argument(
+        "--realtime",
+        action="store_true",
+        help="pace the loop to wall time; the MPC then solves beside it, in a child process",
+    )
     parser.add_argument(
         "--wall-limit",
         type=positive_seconds,

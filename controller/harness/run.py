@@ -669,7 +669,8 @@ def run_motion(
         motion: The motion to execute.
         controller: ``mpc`` (the default) or ``tracking``.
         realtime: Pace the loop to wall time (``timing.realtime`` says whether it kept up). The MPC then
-            solves beside the loop, in a child process (``MpcController(asynchronous=True)``).
+            solves beside the loop, in a spawned child process (``MpcController(asynchronous=True)``),
+            so a script that calls this must guard its entry point (``if __name__ == "__main__":``).
         on_tick: Called after every control tick with the simulator and the wall time [s] (video,
             progress, state publishing).
         robot: The robot model; the scenario's when ``None``.
