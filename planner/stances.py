@@ -556,7 +556,11 @@ class StanceSequencer:
         return Transition(None, tried, self._reason(_COLLIDES), _COLLIDES)
 
     def crouch_reach_scale(self, leg_heights: np.ndarray) -> np.ndarray:
-        """The scale of the reach ellipse of legs at these base-to-foothold heights [m] (see ``CROUCH``)."""
+        """The reach ellipse's scale for legs at these base-to-foothold heights [m].
+
+        1 within the height range, falling linearly to ``CROUCH_REACH_SCALE`` at ``CROUCH_DEPTHS[-1]``
+        below it.
+        """
         low = self.workspace.height_min
         below = np.clip((low - np.asarray(leg_heights, dtype=float)) / CROUCH_DEPTHS[-1], 0.0, 1.0)
         return 1.0 - (1.0 - CROUCH_REACH_SCALE) * below

@@ -155,38 +155,37 @@ def test_the_asynchronous_mpc_solves_in_a_child_and_hands_over_the_same_solution
     assert child._worker is None
 
 
-def test_until_the_child_is_ready_the_loop_solves(robot):
+@pytest.fixture
+def async_mpc(robot):
+    """An asynchronous MPC on the swing motion, its child stopped after the test."""
     scenario = make_scenario(boxes=PLATFORM)
     mpc = MpcController(
         MotionReference(swing_motion(robot), robot), robot, scenario.terrain, asynchronous=True
     )
-    try:
-        mpc._worker.ready = False  # as if it were still starting
-        mpc._worker.poll_ready = lambda timeout_s=0.0: False
-        for k in range(3):
-            mpc.targets(0.4 + 0.02 * k, _measured(robot, mpc, 0.4 + 0.02 * k))
-        assert len(mpc.stats.iteration_s) == 3 and mpc.stats.handover_s == [] and not mpc._worker.busy
-    finally:
-        mpc.close()
+    yield mpc
+    mpc.close()
 
 
-def test_an_iteration_due_while_the_child_solves_is_skipped_and_close_takes_the_last(robot):
-    scenario = make_scenario(boxes=PLATFORM)
-    mpc = MpcController(
-        MotionReference(swing_motion(robot), robot), robot, scenario.terrain, asynchronous=True
-    )
-    try:
-        assert mpc._worker.poll_ready(timeout_s=120.0)
-        mpc.targets(0.4, _measured(robot, mpc, 0.4))  # in the loop: the first solution
-        first = mpc.solution
-        mpc.targets(0.42, _measured(robot, mpc, 0.42))  # submitted
-        assert mpc._worker.busy
-        mpc.targets(0.44, _measured(robot, mpc, 0.44))  # due again: skipped unless already received
-        mpc.close()  # waits for the child's iteration and takes it
-        assert len(mpc.stats.iteration_s) + mpc.stats.skipped == 3
-        assert mpc.solution is not first and mpc.solution.t0 >= 0.42
-    finally:
-        mpc.close()
+def test_until_the_child_is_ready_the_loop_solves(robot, async_mpc):
+    mpc = async_mpc
+    mpc._worker.ready = False  # as if it were still starting
+    mpc._worker.poll_ready = lambda timeout_s=0.0: False
+    for k in range(3):
+        mpc.targets(0.4 + 0.02 * k, _measured(robot, mpc, 0.4 + 0.02 * k))
+    assert len(mpc.stats.iteration_s) == 3 and mpc.stats.handover_s == [] and not mpc._worker.busy
+
+
+def test_an_iteration_due_while_the_child_solves_is_skipped_and_close_takes_the_last(robot, async_mpc):
+    mpc = async_mpc
+    assert mpc._worker.poll_ready(timeout_s=120.0)
+    mpc.targets(0.4, _measured(robot, mpc, 0.4))  # in the loop: the first solution
+    first = mpc.solution
+    mpc.targets(0.42, _measured(robot, mpc, 0.42))  # submitted
+    assert mpc._worker.busy
+    mpc.targets(0.44, _measured(robot, mpc, 0.44))  # due again: skipped unless already received
+    mpc.close()  # waits for the child's iteration and takes it
+    assert len(mpc.stats.iteration_s) + mpc.stats.skipped == 3
+    assert mpc.solution is not first and mpc.solution.t0 >= 0.42
 
 
 def _refusing_solver():
@@ -220,18 +219,12 @@ def test_the_childs_errors_are_raised_in_the_loop():
         broken.close()
 
 
-def test_a_dead_child_is_a_controller_error(robot):
-    scenario = make_scenario(boxes=PLATFORM)
-    mpc = MpcController(
-        MotionReference(swing_motion(robot), robot), robot, scenario.terrain, asynchronous=True
-    )
-    try:
-        assert mpc._worker.poll_ready(timeout_s=120.0)
-        mpc.targets(0.4, _measured(robot, mpc, 0.4))
-        mpc._worker._process.kill()
-        mpc._worker._process.join()
-        with pytest.raises(ControllerError, match="worker process"):
-            mpc.targets(0.42, _measured(robot, mpc, 0.42))  # due: sent to the dead child, or
-            mpc.targets(0.4225, _measured(robot, mpc, 0.4225))  # its answer polled at the next tick
-    finally:
-        mpc.close()
+def test_a_dead_child_is_a_controller_error(robot, async_mpc):
+    mpc = async_mpc
+    assert mpc._worker.poll_ready(timeout_s=120.0)
+    mpc.targets(0.4, _measured(robot, mpc, 0.4))
+    mpc._worker._process.kill()
+    mpc._worker._process.join()
+    with pytest.raises(ControllerError, match="worker process"):
+        mpc.targets(0.42, _measured(robot, mpc, 0.42))  # due: sent to the dead child, or
+        mpc.targets(0.4225, _measured(robot, mpc, 0.4225))  # its answer polled at the next tick

@@ -241,11 +241,11 @@ class MpcController:
             clock: The reference clock: each horizon samples the motion from the clock's time of the
                 measurement on at its rate (velocities scaled by it); the identity when ``None``.
             asynchronous: Solve beside the loop, in a child process (``controller.control.mpc_worker``;
-                for a loop paced to wall time): the first iteration runs in the loop, every later one
-                is solved while the loop goes on with the last solution, and its solution takes over
-                at the first tick after it is ready; an iteration due while one is being solved is
-                skipped (``stats.skipped``). :meth:`close` stops the child. ``False`` (the default)
-                solves in the loop, deterministically.
+                for a loop paced to wall time): the first iteration, and every one until the child is
+                ready, runs in the loop; later ones are solved while the loop goes on with the last
+                solution, which the new one replaces at the first tick after it is ready; an iteration
+                due while one is being solved is skipped (``stats.skipped``). :meth:`close` stops the
+                child. ``False`` (the default) solves in the loop, deterministically.
         """
         self.settings = settings or MpcSettings()
         self.robot = robot
@@ -370,7 +370,10 @@ class MpcController:
 
     def build(self, measured: RobotState) -> MpcQP:
         """Linearizes and builds this iteration's QP (no solver)."""
-        horizon = self.horizon(measured)
+        return self._qp(self.horizon(measured))
+
+    def _qp(self, horizon: Horizon) -> MpcQP:
+        """Linearizes and builds the QP of a horizon."""
         return build_mpc_qp(
             self.body, self.legs, self.reference, self.terrain, horizon, self.settings, terms=self._terms
         )
@@ -392,9 +395,7 @@ class MpcController:
         ``began`` is when the iteration began (``perf_counter``), before its horizon was taken.
         """
         began = time.perf_counter() if began is None else began
-        qp = build_mpc_qp(
-            self.body, self.legs, self.reference, self.terrain, horizon, self.settings, terms=self._terms
-        )
+        qp = self._qp(horizon)
         built = time.perf_counter()
         result = self._solve(qp)
         solved = time.perf_counter()
