@@ -139,6 +139,14 @@ def test_the_so3_maps_equal_pinocchios():
     np.testing.assert_allclose(kd.cross(a, b), np.cross(a, b), atol=1e-15)
 
 
+def test_the_single_vector_exp_is_the_stacked_one():
+    rng = np.random.default_rng(8)
+    phi = np.concatenate([rng.normal(size=(50, 3)), 1e-6 * rng.normal(size=(5, 3)), np.zeros((1, 3))])
+    stacked = kd.exp_so3(phi)
+    for p, expected in zip(phi, stacked, strict=True):
+        np.testing.assert_array_equal(kd.exp_so3_vector(p), expected)
+
+
 def test_the_closed_form_legs_equal_pinocchios_knot_by_knot(robot, legs):
     rng = np.random.default_rng(6)
     joints = robot.standing_joint_positions + 0.5 * rng.normal(size=(7, 12))

@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from controller.control import kinodynamics as kd
@@ -66,6 +67,31 @@ def test_the_prediction_starts_at_the_measured_state(robot, mpc):
     targets = mpc.prediction(0.5)
     np.testing.assert_allclose(targets.base_position, measured.q[:3], atol=1e-6)
     np.testing.assert_allclose(targets.joint_positions, measured.q[7:], atol=1e-6)
+
+
+def test_the_prediction_interpolates_the_solution_between_its_knots(robot, mpc):
+    measured = _measured(robot, mpc, 0.5, offset=(0.01, -0.02, 0.005))
+    sol = mpc.iterate(measured)
+    for k in (0, 3, 7):  # at a knot: the knot's values
+        targets = mpc.prediction(sol.t0 + k * sol.dt)
+        np.testing.assert_allclose(targets.base_position, sol.torso_position[k], atol=1e-12)
+        np.testing.assert_allclose(targets.joint_positions, sol.states.joint_positions[k], atol=1e-12)
+        rotation = pin.Quaternion(targets.base_quaternion_xyzw).toRotationMatrix()
+        np.testing.assert_allclose(rotation, sol.states.rotation[k], atol=1e-12)
+    k, a = 4, 0.3  # between knots: linear, and the rotation on the geodesic
+    targets = mpc.prediction(sol.t0 + (k + a) * sol.dt)
+    np.testing.assert_allclose(
+        targets.base_position, (1 - a) * sol.torso_position[k] + a * sol.torso_position[k + 1], atol=1e-12
+    )
+    start, end = sol.states.rotation[k], sol.states.rotation[k + 1]
+    expected = pin.exp3(a * pin.log3(end @ start.T)) @ start
+    rotation = pin.Quaternion(targets.base_quaternion_xyzw).toRotationMatrix()
+    np.testing.assert_allclose(rotation, expected, atol=1e-9)
+    np.testing.assert_allclose(
+        targets.base_linear_acceleration,
+        (sol.states.com_velocity[k + 1] - sol.states.com_velocity[k]) / sol.dt,
+        atol=1e-12,
+    )
 
 
 def test_the_mpc_steers_a_displaced_torso_back_to_the_motion(robot, mpc):

@@ -29,6 +29,7 @@ about a point; :func:`step` is the nonlinear step they are tested against.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -119,6 +120,28 @@ def exp_so3(phi: np.ndarray) -> np.ndarray:
     a, b, _, theta2 = _angle_coefficients(phi, third=False)
     k, k2 = _skew_and_square(phi, theta2)
     return np.eye(3) + a[..., None, None] * k + b[..., None, None] * k2
+
+
+def exp_so3_vector(phi: np.ndarray) -> np.ndarray:
+    """``Exp(phi)`` of one rotation vector (3,) [rad] -> (3, 3): :func:`exp_so3` with scalar coefficients.
+
+    The same formula and operations as :func:`exp_so3` (so the same result), without the overhead of its
+    stacked arrays: for a loop that needs one rotation per tick.
+    """
+    x, y, z = float(phi[0]), float(phi[1]), float(phi[2])
+    theta2 = x * x + y * y + z * z
+    if math.sqrt(theta2) < _SMALL_ANGLE:
+        a, b = 1.0 - theta2 / 6.0, 0.5 - theta2 / 24.0
+    else:
+        theta = math.sqrt(theta2)
+        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / (theta * theta)
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    k2 = np.array([[x * x, x * y, x * z], [y * x, y * y, y * z], [z * x, z * y, z * z]]) - theta2 * _EYE3
+    return _EYE3 + a * k + b * k2
+
+
+_EYE3 = np.eye(3)
+_EYE3.flags.writeable = False
 
 
 def left_jacobian_so3(phi: np.ndarray) -> np.ndarray:

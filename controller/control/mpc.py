@@ -21,6 +21,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -35,6 +36,7 @@ from controller.control.kinodynamics import (
     LegKinematics,
     body_model,
     exp_so3,
+    exp_so3_vector,
     log_so3,
     retract,
     states_from_pinocchio,
@@ -100,6 +102,80 @@ class MpcSolution:
         """N."""
         return len(self.states) - 1
 
+    @cached_property
+    def table(self) -> KnotTable:
+        """The knot-wise quantities the inverse dynamics' targets interpolate (made on first use)."""
+        return KnotTable.of(self)
+
+
+# Columns of KnotTable.knots.
+_TORSO_POSITION, _TORSO_VELOCITY, _ANGULAR_VELOCITY = slice(0, 3), slice(3, 6), slice(6, 9)
+_JOINT_POSITIONS, _FEET, _REFERENCE_FEET = slice(9, 21), slice(21, 33), slice(33, 45)
+
+
+@dataclass(frozen=True)
+class KnotTable:
+    """A solution's quantities at its knots and per interval, laid out for one interpolation per tick.
+
+    Attributes:
+        knots: Per knot, ``[torso position (3) [m], torso velocity (3) [m/s], angular velocity (3)
+            [rad/s], joint positions (12) [rad], feet (12) [m], the motion's feet (12) [m] (when the
+            solution has them)]``, world frame, (N + 1, 33 or 45): interpolated linearly.
+        rotation_logs: ``Log(R_i+1 R_i^T)`` per interval (N, 3) [rad], world frame: the geodesic.
+        com_accelerations: The COM's acceleration per interval (N, 3) [m/s^2].
+        angular_accelerations: (N, 3) [rad/s^2].
+        foot_velocities: The feet's velocities per interval (N, 4, 3) [m/s].
+        reference_foot_velocities: The motion's feet's velocities between the knots (N, 4, 3) [m/s]
+            (zero when the solution has none).
+    """
+
+    knots: np.ndarray
+    rotation_logs: np.ndarray
+    com_accelerations: np.ndarray
+    angular_accelerations: np.ndarray
+    foot_velocities: np.ndarray
+    reference_foot_velocities: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = len(self.rotation_logs)
+        if self.knots.shape not in ((n + 1, _FEET.stop), (n + 1, _REFERENCE_FEET.stop)):
+            raise ValueError(f"KnotTable.knots: expected shape ({n + 1}, 33 or 45), got {self.knots.shape}")
+        for name, shape in (
+            ("rotation_logs", (n, 3)),
+            ("com_accelerations", (n, 3)),
+            ("angular_accelerations", (n, 3)),
+            ("foot_velocities", (n, 4, 3)),
+            ("reference_foot_velocities", (n, 4, 3)),
+        ):
+            if getattr(self, name).shape != shape:
+                raise ValueError(f"KnotTable.{name}: expected shape {shape}, got {getattr(self, name).shape}")
+
+    @classmethod
+    def of(cls, solution: MpcSolution) -> KnotTable:
+        """The table of a solution."""
+        n, dt, states = solution.intervals, solution.dt, solution.states
+        parts = [
+            solution.torso_position,
+            solution.torso_velocity,
+            states.angular_velocity,
+            states.joint_positions,
+            solution.feet_world.reshape(n + 1, 12),
+        ]
+        reference = solution.reference_feet_world
+        if reference is not None:
+            parts.append(reference.reshape(n + 1, 12))
+        rotation = states.rotation
+        return cls(
+            knots=np.concatenate(parts, axis=1),
+            rotation_logs=log_so3(rotation[1:] @ np.swapaxes(rotation[:-1], -1, -2)),
+            com_accelerations=np.diff(states.com_velocity, axis=0) / dt,
+            angular_accelerations=np.diff(states.angular_velocity, axis=0) / dt,
+            foot_velocities=np.diff(solution.feet_world, axis=0) / dt,
+            reference_foot_velocities=np.zeros((n, 4, 3))
+            if reference is None
+            else np.diff(reference, axis=0) / dt,
+        )
+
 
 @dataclass
 class MpcStats:
@@ -155,19 +231,6 @@ def usable(result: QpSolution) -> bool:
     )
 
 
-def _interpolate_rotations(rotations: np.ndarray, index: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-    """``Exp(a Log(R_i+1 R_i^T)) R_i`` per ``(i, a)`` (``R_i`` where ``a <= 0``), (len(index), 3, 3)."""
-    index, alpha = np.asarray(index), np.asarray(alpha, dtype=float)
-    start = rotations[index]
-    moving = alpha > 0.0
-    out = start.copy()
-    if np.any(moving):
-        i, a = index[moving], alpha[moving]
-        relative = rotations[i + 1] @ np.swapaxes(start[moving], -1, -2)
-        out[moving] = exp_so3(a[:, None] * log_so3(relative)) @ start[moving]
-    return out
-
-
 def _states_at(solution: MpcSolution, s: np.ndarray) -> KnotStates:
     """A solution's states at fractional knot indices ``s`` (linear; rotations along the geodesic)."""
     index = np.clip(np.floor(s).astype(int), 0, solution.intervals - 1)
@@ -177,9 +240,15 @@ def _states_at(solution: MpcSolution, s: np.ndarray) -> KnotStates:
     def lerp(values: np.ndarray) -> np.ndarray:
         return (1 - alpha[:, None]) * values[index] + alpha[:, None] * values[index + 1]
 
+    # Rotations along the geodesic: Exp(a Log(R_i+1 R_i^T)) R_i (R_i where a = 0).
+    rotation = states.rotation[index]
+    moving = alpha > 0.0
+    if np.any(moving):
+        logs = solution.table.rotation_logs[index[moving]]
+        rotation[moving] = exp_so3(alpha[moving][:, None] * logs) @ rotation[moving]
     return KnotStates(
         lerp(states.com),
-        _interpolate_rotations(states.rotation, index, alpha),
+        rotation,
         lerp(states.com_velocity),
         lerp(states.angular_velocity),
         lerp(states.joint_positions),
@@ -506,47 +575,48 @@ class MpcController:
         """The solution's state and input at ``time_s`` [s], as targets for the inverse dynamics.
 
         The solution is a trajectory in simulated time (its reference was sampled at the clock's times);
-        the contact schedule is the motion's at the clock's time of ``time_s``.
+        the contact schedule is the motion's at the clock's time of ``time_s``. The knot-wise quantities
+        come from the solution's :class:`KnotTable` (made once per solution), so a tick interpolates one
+        row pair and one rotation.
         """
         sol = self.solution
         if sol is None:
             raise ControllerError("the MPC has no solution yet")
+        table = sol.table
         tau = self.clock.reference_time(time_s)
-        s = float(np.clip((time_s - sol.t0) / sol.dt, 0.0, sol.intervals - 1e-9))
+        s = min(max((time_s - sol.t0) / sol.dt, 0.0), sol.intervals - 1e-9)
         i = int(s)
         a = s - i
-        st = sol.states
-
-        def lerp(values: np.ndarray) -> np.ndarray:
-            return (1 - a) * values[i] + a * values[i + 1]
-
-        rotation = _interpolate_rotations(st.rotation, np.array([i]), np.array([a]))[0]
+        row = (1 - a) * table.knots[i] + a * table.knots[i + 1]
+        rotation = sol.states.rotation[i]
+        if a > 0.0:
+            rotation = exp_so3_vector(a * table.rotation_logs[i]) @ rotation
         quaternion = pin.Quaternion(rotation).coeffs()
         contact = self.motion_reference.contact_at(tau)
-        feet = lerp(sol.feet_world)
-        foot_velocities = (sol.feet_world[i + 1] - sol.feet_world[i]) / sol.dt
+        feet = row[_FEET].reshape(4, 3)
+        foot_velocities = table.foot_velocities[i]
         if sol.reference_feet_world is not None and not contact.all():
             # Between knots a swing foot follows the motion's own curve (its apex over an edge), not the
             # straight line between the knots' feet: add the motion's departure from that line, and its rate.
-            ref, knots = self.reference, sol.reference_feet_world
+            ref = self.reference
             j = int(ref.indices(np.array([tau]))[0])
             lo, hi = max(j - 1, 0), min(j + 1, len(ref.feet_world) - 1)
             ref_velocity = (ref.feet_world[hi] - ref.feet_world[lo]) / (max(hi - lo, 1) * GRID_DT)
             swing = ~contact[:, None]
-            feet = feet + np.where(swing, ref.feet_world[j] - lerp(knots), 0.0)
+            feet = feet + np.where(swing, ref.feet_world[j] - row[_REFERENCE_FEET].reshape(4, 3), 0.0)
             foot_velocities = foot_velocities + np.where(
-                swing, self.clock.rate * ref_velocity - (knots[i + 1] - knots[i]) / sol.dt, 0.0
+                swing, self.clock.rate * ref_velocity - table.reference_foot_velocities[i], 0.0
             )
         j = min(i + 1, sol.intervals - 1)
         joint_velocities = (1 - a) * sol.joint_velocities[i] + a * sol.joint_velocities[j]
         return Targets(
-            base_position=lerp(sol.torso_position),
+            base_position=row[_TORSO_POSITION],
             base_quaternion_xyzw=np.array(quaternion),
-            base_linear_velocity=lerp(sol.torso_velocity),
-            base_angular_velocity=lerp(st.angular_velocity),
-            base_linear_acceleration=(st.com_velocity[i + 1] - st.com_velocity[i]) / sol.dt,
-            base_angular_acceleration=(st.angular_velocity[i + 1] - st.angular_velocity[i]) / sol.dt,
-            joint_positions=lerp(st.joint_positions),
+            base_linear_velocity=row[_TORSO_VELOCITY],
+            base_angular_velocity=row[_ANGULAR_VELOCITY],
+            base_linear_acceleration=table.com_accelerations[i],
+            base_angular_acceleration=table.angular_accelerations[i],
+            joint_positions=row[_JOINT_POSITIONS],
             joint_velocities=joint_velocities,
             foot_positions=feet,
             foot_velocities=foot_velocities,
