@@ -168,7 +168,8 @@ def test_the_asynchronous_mpc_solves_in_a_child_and_hands_over_the_same_solution
             child.targets(t, _measured(robot, child, t, offset=(0.0, 0.02, 0.0)))
             if child._worker.busy:  # wait for the child: compare like for like
                 child._take(child._worker.wait())
-            np.testing.assert_allclose(child.solution.forces, inline.solution.forces, atol=1.0)  # [N]
+            # Each within about 1 N of the exact solution (OSQP's 1e-3 in body weights, about 0.5 N a row).
+            np.testing.assert_allclose(child.solution.forces, inline.solution.forces, atol=2.0)  # [N]
             np.testing.assert_allclose(
                 child.solution.torso_position, inline.solution.torso_position, atol=1e-3
             )

@@ -203,7 +203,11 @@ def osqp_settings(settings: MpcSettings) -> OsqpSettings:
     The duality-gap test of OSQP 1.x stalls these problems long after the residuals meet the tolerances;
     terminate on the residuals as OSQP 0.6 did. The contact schedule turns rows on and off every few
     iterations; infinite bounds go to OSQP as 1e4 so that no row changes its kind (see
-    :attr:`~controller.control.qp_solver.OsqpSettings.unbounded_as`).
+    :attr:`~controller.control.qp_solver.OsqpSettings.unbounded_as`). Two Ruiz equilibration iterations,
+    not OSQP's ten: OSQP equilibrates again on every matrix update, and the QP's variables and rows are
+    already of order one (forces in body weights). On 124 QPs recorded on the reference run, against
+    solutions to 1e-7: the same accuracy (force error at most 0.5 N, 1.0 N with ten), 15 % less time;
+    with none or one, the states were off by up to 2.8 cm.
     """
     return OsqpSettings(
         eps_abs=settings.osqp_eps,
@@ -213,6 +217,7 @@ def osqp_settings(settings: MpcSettings) -> OsqpSettings:
         check_termination=5,
         check_dualgap=False,
         rho=0.1,
+        scaling=2,
         # Rows are scaled to order one (m, rad, m/s, body weights): 1e4 is never reached.
         unbounded_as=1e4,
     )
