@@ -64,6 +64,11 @@ def test_the_linearization_equals_finite_differences_of_the_step(robot, body, le
     external = (np.array([5.0, -3.0, -90.0]), np.array([2.0, -8.0, 1.0])) if with_wrench else None
     lin = kd.linearize(body, legs, states, forces, dt, None if external is None else external[1])
     base = kd.step(body, legs, states, forces, joint_velocities, dt, external=external)
+    # The step given the linearization's rotation increments and feet is the same step.
+    reused = kd.step(
+        body, legs, states, forces, joint_velocities, dt, lin.feet_base, external, turns=lin.A[:, 3:6, 3:6]
+    )
+    np.testing.assert_array_equal(kd.difference(reused, base), np.zeros((count, kd.NX)))
     for j in range(kd.NX):
         delta = np.zeros((count, kd.NX))
         delta[:, j] = eps
@@ -145,6 +150,14 @@ def test_the_single_vector_exp_is_the_stacked_one():
     stacked = kd.exp_so3(phi)
     for p, expected in zip(phi, stacked, strict=True):
         np.testing.assert_array_equal(kd.exp_so3_vector(p), expected)
+
+
+def test_exp_and_left_jacobian_together_are_each_alone():
+    rng = np.random.default_rng(9)
+    phi = np.concatenate([rng.normal(size=(20, 3)), 1e-6 * rng.normal(size=(5, 3)), np.zeros((1, 3))])
+    turn, left = kd.exp_and_left_jacobian_so3(phi)
+    np.testing.assert_array_equal(turn, kd.exp_so3(phi))
+    np.testing.assert_array_equal(left, kd.left_jacobian_so3(phi))
 
 
 def test_the_closed_form_legs_equal_pinocchios_knot_by_knot(robot, legs):

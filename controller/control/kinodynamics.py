@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -155,6 +156,18 @@ def left_jacobian_so3(phi: np.ndarray) -> np.ndarray:
     return np.eye(3) + b[..., None, None] * k + c[..., None, None] * k2
 
 
+def exp_and_left_jacobian_so3(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(Exp(phi), J_l(phi))``: :func:`exp_so3` and :func:`left_jacobian_so3` sharing their coefficients."""
+    phi = np.asarray(phi, dtype=float)
+    a, b, c, theta2 = _angle_coefficients(phi)
+    k, k2 = _skew_and_square(phi, theta2)
+    eye = np.eye(3)
+    return (
+        eye + a[..., None, None] * k + b[..., None, None] * k2,
+        eye + b[..., None, None] * k + c[..., None, None] * k2,
+    )
+
+
 def log_so3(rotation: np.ndarray) -> np.ndarray:
     """``Log(R)``: the rotation vectors [rad] of rotations (..., 3, 3) -> (..., 3), angles in [0, pi].
 
@@ -200,6 +213,11 @@ class BodyModel:
             raise ValueError(f"BodyModel.mass must be > 0 kg, got {self.mass}")
         if np.shape(self.inertia_base) != (3, 3) or np.shape(self.com_base) != (3,):
             raise ValueError("BodyModel: inertia_base must be (3, 3) and com_base (3,)")
+
+    @cached_property
+    def inverse_inertia_base(self) -> np.ndarray:
+        """``inertia_base`` inverted [1/(kg m^2)], (3, 3) (computed once)."""
+        return np.linalg.inv(self.inertia_base)
 
 
 @dataclass(frozen=True)
@@ -364,7 +382,8 @@ class LegKinematics:
             )
             rotation = rotation @ turn
         feet = origin + (rotation @ fixed_translation[3][..., None])[..., 0]
-        jacobians = np.stack([cross(axes_world[j], feet - origins[j]) for j in range(3)], axis=-1)
+        # Column j: axis_j x (foot - origin_j), the three joints at once (3, K, 4, 3) -> (K, 4, 3, 3).
+        jacobians = np.moveaxis(cross(np.stack(axes_world), feet - np.stack(origins)), 0, -1)
         return feet, jacobians
 
     def pinocchio_feet(self, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -405,6 +424,7 @@ def step(
     dt: float,
     feet_base: np.ndarray | None = None,
     external: tuple[np.ndarray, np.ndarray] | None = None,
+    turns: np.ndarray | None = None,
 ) -> KnotStates:
     """The nonlinear Euler step of the model at each knot.
 
@@ -418,6 +438,8 @@ def step(
         feet_base: The feet in the base frame at ``states`` (K, 4, 3) [m], if known; else computed.
         external: A constant external wrench: force [N] and torque about the COM [N m], world (3,) each,
             added to the feet's (the estimate of :mod:`controller.control.external_wrench`); ``None``: none.
+        turns: ``exp_so3(dt * states.angular_velocity)`` (K, 3, 3), if known (:func:`linearize`'s
+            ``A[:, TH, TH]``); else computed.
 
     Returns:
         The states ``dt`` later.
@@ -430,12 +452,12 @@ def step(
     if external is not None:
         external_force = np.asarray(external[0], dtype=float)
         torque = torque + np.asarray(external[1], dtype=float)
-    inverse_base = np.linalg.inv(body.inertia_base)
+    inverse_base = body.inverse_inertia_base
     rotation = states.rotation
     alpha = (rotation @ (inverse_base @ (np.swapaxes(rotation, -1, -2) @ torque[..., None])))[..., 0]
     return KnotStates(
         states.com + dt * states.com_velocity,
-        exp_so3(dt * states.angular_velocity) @ states.rotation,
+        (exp_so3(dt * states.angular_velocity) if turns is None else turns) @ states.rotation,
         states.com_velocity + dt * ((forces.sum(axis=1) + external_force) / body.mass + GRAVITY_WORLD),
         states.angular_velocity + dt * alpha,
         states.joint_positions + dt * joint_velocities,
@@ -572,7 +594,7 @@ def linearize(
     levers = feet_world - states.com[:, None, :]
     rotations = states.rotation
     jac_world = rotations[:, None] @ jac_base
-    inverse_base = np.linalg.inv(body.inertia_base)
+    inverse_base = body.inverse_inertia_base
     inverse_world = rotations @ inverse_base @ np.swapaxes(rotations, -1, -2)
     torque = cross(levers, forces).sum(axis=1)
     if external_torque is not None:
@@ -588,8 +610,9 @@ def linearize(
     A[:, C, C] = eye3
     A[:, C, CD] = dt * eye3
     phi = dt * states.angular_velocity
-    A[:, TH, TH] = exp_so3(phi)
-    A[:, TH, OM] = dt * left_jacobian_so3(phi)
+    turn, left_jacobian = exp_and_left_jacobian_so3(phi)
+    A[:, TH, TH] = turn
+    A[:, TH, OM] = dt * left_jacobian
     A[:, CD, CD] = eye3
     A[:, OM, OM] = eye3
     A[:, OM, TH] = dt * d_alpha_d_theta

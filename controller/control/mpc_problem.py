@@ -333,6 +333,7 @@ def iteration_data(
         dt,
         feet_base=lin.feet_base[:-1],
         external=external,
+        turns=lin.A[:-1, TH, TH],
     )
     return IterationData(
         body=body,
