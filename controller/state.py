@@ -50,6 +50,17 @@ def frozen_array(value: object, shape: tuple[int, ...], name: str) -> np.ndarray
     return array
 
 
+def _owned(value: object, shape: tuple[int, ...], dtype: type) -> bool:
+    """Whether ``value`` is an ndarray of ``shape`` and ``dtype`` that owns its (writeable) memory."""
+    return (
+        type(value) is np.ndarray
+        and value.shape == shape
+        and value.dtype == dtype
+        and value.base is None
+        and value.flags.writeable
+    )
+
+
 @dataclass(frozen=True)
 class RobotState:
     """The robot's state (simulated, or measured by the sensor), in Pinocchio's conventions.
@@ -81,6 +92,39 @@ class RobotState:
                 raise ValueError(f"foot_contact: expected shape (4,), got {contact.shape}")
             contact.setflags(write=False)
             object.__setattr__(self, "foot_contact", contact)
+
+    @classmethod
+    def owning(
+        cls, time: float, q: np.ndarray, v: np.ndarray, foot_contact: np.ndarray | None = None
+    ) -> RobotState:
+        """The state of arrays its producer made for it alone: they are frozen in place, not copied.
+
+        For the simulator and the sensor, which build new ``q`` and ``v`` every control tick; the same
+        checks as the constructor, without its copies. Arrays that are not float (bool for
+        ``foot_contact``) ndarrays of the right shapes take the constructor's (copying) path.
+
+        Args:
+            time: Simulated time [s], finite.
+            q: Configuration (19,), float64; made read-only.
+            v: Velocity (18,), float64; made read-only.
+            foot_contact: Per foot whether it presses (4,), bool, or ``None``; made read-only.
+
+        Raises:
+            ValueError: As the constructor.
+        """
+        if not (
+            _owned(q, (19,), np.float64)
+            and _owned(v, (18,), np.float64)
+            and (foot_contact is None or _owned(foot_contact, (4,), np.bool_))
+            and math.isfinite(time)
+        ):
+            return cls(time=time, q=q, v=v, foot_contact=foot_contact)
+        state = cls.__new__(cls)
+        for name, value in (("time", time), ("q", q), ("v", v), ("foot_contact", foot_contact)):
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+            object.__setattr__(state, name, value)
+        return state
 
     @property
     def base_position(self) -> np.ndarray:

@@ -359,6 +359,7 @@ def test_the_recorded_reference_is_motion_reference_at(flat_motion, robot):
         np.testing.assert_array_equal(base[k], sample.base_position)  # bit for bit
         np.testing.assert_array_equal(feet[k], sample.foot_positions)
         np.testing.assert_array_equal(track.stance(float(time_s)), sample.contact)
+        np.testing.assert_array_equal(track.base_position(float(time_s)), sample.base_position)
 
 
 def test_steppable_tops_agree_with_the_terrains_own_test(reference_scenario):
@@ -383,6 +384,7 @@ def test_steppable_tops_agree_with_the_terrains_own_test(reference_scenario):
         stance = rng.random(4) < 0.75
         expected = stance & ~terrain.footprints_contain(feet)[:, steppable].any(axis=1)
         assert tops.unsupported(feet, stance).tolist() == expected.tolist()
+        assert tops.unsupported_feet(feet, stance) == expected.tolist()
 
 
 # -- unchecked library motions are refused before anything is simulated ------------------------------------

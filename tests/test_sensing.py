@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from controller.sim.sensing import Sensor
@@ -84,3 +85,30 @@ def test_the_contact_estimate_is_as_late_as_the_state_and_not_noisy():
     assert state.time == pytest.approx(0.01)
     assert state.foot_contact.tolist() == [True, True, True, True]  # the 10 ms state's, not the newest
     assert state.q[0] != 0.0  # noisy position, exact contacts
+
+
+def test_the_noise_is_six_draws_of_the_seeded_generator_in_the_documented_order():
+    noise = SensorNoise(
+        base_position_std=0.01,
+        base_orientation_std=0.02,
+        base_linear_velocity_std=0.03,
+        base_angular_velocity_std=0.04,
+        joint_position_std=0.005,
+        joint_velocity_std=0.2,
+        seed=7,
+    )
+    sensor = Sensor((noise,))
+    sensor.reset(_state(0.0))
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        measured = sensor.measure()
+        position, orientation, linear, angular = (rng.normal(0.0, s, 3) for s in (0.01, 0.02, 0.03, 0.04))
+        joints, joint_velocities = rng.normal(0.0, 0.005, 12), rng.normal(0.0, 0.2, 12)
+        np.testing.assert_array_equal(measured.q[0:3], _state(0.0).q[0:3] + position)
+        np.testing.assert_array_equal(measured.q[7:], _state(0.0).q[7:] + joints)
+        np.testing.assert_array_equal(measured.v[6:], _state(0.0).v[6:] + joint_velocities)
+        # The true torso is not turned: the world-frame velocity noise is the base-frame one.
+        np.testing.assert_allclose(measured.v[0:3], _state(0.0).v[0:3] + linear, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(measured.v[3:6], _state(0.0).v[3:6] + angular, rtol=0, atol=1e-15)
+        turn = pin.Quaternion(pin.exp3(orientation)).coeffs()
+        np.testing.assert_allclose(np.abs(measured.q[3:7] @ turn), 1.0, atol=1e-12)

@@ -74,3 +74,40 @@ def test_bad_states_raise(changes: dict, match: str) -> None:
 def test_frozen_array_names_the_field() -> None:
     with pytest.raises(ValueError, match=r"force: expected shape \(3,\), got \(2,\)"):
         frozen_array([1.0, 2.0], (3,), "force")
+
+
+def test_an_owning_state_freezes_its_arrays_in_place() -> None:
+    q, v, contact = np.zeros(19), np.zeros(18), np.array([True, False, True, True])
+    q[6] = 1.0
+    state = RobotState.owning(0.5, q, v, contact)
+    assert state.q is q and state.v is v and state.foot_contact is contact
+    assert not q.flags.writeable and not contact.flags.writeable
+    np.testing.assert_array_equal(state.q, RobotState(time=0.5, q=q, v=v).q)
+
+
+@pytest.mark.parametrize(
+    "q",
+    [
+        np.zeros((2, 19))[0],  # a view of other memory
+        np.zeros(19, dtype=np.float32),  # not float64
+        [0.0] * 19,  # not an array
+    ],
+)
+def test_an_owning_state_copies_what_it_cannot_own(q) -> None:
+    state = RobotState.owning(0.0, q, np.zeros(18))
+    assert state.q is not q and state.q.dtype == np.float64 and not state.q.flags.writeable
+    if isinstance(q, np.ndarray):
+        assert q.flags.writeable  # left alone
+
+
+@pytest.mark.parametrize(
+    ("arguments", "match"),
+    [
+        ((0.0, np.zeros(18), np.zeros(18)), r"q: expected shape \(19,\)"),
+        ((float("nan"), np.zeros(19), np.zeros(18)), "time: expected a finite number"),
+        ((0.0, np.zeros(19), np.zeros(18), np.ones(3, dtype=bool)), r"foot_contact: expected shape \(4,\)"),
+    ],
+)
+def test_an_owning_state_checks_as_the_constructor(arguments: tuple, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        RobotState.owning(*arguments)

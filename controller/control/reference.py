@@ -12,6 +12,7 @@ controller's input only, and never becomes a :class:`Motion` (the format and its
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,6 +57,18 @@ class ReferenceState:
 
 def _differentiate(t: np.ndarray, values: np.ndarray) -> np.ndarray:
     return np.gradient(values, t, axis=0)
+
+
+# The columns of MotionReference's interpolated fields in one row per sample (lerped at once by ``at``).
+_PACKED = (
+    ("base_position", (3,)),
+    ("base_linear_velocity", (3,)),
+    ("base_angular_velocity", (3,)),
+    ("joint_positions", (12,)),
+    ("joint_velocities", (12,)),
+    ("foot_positions", (4, 3)),
+    ("foot_velocities", (4, 3)),
+)
 
 
 class MotionReference:
@@ -177,6 +190,22 @@ class MotionReference:
             omega[i] = pin.log3(rotations[i + 1] @ rotations[i].T) / (self.t[i + 1] - self.t[i])
         omega[-1] = omega[-2]
         self.base_angular_velocity = omega
+        # For at() and contact_at(): the sample times as Python floats (a bisection per call) and the
+        # interpolated fields side by side, one row per sample (one interpolation per call).
+        self._times = [float(x) for x in self.t]
+        self._packed = np.concatenate(
+            [np.reshape(getattr(self, name), (len(self.t), -1)) for name, _ in _PACKED], axis=1
+        )
+        self._columns = []
+        start = 0
+        for name, shape in _PACKED:
+            size = int(np.prod(shape))
+            self._columns.append((name, slice(start, start + size), shape))
+            start += size
+
+    def _sample_index(self, time_s: float) -> int:
+        """The index of the sample at or before ``time_s`` [s] (0 before the first one), unclamped above."""
+        return max(bisect.bisect_right(self._times, time_s) - 1, 0)
 
     @property
     def duration(self) -> float:
@@ -185,31 +214,26 @@ class MotionReference:
 
     def contact_at(self, time_s: float) -> np.ndarray:
         """The contact of the sample at or before ``time_s`` [s] (held at the ends), (4,) bool."""
-        index = int(np.clip(np.searchsorted(self.t, time_s, side="right") - 1, 0, len(self.t) - 1))
+        index = min(self._sample_index(time_s), len(self._times) - 1)
         return self.contact[index].copy()
 
     def at(self, time_s: float) -> ReferenceState:
         """The reference at ``time_s`` [s] (held at the ends); contact of the sample at or before it."""
-        t = self.t
-        time_s = float(np.clip(time_s, t[0], t[-1]))
-        i = int(np.clip(np.searchsorted(t, time_s, side="right") - 1, 0, len(t) - 2))
-        alpha = (time_s - t[i]) / (t[i + 1] - t[i])
-
-        def lerp(values: np.ndarray) -> np.ndarray:
-            return (1 - alpha) * values[i] + alpha * values[i + 1]
-
+        # np.clip, np.searchsorted and the per-field interpolation of before, on Python floats and one
+        # packed row per sample: the same operations on the same numbers.
+        times = self._times
+        time_s = min(max(float(time_s), times[0]), times[-1])
+        i = min(self._sample_index(time_s), len(times) - 2)
+        alpha = (time_s - times[i]) / (times[i + 1] - times[i])
+        packed = self._packed
+        row = (1 - alpha) * packed[i] + alpha * packed[i + 1]
+        fields = {name: row[columns].reshape(shape) for name, columns, shape in self._columns}
         q0, q1 = pin.Quaternion(self.base_quaternion[i]), pin.Quaternion(self.base_quaternion[i + 1])
         quaternion = q0.slerp(alpha, q1).normalized()
         index = i + 1 if alpha >= 1.0 else i
         return ReferenceState(
             time_s=time_s,
-            base_position=lerp(self.base_position),
             base_quaternion_xyzw=np.array(quaternion.coeffs()),
-            base_linear_velocity=lerp(self.base_linear_velocity),
-            base_angular_velocity=lerp(self.base_angular_velocity),
-            joint_positions=lerp(self.joint_positions),
-            joint_velocities=lerp(self.joint_velocities),
-            foot_positions=lerp(self.foot_positions),
-            foot_velocities=lerp(self.foot_velocities),
             contact=self.contact[index].copy(),
+            **fields,
         )

@@ -117,7 +117,9 @@ class ClockStats:
 
 def torso_error(torso_position: np.ndarray, reference_torso_position: np.ndarray) -> float:
     """The distance [m] of the measured torso (3,) from the motion's (3,), world frame."""
-    return float(np.linalg.norm(np.asarray(torso_position) - np.asarray(reference_torso_position)))
+    difference = np.asarray(torso_position, dtype=float) - np.asarray(reference_torso_position, dtype=float)
+    # np.linalg.norm of a vector is sqrt(x . x): the same number, without its Python-level wrapper.
+    return math.sqrt(float(difference.dot(difference)))
 
 
 class ReferenceClock:
@@ -141,8 +143,10 @@ class ReferenceClock:
         self.rate = 1.0
         self._times: list[float] = [0.0]
         self._taus: list[float] = [0.0]
-        self._waited = np.zeros(4)  # per foot, how long the clock has waited for its current touchdown [s]
-        self._waiting = np.zeros(4, dtype=bool)
+        # Per foot (Python lists: four numbers a tick), how long the clock has waited for its current
+        # touchdown [s] and whether it waits for it now.
+        self._waited = [0.0, 0.0, 0.0, 0.0]
+        self._waiting = [False, False, False, False]
 
     @classmethod
     def identity(cls) -> ReferenceClock:
@@ -198,21 +202,28 @@ class ReferenceClock:
             late_s: Per foot, how long it has been late for its touchdown [s] (0: not late), (4,).
         """
         s = self.settings
-        late = np.asarray(late_s, dtype=float) > s.late_grace_s
-        waiting = late & (self._waited < s.late_wait_s)
+        late = [x > s.late_grace_s for x in np.asarray(late_s, dtype=float).tolist()]
+        waiting = [
+            is_late and waited < s.late_wait_s for is_late, waited in zip(late, self._waited, strict=True)
+        ]
         error = float(torso_error_m)
-        target = float(np.clip((s.stop_error_m - error) / (s.stop_error_m - s.slow_error_m), 0.0, 1.0))
-        if waiting.any():
+        # np.clip of a scalar, in Python (the same number; a NaN stays a NaN).
+        target = min(max((s.stop_error_m - error) / (s.stop_error_m - s.slow_error_m), 0.0), 1.0)
+        if any(waiting):
             target = 0.0
         capped = self.lag_s >= s.max_lag_s
         if capped:
             target = 1.0
-        self.stats.waits += int(np.count_nonzero(waiting & ~self._waiting))
+        self.stats.waits += sum(
+            now and not before for now, before in zip(waiting, self._waiting, strict=True)
+        )
         self._waiting = waiting
-        self._waited = np.where(late, self._waited, 0.0)
+        self._waited = [
+            waited if is_late else 0.0 for is_late, waited in zip(late, self._waited, strict=True)
+        ]
         self.stats.max_torso_error_m = max(self.stats.max_torso_error_m, error)
         self.stats.lag_capped |= capped
-        return ClockDecision(target, error, waiting, capped)
+        return ClockDecision(target, error, np.array(waiting, dtype=bool), capped)
 
     def advance(self, time_s: float, decision: ClockDecision | None) -> float:
         """Advances to the simulated time ``time_s`` [s] at the decided rate; returns ``tau`` there."""
@@ -229,7 +240,12 @@ class ReferenceClock:
         self.rate += gain * (target - self.rate)
         tau = min(self.tau + self.rate * dt, self.duration_s)
         if decision is not None:
-            self._waited = self._waited + np.where(decision.waiting_for, dt, 0.0)
+            self._waited = [
+                waited + (dt if waits else 0.0)
+                for waited, waits in zip(
+                    self._waited, np.asarray(decision.waiting_for, dtype=bool).tolist(), strict=True
+                )
+            ]
         stats = self.stats
         running = stats.finish_lag_s is None  # what happens after the motion's end is not counted
         if running and self.rate < 0.99:

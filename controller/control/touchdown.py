@@ -72,18 +72,25 @@ class TouchdownHandler:
 
     settings: TouchdownSettings = field(default_factory=TouchdownSettings)
     stats: TouchdownStats = field(default_factory=TouchdownStats)
-    _schedule: np.ndarray | None = field(default=None, init=False, repr=False)
-    _landed: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=bool), init=False, repr=False)
-    _late_since: np.ndarray = field(default_factory=lambda: np.full(4, np.nan), init=False, repr=False)
-    _late: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=bool), init=False, repr=False)
+    # Per foot, as Python lists (four values a tick): the last schedule, whether the foot touched down in
+    # its current stance phase, since when it has been late [s] (``None``: not waiting for it) and whether
+    # it is late now.
+    _schedule: list[bool] | None = field(default=None, init=False, repr=False)
+    _landed: list[bool] = field(default_factory=lambda: [False] * 4, init=False, repr=False)
+    _late_since: list[float | None] = field(default_factory=lambda: [None] * 4, init=False, repr=False)
+    _late: list[bool] = field(default_factory=lambda: [False] * 4, init=False, repr=False)
 
     def lateness(self, time_s: float) -> np.ndarray:
         """Per foot, how long it has been late at ``time_s`` [s] (0 for a foot that is not late), (4,).
 
         As of the last :meth:`adjust`; the reference clock waits on it.
         """
-        waited = np.nan_to_num(time_s - self._late_since, nan=0.0)
-        return np.where(self._late, np.maximum(waited, 0.0), 0.0)
+        return np.array(
+            [
+                max(time_s - since, 0.0) if late and since is not None else 0.0
+                for late, since in zip(self._late, self._late_since, strict=True)
+            ]
+        )
 
     def adjust(self, time_s: float, targets: Targets, measured: RobotState) -> Targets:
         """The targets with every late foot made a swing foot that steps down.
@@ -96,48 +103,64 @@ class TouchdownHandler:
         Returns:
             The targets for the inverse dynamics.
         """
-        schedule = np.asarray(targets.contact, dtype=bool)
-        sensed = measured.foot_contact
-        if sensed is None:
+        sensed_array = measured.foot_contact
+        if sensed_array is None:
             return targets
+        schedule = np.asarray(targets.contact, dtype=bool).tolist()
+        sensed = np.asarray(sensed_array, dtype=bool).tolist()
+        self._track(time_s, schedule, sensed)
+        late = [stance and not landed for stance, landed in zip(schedule, self._landed, strict=True)]
+        self._late = late
+        if not any(late):
+            return targets
+        return self._step_down(time_s, targets, schedule, late)
+
+    def _track(self, time_s: float, schedule: list[bool], sensed: list[bool]) -> None:
+        """Latches the touchdowns of a tick and counts the late and the missed ones (per foot)."""
+        stats, since = self.stats, self._late_since
         if self._schedule is None:
             # The first stance is the robot standing where it was put.
-            self._landed = schedule.copy()
+            self._landed = list(schedule)
         else:
-            began = schedule & ~self._schedule
-            self._landed = np.where(began, sensed, self._landed | sensed) & schedule
-            self.stats.late += int(np.count_nonzero(began & ~sensed))
-            self._late_since[began & ~sensed] = time_s
-        self._schedule = schedule.copy()
-        waiting = ~np.isnan(self._late_since)
-        landed = waiting & self._landed
-        for i in np.flatnonzero(landed):
-            self.stats.longest_late_s = max(self.stats.longest_late_s, float(time_s - self._late_since[i]))
-        missed = waiting & ~schedule
-        self.stats.missed += int(np.count_nonzero(missed))
-        self._late_since[landed | missed] = np.nan
-        late = schedule & ~self._landed
-        self._late = late
-        if not late.any():
-            return targets
+            for foot in range(4):
+                began = schedule[foot] and not self._schedule[foot]
+                landed = sensed[foot] if began else self._landed[foot] or sensed[foot]
+                self._landed[foot] = landed and schedule[foot]
+                if began and not sensed[foot]:
+                    stats.late += 1
+                    since[foot] = time_s
+        self._schedule = list(schedule)
+        for foot in range(4):
+            if since[foot] is None:
+                continue
+            if self._landed[foot]:
+                stats.longest_late_s = max(stats.longest_late_s, float(time_s - since[foot]))
+                since[foot] = None
+            elif not schedule[foot]:
+                stats.missed += 1
+                since[foot] = None
+
+    def _step_down(self, time_s: float, targets: Targets, schedule: list[bool], late: list[bool]) -> Targets:
+        """The targets with the late feet swing feet whose targets move down."""
         s = self.settings
-        waited = np.nan_to_num(time_s - self._late_since, nan=0.0)
+        waited = np.array([0.0 if since is None else time_s - since for since in self._late_since])
+        late_mask = np.array(late, dtype=bool)
         positions = np.array(targets.foot_positions)
         velocities = np.array(targets.foot_velocities)
         accelerations = np.array(targets.foot_accelerations)
-        positions[late, 2] -= s.search_depth + s.search_velocity * waited[late]
-        velocities[late] = 0.0
-        velocities[late, 2] = -s.search_velocity
-        accelerations[late] = 0.0
+        positions[late_mask, 2] -= s.search_depth + s.search_velocity * waited[late_mask]
+        velocities[late_mask] = 0.0
+        velocities[late_mask, 2] = -s.search_velocity
+        accelerations[late_mask] = 0.0
         forces = None
         if targets.contact_forces is not None:
             forces = np.array(targets.contact_forces)
-            forces[late] = 0.0
+            forces[late_mask] = 0.0
         return replace(
             targets,
             foot_positions=positions,
             foot_velocities=velocities,
             foot_accelerations=accelerations,
-            contact=schedule & ~late,
+            contact=np.array(schedule, dtype=bool) & ~late_mask,
             contact_forces=forces,
         )

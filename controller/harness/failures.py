@@ -167,15 +167,21 @@ class SteppableTops:
 
     def unsupported(self, feet_world: np.ndarray, stance: np.ndarray) -> np.ndarray:
         """Which feet the motion has in stance stand over no steppable top (nor a steppable ground)."""
-        result = np.zeros(4, dtype=bool)
+        return np.array(self.unsupported_feet(feet_world, stance), dtype=bool)
+
+    def unsupported_feet(self, feet_world: np.ndarray, stance: np.ndarray) -> list[bool]:
+        """:meth:`unsupported` as a list of four bools (what the per-tick counter reads)."""
         if self.terrain.ground_steppable:
-            return result
+            return [False, False, False, False]
         xy = np.asarray(feet_world)[:, :2].tolist()
+        result = []
         for foot, in_stance in enumerate(np.asarray(stance, dtype=bool).tolist()):
+            off = False
             if in_stance:
-                result[foot] = not self._boxes or not self._inside_any(foot, *xy[foot])
-                if result[foot] and self.patches:
-                    result[foot] = not any(p.top_height_at(xy[foot]) is not None for p in self.patches)
+                off = not self._boxes or not self._inside_any(foot, *xy[foot])
+                if off and self.patches:
+                    off = not any(p.top_height_at(xy[foot]) is not None for p in self.patches)
+            result.append(off)
         return result
 
 
@@ -200,7 +206,7 @@ class OffTerrainCounter:
             feet_world: The soles, world frame [m], shape (4, 3).
             stance: Which feet the motion has in stance, shape (4,).
         """
-        unsupported = self.tops.unsupported(feet_world, stance).tolist()
+        unsupported = self.tops.unsupported_feet(feet_world, stance)
         ticks = self.ticks
         for foot in range(4):
             ticks[foot] = ticks[foot] + 1 if unsupported[foot] else 0

@@ -217,6 +217,7 @@ class _ReferenceTrack:
     def __init__(self, reference: MotionReference) -> None:
         self.reference = reference
         self._t = [float(x) for x in reference.t]
+        self._base = reference.base_position.tolist()  # Python floats: three numbers a tick
 
     def _interval(self, time_s: float) -> tuple[float, int, float]:
         t = self._t
@@ -233,8 +234,8 @@ class _ReferenceTrack:
     def base_position(self, time_s: float) -> np.ndarray:
         """The motion's torso at ``time_s`` [s], world (3,) [m] (one time, no arrays of times)."""
         _, i, alpha = self._interval(time_s)
-        base = self.reference.base_position
-        return (1 - alpha) * base[i] + alpha * base[i + 1]
+        before, after = self._base[i], self._base[i + 1]
+        return np.array([(1 - alpha) * a + alpha * b for a, b in zip(before, after, strict=True)])
 
     def positions(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The torso (N, 3) and soles (N, 4, 3) at many times [s], world frame [m]."""

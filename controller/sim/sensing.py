@@ -51,6 +51,24 @@ class Sensor:
         self._seed = 0 if self.noise is None else self.noise.seed
         self._history: deque[RobotState] = deque()
         self._rng = np.random.default_rng(self._seed)
+        # Per drawn number, its standard deviation: base position (3), orientation (3), linear and angular
+        # velocity (3 each), joint positions (12) and velocities (12), drawn at once in that order (one
+        # draw per number, as six draws of these sizes would give them).
+        self._scales = (
+            None
+            if self.noise is None
+            else np.repeat(
+                [
+                    self.noise.base_position_std,
+                    self.noise.base_orientation_std,
+                    self.noise.base_linear_velocity_std,
+                    self.noise.base_angular_velocity_std,
+                    self.noise.joint_position_std,
+                    self.noise.joint_velocity_std,
+                ],
+                [3, 3, 3, 3, 12, 12],
+            )
+        )
 
     def reset(self, state: RobotState) -> None:
         """Forgets the history and restarts the noise generator; ``state`` is the first true state."""
@@ -80,17 +98,19 @@ class Sensor:
         return self._noisy(state)
 
     def _noisy(self, state: RobotState) -> RobotState:
-        n, rng = self.noise, self._rng
-        if n is None:  # pragma: no cover - measure() returns the true state then
+        if self._scales is None:  # pragma: no cover - measure() returns the true state then
             return state
+        # Generator.normal(0, s) is 0 + s * standard_normal(), number by number: the same draws.
+        draws = self._scales * self._rng.standard_normal(len(self._scales)) + 0.0
         q, v = state.q.copy(), state.v.copy()
         rotation = pin.Quaternion(q[3:7]).normalized().toRotationMatrix()
-        q[0:3] += rng.normal(0.0, n.base_position_std, 3)
-        noisy_rotation = rotation @ pin.exp3(rng.normal(0.0, n.base_orientation_std, 3))
+        q[0:3] += draws[0:3]
+        noisy_rotation = rotation @ pin.exp3(draws[3:6])
         q[3:7] = pin.Quaternion(noisy_rotation).coeffs()
         # Pinocchio's base velocities are in the base frame; the noise is specified in the world frame.
-        v[0:3] += rotation.T @ rng.normal(0.0, n.base_linear_velocity_std, 3)
-        v[3:6] += rotation.T @ rng.normal(0.0, n.base_angular_velocity_std, 3)
-        q[7:] += rng.normal(0.0, n.joint_position_std, 12)
-        v[6:] += rng.normal(0.0, n.joint_velocity_std, 12)
-        return type(state)(time=state.time, q=q, v=v, foot_contact=state.foot_contact)
+        v[0:3] += rotation.T @ draws[6:9]
+        v[3:6] += rotation.T @ draws[9:12]
+        q[7:] += draws[12:24]
+        v[6:] += draws[24:36]
+        contact = None if state.foot_contact is None else state.foot_contact.copy()
+        return type(state).owning(state.time, q, v, contact)

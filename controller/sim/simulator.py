@@ -191,6 +191,20 @@ class ContactSummary:
         return self.foot_normal_force >= CONTACT_MIN_NORMAL_FORCE
 
 
+class _DataViews:
+    """Views of the MuJoCo data's arrays the simulator reads and writes every tick.
+
+    MuJoCo allocates an ``MjData``'s arrays once, so a view stays valid (and current) for the data's life;
+    taking them once spares the bindings' attribute lookups every tick.
+    """
+
+    def __init__(self, data: mujoco.MjData) -> None:
+        self.qpos, self.qvel, self.qacc, self.ctrl = data.qpos, data.qvel, data.qacc, data.ctrl
+        self.warning_number = data.warning.number
+        self.geom_xpos = data.geom_xpos
+        self.geom_z_axis = data.geom_xmat[:, 2::3]  # the flattened rotations' elements 2, 5, 8: the z axis
+
+
 @dataclass
 class _Push:
     force_world: np.ndarray
@@ -238,6 +252,8 @@ class Simulator:
             mujoco.mjtWarning.mjWARN_BADQVEL,
         )
         self._warning_kinds = np.array([int(k) for k in kinds])
+        self._pushes_begin_s = math.inf  # the earliest start of a scheduled push [s]
+        self._views = _DataViews(self.data)
         mujoco.mj_forward(world.mjmodel, self.data)
 
     @property
@@ -298,6 +314,7 @@ class Simulator:
             raise ControllerInputError(f"reset: clearance must be >= 0 m, got {clearance}")
         mujoco.mj_resetData(model, data)
         self._pushes.clear()
+        self._pushes_begin_s = math.inf
         for push in world.disturbances.pushes:
             self._schedule_push(np.array(push.force, dtype=float), push.at, push.duration)
         data.qpos[:] = qpos
@@ -330,13 +347,12 @@ class Simulator:
         Raises:
             SimulationError: On a contact between two robot geoms or two terrain geoms (a bug in the world).
         """
+        views = self._views
         try:
-            q, v = self.world.pin_state_from_mj(self.data.qpos, self.data.qvel)
+            q, v = self.world.pin_state_from_mj(views.qpos, views.qvel)
         except ValueError as error:
             raise SimulationError(f"the simulated state is not valid: {error}") from error
-        return RobotState(
-            time=float(self.data.time), q=q, v=v, foot_contact=self.contact_summary().feet_pressing
-        )
+        return RobotState.owning(float(self.data.time), q, v, self.contact_summary().feet_pressing)
 
     def step(self, torques: np.ndarray, n_substeps: int = 1) -> RobotState:
         """Applies joint torques for ``n_substeps`` physics steps (time advances ``n_substeps * timestep``).
@@ -355,14 +371,15 @@ class Simulator:
         if not isinstance(n_substeps, int | np.integer) or n_substeps < 1:
             raise ControllerInputError(f"step: n_substeps must be an integer >= 1, got {n_substeps!r}")
         torques = np.asarray(torques, dtype=float)
-        if torques.shape != self._torques_shape or not np.isfinite(torques).all():
+        # A sum is finite when every torque is (one that overflows takes the checked path, which passes).
+        if torques.shape != self._torques_shape or not math.isfinite(float(torques.sum())):
             # The checked conversion names what is wrong.
             try:
                 self.world.torques_to_ctrl(torques)
             except ValueError as error:
                 raise ControllerInputError(f"step: {error}") from error
         model, data = self.world.mjmodel, self.data
-        data.ctrl[self._actuators] = torques  # ctrl[k] is the torque of joint_names[k] (nu == 12)
+        self._views.ctrl[self._actuators] = torques  # ctrl[k] is the torque of joint_names[k] (nu == 12)
         warnings = self._instability_warnings()
         n_substeps = int(n_substeps)
         if self._pushes_touch(n_substeps):
@@ -373,7 +390,7 @@ class Simulator:
         else:  # no push acts on (or ends in) these steps: the loop in C
             mujoco.mj_step(model, data, nstep=n_substeps)
         # Checked once per call: MuJoCo counts its warnings, and a NaN stays a NaN.
-        if self._instability_warnings() != warnings or not math.isfinite(float(data.qacc.sum())):
+        if self._instability_warnings() != warnings or not math.isfinite(float(self._views.qacc.sum())):
             raise SimulationError(
                 f"the physics became unstable by t = {data.time:.4f} s "
                 "(MuJoCo reported bad accelerations, positions or velocities)"
@@ -394,7 +411,7 @@ class Simulator:
         if not self._pushes:
             return False
         last_step_begins = float(self.data.time) + (n_substeps - 1) * self.world.timestep
-        return any(p.start_time <= last_step_begins for p in self._pushes)
+        return self._pushes_begin_s <= last_step_begins
 
     def measured_state(self) -> RobotState:
         """The state a controller receives, with its ``time`` the time at which it was true.
@@ -426,6 +443,7 @@ class Simulator:
         steps = max(1, round(duration / self.world.timestep))
         start = start_s - 0.5 * self.world.timestep
         self._pushes.append(_Push(force_world, start, start + steps * self.world.timestep))
+        self._pushes_begin_s = min(self._pushes_begin_s, start)
 
     def applied_torques(self) -> np.ndarray:
         """The joint torques of the last step after clamping, ``joint_names`` order [N m], shape (12,)."""
@@ -434,10 +452,8 @@ class Simulator:
     def foot_positions(self) -> np.ndarray:
         """The ``*_FOOT`` frame positions (the soles), world frame [m], shape (4, 3), ``foot_names`` order."""
         if self._feet is None:
-            data, height = self.data, self.world.robot.foot_sphere_height
-            ids = self.world.foot_geom_ids
-            # geom_xmat rows are the flattened rotation: elements 2, 5, 8 are its z column.
-            self._feet = data.geom_xpos[ids] - height * data.geom_xmat[ids][:, 2::3]
+            views, ids = self._views, self.world.foot_geom_ids
+            self._feet = views.geom_xpos[ids] - self.world.robot.foot_sphere_height * views.geom_z_axis[ids]
         return self._feet.copy()
 
     def contact_summary(self) -> ContactSummary:
@@ -461,14 +477,14 @@ class Simulator:
             tables = self._tables
             geom_foot, geom_box, geom_terrain, geom_part, box_top_z, box_steppable = tables
             contact = data.contact
-            g1s, g2s = contact.geom1.tolist(), contact.geom2.tolist()
+            geoms = contact.geom.tolist()  # per contact [geom1, geom2]
             excluded, efc = contact.exclude.tolist(), contact.efc_address.tolist()
             frames = points = None
             wrench = self._wrench
             for i in range(ncon):
                 if excluded[i] != 0 or efc[i] < 0:
                     continue
-                g1, g2 = g1s[i], g2s[i]
+                g1, g2 = geoms[i]
                 robot_is_second = geom_terrain[g1]
                 if robot_is_second == geom_terrain[g2]:
                     self.contacts()  # raises, naming the geoms
@@ -606,6 +622,7 @@ class Simulator:
         data, base = self.data, self.world.base_body_id
         now = float(data.time)
         self._pushes = [p for p in self._pushes if now < p.end_time]
+        self._pushes_begin_s = min((p.start_time for p in self._pushes), default=math.inf)
         force = sum((p.force_world for p in self._pushes if p.start_time <= now), start=np.zeros(3))
         # (When the last push ends the force written here is zero, and no push is left to apply.)
         # xfrc_applied acts at the body's centre of mass: add the torque that moves it to the base origin.
@@ -614,7 +631,7 @@ class Simulator:
         data.xfrc_applied[base, 3:6] = np.cross(lever, force)
 
     def _instability_warnings(self) -> tuple[int, ...]:
-        return tuple(self.data.warning.number[self._warning_kinds].tolist())
+        return tuple(self._views.warning_number[self._warning_kinds].tolist())
 
 
 def _on_patch_top(patch: TerrainPatch, point: np.ndarray, normal: np.ndarray) -> bool:

@@ -498,17 +498,24 @@ class World:
         if not (norm >= 1e-9 and math.isfinite(norm)):
             raise ValueError(f"expected a finite unit quaternion, got {np.array(wxyz)!r}")
         q = qpos[self._q_from_qpos]  # base position, quaternion x, y, z, w, joints in Pinocchio order
-        q[3:7] /= norm
-        # rotation_from_xyzw, inlined (the same operations on the same numbers).
-        xyzw = qpos[_XYZW_OF_QPOS]
-        x, y, z, w = (xyzw / math.sqrt(float(xyzw.dot(xyzw)))).tolist()
+        # rotation_from_xyzw, inlined (the same operations on the same numbers): its norm is of x, y, z, w.
+        xyzw = q[3:7]
+        norm_xyzw = math.sqrt(float(xyzw.dot(xyzw)))
+        x, y, z, w = (c / norm_xyzw for c in xyzw.tolist())
+        xyzw /= norm
         rotation = np.array(
             [
-                [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
-                [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
-                [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
+                1.0 - 2.0 * (y * y + z * z),
+                2.0 * (x * y - z * w),
+                2.0 * (x * z + y * w),
+                2.0 * (x * y + z * w),
+                1.0 - 2.0 * (x * x + z * z),
+                2.0 * (y * z - x * w),
+                2.0 * (x * z - y * w),
+                2.0 * (y * z + x * w),
+                1.0 - 2.0 * (x * x + y * y),
             ]
-        )
+        ).reshape(3, 3)
         v = qvel[self._v_from_qvel]  # base velocities as MuJoCo has them, joints in Pinocchio order
         v[0:3] = rotation.T @ qvel[0:3]
         return q, v
