@@ -72,8 +72,9 @@ def test_standing_five_seconds_drifts_less_than_a_centimetre(flat_scenario, flat
 
 
 def test_a_realtime_run_solves_the_mpc_beside_the_loop_and_reports_it(flat_scenario, flat_motion):
-    # Paced to wall time (6 s of standing), the MPC solves in a child process once it is ready (about
-    # 1 s after the start here); a lockstep run has no asynchronous timing (its report is as before).
+    # Paced to wall time (6 s of standing), the run waits for the MPC's child to be ready (about 1 s), then
+    # every iteration but the first (there is no solution yet) is solved in the child; a lockstep run has
+    # no asynchronous timing (its report is as before).
     stand = _standing(flat_motion, 6.0)
     scenario = dataclasses.replace(
         flat_scenario, goal=dataclasses.replace(flat_scenario.goal, base=flat_scenario.start)
@@ -84,6 +85,8 @@ def test_a_realtime_run_solves_the_mpc_beside_the_loop_and_reports_it(flat_scena
     mpc = report.timing.mpc
     assert mpc.asynchronous is not None and mpc.iterations > 10
     assert mpc.asynchronous.handover_ms.p50 > 0.0
+    assert len(result.controller.stats.handover_s) == mpc.iterations - 1
+    assert report.timing.realtime.startup_wait_s > 0.0
     assert result.controller._worker is None  # closed at the run's end
     assert "asynchronous" in report.to_dict()["timing"]["mpc"]
     lockstep = run_motion(scenario, stand, "mpc").report

@@ -108,7 +108,13 @@ def test_round_trip_of_the_types_with_the_added_fields():
     data = copy.deepcopy(TODAY)
     data["failure_time_s"] = 3.215
     data["timing"]["share_of_wall_time"]["harness"] = 0.1
-    data["timing"]["realtime"] = {"kept_up": True, "late_ticks": 4, "max_lag_s": 0.002, "sleep_share": 0.3}
+    data["timing"]["realtime"] = {
+        "kept_up": True,
+        "late_ticks": 4,
+        "max_lag_s": 0.002,
+        "sleep_share": 0.3,
+        "startup_wait_s": 0.9,
+    }
     data["timing"]["mpc"]["asynchronous"] = {
         "skipped_iterations": 2,
         "handover_ms": {"p50": 7.1, "p95": 9.5, "max": 12.0},

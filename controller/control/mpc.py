@@ -355,6 +355,17 @@ class MpcController:
         """Whether iterations after the first are solved beside the loop, in a child process."""
         return self._asynchronous
 
+    def wait_until_ready(self, timeout_s: float) -> bool:
+        """Waits at most ``timeout_s`` [s] for the asynchronous MPC's child to be ready; whether it is.
+
+        Solving in the loop (not asynchronous), the MPC is always ready. A loop paced to wall time calls
+        this before its first tick, so that it does not solve in the loop while the child starts.
+
+        Raises:
+            ControllerError: The child failed to build its solver, or is gone.
+        """
+        return self._worker is None or self._worker.poll_ready(timeout_s)
+
     # ---- the controller interface ----
 
     def targets(

@@ -444,12 +444,16 @@ class RealtimePacing:
         late_ticks: The control ticks that ended behind the wall clock (no sleep left).
         max_lag_s: The most the simulation was behind the wall clock [s] (0 when never).
         sleep_share: The share of the wall time spent waiting for the wall clock.
+        startup_wait_s: The wall time [s] the run waited, before its first tick, for the controller to be
+            ready (the asynchronous MPC's child building its solver; the robot stands meanwhile), not part
+            of the paced loop; ``None`` in reports written before it existed.
     """
 
     kept_up: bool
     late_ticks: int
     max_lag_s: float
     sleep_share: float | None
+    startup_wait_s: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.kept_up, bool):
@@ -459,6 +463,7 @@ class RealtimePacing:
         _check_count(self.late_ticks, "timing.realtime.late_ticks")
         _check_number(self.max_lag_s, "timing.realtime.max_lag_s")
         _check_number(self.sleep_share, "timing.realtime.sleep_share", optional=True)
+        _check_number(self.startup_wait_s, "timing.realtime.startup_wait_s", optional=True)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON ``timing.realtime``."""
@@ -467,6 +472,7 @@ class RealtimePacing:
             "late_ticks": self.late_ticks,
             "max_lag_s": self.max_lag_s,
             "sleep_share": self.sleep_share,
+            **({} if self.startup_wait_s is None else {"startup_wait_s": self.startup_wait_s}),
         }
 
     @classmethod
@@ -478,6 +484,7 @@ class RealtimePacing:
             late_ticks=_integer(data, "late_ticks", where),
             max_lag_s=_number(data, "max_lag_s", where),  # type: ignore[arg-type]
             sleep_share=_number(data, "sleep_share", where, optional=True),
+            startup_wait_s=_number(data, "startup_wait_s", where, optional=True),
         )
 
 

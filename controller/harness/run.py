@@ -99,6 +99,9 @@ __all__ = [
 PHYSICS_DT = 0.0005  # [s]: 2 kHz
 CONTROL_SUBSTEPS = 5  # physics steps per inverse-dynamics tick: 400 Hz
 SETTLE_TIME = 1.0  # [s] after the motion's end before the goal is judged
+CONTROLLER_READY_TIMEOUT_S = 60.0
+"""How long [s] a paced run waits for its controller to be ready before its first tick (then it starts
+anyway, and the MPC solves in the loop until its child is ready)."""
 START_POSITION_TOLERANCE = 0.05  # [m]
 START_YAW_TOLERANCE = 0.1  # [rad]
 START_OFFSET_CLEARANCE = 0.01
@@ -396,6 +399,7 @@ class _Loop:
         self.fall = FallCheck(world.terrain)
         self.state = self.sim.state()
         self.clock = _Clock()
+        self.startup_wait_s = 0.0
 
     def run(
         self,
@@ -404,7 +408,18 @@ class _Loop:
         on_tick: Callable[[Simulator, float], None] | None,
         wall_time_limit: float | None,
     ) -> Failure | None:
-        """Ticks until the motion and the settling time are over, or a failure; returns the failure."""
+        """Ticks until the motion and the settling time are over, or a failure; returns the failure.
+
+        Paced to wall time, it first waits (at most ``CONTROLLER_READY_TIMEOUT_S``) for a controller that
+        gets ready beside the loop (the asynchronous MPC's child), as a robot stands until its controller
+        runs; the paced clock starts after that.
+        """
+        self.startup_wait_s = 0.0
+        wait = getattr(self.policy, "wait_until_ready", None) if realtime else None
+        if wait is not None:
+            began = time.perf_counter()
+            wait(CONTROLLER_READY_TIMEOUT_S)
+            self.startup_wait_s = time.perf_counter() - began
         self.clock = _Clock()
         while self.state.time < self.end_s:
             if wall_time_limit is not None and self.clock.elapsed() > wall_time_limit:
@@ -511,6 +526,7 @@ def _report(
             late_ticks=clock.late_ticks,
             max_lag_s=round(clock.max_lag_s, 4),
             sleep_share=round(clock.sleep / wall_s, 4) if wall_s > 0 else None,
+            startup_wait_s=round(loop.startup_wait_s, 3),
         )
         if realtime
         else None
