@@ -1,12 +1,13 @@
 """The external-wrench observer: exact on consistent dynamics, filtered, clipped, and seen in MuJoCo."""
 
 import dataclasses
+import warnings
 
 import numpy as np
 import pytest
 
 from controller.control.contact_model import GRAVITY_WORLD
-from controller.control.external_wrench import ExternalWrench, ObserverSettings, WrenchObserver
+from controller.control.external_wrench import ExternalWrench, ObserverSettings, WrenchObserver, _solve
 from controller.control.inverse_dynamics import WholeBodyController
 from controller.control.kinodynamics import LegKinematics, body_model, states_from_pinocchio, step
 from controller.control.targets import Targets
@@ -179,3 +180,53 @@ def test_the_inverse_dynamics_counts_on_the_estimate(robot):
     assert plain.forces[:, 2].sum() - lifted.forces[:, 2].sum() == pytest.approx(100.0, abs=1.0)
     assert controller.external_wrench is None
     np.testing.assert_array_equal(WholeBodyController(robot).external_wrench.force_world, 0.0)
+
+
+def test_the_observers_solves_are_numpys():
+    # The observer calls numpy's LAPACK kernels without np.linalg.solve's wrapper: the same numbers, bit for
+    # bit, and a singular matrix still raises LinAlgError (without a warning).
+    rng = np.random.default_rng(12)
+    legs, rhs = rng.normal(size=(4, 3, 3)), rng.normal(size=(4, 3, 1))
+    base, vector = rng.normal(size=(6, 6)), rng.normal(size=6)
+    with np.errstate(all="ignore"):
+        assert np.array_equal(_solve(legs, rhs), np.linalg.solve(legs, rhs))
+        assert np.array_equal(_solve(base.T, vector), np.linalg.solve(base.T, vector))
+        legs[2] = 0.0
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            with pytest.raises(np.linalg.LinAlgError):
+                _solve(legs, rhs)
+    single = base.astype(np.float32)
+    assert _solve(single, vector.astype(np.float32)).dtype == np.float32  # np.linalg.solve's own
+
+
+def test_a_straight_leg_gives_no_sample(robot):
+    data = robot.create_data()
+    q, v = _state(robot, np.random.default_rng(2))
+    kin = compute_kinematics(robot, data, q, v)
+    jacobian = kin.contact_jacobian.copy()
+    jacobian[3:6] = 0.0  # the second leg's block is singular
+    observer = WrenchObserver(robot.mass, _leg_columns(robot))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sample = observer.sample(
+            0.0025,
+            v,
+            v,
+            np.zeros(12),
+            kin.mass_matrix,
+            kin.nonlinear,
+            jacobian,
+            kin.base_jacobian,
+            np.ones(4, dtype=bool),
+        )
+    assert np.array_equal(sample, np.zeros(6))
+
+
+def test_an_adopted_wrench_is_a_constructed_one():
+    force, torque = np.array([1.0, -2.0, 3.0]), np.array([0.5, 0.0, -0.5])
+    adopted = ExternalWrench._adopt(force.copy(), torque.copy())
+    assert np.array_equal(adopted.force_world, force) and np.array_equal(adopted.torque_world, torque)
+    assert not adopted.force_world.flags.writeable and not adopted.torque_world.flags.writeable
+    with pytest.raises(ValueError, match=r"ExternalWrench\.torque_world"):
+        ExternalWrench._adopt(force.copy(), np.array([0.0, np.nan, 0.0]))

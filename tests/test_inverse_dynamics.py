@@ -1,13 +1,17 @@
 """Whole-body inverse dynamics: the QP and its solutions."""
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from controller.control.contact_model import STANDARD_GRAVITY, ContactModel
+from controller.control.external_wrench import ExternalWrench
 from controller.control.inverse_dynamics import (
     N_V,
     OSQP_SETTINGS,
+    QP,
     TORQUE_LIMITS,
     Formulation,
     Gains,
@@ -91,6 +95,21 @@ def test_qp_has_consistent_shapes_and_torque_map(robot):
     tau = qp.torque_map[0] @ x + qp.torque_map[1]
     expected = (kin.mass_matrix @ x[:18] + kin.nonlinear - kin.foot_jacobians.reshape(12, 18).T @ x[18:])[6:]
     np.testing.assert_allclose(tau, expected, atol=1e-9)
+    QP(**vars(qp))  # build_qp skips QP's checks (its shapes hold by construction): they pass
+
+
+def test_the_hessian_is_the_stacked_tasks_least_squares_plus_the_regularization(robot):
+    # build_qp stacks the tasks' rows and forms J'WJ in one product: the sum of the tasks' contributions.
+    rng = np.random.default_rng(3)
+    q, v = _state(robot, rng)
+    kin = WholeBodyController(robot).kinematics(q, v)
+    targets = _targets(robot, q, [True, False, True, True])
+    formulation = Formulation.standard(robot, Gains())
+    qp = build_qp(kin, targets, formulation)
+    contributions = [task.residual(kin, targets).contribution() for task in formulation.tasks]
+    P = sum(c[0] for c in contributions) + 1e-8 * np.eye(30)
+    np.testing.assert_allclose(qp.P, P, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(qp.q, sum(c[1] for c in contributions), rtol=1e-12, atol=1e-9)
 
 
 def test_standing_forces_carry_the_weight(robot):
@@ -247,3 +266,34 @@ def test_the_qp_is_the_sum_of_its_terms(robot):
         np.testing.assert_array_equal(qp.upper[block], rows.upper)
     with pytest.raises(ControllerInputError, match="no constraint 'joint limits'"):
         qp.rows_of("joint limits")
+
+
+def test_targets_with_an_external_wrench_are_replaced_targets(robot):
+    q = robot.configuration(np.array([0, 0, 0.5]), np.array([0, 0, 0, 1.0]), robot.standing_joint_positions)
+    targets = _targets(robot, q, [True, False, True, True])
+    wrench = ExternalWrench(np.array([1.0, 2.0, 3.0]), np.zeros(3))
+    quick, replaced = (
+        targets.with_external_wrench(wrench),
+        dataclasses.replace(targets, external_wrench=wrench),
+    )
+    assert type(quick) is Targets and quick.external_wrench is wrench and targets.external_wrench is None
+    for name in Targets.__dataclass_fields__:
+        assert getattr(quick, name) is getattr(replaced, name)
+    assert targets.with_external_wrench(None).external_wrench is None
+    with pytest.raises(ValueError, match=r"Targets\.external_wrench: expected an ExternalWrench"):
+        targets.with_external_wrench(np.zeros(6))
+    with pytest.raises(ValueError, match=r"Targets\.contact: expected shape \(4,\), got \(3,\)"):
+        dataclasses.replace(targets, contact=[True, True, False])  # lists are checked too
+
+
+def test_the_torques_are_clipped_to_the_effort_limits(robot):
+    q = robot.configuration(np.array([0, 0, 0.5]), np.array([0, 0, 0, 1.0]), robot.standing_joint_positions)
+    targets = _targets(robot, q, [True] * 4)
+    controller = WholeBodyController(robot, observer=False)
+    solution = controller.solve(q, np.zeros(18), targets)
+    unclipped = (
+        controller.last_kinematics.torque_map[0]
+        @ np.concatenate([solution.acceleration, solution.forces.ravel()])
+        + controller.last_kinematics.torque_map[1]
+    )
+    assert np.array_equal(solution.torques, np.clip(unclipped, -robot.effort_limit, robot.effort_limit))

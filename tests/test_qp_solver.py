@@ -1,10 +1,18 @@
 """The OSQP adapter shared by the controller QPs: setup once, value updates, statuses, errors."""
 
 import numpy as np
+import osqp
 import pytest
 from scipy import sparse
 
-from controller.control.qp_solver import OsqpSettings, OsqpSolver, QpSolution, SolveStatus, SparseQP
+from controller.control.qp_solver import (
+    OsqpSettings,
+    OsqpSolver,
+    QpSolution,
+    SolveStatus,
+    SparseQP,
+    _all_finite,
+)
 from controller.errors import ControllerError, ControllerInputError
 
 
@@ -226,3 +234,51 @@ def test_unbounded_rows_go_to_osqp_as_a_finite_bound_with_the_same_solution() ->
 def test_a_bad_unbounded_as_is_refused(bound: float) -> None:
     with pytest.raises(ControllerInputError, match="unbounded_as"):
         OsqpSettings(unbounded_as=bound)
+
+
+def test_updates_and_solves_are_those_of_osqps_own_wrapper() -> None:
+    # After setup the adapter calls OSQP's extension object directly (no wrapper copies): the iterates must
+    # be those of osqp.OSQP's update and solve, bit for bit, infinite bounds and a re-solve included.
+    qps = _random_sequence(5, seed=11)
+    settings = OsqpSettings(eps_abs=1e-4, eps_rel=1e-4, max_iter=300, check_termination=5)
+    solver = OsqpSolver(settings)
+    reference = osqp.OSQP()
+    for i, qp in enumerate(qps):
+        warm = np.zeros(qp.n) if i % 2 else None  # with and without a warm start
+        ours = solver.solve(qp, warm_start=warm)
+        if i == 0:
+            reference.setup(qp.P.copy(), qp.q, qp.A.copy(), qp.lower, qp.upper, **settings.as_osqp())
+        else:
+            reference.update(Px=qp.P.data, q=qp.q, Ax=qp.A.data, l=qp.lower, u=qp.upper)
+        if warm is not None:
+            reference.warm_start(x=warm)
+        theirs = reference.solve(raise_error=False)
+        assert np.array_equal(ours.x, theirs.x) and np.array_equal(ours.y, theirs.y)
+        assert ours.iterations == theirs.info.iter
+        assert ours.status is SolveStatus.from_osqp(theirs.info.status)
+        assert ours.primal_residual == theirs.info.prim_res and ours.dual_residual == theirs.info.dual_res
+    lower, upper = qps[-1].lower.copy(), qps[-1].upper.copy()
+    lower[:50], upper[:50] = -np.inf, np.inf
+    ours = solver.resolve_with_bounds(lower, upper)
+    reference.update(l=lower, u=upper)
+    theirs = reference.solve(raise_error=False)
+    assert np.array_equal(ours.x, theirs.x) and ours.iterations == theirs.info.iter
+    assert solver.setups == 1
+
+
+def test_the_same_pattern_in_another_integer_type_is_only_updated() -> None:
+    qp = _random_sequence(1)[0]
+    solver = OsqpSolver()
+    solver.solve(qp)
+    P, A = qp.P.copy(), qp.A.copy()
+    P.indices, A.indices = P.indices.astype(np.int64), A.indices.astype(np.int64)
+    again = solver.solve(SparseQP(P, qp.q, A, qp.lower, qp.upper))
+    assert not again.setup and solver.setups == 1
+
+
+@pytest.mark.parametrize(
+    "vector", [[1.0, -2.0, 3.0], [1e308, -1e308, 0.0], [1.0, np.inf], [-np.inf, 0.0], [np.nan, 1.0], []]
+)
+def test_the_finiteness_check_is_numpys(vector) -> None:
+    array = np.array(vector, dtype=float)
+    assert _all_finite(array) == bool(np.isfinite(array).all())

@@ -26,6 +26,7 @@ from controller.control.wbc_terms import (
     TorqueLimits,
     TorsoOrientationTask,
     TorsoPositionTask,
+    _contact_key,
     compute_kinematics,
     joint_torque_map,
     orientation_error,
@@ -274,3 +275,92 @@ def test_bad_shapes_and_values_are_refused(state):
         TorqueLimits(np.zeros(12))
     with pytest.raises(ControllerInputError, match="mass_kg"):
         ForceRegularizationTask(1.0, 0.0)
+
+
+def test_compute_kinematics_reads_pinocchio_exactly(robot, state):
+    # Pinocchio's quantities, read frame by frame (what compute_kinematics gathers in fewer calls): equal
+    # bit for bit, the mass matrix symmetric from CRBA's upper triangle.
+    q, v, kin = state
+    model, data = robot.model, robot.create_data()
+    pin.computeAllTerms(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    frame = pin.LOCAL_WORLD_ALIGNED
+    mass = data.M.copy()
+    lower = np.tril_indices(N_V, -1)
+    mass[lower] = mass.T[lower]
+    assert np.array_equal(kin.mass_matrix, mass) and np.array_equal(kin.mass_matrix, kin.mass_matrix.T)
+    for i, fid in enumerate(robot.foot_frame_ids):
+        assert np.array_equal(kin.foot_jacobians[i], pin.getFrameJacobian(model, data, fid, frame)[:3])
+        assert np.array_equal(
+            kin.foot_drift[i], pin.getFrameClassicalAcceleration(model, data, fid, frame).linear
+        )
+        assert np.array_equal(kin.foot_positions[i], data.oMf[fid].translation)
+    base = model.getFrameId("base")
+    assert np.array_equal(kin.base_jacobian, pin.getFrameJacobian(model, data, base, frame))
+    assert np.array_equal(kin.base_drift, pin.getFrameClassicalAcceleration(model, data, base, frame).vector)
+    assert np.array_equal(kin.base_rotation, data.oMf[base].rotation)
+    assert np.array_equal(kin.base_position, data.oMf[base].translation)
+    assert np.array_equal(kin.nonlinear, data.nle) and np.array_equal(kin.joint_positions, q[7:])
+    assert np.array_equal(kin.foot_velocities, kin.foot_jacobians @ v)
+    assert np.array_equal(kin.base_velocity, kin.base_jacobian @ v)
+    checked = Kinematics(**{name: getattr(kin, name) for name in Kinematics.__dataclass_fields__})
+    assert all(getattr(checked, name) is getattr(kin, name) for name in Kinematics.__dataclass_fields__)
+
+
+def test_the_dynamics_rows_hold_both_the_base_rows_and_the_torque_map(robot, state):
+    _, _, kin = state
+    rows = kin.dynamics_rows
+    assert rows.shape == (N_V, N_X) and not rows.flags.writeable
+    assert np.array_equal(rows[:, ACCELERATION], kin.mass_matrix)
+    assert np.array_equal(rows[:, FORCES], -kin.contact_jacobian.T)
+    matrix, offset = joint_torque_map(kin)
+    assert np.array_equal(matrix, rows[6:]) and np.array_equal(offset, kin.nonlinear[6:])
+    targets = _targets(robot, pin.neutral(robot.model), np.random.default_rng(1))
+    assert np.array_equal(FloatingBaseDynamics().rows(kin, targets).matrix, rows[:6])
+
+
+def test_the_swing_task_has_no_rows_without_a_swing_foot(robot, state):
+    q, _, kin = state
+    targets = _targets(robot, q, np.random.default_rng(2), contact=(True,) * 4)
+    residual = SwingFootTask(100.0, 900.0, 60.0).residual(kin, targets)
+    assert residual.rows == 0 and residual.jacobian.shape == (0, N_V)
+    assert residual.cost(np.zeros(N_X)) == 0.0
+
+
+def test_a_contact_state_is_one_key_however_it_is_given():
+    flags = [True, False, True, True]
+    assert _contact_key(flags) == _contact_key(np.array(flags)) == _contact_key(np.array(flags, dtype=int))
+
+
+@pytest.mark.parametrize("contact", [(True,) * 4, (True, False, True, False), (False,) * 4])
+@pytest.mark.parametrize("with_references", [False, True])
+def test_the_standard_terms_rows_pass_the_checks_they_skip(robot, state, contact, with_references):
+    # The standard terms make their residuals and rows without the constructors' checks (their shapes hold
+    # by construction): the checked constructors take them as they are.
+    q, _, kin = state
+    rng = np.random.default_rng(4)
+    forces = rng.normal(size=(4, 3)) if with_references else None
+    targets = _targets(robot, q, rng, contact=contact, forces=forces)
+    if with_references:
+        targets = targets.with_external_wrench(ExternalWrench(rng.normal(size=3), rng.normal(size=3)))
+    tasks = (
+        TorsoPositionTask(100.0, 400.0, 40.0),
+        TorsoOrientationTask(100.0, 400.0, 40.0),
+        SwingFootTask(100.0, 900.0, 60.0),
+        JointPostureTask(1.0, 100.0, 20.0),
+        ForceRegularizationTask(1e-3, robot.mass),
+    )
+    for task in tasks:
+        residual = task.residual(kin, targets)
+        checked = TaskResidual(**vars(residual))
+        assert all(getattr(checked, name) is value for name, value in vars(residual).items())
+    constraints = (
+        FloatingBaseDynamics(),
+        StanceFootAcceleration(10.0),
+        ContactForces(),
+        TorqueLimits(robot.effort_limit),
+    )
+    for constraint in constraints:
+        rows = constraint.rows(kin, targets)
+        checked = ConstraintRows(**vars(rows))
+        assert all(getattr(checked, name) is value for name, value in vars(rows).items())

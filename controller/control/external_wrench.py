@@ -32,6 +32,11 @@ import numpy as np
 from controller.control.contact_model import STANDARD_GRAVITY
 from controller.errors import ControllerInputError
 
+try:  # numpy's LAPACK gesv kernels, which np.linalg.solve calls after its argument checks
+    from numpy.linalg import _umath_linalg
+except ImportError:  # pragma: no cover - another numpy layout: np.linalg.solve only
+    _umath_linalg = None
+
 _TIME_EPS = 1e-9
 
 
@@ -59,6 +64,22 @@ class ExternalWrench:
     def zero(cls) -> ExternalWrench:
         """No wrench."""
         return cls(np.zeros(3), np.zeros(3))
+
+    @classmethod
+    def _adopt(cls, force_world: np.ndarray, torque_world: np.ndarray) -> ExternalWrench:
+        """The wrench of two new float arrays (3,) that nobody else writes to, without copying them.
+
+        For the observer, which builds fresh arrays every update: they are made read-only and kept, after
+        the same finiteness check as the constructor's (which raises its error on a non-finite value).
+        """
+        finite = np.logical_and.reduce
+        if not (finite(np.isfinite(force_world)) and finite(np.isfinite(torque_world))):
+            return cls(force_world, torque_world)  # which raises its error
+        wrench = object.__new__(cls)
+        for name, value in (("force_world", force_world), ("torque_world", torque_world)):
+            value.setflags(write=False)
+            object.__setattr__(wrench, name, value)
+        return wrench
 
     def torque_about(self, point_world: np.ndarray, torso_origin_world: np.ndarray) -> np.ndarray:
         """The torque about another point [N m]: ``tau_p = tau_o + (o - p) x F``."""
@@ -110,6 +131,26 @@ def _clip_norm(vector: np.ndarray, limit: float) -> np.ndarray:
     return vector if norm <= limit else vector * (limit / norm)
 
 
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` (the same LAPACK call, so the same numbers) without its checks' overhead.
+
+    ``a`` is (..., n, n), ``b`` (n,) or (..., n, k). A singular matrix makes the kernel write NaN (and flag
+    an invalid operation: call this under ``np.errstate(invalid="ignore")`` or it warns); then, on any
+    other NaN, or for arrays other than float64 ones, ``np.linalg.solve`` runs instead and raises (or
+    returns) what it does.
+
+    Raises:
+        np.linalg.LinAlgError: When ``a`` is singular.
+    """
+    if _umath_linalg is None or a.dtype != np.float64 or b.dtype != np.float64:
+        return np.linalg.solve(a, b)
+    kernel = _umath_linalg.solve1 if b.ndim == 1 else _umath_linalg.solve
+    x = kernel(a, b, signature="dd->d")
+    if math.isnan(np.add.reduce(x, axis=None)):  # NaN in any entry (or +inf and -inf: solved again too)
+        return np.linalg.solve(a, b)
+    return x
+
+
 class WrenchObserver:
     """Estimates the external wrench on the torso from the measured states and the commanded torques.
 
@@ -139,9 +180,12 @@ class WrenchObserver:
         self._torque = np.zeros(3)
         self._estimate = ExternalWrench.zero()
         self.samples = 0
-        # Index arrays that gather each leg's (3, 3) block of the stacked foot Jacobians (12, 18).
-        self._block_rows = (3 * np.arange(4))[:, None, None] + np.arange(3)[None, :, None]
-        self._block_columns = columns[:, None, :]
+        # The flat indices (4, 3, 3) in the stacked foot Jacobians (12, 18) of each leg's (3, 3) block,
+        # transposed: entry [i, j, k] is foot i's row k, its leg's joint column j.
+        rows = (3 * np.arange(4))[:, None, None] + np.arange(3)[None, None, :]
+        self._blocks_transposed = rows * 18 + columns[:, :, None]
+        # Each leg's three joint columns as (4, 3, 1), the right-hand sides of the legs' systems.
+        self._leg_rows = columns[:, :, None]
 
     @property
     def estimate(self) -> ExternalWrench:
@@ -210,16 +254,18 @@ class WrenchObserver:
         residual = mass_matrix @ acceleration + nonlinear
         residual[6:] -= torques
         base_residual = residual[:6]
-        if stance.any():
-            # (4, 3, 3): each foot's velocity per its leg's joint velocities; solved transposed.
-            blocks = contact_jacobian[self._block_rows, self._block_columns]
-            try:
-                forces = np.linalg.solve(blocks.transpose(0, 2, 1), residual[self._legs][..., None])[..., 0]
-            except np.linalg.LinAlgError:
-                return np.zeros(6)  # a singular (straight) leg tells nothing of its force: no sample
-            forces[~stance] = 0.0
-            base_residual = base_residual - contact_jacobian[:, :6].T @ forces.ravel()
-        return np.linalg.solve(base_jacobian[:, :6].T, base_residual)
+        # The solves' kernels flag a singular matrix as an invalid operation: not a warning here (_solve).
+        with np.errstate(all="ignore"):
+            if np.logical_or.reduce(stance, axis=None):  # stance.any(), without its Python wrapper
+                # (4, 3, 3): each foot's velocity per its leg's joint velocities, transposed.
+                blocks = np.asarray(contact_jacobian, dtype=float).take(self._blocks_transposed)
+                try:
+                    forces = _solve(blocks, residual.take(self._leg_rows))[..., 0]
+                except np.linalg.LinAlgError:
+                    return np.zeros(6)  # a singular (straight) leg tells nothing of its force: no sample
+                forces[~stance] = 0.0
+                base_residual = base_residual - contact_jacobian[:, :6].T @ forces.ravel()
+            return _solve(np.asarray(base_jacobian, dtype=float)[:, :6].T, base_residual)
 
     def update(
         self,
@@ -265,6 +311,7 @@ class WrenchObserver:
             self._force + gain * (force - self._force), s.estimate_limit_force * self.weight
         )
         self._torque = _clip_norm(self._torque + gain * (torque - self._torque), s.estimate_limit_torque)
-        self._estimate = ExternalWrench(self._force, self._torque)
+        # _clip_norm returns new arrays (the filter never writes into its state): the estimate keeps them.
+        self._estimate = ExternalWrench._adopt(self._force, self._torque)
         self.samples += 1
         return self._estimate

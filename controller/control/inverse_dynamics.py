@@ -68,6 +68,7 @@ from controller.control.wbc_terms import (
     TorqueLimits,
     TorsoOrientationTask,
     TorsoPositionTask,
+    _unchecked,
     compute_kinematics,
     joint_torque_map,
     structural_kinematics,
@@ -259,34 +260,38 @@ def build_qp(kin: Kinematics, targets: Targets, formulation: Formulation) -> QP:
         The QP over ``x = [a, f]``.
     """
     residuals = [task.residual(kin, targets) for task in formulation.tasks]
-    count = sum(r.rows for r in residuals)
-    jacobian = np.zeros((count, N_X))
-    target = np.empty(count)
-    weight = np.empty(count)
-    row = 0
-    for r in residuals:
-        end = row + r.rows
-        jacobian[row:end, r.columns] = r.jacobian
-        target[row:end] = r.target
-        weight[row:end] = r.weight
-        row = end
-    weighted = jacobian.T * weight
+    counts = [r.target.shape[0] for r in residuals]  # TaskResidual.rows, without the property call
+    jacobian = np.zeros((sum(counts), N_X))
+    stacked, weights, row = [], [], 0
+    for r, count in zip(residuals, counts, strict=True):
+        jacobian[row : row + count, r.columns] = r.jacobian
+        stacked.append(r.target)
+        weights.append(r.weight)
+        row += count
+    target = np.concatenate(stacked, dtype=float)
+    weighted = jacobian.T * np.array(weights, dtype=float).repeat(counts)
     P = weighted @ jacobian
-    P.flat[:: N_X + 1] += HESSIAN_REGULARIZATION
+    P.ravel()[:: N_X + 1] += HESSIAN_REGULARIZATION  # a view: matmul's result is C-contiguous
     q = -(weighted @ target)
-    blocks = [constraint.rows(kin, targets) for constraint in formulation.constraints]
-    row_blocks, row = [], 0
-    for block in blocks:
-        row_blocks.append((block.name, slice(row, row + block.rows)))
-        row += block.rows
-    return QP(
-        P,
-        q,
-        np.concatenate([b.matrix for b in blocks]),
-        np.concatenate([b.lower for b in blocks]),
-        np.concatenate([b.upper for b in blocks]),
-        joint_torque_map(kin),
-        tuple(row_blocks),
+    matrices, lower, upper, row_blocks, row = [], [], [], [], 0
+    for constraint in formulation.constraints:
+        block = constraint.rows(kin, targets)
+        count = block.lower.shape[0]  # ConstraintRows.rows
+        row_blocks.append((block.name, slice(row, row + count)))
+        matrices.append(block.matrix)
+        lower.append(block.lower)
+        upper.append(block.upper)
+        row += count
+    # The shapes hold by construction (every term's rows have theirs): no QP.__post_init__.
+    return _unchecked(
+        QP,
+        P=P,
+        q=q,
+        A=np.concatenate(matrices),
+        lower=np.concatenate(lower),
+        upper=np.concatenate(upper),
+        torque_map=joint_torque_map(kin),
+        row_blocks=tuple(row_blocks),
     )
 
 
@@ -303,6 +308,8 @@ class QpPattern:
     A: sparse.csc_matrix
     _P_flat: np.ndarray = field(init=False, repr=False)  # each stored entry's index in the dense P
     _A_flat: np.ndarray = field(init=False, repr=False)
+    _P_shape: tuple[int, int] = field(init=False, repr=False)  # scipy's shape is a Python property
+    _A_shape: tuple[int, int] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.P.shape != (N_X, N_X) or self.A.shape[1] != N_X:
@@ -313,6 +320,7 @@ class QpPattern:
         for name, matrix in (("P", self.P), ("A", self.A)):
             columns = np.repeat(np.arange(N_X), np.diff(matrix.indptr))
             object.__setattr__(self, f"_{name}_flat", matrix.indices * N_X + columns)
+            object.__setattr__(self, f"_{name}_shape", tuple(matrix.shape))
 
     @classmethod
     def from_masks(cls, hessian: np.ndarray, constraints: np.ndarray) -> QpPattern:
@@ -338,7 +346,7 @@ class QpPattern:
         Raises:
             ControllerInputError: When ``qp``'s shape or ``P``'s or ``A``'s pattern is not this one's.
         """
-        if qp.A.shape != self.A.shape or qp.P.shape != self.P.shape:
+        if qp.A.shape != self._A_shape or qp.P.shape != self._P_shape:
             raise ControllerInputError(
                 f"QpPattern: expected a QP with P {self.P.shape} and A {self.A.shape}, got {qp.P.shape} and "
                 f"{qp.A.shape}"
@@ -348,8 +356,10 @@ class QpPattern:
                 f"QpPattern: expected matrices with {self._P_flat.size} and {self._A_flat.size} entries, got "
                 f"{P.data.size} and {A.data.size}"
             )
-        np.take(qp.P, self._P_flat, out=P.data)
-        np.take(qp.A, self._A_flat, out=A.data)
+        # The indices are in range by construction: mode "clip" lets numpy write into ``out`` directly
+        # (with "raise" it fills a buffer first).
+        qp.P.take(self._P_flat, out=P.data, mode="clip")
+        qp.A.take(self._A_flat, out=A.data, mode="clip")
 
     def outside(self, qp: QP) -> float:
         """The largest magnitude of ``qp``'s entries outside the pattern (0 when the pattern holds)."""
@@ -446,6 +456,7 @@ class WholeBodyController:
         self.gains = gains or Gains()
         self.contact_model = contact_model or ContactModel()
         self._data = robot.create_data()
+        self._lowest_torques = -robot.effort_limit
         self._solver = OsqpSolver(settings or OSQP_SETTINGS, name="inverse-dynamics QP")
         self._formulation_gains = self.gains
         self._formulation = Formulation.standard(robot, self.gains, self.contact_model)
@@ -521,7 +532,7 @@ class WholeBodyController:
                 kin.base_jacobian,
                 np.asarray(stance, dtype=bool),
             )
-            targets = replace(targets, external_wrench=wrench)
+            targets = targets.with_external_wrench(wrench)
         kinematics_done = time.perf_counter()
         qp = build_qp(kin, targets, self.formulation(self.gains.for_measurement_age(measurement_age_s)))
         self.pattern.gather(qp, self._P, self._A)
@@ -548,7 +559,9 @@ class WholeBodyController:
         solved = time.perf_counter()
         x = result.x
         torques = qp.torque_map[0] @ x + qp.torque_map[1]
-        np.clip(torques, -self.robot.effort_limit, self.robot.effort_limit, out=torques)
+        # np.clip's arithmetic, without its Python dispatch: the drives' limits.
+        np.maximum(torques, self._lowest_torques, out=torques)
+        np.minimum(torques, self.robot.effort_limit, out=torques)
         if observer is not None:
             observer.record_torques(measured_time_s + measurement_age_s, torques)
         return Solution(

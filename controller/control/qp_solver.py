@@ -150,9 +150,10 @@ class SparseQP:
         n = self.q.shape[0]
         if self.q.ndim != 1:
             raise ValueError(f"q: expected a vector, got shape {self.q.shape}")
-        if self.P.shape != (n, n) or self.A.shape[1] != n:
-            raise ValueError(f"P {self.P.shape} and A {self.A.shape}: expected ({n}, {n}) and (m, {n})")
-        m = self.A.shape[0]
+        shape = self.A.shape  # once: scipy's shape is a Python property
+        if self.P.shape != (n, n) or shape[1] != n:
+            raise ValueError(f"P {self.P.shape} and A {shape}: expected ({n}, {n}) and (m, {n})")
+        m = shape[0]
         if self.lower.shape != (m,) or self.upper.shape != (m,):
             raise ValueError(f"bounds {self.lower.shape}, {self.upper.shape}: expected ({m},) each")
 
@@ -199,12 +200,20 @@ class QpSolution:
 
 @dataclass
 class OsqpSolver:
-    """An OSQP instance for a sequence of QPs of one sparsity pattern (set up again when it changes)."""
+    """An OSQP instance for a sequence of QPs of one sparsity pattern (set up again when it changes).
+
+    Setup goes through OSQP's Python wrapper (``osqp.OSQP``: its checks and conversions, once per pattern);
+    the updates and solves of every tick call its extension object (``osqp.OSQP._solver``) directly, with the
+    same arguments the wrapper would pass, but without its per-call work: the wrapper's ``update`` also keeps
+    the new values for OSQP's derivatives (unused here) and its ``solve`` copies every field of OSQP's info
+    into a new namespace. The bounds are clipped to ``+-OSQP_INFTY`` as the wrapper does.
+    """
 
     settings: OsqpSettings = field(default_factory=OsqpSettings)
     name: str = "QP"
     _solver: osqp.OSQP | None = field(default=None, init=False, repr=False)
     _pattern: tuple[np.ndarray, ...] | None = field(default=None, init=False, repr=False)
+    _pattern_bytes: tuple[bytes, ...] = field(default=(), init=False, repr=False)
     setups: int = field(default=0, init=False)
 
     def solve(self, qp: SparseQP, warm_start: np.ndarray | None = None) -> QpSolution:
@@ -224,7 +233,7 @@ class OsqpSolver:
         _check_bounds(qp.lower, qp.upper, self.name)
         lower, upper = self._bounds(qp.lower, qp.upper)
         pattern = qp.pattern()
-        setup = self._solver is None or not _same_pattern(pattern, self._pattern)
+        setup = self._solver is None or not self._same_pattern(pattern)
         try:
             if setup:
                 self._solver = osqp.OSQP()
@@ -232,21 +241,40 @@ class OsqpSolver:
                 # their ``data`` with the new values: give it copies, never the caller's.
                 self._solver.setup(qp.P.copy(), qp.q, qp.A.copy(), lower, upper, **self.settings.as_osqp())
                 self._pattern = tuple(np.array(a, copy=True) for a in pattern)
+                self._pattern_bytes = tuple(a.tobytes() for a in self._pattern)
                 self.setups += 1
             else:
-                self._solver.update(Px=qp.P.data, q=qp.q, Ax=qp.A.data, l=lower, u=upper)
+                # What osqp.OSQP.update does, in its order: the vectors, then the matrices' values.
+                ext = self._solver._solver
+                lower, upper = _within_infinity(lower, upper)
+                ext.update_data_vec(q=qp.q, l=lower, u=upper)
+                ext.update_data_mat(P_x=qp.P.data, P_i=None, A_x=qp.A.data, A_i=None)
             if warm_start is not None:
                 if setup:
                     # OSQP 1.x's warm start of x alone on a fresh instance leaves the dual iterate as it
                     # finds it in memory: the first solve then differs from run to run. Start y at 0.
-                    self._solver.warm_start(x=warm_start, y=np.zeros(qp.A.shape[0]))
+                    self._solver._solver.warm_start(warm_start, np.zeros(qp.A.shape[0]))
                 else:
-                    self._solver.warm_start(x=warm_start)
-            result = self._solver.solve(raise_error=False)
+                    self._solver._solver.warm_start(warm_start, None)
+            self._solver._solver.solve()
         except (ValueError, RuntimeError, TypeError, osqp.OSQPException) as error:
             self._solver = None
             raise ControllerError(f"OSQP failed on the {self.name}: {error!r}") from error
-        return _solution(result, time.perf_counter() - began, setup)
+        return _solution(self._solver._solver, time.perf_counter() - began, setup)
+
+    def _same_pattern(self, pattern: tuple[np.ndarray, ...]) -> bool:
+        """Whether ``pattern`` (index arrays) is the one OSQP was set up with.
+
+        Equal bytes of equal shapes and types are equal entries (the quick test, every solve); other arrays
+        are compared entry by entry (e.g. the same indices in another integer type).
+        """
+        old = self._pattern
+        if old is None:
+            return False
+        for a, b, data in zip(pattern, old, self._pattern_bytes, strict=True):
+            if a.shape != b.shape or a.dtype != b.dtype or a.tobytes() != data:
+                return _same_pattern(pattern, old)
+        return True
 
     def _bounds(self, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         bound = self.settings.unbounded_as
@@ -266,22 +294,33 @@ class OsqpSolver:
         _check_bounds(lower, upper, self.name)
         lower, upper = self._bounds(lower, upper)
         try:
-            self._solver.update(l=lower, u=upper)
-            result = self._solver.solve(raise_error=False)
+            ext = self._solver._solver
+            lower, upper = _within_infinity(lower, upper)
+            ext.update_data_vec(q=None, l=lower, u=upper)
+            ext.solve()
         except (ValueError, RuntimeError, TypeError, osqp.OSQPException) as error:
             self._solver = None
             raise ControllerError(f"OSQP failed on the {self.name}: {error!r}") from error
-        return _solution(result, time.perf_counter() - began, False)
+        return _solution(self._solver._solver, time.perf_counter() - began, False)
+
+
+_OSQP_INFINITY = float(osqp.constant("OSQP_INFTY"))
+"""OSQP's infinity: the Python wrapper clips every bound to ``+-OSQP_INFTY`` before it reaches OSQP."""
+
+
+def _within_infinity(lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds clipped to ``+-OSQP_INFTY``, as osqp.OSQP.update passes them on."""
+    return np.maximum(lower, -_OSQP_INFINITY), np.minimum(upper, _OSQP_INFINITY)
 
 
 def _same_pattern(new: tuple[np.ndarray, ...], old: tuple[np.ndarray, ...]) -> bool:
-    # np.array_equal, without its conversions (this runs every solve).
+    # np.array_equal, without its conversions.
     return all(a.shape == b.shape and bool((a == b).all()) for a, b in zip(new, old, strict=True))
 
 
 def _check_bounds(lower: np.ndarray, upper: np.ndarray, name: str) -> None:
     # OSQP's update prints an error on crossed bounds and keeps the old ones, so check here.
-    if lower.shape == upper.shape and bool((lower <= upper).all()):
+    if lower.shape == upper.shape and bool(np.logical_and.reduce(lower <= upper)):
         return
     crossed = np.flatnonzero(~(lower <= upper))
     if crossed.size:
@@ -292,21 +331,28 @@ def _check_bounds(lower: np.ndarray, upper: np.ndarray, name: str) -> None:
         )
 
 
-def _solution(result: object, seconds: float, setup: bool) -> QpSolution:
-    info = result.info
+def _solution(solver: object, seconds: float, setup: bool) -> QpSolution:
+    """The outcome of the last solve of OSQP's extension object ``solver`` (``osqp.OSQP._solver``)."""
+    info = solver.info
+    result = solver.solution
     x = result.x
-    if x is None or not np.isfinite(x).all():
+    if x is None or not _all_finite(x):
         x = None
     y = result.y
-    if y is not None and not np.isfinite(y).all():
+    if y is not None and not _all_finite(y):
         y = None
     return QpSolution(
-        status=SolveStatus.from_osqp(info.status),
-        x=x,
-        y=y,
-        iterations=int(info.iter),
-        primal_residual=float(info.prim_res),
-        dual_residual=float(info.dual_res),
-        solve_s=seconds,
-        setup=setup,
+        SolveStatus.from_osqp(info.status),
+        x,
+        y,
+        int(info.iter),
+        float(info.prim_res),
+        float(info.dual_res),
+        seconds,
+        setup,
     )
+
+
+def _all_finite(vector: np.ndarray) -> bool:
+    """``np.isfinite(vector).all()`` without ``ndarray.all``'s Python wrapper (two C calls)."""
+    return bool(np.logical_and.reduce(np.isfinite(vector)))

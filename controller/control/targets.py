@@ -52,28 +52,50 @@ class Targets:
     external_wrench: ExternalWrench | None = None
 
     def __post_init__(self) -> None:
-        shapes = {
-            "base_position": (3,),
-            "base_quaternion_xyzw": (4,),
-            "base_linear_velocity": (3,),
-            "base_angular_velocity": (3,),
-            "base_linear_acceleration": (3,),
-            "base_angular_acceleration": (3,),
-            "joint_positions": (12,),
-            "joint_velocities": (12,),
-            "foot_positions": (4, 3),
-            "foot_velocities": (4, 3),
-            "foot_accelerations": (4, 3),
-            "contact": (4,),
-        }
-        for name, shape in shapes.items():
-            value = np.asarray(getattr(self, name))
-            if value.shape != shape:
-                raise ValueError(f"Targets.{name}: expected shape {shape}, got {value.shape}")
+        for name, shape in _SHAPES:
+            value = getattr(self, name)
+            # An array's own shape (np.asarray would return it as is); anything else is converted.
+            actual = value.shape if type(value) is np.ndarray else np.asarray(value).shape
+            if actual != shape:
+                raise ValueError(f"Targets.{name}: expected shape {shape}, got {actual}")
         if self.contact_forces is not None and np.asarray(self.contact_forces).shape != (4, 3):
             raise ValueError("Targets.contact_forces: expected shape (4, 3)")
-        if self.external_wrench is not None and not isinstance(self.external_wrench, ExternalWrench):
-            raise ValueError(
-                "Targets.external_wrench: expected an ExternalWrench or None, got "
-                f"{type(self.external_wrench).__name__}"
-            )
+        _check_wrench(self.external_wrench)
+
+    def with_external_wrench(self, wrench: ExternalWrench | None) -> Targets:
+        """These targets with ``external_wrench`` replaced (``dataclasses.replace``, once per control tick).
+
+        The other fields were checked when these targets were made and are shared, not checked again.
+
+        Raises:
+            ValueError: When ``wrench`` is not an :class:`ExternalWrench` or ``None``.
+        """
+        _check_wrench(wrench)
+        targets = object.__new__(type(self))
+        targets.__dict__.update(self.__dict__)
+        object.__setattr__(targets, "external_wrench", wrench)
+        return targets
+
+
+_SHAPES = (
+    ("base_position", (3,)),
+    ("base_quaternion_xyzw", (4,)),
+    ("base_linear_velocity", (3,)),
+    ("base_angular_velocity", (3,)),
+    ("base_linear_acceleration", (3,)),
+    ("base_angular_acceleration", (3,)),
+    ("joint_positions", (12,)),
+    ("joint_velocities", (12,)),
+    ("foot_positions", (4, 3)),
+    ("foot_velocities", (4, 3)),
+    ("foot_accelerations", (4, 3)),
+    ("contact", (4,)),
+)
+"""Each array field of :class:`Targets` and its shape."""
+
+
+def _check_wrench(wrench: object) -> None:
+    if wrench is not None and not isinstance(wrench, ExternalWrench):
+        raise ValueError(
+            f"Targets.external_wrench: expected an ExternalWrench or None, got {type(wrench).__name__}"
+        )

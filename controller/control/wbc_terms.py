@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Protocol, TypeVar
 
 import numpy as np
 import pinocchio as pin
@@ -46,8 +46,25 @@ ACCELERATION = slice(0, N_V)
 FORCES = slice(N_V, N_X)
 """The columns of ``x`` holding ``f``."""
 _FRAME = pin.LOCAL_WORLD_ALIGNED
+_T = TypeVar("_T")
 _DEFAULT_CONTACT_MODEL = ContactModel()
-_LOWER_TRIANGLE = np.tril_indices(N_V, -1)
+_INDEX = np.arange(N_V)
+_SYMMETRIC_INDEX_OF_TRANSPOSE = np.maximum.outer(_INDEX, _INDEX) * N_V + np.minimum.outer(_INDEX, _INDEX)
+"""Flat indices into the transpose ``M'`` of an (18, 18) matrix that read ``M``'s upper triangle as a
+symmetric matrix: ``[i, j]`` is ``M[min(i, j), max(i, j)] = M'[max(i, j), min(i, j)]``."""
+
+
+def _unchecked(cls: type[_T], **fields: object) -> _T:
+    """An instance of the dataclass ``cls``, every field given by name, without ``__post_init__``'s checks.
+
+    Only for values whose shapes the code that makes them guarantees, on the hot path of every control tick:
+    Pinocchio's arrays of a robot model, a standard term's rows of checked kinematics and targets, the QP
+    that :func:`~controller.control.inverse_dynamics.build_qp` stacks. Values from elsewhere are constructed,
+    so checked.
+    """
+    instance = object.__new__(cls)
+    instance.__dict__.update(fields)
+    return instance
 
 
 def _check_shapes(owner: str, arrays: dict[str, tuple[np.ndarray, tuple[int, ...]]]) -> None:
@@ -115,10 +132,23 @@ class Kinematics:
                     f"Kinematics.{name}: expected shape {shape}, got {np.shape(value)}"
                 )
 
-    @property
+    @cached_property
     def contact_jacobian(self) -> np.ndarray:
         """The four feet's linear Jacobians stacked, (12, 18) (rows foot by foot)."""
         return self.foot_jacobians.reshape(N_F, N_V)
+
+    @cached_property
+    def dynamics_rows(self) -> np.ndarray:
+        """``[M, -J_c']`` over ``x``, (18, 30), read-only: the equations of motion's matrix.
+
+        ``M a + h = S' tau + J_c' f`` reads ``[M, -J_c'] x + h = S' tau``. The six base rows are the
+        floating-base dynamics, the twelve joint rows the torque map (:attr:`torque_map`).
+        """
+        matrix = np.empty((N_V, N_X))
+        matrix[:, ACCELERATION] = self.mass_matrix
+        np.negative(self.contact_jacobian.T, out=matrix[:, FORCES])
+        matrix.setflags(write=False)
+        return matrix
 
     @cached_property
     def torque_map(self) -> tuple[np.ndarray, np.ndarray]:
@@ -127,13 +157,9 @@ class Kinematics:
         From the actuated rows of the equations of motion ``M a + h = S' tau + J_c' f``:
         ``tau = M_j a + h_j - J_c,j' f``.
         """
-        matrix = np.empty((N_J, N_X))
-        matrix[:, ACCELERATION] = self.mass_matrix[6:]
-        matrix[:, FORCES] = -self.contact_jacobian[:, 6:].T
         offset = self.nonlinear[6:].copy()
-        matrix.setflags(write=False)
         offset.setflags(write=False)
-        return matrix, offset
+        return self.dynamics_rows[6:], offset
 
 
 def compute_kinematics(robot: RobotModel, data: pin.Data, q: np.ndarray, v: np.ndarray) -> Kinematics:
@@ -152,26 +178,29 @@ def compute_kinematics(robot: RobotModel, data: pin.Data, q: np.ndarray, v: np.n
     model = robot.model
     pin.computeAllTerms(model, data, q, v)
     pin.updateFramePlacements(model, data)
-    mass = data.M.copy()  # CRBA fills the upper triangle
-    mass[_LOWER_TRIANGLE] = mass.T[_LOWER_TRIANGLE]
-    jacobians = np.empty((N_FEET, 3, N_V))
-    drift = np.empty((N_FEET, 3))
-    positions = np.empty((N_FEET, 3))
-    for i, frame_id in enumerate(robot.foot_frame_ids):
-        jacobians[i] = pin.getFrameJacobian(model, data, frame_id, _FRAME)[:3]
-        drift[i] = pin.getFrameClassicalAcceleration(model, data, frame_id, _FRAME).linear
-        positions[i] = data.oMf[frame_id].translation
-    base_id = model.getFrameId("base")
+    feet = robot.foot_frame_ids
+    base_id = _base_frame_id(model)
+    placements = data.oMf
+    linear, drift, positions = [], [], []
+    for frame_id in feet:
+        linear.append(pin.getFrameJacobian(model, data, frame_id, _FRAME)[:3])
+        drift.append(pin.getFrameClassicalAcceleration(model, data, frame_id, _FRAME).linear)
+        positions.append(placements[frame_id].translation)
+    jacobians = np.array(linear)
     base_jacobian = pin.getFrameJacobian(model, data, base_id, _FRAME)
-    placement = data.oMf[base_id]
-    return Kinematics(
+    placement = placements[base_id]
+    # Pinocchio's arrays of a RobotModel (18 velocities by construction): their shapes hold.
+    return _unchecked(
+        Kinematics,
         joint_positions=np.array(q[7:], dtype=float),
         velocity=np.array(v, dtype=float),
-        mass_matrix=mass,
+        # CRBA fills the upper triangle. Eigen's column-major M is a Fortran-ordered array: read its
+        # transpose (C-ordered), whose entry [j, i] is M[i, j], so numpy takes without a copy first.
+        mass_matrix=data.M.T.take(_SYMMETRIC_INDEX_OF_TRANSPOSE),
         nonlinear=data.nle.copy(),
         foot_jacobians=jacobians,
-        foot_drift=drift,
-        foot_positions=positions,
+        foot_drift=np.array(drift),
+        foot_positions=np.array(positions),
         foot_velocities=jacobians @ v,
         base_jacobian=base_jacobian,
         base_drift=pin.getFrameClassicalAcceleration(model, data, base_id, _FRAME).vector,
@@ -179,6 +208,17 @@ def compute_kinematics(robot: RobotModel, data: pin.Data, q: np.ndarray, v: np.n
         base_position=placement.translation.copy(),
         base_velocity=base_jacobian @ v,
     )
+
+
+_BASE_FRAME_IDS: dict[int, tuple[pin.Model, int]] = {}
+
+
+def _base_frame_id(model: pin.Model) -> int:
+    """The id of ``model``'s frame ``"base"``, looked up once per model (a search by name each time)."""
+    cached = _BASE_FRAME_IDS.get(id(model))
+    if cached is None or cached[0] is not model:
+        cached = _BASE_FRAME_IDS[id(model)] = (model, model.getFrameId("base"))
+    return cached[1]
 
 
 def structural_kinematics(robot: RobotModel) -> Kinematics:
@@ -232,6 +272,8 @@ def orientation_error(rotation: np.ndarray, target_quaternion_xyzw: np.ndarray) 
 
 def _contact_key(contact: np.ndarray) -> bytes:
     """A dictionary key of a contact state (4 booleans)."""
+    if type(contact) is np.ndarray and contact.dtype == np.bool_:
+        return contact.tobytes()
     return np.asarray(contact, dtype=bool).tobytes()
 
 
@@ -274,7 +316,8 @@ class TaskResidual:
     columns: slice = field(default_factory=lambda: ACCELERATION)
 
     def __post_init__(self) -> None:
-        width = len(range(N_X)[self.columns])
+        columns = self.columns
+        width = N_V if columns is ACCELERATION else N_F if columns is FORCES else len(range(N_X)[columns])
         rows = self.target.shape[0] if self.target.ndim == 1 else -1
         if self.jacobian.shape != (rows, width):
             raise ControllerInputError(
@@ -283,6 +326,13 @@ class TaskResidual:
             )
         if not self.weight >= 0.0:
             raise ControllerInputError(f"task {self.name}: expected a weight >= 0, got {self.weight}")
+
+    @classmethod
+    def _trusted(
+        cls, name: str, jacobian: np.ndarray, target: np.ndarray, weight: float, columns: slice = ACCELERATION
+    ) -> TaskResidual:
+        """A standard task's residual, right by construction: not checked again (:func:`_unchecked`)."""
+        return _unchecked(cls, name=name, jacobian=jacobian, target=target, weight=weight, columns=columns)
 
     @property
     def rows(self) -> int:
@@ -349,7 +399,7 @@ class TorsoPositionTask(_PdTask):
             + self.kp * (targets.base_position - kin.base_position)
             + self.kd * (targets.base_linear_velocity - kin.base_velocity[:3])
         )
-        return TaskResidual(
+        return TaskResidual._trusted(
             "torso position", kin.base_jacobian[:3], desired - kin.base_drift[:3], self.weight
         )
 
@@ -368,7 +418,7 @@ class TorsoOrientationTask(_PdTask):
             + self.kp * orientation_error(kin.base_rotation, targets.base_quaternion_xyzw)
             + self.kd * (targets.base_angular_velocity - kin.base_velocity[3:])
         )
-        return TaskResidual(
+        return TaskResidual._trusted(
             "torso orientation", kin.base_jacobian[3:], desired - kin.base_drift[3:], self.weight
         )
 
@@ -385,17 +435,23 @@ class SwingFootTask(_PdTask):
     def residual(self, kin: Kinematics, targets: Targets) -> TaskResidual:
         """Rows ``J_i a = a_des,i - Jdot_i v`` for the swing feet ``i``."""
         swing = _swing_feet(targets.contact)
+        if not swing.size:
+            return TaskResidual._trusted("swing foot", _NO_SWING_JACOBIAN, _NO_SWING_TARGET, self.weight)
         target = (
             targets.foot_accelerations
             + self.kp * (targets.foot_positions - kin.foot_positions)
             + self.kd * (targets.foot_velocities - kin.foot_velocities)
             - kin.foot_drift
         )
-        return TaskResidual(
+        return TaskResidual._trusted(
             "swing foot", kin.foot_jacobians[swing].reshape(-1, N_V), target[swing].ravel(), self.weight
         )
 
 
+_NO_SWING_JACOBIAN = np.zeros((0, N_V))
+_NO_SWING_JACOBIAN.setflags(write=False)
+_NO_SWING_TARGET = np.zeros(0)
+_NO_SWING_TARGET.setflags(write=False)
 _JOINT_SELECTION = np.zeros((N_J, N_V))
 _JOINT_SELECTION[:, 6:] = np.eye(N_J)
 _JOINT_SELECTION.setflags(write=False)
@@ -415,7 +471,7 @@ class JointPostureTask(_PdTask):
         desired = self.kp * (targets.joint_positions - kin.joint_positions) + self.kd * (
             targets.joint_velocities - kin.velocity[6:]
         )
-        return TaskResidual("joint posture", _JOINT_SELECTION, desired, self.weight)
+        return TaskResidual._trusted("joint posture", _JOINT_SELECTION, desired, self.weight)
 
 
 @dataclass(frozen=True)
@@ -457,7 +513,7 @@ class ForceRegularizationTask:
                 reference = self.contact_model.even_split(self.mass_kg, targets.contact).ravel()
                 reference.setflags(write=False)
                 self._even_splits[key] = reference
-        return TaskResidual("force regularization", _FORCE_IDENTITY, reference, self.weight, FORCES)
+        return TaskResidual._trusted("force regularization", _FORCE_IDENTITY, reference, self.weight, FORCES)
 
 
 # --- constraints ------------------------------------------------------------------------------------
@@ -486,6 +542,11 @@ class ConstraintRows:
                 f"constraint {self.name}: expected a matrix (k, {N_X}) and bounds (k,), got "
                 f"{self.matrix.shape}, {self.lower.shape} and {self.upper.shape}"
             )
+
+    @classmethod
+    def _trusted(cls, name: str, matrix: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> ConstraintRows:
+        """A standard constraint's rows, right by construction: not checked again (:func:`_unchecked`)."""
+        return _unchecked(cls, name=name, matrix=matrix, lower=lower, upper=upper)
 
     @property
     def rows(self) -> int:
@@ -541,13 +602,12 @@ class FloatingBaseDynamics:
 
     def rows(self, kin: Kinematics, targets: Targets) -> ConstraintRows:
         """Six equality rows."""
-        matrix = np.empty((6, N_X))
-        matrix[:, ACCELERATION] = kin.mass_matrix[:6]
-        matrix[:, FORCES] = -kin.contact_jacobian[:, :6].T
-        bound = -kin.nonlinear[:6]
-        if targets.external_wrench is not None:
-            bound = bound + targets.external_wrench.generalized(kin.base_jacobian)[:6]
-        return ConstraintRows("floating-base dynamics", matrix, bound, bound.copy())
+        matrix = kin.dynamics_rows[:6]
+        if targets.external_wrench is None:
+            bound = -kin.nonlinear[:6]
+        else:  # w - h, which is -h + w exactly
+            bound = targets.external_wrench.generalized(kin.base_jacobian)[:6] - kin.nonlinear[:6]
+        return ConstraintRows._trusted("floating-base dynamics", matrix, bound, bound.copy())
 
 
 @dataclass(frozen=True)
@@ -577,7 +637,7 @@ class StanceFootAcceleration:
         matrix[:, ACCELERATION] = kin.contact_jacobian
         bound = (-kin.foot_drift - self.kd * kin.foot_velocities).ravel()
         free = _free_rows(targets.contact)  # +inf on a swing foot's rows, 0 on a stance foot's
-        return ConstraintRows("stance-foot acceleration", matrix, bound - free, bound + free)
+        return ConstraintRows._trusted("stance-foot acceleration", matrix, bound - free, bound + free)
 
 
 @dataclass(frozen=True)
@@ -611,7 +671,7 @@ class ContactForces:
             lower.setflags(write=False)
             upper.setflags(write=False)
             bounds = self._bounds[key] = (lower, upper)
-        return ConstraintRows("contact forces", self.matrix, *bounds)
+        return ConstraintRows._trusted("contact forces", self.matrix, *bounds)
 
 
 @dataclass(frozen=True, eq=False)
@@ -631,9 +691,14 @@ class TorqueLimits:
                 f"TorqueLimits.effort_limit: expected limits > 0 N m, got {self.effort_limit}"
             )
 
+    @cached_property
+    def _lowest(self) -> np.ndarray:
+        """``-tau_max`` [N m], (12,)."""
+        return -np.asarray(self.effort_limit)
+
     def rows(self, kin: Kinematics, targets: Targets) -> ConstraintRows:
         """Twelve rows, one per joint."""
         matrix, offset = joint_torque_map(kin)
-        return ConstraintRows(
-            "torque limits", matrix, -self.effort_limit - offset, self.effort_limit - offset
+        return ConstraintRows._trusted(
+            "torque limits", matrix, self._lowest - offset, self.effort_limit - offset
         )
