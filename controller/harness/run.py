@@ -714,10 +714,10 @@ def run_motion(
     )
     try:
         failure = loop.run(realtime=realtime, on_tick=on_tick, wall_time_limit=wall_time_limit)
+        wall = loop.clock.elapsed()  # the loop's: not the asynchronous MPC's child stopping
     finally:
         close = getattr(loop.policy, "close", None)
         if close is not None:
             close()
-    wall = loop.clock.elapsed()
     report, record = _report(loop, failure, wall, realtime)
     return RunResult(report, record, loop.policy)
