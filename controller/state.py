@@ -1,8 +1,8 @@
 """The robot's state as the controllers see it, in Pinocchio's conventions.
 
-This module is the bottom of the controller package: it imports neither MuJoCo nor any controller. The
-simulator (``controller.sim``) produces these states, the sensor delays and perturbs them, and the controllers
-(``controller.control``) read them.
+This module is the bottom of the controller package: it imports neither MuJoCo nor any controller (only
+:mod:`controller.trusted`). The simulator (``controller.sim``) produces these states, the sensor delays
+and perturbs them, and the controllers (``controller.control``) read them.
 """
 
 from __future__ import annotations
@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from controller.trusted import trusted
 
 
 def rotation_from_xyzw(quaternion_xyzw: np.ndarray) -> np.ndarray:
@@ -119,12 +121,10 @@ class RobotState:
             and math.isfinite(time)
         ):
             return cls(time=time, q=q, v=v, foot_contact=foot_contact)
-        state = cls.__new__(cls)
-        for name, value in (("time", time), ("q", q), ("v", v), ("foot_contact", foot_contact)):
-            if isinstance(value, np.ndarray):
-                value.flags.writeable = False
-            object.__setattr__(state, name, value)
-        return state
+        for array in (q, v, foot_contact):
+            if array is not None:
+                array.flags.writeable = False
+        return trusted(cls, time=time, q=q, v=v, foot_contact=foot_contact)
 
     @property
     def base_position(self) -> np.ndarray:

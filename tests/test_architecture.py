@@ -24,9 +24,15 @@ ALLOWED = {
 # Inside the controller: the core never imports the simulation or the harness; the simulation never imports
 # the harness.
 CONTROLLER_LAYERS = {
-    "controller.state": {"controller.errors"},
-    "controller.control": {"controller.errors", "controller.state", "controller.control"},
-    "controller.sim": {"controller.errors", "controller.state", "controller.sim"},
+    "controller.trusted": set(),
+    "controller.state": {"controller.errors", "controller.trusted"},
+    "controller.control": {
+        "controller.errors",
+        "controller.trusted",
+        "controller.state",
+        "controller.control",
+    },
+    "controller.sim": {"controller.errors", "controller.trusted", "controller.state", "controller.sim"},
 }
 
 
@@ -167,7 +173,7 @@ class Block:
 
 sys.meta_path.insert(0, Block())
 import controller.control, controller.state
-names = ["controller.state"] + [
+names = ["controller.trusted", "controller.state"] + [
     "controller.control." + m.name for m in pkgutil.iter_modules(controller.control.__path__)
 ]
 for name in names:

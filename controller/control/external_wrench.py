@@ -31,6 +31,7 @@ import numpy as np
 
 from controller.control.contact_model import STANDARD_GRAVITY
 from controller.errors import ControllerInputError
+from controller.trusted import trusted
 
 try:  # numpy's LAPACK gesv kernels, which np.linalg.solve calls after its argument checks
     from numpy.linalg import _umath_linalg
@@ -75,11 +76,9 @@ class ExternalWrench:
         finite = np.logical_and.reduce
         if not (finite(np.isfinite(force_world)) and finite(np.isfinite(torque_world))):
             return cls(force_world, torque_world)  # which raises its error
-        wrench = object.__new__(cls)
-        for name, value in (("force_world", force_world), ("torque_world", torque_world)):
-            value.setflags(write=False)
-            object.__setattr__(wrench, name, value)
-        return wrench
+        force_world.setflags(write=False)
+        torque_world.setflags(write=False)
+        return trusted(cls, force_world=force_world, torque_world=torque_world)
 
     def torque_about(self, point_world: np.ndarray, torso_origin_world: np.ndarray) -> np.ndarray:
         """The torque about another point [N m]: ``tau_p = tau_o + (o - p) x F``."""

@@ -68,12 +68,12 @@ from controller.control.wbc_terms import (
     TorqueLimits,
     TorsoOrientationTask,
     TorsoPositionTask,
-    _unchecked,
     compute_kinematics,
     joint_torque_map,
     structural_kinematics,
 )
 from controller.errors import ControllerError, ControllerInputError
+from controller.trusted import trusted
 from library.robot import RobotModel
 
 __all__ = [
@@ -283,7 +283,7 @@ def build_qp(kin: Kinematics, targets: Targets, formulation: Formulation) -> QP:
         upper.append(block.upper)
         row += count
     # The shapes hold by construction (every term's rows have theirs): no QP.__post_init__.
-    return _unchecked(
+    return trusted(
         QP,
         P=P,
         q=q,

@@ -115,12 +115,20 @@ def _skew_and_square(phi: np.ndarray, theta2: np.ndarray) -> tuple[np.ndarray, n
     return skew(phi), square
 
 
+def _rodrigues(k: np.ndarray, k2: np.ndarray, first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """``I + first [phi]x + second [phi]x^2`` (the SO(3) maps' common form), (..., 3, 3)."""
+    return np.eye(3) + first[..., None, None] * k + second[..., None, None] * k2
+
+
+_EYE3 = np.eye(3)
+_EYE3.flags.writeable = False
+
+
 def exp_so3(phi: np.ndarray) -> np.ndarray:
     """``Exp(phi)``: the rotations of rotation vectors ``phi`` [rad], (..., 3) -> (..., 3, 3) (Rodrigues)."""
     phi = np.asarray(phi, dtype=float)
     a, b, _, theta2 = _angle_coefficients(phi, third=False)
-    k, k2 = _skew_and_square(phi, theta2)
-    return np.eye(3) + a[..., None, None] * k + b[..., None, None] * k2
+    return _rodrigues(*_skew_and_square(phi, theta2), a, b)
 
 
 def exp_so3_vector(phi: np.ndarray) -> np.ndarray:
@@ -141,10 +149,6 @@ def exp_so3_vector(phi: np.ndarray) -> np.ndarray:
     return _EYE3 + a * k + b * k2
 
 
-_EYE3 = np.eye(3)
-_EYE3.flags.writeable = False
-
-
 def left_jacobian_so3(phi: np.ndarray) -> np.ndarray:
     """``J_l(phi)`` (Pinocchio's ``Jexp3(-phi)``), (..., 3) -> (..., 3, 3).
 
@@ -152,8 +156,7 @@ def left_jacobian_so3(phi: np.ndarray) -> np.ndarray:
     """
     phi = np.asarray(phi, dtype=float)
     _, b, c, theta2 = _angle_coefficients(phi)
-    k, k2 = _skew_and_square(phi, theta2)
-    return np.eye(3) + b[..., None, None] * k + c[..., None, None] * k2
+    return _rodrigues(*_skew_and_square(phi, theta2), b, c)
 
 
 def exp_and_left_jacobian_so3(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -161,11 +164,7 @@ def exp_and_left_jacobian_so3(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     phi = np.asarray(phi, dtype=float)
     a, b, c, theta2 = _angle_coefficients(phi)
     k, k2 = _skew_and_square(phi, theta2)
-    eye = np.eye(3)
-    return (
-        eye + a[..., None, None] * k + b[..., None, None] * k2,
-        eye + b[..., None, None] * k + c[..., None, None] * k2,
-    )
+    return _rodrigues(k, k2, a, b), _rodrigues(k, k2, b, c)
 
 
 def log_so3(rotation: np.ndarray) -> np.ndarray:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.control.external_wrench import ExternalWrench
+from controller.trusted import trusted
 
 
 @dataclass(frozen=True)
@@ -71,10 +72,7 @@ class Targets:
             ValueError: When ``wrench`` is not an :class:`ExternalWrench` or ``None``.
         """
         _check_wrench(wrench)
-        targets = object.__new__(type(self))
-        targets.__dict__.update(self.__dict__)
-        object.__setattr__(targets, "external_wrench", wrench)
-        return targets
+        return trusted(type(self), **{**self.__dict__, "external_wrench": wrench})
 
 
 _SHAPES = (

@@ -20,13 +20,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING, Protocol, TypeVar
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import pinocchio as pin
 
 from controller.control.contact_model import ROWS_PER_FOOT, ContactModel
 from controller.errors import ControllerInputError
+from controller.trusted import trusted
 
 if TYPE_CHECKING:
     from controller.control.targets import Targets
@@ -46,25 +47,11 @@ ACCELERATION = slice(0, N_V)
 FORCES = slice(N_V, N_X)
 """The columns of ``x`` holding ``f``."""
 _FRAME = pin.LOCAL_WORLD_ALIGNED
-_T = TypeVar("_T")
 _DEFAULT_CONTACT_MODEL = ContactModel()
 _INDEX = np.arange(N_V)
 _SYMMETRIC_INDEX_OF_TRANSPOSE = np.maximum.outer(_INDEX, _INDEX) * N_V + np.minimum.outer(_INDEX, _INDEX)
 """Flat indices into the transpose ``M'`` of an (18, 18) matrix that read ``M``'s upper triangle as a
 symmetric matrix: ``[i, j]`` is ``M[min(i, j), max(i, j)] = M'[max(i, j), min(i, j)]``."""
-
-
-def _unchecked(cls: type[_T], **fields: object) -> _T:
-    """An instance of the dataclass ``cls``, every field given by name, without ``__post_init__``'s checks.
-
-    Only for values whose shapes the code that makes them guarantees, on the hot path of every control tick:
-    Pinocchio's arrays of a robot model, a standard term's rows of checked kinematics and targets, the QP
-    that :func:`~controller.control.inverse_dynamics.build_qp` stacks. Values from elsewhere are constructed,
-    so checked.
-    """
-    instance = object.__new__(cls)
-    instance.__dict__.update(fields)
-    return instance
 
 
 def _check_shapes(owner: str, arrays: dict[str, tuple[np.ndarray, tuple[int, ...]]]) -> None:
@@ -190,7 +177,7 @@ def compute_kinematics(robot: RobotModel, data: pin.Data, q: np.ndarray, v: np.n
     base_jacobian = pin.getFrameJacobian(model, data, base_id, _FRAME)
     placement = placements[base_id]
     # Pinocchio's arrays of a RobotModel (18 velocities by construction): their shapes hold.
-    return _unchecked(
+    return trusted(
         Kinematics,
         joint_positions=np.array(q[7:], dtype=float),
         velocity=np.array(v, dtype=float),
@@ -331,8 +318,8 @@ class TaskResidual:
     def _trusted(
         cls, name: str, jacobian: np.ndarray, target: np.ndarray, weight: float, columns: slice = ACCELERATION
     ) -> TaskResidual:
-        """A standard task's residual, right by construction: not checked again (:func:`_unchecked`)."""
-        return _unchecked(cls, name=name, jacobian=jacobian, target=target, weight=weight, columns=columns)
+        """A standard task's residual, right by construction: not checked again (``trusted``)."""
+        return trusted(cls, name=name, jacobian=jacobian, target=target, weight=weight, columns=columns)
 
     @property
     def rows(self) -> int:
@@ -545,8 +532,8 @@ class ConstraintRows:
 
     @classmethod
     def _trusted(cls, name: str, matrix: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> ConstraintRows:
-        """A standard constraint's rows, right by construction: not checked again (:func:`_unchecked`)."""
-        return _unchecked(cls, name=name, matrix=matrix, lower=lower, upper=upper)
+        """A standard constraint's rows, right by construction: not checked again (``trusted``)."""
+        return trusted(cls, name=name, matrix=matrix, lower=lower, upper=upper)
 
     @property
     def rows(self) -> int:
