@@ -27,6 +27,7 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 from library.errors import ServiceError
+from library.stop_signals import STOP_SIGNALS
 from library.validator import ValidationReport
 
 _POLL_S = 0.02
@@ -104,6 +105,7 @@ class PlanOutcome:
 def _worker_main(connection: Connection) -> None:
     """A worker's loop: receive a job, plan it, send the outcome; ``None`` or a closed pipe ends it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the service stops its workers itself
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)  # the service's block is inherited
     from library.motion import motion_to_json
     from library.planning import default_planner_backend
     from scenarios.errors import InputError

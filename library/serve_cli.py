@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 
 from library.cli_args import endpoint
 from library.planning import default_planner_backend
@@ -17,6 +15,7 @@ from library.service import (
     PlanService,
     ServiceConfig,
 )
+from library.stop_signals import StopSignals
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -121,38 +120,36 @@ def run_serve(args: argparse.Namespace) -> int:
         InputError: For a bad option combination or zenoh configuration file (exit code 2).
         ServiceError: When the session cannot be opened (exit code 2).
     """
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
-    listen = tuple(args.listen) if args.listen else (None if args.zenoh_config else (DEFAULT_LISTEN,))
-    config = ServiceConfig(
-        library_path=args.library,
-        listen=listen,
-        connect=tuple(args.connect),
-        scouting=args.scouting,
-        plan_queue_size=args.queue_size,
-        planner_workers=args.workers,
-        allow_store=args.allow_store,
-        default_time_limit=min(args.time_limit, args.max_time_limit),
-        max_time_limit=args.max_time_limit,
-        zenoh_config_path=args.zenoh_config,
-    )
-    service = PlanService(config, backend=default_planner_backend())
-    service.log = lambda message: print(f"cairn serve: {message}", file=sys.stderr, flush=True)
-    service.start()
-    try:
-        print(
-            f"cairn serve: service {service.id} up, library {service.library.path}"
-            + (f", listening on {', '.join(listen)}" if listen else "")
-            + (f", connected to {', '.join(config.connect)}" if config.connect else "")
-            + f", {config.planner_workers} planner worker(s), storing "
-            + ("on" if config.allow_store else "off (--allow-store)"),
-            file=sys.stderr,
-            flush=True,
+    with StopSignals() as signals:
+        listen = tuple(args.listen) if args.listen else (None if args.zenoh_config else (DEFAULT_LISTEN,))
+        config = ServiceConfig(
+            library_path=args.library,
+            listen=listen,
+            connect=tuple(args.connect),
+            scouting=args.scouting,
+            plan_queue_size=args.queue_size,
+            planner_workers=args.workers,
+            allow_store=args.allow_store,
+            default_time_limit=min(args.time_limit, args.max_time_limit),
+            max_time_limit=args.max_time_limit,
+            zenoh_config_path=args.zenoh_config,
         )
-        while not stop.wait(0.1):
-            pass
-    finally:
-        service.stop()
-        print("cairn serve: stopped", file=sys.stderr, flush=True)
+        service = PlanService(config, backend=default_planner_backend())
+        service.log = lambda message: print(f"cairn serve: {message}", file=sys.stderr, flush=True)
+        service.start()
+        try:
+            print(
+                f"cairn serve: service {service.id} up, library {service.library.path}"
+                + (f", listening on {', '.join(listen)}" if listen else "")
+                + (f", connected to {', '.join(config.connect)}" if config.connect else "")
+                + f", {config.planner_workers} planner worker(s), storing "
+                + ("on" if config.allow_store else "off (--allow-store)"),
+                file=sys.stderr,
+                flush=True,
+            )
+            while signals.wait(0.1) is None:
+                pass
+        finally:
+            service.stop()
+            print("cairn serve: stopped", file=sys.stderr, flush=True)
     return 0

@@ -4,7 +4,8 @@ One module-scoped ``cairn control flat`` (MPC, lockstep) listens on a free loopb
 holding two pose primitives planned here (``crouch``, ``sway``), a world-frame and an unchecked copy of
 ``crouch``. The tests run in file order against it: idle and malformed commands, an execution with a
 second one queued behind it, ``cairn command --wait`` through the command line, a full queue, and SIGTERM
-last. Another controller is stopped while it composes.
+last. Other controllers are stopped while they compose, and by SIGINT or SIGTERM while they execute one
+composition and compose the next (two threads solving OSQP QPs at once).
 """
 
 from __future__ import annotations
@@ -109,12 +110,13 @@ def library_path(tmp_path_factory) -> Path:
 
 
 @contextlib.contextmanager
-def _running_controller(library_path: Path, controller_id: str) -> Iterator[Controller]:
+def _running_controller(library_path: Path, controller_id: str, kind: str = "mpc") -> Iterator[Controller]:
     """A ready ``cairn control flat`` subprocess and a zenoh session watching its state; killed at exit."""
     port = free_port()
     key = f"cairn/controller/{controller_id}"
     log_path = library_path.with_name(f"control-{port}.log")
     arguments = ["control", "flat", "--library", str(library_path), "--listen", endpoint_of(port)]
+    arguments += ["--controller", kind]
     with log_path.open("wb") as log:
         process = subprocess.Popen(
             [sys.executable, "-m", "cairn", *arguments, "--id", controller_id],
@@ -314,3 +316,37 @@ def test_sigterm_while_a_command_is_composed_answers_it_and_stops_cleanly(librar
         sender.join(30)
     assert code == 0 and stopped_s < 2.0, (code, stopped_s)
     assert answers and answers[0][0] is None and answers[0][1]["error"] == "shutting_down", answers
+
+
+@pytest.mark.parametrize("kind", ["mpc", "tracking"])
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_stops_a_controller_while_it_executes_and_composes(library_path, kind, signum):
+    key = f"cairn/controller/test-{kind}"
+    first = _composition("first", "crouch", "sway", "crouch").encode()
+    second = _composition("second", *["sway", "crouch"] * 12).encode()  # composed while the first runs
+    with _running_controller(library_path, f"test-{kind}", kind) as running:
+        _, error = _ask(running.session, f"{key}/execute", first)
+        assert error is None, error
+        deadline = time.monotonic() + 30
+        while _ask(running.session, f"{key}/status")[0]["state"] != "executing":
+            assert time.monotonic() < deadline, running.log()
+            time.sleep(0.05)
+        sender = threading.Thread(target=lambda: _ask(running.session, f"{key}/execute", second))
+        sender.start()
+        while "composing second: junction 4 " not in running.log():
+            assert time.monotonic() < deadline, running.log()
+            time.sleep(0.05)
+        time.sleep(1.0)
+        assert running.process.poll() is None and _ask(running.session, f"{key}/status")[0]["state"] == (
+            "executing"
+        )
+        began = time.monotonic()
+        running.process.send_signal(signum)
+        try:
+            code = running.process.wait(10)
+        except subprocess.TimeoutExpired:
+            code = None
+        stopped_s = time.monotonic() - began
+        sender.join(30)
+    assert code == 0 and stopped_s < 2.0, (code, stopped_s, running.log()[-2000:])
+    assert "stopped" in running.log()

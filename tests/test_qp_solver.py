@@ -282,3 +282,29 @@ def test_the_same_pattern_in_another_integer_type_is_only_updated() -> None:
 def test_the_finiteness_check_is_numpys(vector) -> None:
     array = np.array(vector, dtype=float)
     assert _all_finite(array) == bool(np.isfinite(array).all())
+
+
+@pytest.mark.timeout(120)
+def test_a_sigint_that_osqp_takes_during_a_solve_is_raised_again() -> None:
+    import os
+    import signal
+    import threading
+
+    n = 400
+    rng = np.random.default_rng(1)
+    m = sparse.random(n, n, density=0.05, random_state=rng)
+    P = sparse.triu(m @ m.T + sparse.eye(n)).tocsc()
+    A = sparse.vstack([sparse.eye(n), sparse.random(n, n, density=0.05, random_state=rng)]).tocsc()
+    qp = SparseQP(P, np.ones(n), A, -np.ones(2 * n), np.ones(2 * n))
+    solver = OsqpSolver(OsqpSettings(eps_abs=1e-15, eps_rel=0.0, max_iter=10**7, check_termination=1))
+    taken: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, _frame: taken.append(signum))
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    try:
+        timer.start()
+        solution = solver.solve(qp)  # runs until OSQP's handler ends it
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
+    assert solution.status is SolveStatus.INTERRUPTED and not solution.solved
+    assert taken == [signal.SIGINT]

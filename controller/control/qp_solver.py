@@ -8,12 +8,17 @@ count and the time OSQP spent. Whether a solution is usable is decided here, onc
 
 OSQP's errors (bad data, a failed setup) are raised again as :class:`~controller.errors.ControllerError`;
 bad settings are :class:`~controller.errors.ControllerInputError`.
+
+OSQP installs its own SIGINT handler while it solves and answers a SIGINT by ending the solve as
+``interrupted``: the process's own handler never sees it. The adapter raises the signal again after such a
+solve, so Ctrl-C reaches the program (``cairn control``'s stop, Python's ``KeyboardInterrupt``).
 """
 
 from __future__ import annotations
 
 import enum
 import math
+import signal
 import time
 from dataclasses import dataclass, field
 
@@ -260,7 +265,7 @@ class OsqpSolver:
         except (ValueError, RuntimeError, TypeError, osqp.OSQPException) as error:
             self._solver = None
             raise ControllerError(f"OSQP failed on the {self.name}: {error!r}") from error
-        return _solution(self._solver._solver, time.perf_counter() - began, setup)
+        return _passed_on(_solution(self._solver._solver, time.perf_counter() - began, setup))
 
     def _same_pattern(self, pattern: tuple[np.ndarray, ...]) -> bool:
         """Whether ``pattern`` (index arrays) is the one OSQP was set up with.
@@ -301,7 +306,7 @@ class OsqpSolver:
         except (ValueError, RuntimeError, TypeError, osqp.OSQPException) as error:
             self._solver = None
             raise ControllerError(f"OSQP failed on the {self.name}: {error!r}") from error
-        return _solution(self._solver._solver, time.perf_counter() - began, False)
+        return _passed_on(_solution(self._solver._solver, time.perf_counter() - began, False))
 
 
 _OSQP_INFINITY = float(osqp.constant("OSQP_INFTY"))
@@ -351,6 +356,13 @@ def _solution(solver: object, seconds: float, setup: bool) -> QpSolution:
         seconds,
         setup,
     )
+
+
+def _passed_on(solution: QpSolution) -> QpSolution:
+    """``solution``, after raising SIGINT again when OSQP's own handler took it (status ``interrupted``)."""
+    if solution.status is SolveStatus.INTERRUPTED:
+        signal.raise_signal(signal.SIGINT)
+    return solution
 
 
 def _all_finite(vector: np.ndarray) -> bool:

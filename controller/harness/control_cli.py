@@ -8,9 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
-import threading
 import uuid
 
 from controller.control.mpc_problem import MpcSettings
@@ -24,6 +22,7 @@ from controller.harness.control_service import (
 )
 from controller.harness.run import CONTROLLERS
 from library.cli_args import endpoint
+from library.stop_signals import StopSignals
 from library.store import resolve_library_path
 from scenarios.reader import resolve_scenario
 
@@ -117,45 +116,43 @@ def run_control(args: argparse.Namespace) -> int:
         InputError: For a bad scenario, or one the robot cannot stand in (exit code 2).
         ControllerError: When the zenoh session cannot be opened.
     """
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
-    scenario = resolve_scenario(args.scenario)
-    connect = list(args.connect) or ([] if args.listen else [DEFAULT_CONNECT])
-    from library.client import CONFIG_ENVIRONMENT
+    with StopSignals() as signals:
+        scenario = resolve_scenario(args.scenario)
+        connect = list(args.connect) or ([] if args.listen else [DEFAULT_CONNECT])
+        from library.client import CONFIG_ENVIRONMENT
 
-    config = ControlConfig(
-        scenario=scenario,
-        scenario_reference=args.scenario,
-        controller_id=args.id or uuid.uuid4().hex[:12],
-        library_path=args.library,
-        listen=tuple(args.listen),
-        connect=tuple(connect),
-        controller=args.controller,
-        realtime=args.realtime,
-        mpc_settings=MpcSettings(rate_hz=args.mpc_rate),
-        zenoh_config_path=os.environ.get(CONFIG_ENVIRONMENT) or None,
-    )
+        config = ControlConfig(
+            scenario=scenario,
+            scenario_reference=args.scenario,
+            controller_id=args.id or uuid.uuid4().hex[:12],
+            library_path=args.library,
+            listen=tuple(args.listen),
+            connect=tuple(connect),
+            controller=args.controller,
+            realtime=args.realtime,
+            mpc_settings=MpcSettings(rate_hz=args.mpc_rate),
+            zenoh_config_path=os.environ.get(CONFIG_ENVIRONMENT) or None,
+        )
 
-    def log(line: str) -> None:
-        print(f"cairn control: {line}", file=sys.stderr, flush=True)
+        def log(line: str) -> None:
+            print(f"cairn control: {line}", file=sys.stderr, flush=True)
 
-    service = ControlService(config, log=log)
-    service.start()
-    where = [f"listening on {', '.join(config.listen)}"] if config.listen else []
-    where += [f"connected to {', '.join(config.connect)}"] if config.connect else []
-    log(
-        f"controller {config.controller_id} up: scenario {scenario.name}, {config.controller}, "
-        f"{'realtime' if config.realtime else 'lockstep'}, {', '.join(where)}, library "
-        f"{resolve_library_path(config.library_path)}"
-    )
-    try:
-        while not stop.wait(0.05):
-            if service.dead.is_set():
-                break
-    finally:
-        service.stop()
-        log("stopped")
+        service = ControlService(config, log=log)
+        service.start()
+        where = [f"listening on {', '.join(config.listen)}"] if config.listen else []
+        where += [f"connected to {', '.join(config.connect)}"] if config.connect else []
+        log(
+            f"controller {config.controller_id} up: scenario {scenario.name}, {config.controller}, "
+            f"{'realtime' if config.realtime else 'lockstep'}, {', '.join(where)}, library "
+            f"{resolve_library_path(config.library_path)}"
+        )
+        try:
+            while signals.wait(0.05) is None:
+                if service.dead.is_set():
+                    break
+        finally:
+            service.stop()
+            log("stopped")
     code = 1 if service.dead.is_set() else 0
     lingering = service.lingering()
     if lingering:
