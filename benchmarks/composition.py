@@ -34,9 +34,9 @@ from rich.table import Table  # noqa: E402
 
 from controller.harness.composing import compose_file, fetch_motions  # noqa: E402
 from controller.harness.run import run_motion  # noqa: E402
-from library.robot import load_robot  # noqa: E402
 from library.store import Library  # noqa: E402
 from planner.pipeline import effective_settings, plan  # noqa: E402
+from robots.model import load_robot  # noqa: E402
 from scenarios.composition import Composition, CompositionStep, resolve_composition  # noqa: E402
 from scenarios.reader import parse_scenario, resolve_scenario  # noqa: E402
 
@@ -118,8 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as folder:
         path = args.library or Path(folder) / "library.sqlite3"
         _library(path, console)
-        robot = load_robot()
         scenario = resolve_scenario("flat")
+        robot = load_robot(scenario.robot)
         table = Table(title="composed maneuvers (lockstep, one process)")
         columns = ("composition", "controller", "success", "end - predicted", "torso / feet RMSE")
         for column in (*columns, "RTF", "strategies"):

@@ -211,10 +211,10 @@ def run_task(task: Task) -> tuple[PlanRecord, ExecutionRecord | None]:
     Returns:
         The planning record, and the execution record or ``None``.
     """
-    from library.robot import load_robot
     from library.validator import validate_motion
     from planner.errors import PlanningError
     from planner.pipeline import effective_settings, plan
+    from robots.model import load_robot
     from scenarios.reader import parse_scenario
 
     scenario = parse_scenario(task.scenario_text, source=f"<{task.scenario}>")

@@ -13,7 +13,7 @@ import os
 import sys
 from importlib.metadata import entry_points
 
-from scenarios.errors import CairnError
+from cairn.errors import CairnError
 
 EXIT_OK = 0
 EXIT_INVALID = 1

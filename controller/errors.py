@@ -1,4 +1,4 @@
-"""The controller package's errors, rooted in :class:`scenarios.errors.CairnError`.
+"""The controller package's errors, rooted in :class:`cairn.errors.CairnError`.
 
 Errors of the physics backend (MuJoCo) and of the video backend (imageio, OSMesa) are re-raised as one of
 these ``from`` the original error, so a caller catches :class:`ControllerError`, never a backend's exception.
@@ -6,7 +6,7 @@ these ``from`` the original error, so a caller catches :class:`ControllerError`,
 
 from __future__ import annotations
 
-from scenarios.errors import CairnError, InputError
+from cairn.errors import CairnError, InputError
 
 
 class ControllerError(CairnError):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from scenarios.errors import CairnError
+from cairn.errors import CairnError
 
 
 def existing_file(text: str) -> Path:

@@ -22,12 +22,8 @@ from typing import Any
 
 import zenoh
 
-from library.errors import (
-    RemoteInputError,
-    RemotePlanningError,
-    ServiceError,
-    ServiceUnavailableError,
-)
+from cairn.errors import InputError
+from library.errors import RemoteInputError, RemotePlanningError, ServiceError, ServiceUnavailableError
 from library.motion import Motion, motion_from_json
 from library.service import (
     DEFAULT_LISTEN,
@@ -39,7 +35,6 @@ from library.service import (
     zenoh_config,
 )
 from library.store import parse_reference
-from scenarios.errors import InputError
 
 CONFIG_ENVIRONMENT = "CAIRN_ZENOH_CONFIG"
 """The environment variable naming a zenoh configuration file for clients (TLS, credentials)."""

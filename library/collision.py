@@ -11,7 +11,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from library.robot import RobotModel
+from robots.model import RobotModel
 from scenarios.terrain import Terrain
 
 

@@ -1,10 +1,10 @@
-"""The library package's errors, rooted in :class:`scenarios.errors.CairnError`."""
+"""The library package's errors, rooted in :class:`cairn.errors.CairnError`."""
 
 from __future__ import annotations
 
 from typing import Protocol
 
-from scenarios.errors import CairnError, InputError
+from cairn.errors import CairnError, InputError
 
 
 class _Report(Protocol):

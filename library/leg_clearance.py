@@ -2,7 +2,7 @@
 
 Every leg collision shape of the URDF (``RobotModel.leg_shapes``: hip, thigh, knee, shank and foot shapes
 of each leg) is measured against every terrain box and the ground plane; the result is, per leg and link
-group (:data:`library.robot.LINK_GROUPS`), the smallest signed distance [m] (negative: penetration depth).
+group (:data:`robots.model.LINK_GROUPS`), the smallest signed distance [m] (negative: penetration depth).
 
 Exclusions: the ``foot`` shape (the contact sphere) of a foot in contact is not measured; a swing foot's
 sphere is, under the group ``foot``. Every other shape is measured, also on a stance leg, with one
@@ -29,7 +29,9 @@ import numpy as np
 import pinocchio as pin
 
 from library.errors import LibraryError
-from library.robot import LEG_NAMES, LINK_GROUPS, RobotModel
+from robots.description import LEG_NAMES
+from robots.model import RobotModel
+from robots.shapes import LINK_GROUPS
 from scenarios.terrain import Terrain
 
 GROUND: int = -1
@@ -64,7 +66,7 @@ class LegClearance:
     """The smallest signed distances of the legs' link groups to the terrain, at one configuration.
 
     Attributes:
-        distances: Per leg (:data:`LEG_NAMES` order, which is ``FOOT_NAMES`` order) and link group
+        distances: Per leg (:data:`LEG_NAMES` order, which is canonical ``LEG_NAMES`` order) and link group
             (:data:`LINK_GROUPS` order) the smallest signed distance of its shapes to any box or the ground
             [m], negative when penetrating; NaN where no shape is measured (the foot of a foot in contact).
             Shape (4, 5).
@@ -280,7 +282,7 @@ class LegTerrainClearance:
 
         Args:
             q: Pinocchio configuration (free-flyer base, quaternion x, y, z, w), shape (19,).
-            contact: Whether each foot is in contact, ``FOOT_NAMES`` order, shape (4,).
+            contact: Whether each foot is in contact, canonical ``LEG_NAMES`` order, shape (4,).
 
         Returns:
             The smallest distance per leg and link group [m], every value coal's.
@@ -300,7 +302,7 @@ class LegTerrainClearance:
 
         Args:
             q: Pinocchio configurations, shape (N, 19).
-            contact: Whether each foot is in contact per sample, ``FOOT_NAMES`` order, shape (N, 4).
+            contact: Whether each foot is in contact per sample, canonical ``LEG_NAMES`` order, shape (N, 4).
             exact_below: Distances below this value are coal's [m]; above it a lower bound (at least this
                 value) may stand in, except for each (leg, group) column's minimum, which is always exact.
                 A threshold check needs nothing more exact than its threshold.
@@ -359,7 +361,7 @@ class LegTerrainClearance:
 
         Args:
             q: Pinocchio configurations, shape (N, 19), N >= 2.
-            contact: Contact flags per sample, ``FOOT_NAMES`` order, shape (N, 4).
+            contact: Contact flags per sample, canonical ``LEG_NAMES`` order, shape (N, 4).
             max_step: As in :meth:`between` [m]; ``None`` checks each interval's midpoint only.
             exact_below: As in :meth:`profile` [m].
 

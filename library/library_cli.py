@@ -48,11 +48,11 @@ from rich.progress import (
 from rich.table import Table
 from rich.text import Text
 
+from cairn.errors import CairnError, InputError
 from library.errors import LibraryError, LibraryNotFoundError, MotionRejectedError, MotionUncheckedError
 from library.planning import PlanRequest, default_planner_backend, fetch_plan, plan_request, store_plan
 from library.provenance import plan_provenance_of
 from library.store import Entry, Library, check_name, format_reference, parse_reference
-from scenarios.errors import CairnError, InputError
 from scenarios.primitive_set import load_primitives
 from scenarios.reader import resolve_scenario
 

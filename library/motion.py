@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from library.errors import MotionFormatError, MotionMismatchError
-from library.robot import RobotModel, load_robot
+from robots.model import RobotModel, load_robot
 from scenarios.limits import (
     MAX_NESTING_DEPTH,
     describe_integer,

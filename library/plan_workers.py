@@ -106,9 +106,9 @@ def _worker_main(connection: Connection) -> None:
     """A worker's loop: receive a job, plan it, send the outcome; ``None`` or a closed pipe ends it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the service stops its workers itself
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)  # the service's block is inherited
+    from cairn.errors import InputError
     from library.motion import motion_to_json
     from library.planning import default_planner_backend
-    from scenarios.errors import InputError
     from scenarios.reader import parse_scenario
 
     backend = default_planner_backend()

@@ -53,11 +53,11 @@ from typing import Any
 
 import zenoh
 
+from cairn.errors import CairnError, InputError
 from library.errors import MotionNotFoundError, ReferenceFormatError, ServiceError
 from library.plan_workers import PlanCancelledError, PlanJob, WorkerPool
 from library.planning import PlanRequest, fetch_plan, plan_request, store_plan
 from library.store import Library, check_name, format_reference
-from scenarios.errors import CairnError, InputError
 from scenarios.limits import MAX_SCENARIO_BYTES
 from scenarios.model import Scenario
 from scenarios.reader import packaged_scenario_path, parse_scenario

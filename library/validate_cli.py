@@ -1,7 +1,7 @@
 """``cairn validate MOTION SCENARIO``: checks that a motion file is statically stable on a scenario.
 
 Exit codes: 0 when the motion is valid, 1 when a check fails, 2 for bad input (a missing or malformed motion
-or scenario file: the :class:`~scenarios.errors.InputError` subclasses, mapped by the ``cairn`` dispatcher).
+or scenario file: the :class:`~cairn.errors.InputError` subclasses, mapped by the ``cairn`` dispatcher).
 """
 
 from __future__ import annotations

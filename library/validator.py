@@ -54,7 +54,10 @@ import pinocchio as pin
 
 from library.leg_clearance import GROUND, LegClearanceProfile, LegTerrainClearance
 from library.motion import Motion, motion_content_sha256
-from library.robot import LEG_NAMES, LINK_GROUPS, RobotModel, load_robot, quaternion_xyzw_to_rpy
+from robots.description import LEG_NAMES
+from robots.model import RobotModel, load_robot
+from robots.rotations import quaternion_xyzw_to_rpy
+from robots.shapes import LINK_GROUPS
 from scenarios.model import Scenario
 
 CHECK_NAMES: tuple[str, ...] = (
@@ -204,7 +207,7 @@ class ValidationReport:
         min_leg_clearance_m: The smallest distance of a leg shape but the feet (groups hip, thigh, knee,
             shank) to the terrain over the samples [m], or ``None`` when not measured.
         leg_clearance_by_group_m: The smallest distance to the terrain per link group over the samples and
-            legs [m] (``library.robot.LINK_GROUPS``; ``foot`` over swing feet only, absent when no foot
+            legs [m] (``robots.model.LINK_GROUPS``; ``foot`` over swing feet only, absent when no foot
             swings); empty when not measured.
         motion_sha256: What the report was made for: the motion's content digest
             (:func:`~library.motion.motion_content_sha256`: not its name nor its provenance), or ``""``.

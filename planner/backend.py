@@ -9,9 +9,10 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from library.robot import load_robot
 from planner.pipeline import PlanResult, effective_settings, plan
 from planner.settings import PlannerSettings
+from robots.model import load_robot
+from robots.registry import robot_ids
 from scenarios.model import Scenario
 
 
@@ -33,9 +34,10 @@ class PlannerBackend:
         """
         return effective_settings(scenario, dict(overrides)).to_dict()
 
-    def warm_up(self, robot_id: str = "anymal_c") -> None:
-        """Loads the robot model (cached per process), so that a worker's first plan does not pay for it."""
-        load_robot(robot_id)
+    def warm_up(self) -> None:
+        """Loads every robot's model (cached per process): a worker's first plan does not pay for it."""
+        for robot_id in robot_ids():
+            load_robot(robot_id)
 
     def plan(
         self,

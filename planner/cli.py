@@ -22,6 +22,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from cairn.errors import CairnError, InputError
 from library.cli_args import endpoint, output_file, positive_seconds
 from library.errors import MotionNotStoredError, ProvenanceError
 from library.motion import Motion, save_motion
@@ -31,7 +32,6 @@ from library.store import Library, check_name
 from planner.backend import PlannerBackend
 from planner.pipeline import STAGES, PlanResult, plan
 from planner.settings import PLANNERS, PlannerSettings
-from scenarios.errors import CairnError, InputError
 from scenarios.model import Scenario
 from scenarios.reader import resolve_scenario
 

@@ -1,11 +1,11 @@
-"""The planner package's errors, rooted in :class:`scenarios.errors.CairnError`.
+"""The planner package's errors, rooted in :class:`cairn.errors.CairnError`.
 
 A planning failure (exit code 3) names the stage that failed and why.
 """
 
 from __future__ import annotations
 
-from scenarios.errors import CairnError, InputError
+from cairn.errors import CairnError, InputError
 
 
 class PlannerError(CairnError):

@@ -13,7 +13,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from library.robot import RobotModel
+from robots.model import RobotModel
 
 
 def rotation_rpy(rpy: ca.SX) -> ca.SX:
@@ -68,7 +68,7 @@ class KinematicsExpressions:
     Attributes:
         joint_rotations_world: Per model joint (index 1..njoints-1), its world rotation (3x3 SX).
         joint_positions_world: Per model joint, its world position (3x1 SX) [m].
-        foot_positions_world: Per foot in ``FOOT_NAMES`` order, the foot frame position (3x1 SX) [m].
+        foot_positions_world: Per foot in canonical ``LEG_NAMES`` order, the foot frame position (3x1 SX) [m].
         foot_rotations_world: Per foot, the foot frame rotation (3x3 SX).
         center_of_mass_world: The whole-body centre of mass (3x1 SX) [m].
     """
@@ -133,7 +133,7 @@ def kinematics_function(robot: RobotModel) -> ca.Function:
     """A CasADi function of one configuration given by a rotation matrix.
 
     The function maps ``(base_position (3), base_rotation (3x3), joint_positions (12))`` to
-    ``(foot_positions (3x4, one column per foot in FOOT_NAMES order) [m], center_of_mass (3) [m])``.
+    ``(foot_positions (3x4, one column per foot in LEG_NAMES order) [m], center_of_mass (3) [m])``.
 
     Args:
         robot: The robot model.

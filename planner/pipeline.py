@@ -17,7 +17,6 @@ import numpy as np
 
 from library.motion import Motion
 from library.provenance import Attempt, PosePathStats
-from library.robot import LEG_NAMES, RobotModel, load_robot
 from library.validator import ValidationReport, validate_motion
 from planner.budget import WallClock
 from planner.centering import center_path
@@ -38,6 +37,8 @@ from planner.schedule import build_schedule
 from planner.settings import MAX_SEED, PlannerSettings
 from planner.stances import StanceSequence, StanceSequencer
 from planner.trajectory import densify
+from robots.description import LEG_NAMES
+from robots.model import RobotModel, load_robot
 from scenarios.model import Scenario
 
 __all__ = [

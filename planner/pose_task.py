@@ -41,18 +41,15 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from library.inverse_kinematics import LegIK
 from library.motion import Motion
 from library.provenance import (
     Attempt,
     PosePathStats,
     StanceStats,
 )
-from library.robot import LEG_NAMES, RobotModel, load_robot, rpy_to_quaternion_xyzw
 from library.validator import validate_motion
 from planner.budget import WallClock
 from planner.errors import PlanningError
-from planner.limits import planning_joint_limits
 from planner.plan_result import PlanResult, StageTimer, common_facts, finished, nlp_stats
 from planner.polygons import convex_hull_ccw, half_planes
 from planner.refinement import ROLL_PITCH_LIMIT, build_refinement, solve_refinement
@@ -61,6 +58,11 @@ from planner.schedule import KnotSchedule
 from planner.settings import PlannerSettings
 from planner.stances import StanceSequence, StanceSequencer
 from planner.trajectory import densify
+from robots.description import LEG_NAMES
+from robots.inverse_kinematics import LegIK
+from robots.joint_ranges import planning_joint_limits
+from robots.model import RobotModel, load_robot
+from robots.rotations import rpy_to_quaternion_xyzw
 from scenarios.model import BasePose, Scenario
 from scenarios.task import PoseKeyframe
 

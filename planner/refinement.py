@@ -34,14 +34,15 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from library.inverse_kinematics import LegIK
-from library.robot import RobotModel, rpy_to_quaternion_xyzw
 from planner.budget import WallClock
 from planner.errors import PlanningError
 from planner.kinematics import kinematics_function_rpy, rotation_rpy
-from planner.limits import planning_joint_limits
 from planner.schedule import KnotSchedule
 from planner.settings import PlannerSettings
+from robots.inverse_kinematics import LegIK
+from robots.joint_ranges import planning_joint_limits
+from robots.model import RobotModel
+from robots.rotations import rpy_to_quaternion_xyzw
 from scenarios.model import Scenario
 
 N_VARIABLES = 18  # per knot: position (3), roll-pitch-yaw (3), joints (12)

@@ -41,7 +41,6 @@ from library.provenance import (
     Attempt,
     PosePathStats,
 )
-from library.robot import LEG_NAMES, RobotModel, load_robot
 from library.validator import validate_motion
 from planner.budget import WallClock
 from planner.errors import PlanningError
@@ -55,6 +54,8 @@ from planner.settings import PlannerSettings
 from planner.stances import STANCE_TOLERANCE, StanceSequence, StanceSequencer
 from planner.trajectory import densify
 from planner.workspace import FOOT_FRAME_HEIGHT
+from robots.description import LEG_NAMES
+from robots.model import RobotModel, load_robot
 from scenarios.model import Scenario
 
 __all__ = ["SNAP_HEIGHT", "plan_reposition", "snap_footholds"]

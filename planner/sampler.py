@@ -27,11 +27,12 @@ from ompl import geometric as og
 from ompl import util as ou
 
 from library.collision import TorsoTerrainDistance
-from library.robot import LEG_NAMES, RobotModel
 from planner.budget import WallClock
 from planner.errors import PlanningError
 from planner.settings import PlannerSettings
 from planner.workspace import FOOT_FRAME_HEIGHT, LegWorkspace, SteppableRegions, yaw_rotation
+from robots.description import LEG_NAMES
+from robots.model import RobotModel
 from scenarios.model import Scenario
 
 _PLANNERS = {"rrtconnect": og.RRTConnect, "rrt": og.RRT, "rrtstar": og.RRTstar}

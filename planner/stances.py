@@ -79,7 +79,6 @@ from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
 from library.provenance import StanceStats
-from library.robot import LEG_NAMES, RobotModel
 from planner.budget import WallClock
 from planner.errors import PlanningError
 from planner.footholds import foothold_grid
@@ -94,8 +93,10 @@ from planner.polygons import (
 from planner.sampler import PosePath, PoseValidity, _rotation_x, _rotation_y, _rotation_z
 from planner.settings import PlannerSettings
 from planner.workspace import FOOT_FRAME_HEIGHT, SWING_REACH_HEIGHT_MAX, yaw_rotation
+from robots.description import LEG_NAMES
+from robots.model import RobotModel
 
-CRAWL_ORDER: tuple[int, ...] = (2, 0, 3, 1)  # LH, LF, RH, RF in FOOT_NAMES order
+CRAWL_ORDER: tuple[int, ...] = (2, 0, 3, 1)  # LH, LF, RH, RF in LEG_NAMES order
 ORDER_PENALTY = 3.0
 """Added cost of a step by a leg that is not the crawl order's next."""
 REPEAT_PENALTY = 1.0
@@ -147,7 +148,7 @@ class Step:
     """One step of the crawl: the shift before it and the swing of one leg.
 
     Attributes:
-        leg: The stepping leg (index in ``FOOT_NAMES`` order).
+        leg: The stepping leg (index in canonical ``LEG_NAMES`` order).
         torso_pose: The torso pose ``(x, y, z, yaw)`` during the swing (the end of the shift) [m, rad].
         footholds_before: The four footholds before the step, world frame [m], shape (4, 3).
         foothold: The stepping leg's new foothold, world frame [m], shape (3,).

@@ -16,13 +16,14 @@ import math
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from library.inverse_kinematics import LegIK
 from library.motion import MAX_MOTION_SAMPLES, Motion
-from library.robot import RobotModel, rpy_to_quaternion_xyzw
 from planner.errors import PlanningError
-from planner.limits import planning_joint_limits
 from planner.refinement import RefinementResult
 from planner.schedule import KnotSchedule
+from robots.inverse_kinematics import LegIK
+from robots.joint_ranges import planning_joint_limits
+from robots.model import RobotModel
+from robots.rotations import rpy_to_quaternion_xyzw
 
 _IK_TOLERANCE = 1e-5  # [m]
 

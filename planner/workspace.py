@@ -35,8 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from library.robot import RobotModel
 from planner.settings import PlannerSettings
+from robots.model import RobotModel
 from scenarios.terrain import Terrain
 
 # The foot frame's height over the contact point on a flat top when the shank is upright [m]:

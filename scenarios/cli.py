@@ -10,7 +10,7 @@ names and ranges as planning would.
 
 Registered on the ``cairn`` command line through the ``cairn.commands`` entry point (see
 :mod:`cairn.cli`). Handlers return the exit code; bad input raises
-:class:`~scenarios.errors.InputError` (a :class:`~scenarios.errors.ScenarioError`, or the planner's
+:class:`~cairn.errors.InputError` (a :class:`~scenarios.errors.ScenarioError`, or the planner's
 settings error), which the dispatcher turns into exit code 2.
 """
 

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from robots.registry import robot_ids
 from scenarios import _checks
 from scenarios.disturbances import (
     DISTURBANCE_KINDS,
@@ -40,7 +41,6 @@ from scenarios.terrain import Box, Terrain
 
 __all__ = [
     "DISTURBANCE_KINDS",
-    "KNOWN_ROBOTS",
     "NAME_PATTERN",
     "BasePose",
     "Box",
@@ -62,8 +62,6 @@ __all__ = [
     "TimeScale",
 ]
 
-KNOWN_ROBOTS: tuple[str, ...] = ("anymal_c",)
-"""The robot model ids a scenario may name; ``anymal_c`` is ANYmal C from example-robot-data."""
 
 NAME_PATTERN = re.compile(r"[a-z0-9_-]+")
 """What a scenario name must match (in full)."""
@@ -202,7 +200,7 @@ class Scenario:
     Attributes:
         name: The scenario's name, matching ``[a-z0-9_-]+``.
         description: One line for people.
-        robot: The robot model id, one of :data:`KNOWN_ROBOTS`.
+        robot: The robot's id, one of :func:`robots.registry.robot_ids` (``cairn robots`` lists them).
         start: The start torso pose, world frame.
         goal: The goal.
         terrain: The terrain.
@@ -236,9 +234,9 @@ class Scenario:
             raise FieldError(f"bad name {name!r}", key="name", expected="a name matching [a-z0-9_-]+")
         _checks.string(self.description, "description")
         robot = _checks.string(self.robot, "robot")
-        if robot not in KNOWN_ROBOTS:
+        if robot not in robot_ids():
             raise FieldError(
-                f"unknown robot {robot!r}", key="robot", expected=f"one of {', '.join(KNOWN_ROBOTS)}"
+                f"unknown robot {robot!r}", key="robot", expected=f"one of {', '.join(robot_ids())}"
             )
         for key, value, cls in (
             ("start", self.start, BasePose),

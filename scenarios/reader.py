@@ -45,6 +45,7 @@ from typing import Any, TypeVar
 
 import pydantic
 
+from robots.registry import robot_ids
 from scenarios._schema import FileModel, refuse, tables, validate, vector
 from scenarios._toml import parse_toml
 from scenarios.disturbances import DISTURBANCE_KINDS
@@ -58,14 +59,13 @@ from scenarios.limits import (
     MAX_SCENARIO_BYTES,
     read_at_most,
 )
-from scenarios.model import KNOWN_ROBOTS, BasePose, Box, Disturbance, Goal, PlannerValue, Scenario, Terrain
+from scenarios.model import BasePose, Box, Disturbance, Goal, PlannerValue, Scenario, Terrain
 from scenarios.task import MAX_KEYFRAMES, PoseKeyframe, Task
 
 __all__ = [
     "FORMAT",
     "FORMAT_FAMILY",
     "FORMAT_MAJOR",
-    "KNOWN_ROBOTS",
     "MAX_BOXES",
     "MAX_BOX_SIZE_M",
     "MAX_COORDINATE_M",
@@ -272,8 +272,8 @@ def _check_format(tag: str) -> str:
 
 
 def _check_robot(robot: str) -> str:
-    if robot not in KNOWN_ROBOTS:
-        raise refuse(f"unknown robot {robot!r}", "one of: " + ", ".join(KNOWN_ROBOTS))
+    if robot not in robot_ids():
+        raise refuse(f"unknown robot {robot!r}", "one of: " + ", ".join(robot_ids()))
     return robot
 
 

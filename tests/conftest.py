@@ -9,7 +9,7 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")  # before anything imports mujoco: 
 
 import pytest
 
-from library.robot import load_robot
+from robots.model import load_robot
 from scenarios.reader import load_scenario, parse_scenario
 
 REPO = Path(__file__).resolve().parent.parent

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from library.motion import Motion
-from library.robot import FOOT_NAMES, RobotModel
+from robots.model import RobotModel
 
 
 def swing_motion(
@@ -16,13 +16,13 @@ def swing_motion(
     height_m: float = 0.06,
 ) -> Motion:
     """The robot standing at the origin: it shifts its torso over the other three feet, swings foot
-    ``swing_leg`` (``FOOT_NAMES`` order) ``height_m`` up and down during ``swing_s``, and shifts back.
+    ``swing_leg`` (``LEG_NAMES`` order) ``height_m`` up and down during ``swing_s``, and shifts back.
 
     The torso moves 60 % of the way to the centroid of the three stance feet in the 0.8 s before the swing
     and back in the 0.8 s after it; joints follow from the planner's leg IK (stance feet stay put).
     """
-    from library.inverse_kinematics import LegIK
-    from planner.limits import planning_joint_limits
+    from robots.inverse_kinematics import LegIK
+    from robots.joint_ranges import planning_joint_limits
 
     ik = LegIK(robot, planning_joint_limits(robot))
     quaternion = np.array([0.0, 0.0, 0.0, 1.0])
@@ -59,7 +59,7 @@ def swing_motion(
         robot=robot.robot_id,
         scenario="flat",
         joint_names=robot.joint_names,
-        feet=FOOT_NAMES,
+        feet=robot.foot_names,
         t=t,
         base_position=np.array(bases),
         base_orientation=np.tile(quaternion, (len(t), 1)),

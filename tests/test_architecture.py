@@ -10,15 +10,18 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("cairn", "scenarios", "library", "planner", "controller")
+PACKAGES = ("cairn", "robots", "scenarios", "library", "planner", "controller")
 
-# What each package may import, bottom up (scenarios and the robot model at the bottom).
+# What each package may import, bottom up: the error root (cairn.errors) below everything, then the robots,
+# the scenarios, the library, and the planner and controller on top. The dispatcher (the rest of cairn)
+# finds the packages' commands through entry points and imports none of them.
 ALLOWED = {
-    "cairn": {"scenarios", "cairn"},  # the dispatcher finds the others through entry points
-    "scenarios": {"scenarios"},
-    "library": {"scenarios", "library"},
-    "planner": {"scenarios", "library", "planner"},
-    "controller": {"scenarios", "library", "controller"},
+    "cairn": {"cairn"},
+    "robots": {"cairn.errors", "robots"},
+    "scenarios": {"cairn.errors", "robots", "scenarios"},
+    "library": {"cairn.errors", "robots", "scenarios", "library"},
+    "planner": {"cairn.errors", "robots", "scenarios", "library", "planner"},
+    "controller": {"cairn.errors", "robots", "scenarios", "library", "controller"},
 }
 
 # Inside the controller: the core never imports the simulation or the harness; the simulation never imports
@@ -121,7 +124,7 @@ def test_the_graph_sees_the_imports_it_should() -> None:
     graph = _graph()
     assert "controller.control.mpc" in graph
     assert "controller.state" in graph["controller.control.mpc"]
-    assert "library.robot" in graph["controller.control.mpc"]
+    assert "robots.model" in graph["controller.control.mpc"]
 
 
 def test_no_import_loop_in_the_tree() -> None:
@@ -141,9 +144,13 @@ def test_dependencies_point_one_way(package: str) -> None:
         for module, targets in _graph().items()
         if _package_of(module) == package
         for target in targets
-        if _package_of(target) not in ALLOWED[package]
+        if not _allowed(target, ALLOWED[package])
     }
     assert bad == set()
+
+
+def _allowed(target: str, allowed: set[str]) -> bool:
+    return any(target == a or target.startswith(a + ".") for a in allowed)
 
 
 @pytest.mark.parametrize("layer", sorted(CONTROLLER_LAYERS))

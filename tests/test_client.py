@@ -12,6 +12,7 @@ import time
 
 import pytest
 
+from cairn.errors import InputError
 from library.client import ServiceClient, _remote_error
 from library.errors import (
     ReferenceFormatError,
@@ -22,7 +23,6 @@ from library.errors import (
 )
 from library.service import PlanService, ServiceConfig
 from library.store import Library
-from scenarios.errors import InputError
 
 from .service_helpers import endpoint_of, free_port
 

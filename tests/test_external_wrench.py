@@ -13,7 +13,7 @@ from controller.control.kinodynamics import LegKinematics, body_model, states_fr
 from controller.control.targets import Targets
 from controller.control.wbc_terms import compute_kinematics
 from controller.errors import ControllerInputError
-from library.robot import rpy_to_quaternion_xyzw
+from robots.rotations import rpy_to_quaternion_xyzw
 
 
 def _leg_columns(robot):

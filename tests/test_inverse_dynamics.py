@@ -22,7 +22,7 @@ from controller.control.inverse_dynamics import (
 from controller.control.qp_solver import OsqpSettings
 from controller.control.targets import Targets
 from controller.errors import ControllerError, ControllerInputError
-from library.robot import rpy_to_quaternion_xyzw
+from robots.rotations import rpy_to_quaternion_xyzw
 
 
 def _state(robot, rng):

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from library.inverse_kinematics import IKResult, LegIK
-from library.robot import rpy_to_quaternion_xyzw
-from planner.limits import planning_joint_limits
+from robots.inverse_kinematics import IKResult, LegIK
+from robots.joint_ranges import planning_joint_limits
+from robots.rotations import rpy_to_quaternion_xyzw
 
 
 def test_reaches_forward_kinematics_targets_at_random_configurations(robot):

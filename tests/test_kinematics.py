@@ -7,8 +7,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from library.robot import load_robot
 from planner.kinematics import kinematics_function, kinematics_function_rpy, rotation_rpy
+from robots.model import load_robot
 
 
 @pytest.fixture(scope="module")

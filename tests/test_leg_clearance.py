@@ -12,8 +12,9 @@ import pinocchio as pin
 import pytest
 
 from library.leg_clearance import GROUND, NOT_CHECKED, LegClearance, LegTerrainClearance
-from library.robot import LEG_NAMES, LINK_GROUPS, LegShape
 from library.validator import ValidationReport, ValidatorSettings, midpoints, validate_motion
+from robots.description import LEG_NAMES
+from robots.shapes import LINK_GROUPS, LegShape
 from scenarios.model import Box, Terrain
 from scenarios.reader import parse_scenario
 from tests.test_validator import SCENARIO_TOML, craft_motion
@@ -25,8 +26,11 @@ LF, RF = 0, 1  # leg indices (LEG_NAMES order)
 KNEE, SHANK, FOOT = (LINK_GROUPS.index(name) for name in ("knee", "shank", "foot"))
 
 
+SRDF_BASE_HEIGHT = 0.528  # ANYmal C's SRDF standing base height: its foot frames 4 mm below the ground
+
+
 def _standing(robot, height=None, x=0.0):
-    height = robot.standing_base_height if height is None else height
+    height = SRDF_BASE_HEIGHT if height is None else height
     return robot.configuration(
         np.array([x, 0.0, height]), np.array([0.0, 0.0, 0.0, 1.0]), robot.standing_joint_positions
     )

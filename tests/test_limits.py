@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from planner.limits import planning_joint_limits
+from robots.joint_ranges import planning_joint_limits
 
 
 def test_planning_limits_lie_inside_the_urdf_limits(robot):

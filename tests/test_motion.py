@@ -26,7 +26,8 @@ from library.motion import (
     motion_to_json,
     save_motion,
 )
-from library.robot import load_robot, quaternion_xyzw_to_rpy, yaw_quaternion_xyzw
+from robots.model import load_robot
+from robots.rotations import quaternion_xyzw_to_rpy, yaw_quaternion_xyzw
 
 JOINTS = tuple(f"{leg}_{j}" for leg in ("LF", "LH", "RF", "RH") for j in ("HAA", "HFE", "KFE"))
 FEET = ("LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT")
@@ -313,7 +314,7 @@ def test_slerp_takes_the_shorter_arc():
 
 
 def test_configuration_maps_joint_names_to_the_model_order():
-    robot = load_robot()
+    robot = load_robot("anymal_c")
     permuted = tuple(reversed(JOINTS))
     motion = _motion(3, joint_names=permuted)
     q = motion.configuration(1, robot)
@@ -329,7 +330,7 @@ def test_configuration_maps_joint_names_to_the_model_order():
 def test_configuration_rejects_other_joint_names():
     names = ("XX_HAA", *JOINTS[1:])
     with pytest.raises(MotionMismatchError, match="XX_HAA"):
-        _motion(3, joint_names=names).configuration(0, load_robot())
+        _motion(3, joint_names=names).configuration(0, load_robot("anymal_c"))
 
 
 def test_provenance_must_be_json_compatible_to_be_written(tmp_path):

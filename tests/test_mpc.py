@@ -15,8 +15,8 @@ from controller.control.mpc_worker import MpcWorker
 from controller.control.reference import MotionReference
 from controller.errors import ControllerError
 from controller.state import RobotState
-from library.inverse_kinematics import LegIK
-from planner.limits import planning_joint_limits
+from robots.inverse_kinematics import LegIK
+from robots.joint_ranges import planning_joint_limits
 
 from .conftest import PLATFORM, make_scenario
 from .mpc_helpers import swing_motion

@@ -9,7 +9,6 @@ import pytest
 
 from library.motion import motion_from_json, motion_to_json
 from library.provenance import PlanProvenance
-from library.robot import quaternion_xyzw_to_rpy
 from library.validator import validate_motion
 from planner.errors import PlanningError
 from planner.pipeline import STAGES, PlanResult, effective_settings, plan
@@ -21,6 +20,7 @@ from planner.pose_task import (
 )
 from planner.refinement import ROLL_PITCH_LIMIT, build_refinement
 from planner.workspace import FOOT_FRAME_HEIGHT
+from robots.rotations import quaternion_xyzw_to_rpy
 from scenarios.model import BasePose
 from scenarios.reader import parse_scenario
 from scenarios.task import PoseKeyframe

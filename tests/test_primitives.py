@@ -13,10 +13,10 @@ import pytest
 
 from cairn.cli import main
 from library import Library
-from library.robot import quaternion_xyzw_to_rpy
 from library.validator import validate_motion
 from planner.errors import PlanningError
 from planner.pipeline import effective_settings
+from robots.rotations import quaternion_xyzw_to_rpy
 from scenarios.errors import ScenarioError
 from scenarios.primitive_set import (
     PRIMITIVE_NAMES,

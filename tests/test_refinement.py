@@ -6,7 +6,6 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from library.robot import rpy_to_quaternion_xyzw
 from planner.errors import PlanningError
 from planner.refinement import (
     N_VARIABLES,
@@ -15,6 +14,7 @@ from planner.refinement import (
     torso_corner_points_base,
 )
 from planner.schedule import build_schedule
+from robots.rotations import rpy_to_quaternion_xyzw
 
 
 @pytest.fixture(scope="module")

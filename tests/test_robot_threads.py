@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from library.robot import RobotModel, load_robot
 from library.validator import validate_motion
+from robots.model import RobotModel, load_robot
 
 THREADS = 6
 
@@ -59,7 +59,7 @@ def _configurations(robot: RobotModel, count: int, seed: int) -> list[np.ndarray
 
 
 def test_forward_kinematics_and_the_centre_of_mass_agree_across_threads():
-    robot = load_robot()
+    robot = load_robot("anymal_c")
     per_thread = [_configurations(robot, 400, seed) for seed in range(THREADS)]
     expected = [[(robot.foot_positions(q), robot.center_of_mass(q)) for q in qs] for qs in per_thread]
 
@@ -72,8 +72,8 @@ def test_forward_kinematics_and_the_centre_of_mass_agree_across_threads():
 
 
 def test_each_thread_has_its_own_data_and_the_model_is_shared():
-    robot = load_robot()
-    assert load_robot() is robot
+    robot = load_robot("anymal_c")
+    assert load_robot("anymal_c") is robot
     mine = robot.thread_data()
     assert robot.thread_data() is mine and robot.create_data() is not mine
     others = _in_threads(lambda _: id(robot.thread_data()))
@@ -81,7 +81,7 @@ def test_each_thread_has_its_own_data_and_the_model_is_shared():
 
 
 def test_a_result_is_a_copy_that_another_call_does_not_overwrite():
-    robot = load_robot()
+    robot = load_robot("anymal_c")
     first, second = _configurations(robot, 2, seed=99)
     feet = robot.foot_positions(first)
     kept = feet.copy()

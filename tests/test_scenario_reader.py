@@ -10,13 +10,14 @@ from pathlib import Path
 
 import pytest
 
+from cairn.errors import InputError
+from robots.registry import robot_ids
 from scenarios import _toml, limits, reader
-from scenarios.errors import FieldError, InputError, ScenarioError
+from scenarios.errors import FieldError, ScenarioError
 from scenarios.model import BasePose, Box, BoxOffset, Friction, Latency, Payload, Push, SensorNoise, Terrain
 from scenarios.model import PlannerSettings as PlannerSettingsMapping
 from scenarios.profiles import load_suite, parse_suite
 from scenarios.reader import (
-    KNOWN_ROBOTS,
     load_scenario,
     packaged_scenario_names,
     packaged_scenario_path,
@@ -199,7 +200,7 @@ MALFORMED = [
     ),
     ("format_not_string", edit(('format = "cairn.scenario/1"', "format = 1")), "format", ["a string"]),
     ("bad_name", edit(('name = "test_case"', 'name = "Test Case"')), "name", ["[a-z0-9_-]+", "Test Case"]),
-    ("unknown_robot", edit(('robot = "anymal_c"', 'robot = "spot"')), "robot", ["spot", *KNOWN_ROBOTS]),
+    ("unknown_robot", edit(('robot = "anymal_c"', 'robot = "spot"')), "robot", ["spot", *robot_ids()]),
     (
         "missing_description",
         edit(('description = "A test scenario"\n', "")),

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 
+from cairn.errors import InputError
 from library import Library, Motion
 from library.errors import (
     LibraryNotFoundError,
@@ -43,7 +44,6 @@ from library.store import (
     resolve_library_path,
 )
 from library.validator import ValidatorSettings, validate_motion
-from scenarios.errors import InputError
 from scenarios.reader import load_scenario, packaged_scenario_path, resolve_scenario
 
 # -- fixtures and helpers ----------------------------------------------------------------------------------

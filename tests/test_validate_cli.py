@@ -17,7 +17,7 @@ import library.cli
 from cairn import cli as dispatcher
 from library import validate_cli
 from library.motion import Motion, motion_to_json, save_motion
-from library.robot import load_robot
+from robots.model import load_robot
 
 SCENARIO_TOML = """\
 format = "cairn.scenario/1"
@@ -68,7 +68,7 @@ def cairn(monkeypatch, capsys):
 
 def _standing_motion(n=50):
     """The standing posture, the base at the height that puts the feet 7.5 mm above z = 0 (sphere on top)."""
-    robot = load_robot()
+    robot = load_robot("anymal_c")
     base = np.array([0.0, 0.0, 0.0075 - robot.standing_foot_positions_base[0, 2]])
     quaternion = np.array([0.0, 0.0, 0.0, 1.0])
     feet = robot.foot_positions(robot.configuration(base, quaternion, robot.standing_joint_positions))

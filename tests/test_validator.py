@@ -12,7 +12,6 @@ import pinocchio as pin
 import pytest
 
 from library.motion import Motion
-from library.robot import load_robot
 from library.validator import (
     CHECK_NAMES,
     CheckResult,
@@ -23,12 +22,13 @@ from library.validator import (
     support_margin,
     validate_motion,
 )
+from robots.model import load_robot
 from scenarios.model import BasePose, Box, Goal, Terrain
 from scenarios.reader import load_scenario
 
 DT = 0.02  # [s]
 FOOT_Z = 0.0075  # foot frame height on a top face at z = 0: the contact sphere touches it [m]
-RF = 1  # index of RF_FOOT in FOOT_NAMES order
+RF = 1  # index of RF_FOOT in LEG_NAMES order
 LH = 2
 RF_HAA = 6  # index of RF_HAA in the model's joint order
 PLATFORM_X_MAX = 0.43  # front edge of the test platform [m]

@@ -33,7 +33,7 @@ from controller.control.wbc_terms import (
     structural_kinematics,
 )
 from controller.errors import ControllerInputError
-from library.robot import rpy_to_quaternion_xyzw
+from robots.rotations import rpy_to_quaternion_xyzw
 
 
 @pytest.fixture

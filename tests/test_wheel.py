@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("cairn", "scenarios", "library", "planner", "controller")
+PACKAGES = ("cairn", "robots", "scenarios", "library", "planner", "controller")
 """The top-level packages of the distribution (tests and benchmarks are not shipped)."""
 
 

@@ -3,9 +3,7 @@
 import numpy as np
 import pytest
 
-from library.inverse_kinematics import LegIK
 from planner.errors import PlannerSettingsError
-from planner.limits import planning_joint_limits
 from planner.settings import PlannerSettings
 from planner.workspace import (
     FOOT_FRAME_HEIGHT,
@@ -14,6 +12,8 @@ from planner.workspace import (
     SteppableRegions,
     _closest_polygon_points_to_origin,
 )
+from robots.inverse_kinematics import LegIK
+from robots.joint_ranges import planning_joint_limits
 
 from .conftest import make_scenario
 

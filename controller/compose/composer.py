@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cairn.errors import CairnError
 from controller.compose.alignment import PlanarTransform, TorsoPose, align_motion, torso_pose
 from controller.compose.junction_cost import JunctionCost, evaluate_junction, threshold
 from controller.compose.pieces import concatenate, hold, window
@@ -37,10 +38,9 @@ from controller.control.mpc import MpcSolution
 from controller.control.mpc_problem import MpcSettings
 from controller.errors import ControllerInputError
 from library.motion import Motion
-from library.robot import RobotModel
 from library.validator import validate_motion
+from robots.model import RobotModel
 from scenarios.composition import DEFAULT_TRANSITION_TIME_S, Composition
-from scenarios.errors import CairnError
 from scenarios.model import BasePose, Goal, Scenario
 from scenarios.task import Task
 

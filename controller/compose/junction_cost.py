@@ -24,7 +24,7 @@ from controller.control.mpc_problem import MpcSettings
 from controller.control.reference import MotionReference
 from controller.state import RobotState
 from library.motion import Motion
-from library.robot import RobotModel
+from robots.model import RobotModel
 from scenarios.terrain import Terrain
 
 __all__ = [

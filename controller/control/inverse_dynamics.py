@@ -2,7 +2,7 @@
 
 Decision variables ``x = [a (18), f (12)]``: the joint-space acceleration (Pinocchio's convention: base
 linear and angular acceleration in the base frame, then the 12 joints) and one force per foot (world
-frame [N], ``FOOT_NAMES`` order). The torques follow from the actuated rows of the equations of motion,
+frame [N], ``LEG_NAMES`` order). The torques follow from the actuated rows of the equations of motion,
 ``tau = M_j a + h_j - J_j^T f``, so they are not variables.
 
 The QP is assembled from small named terms (:mod:`controller.control.wbc_terms`), listed by a
@@ -74,7 +74,7 @@ from controller.control.wbc_terms import (
 )
 from controller.errors import ControllerError, ControllerInputError
 from controller.trusted import trusted
-from library.robot import RobotModel
+from robots.model import RobotModel
 
 __all__ = [
     "N_F",

@@ -15,7 +15,7 @@ reconstructs what it needs (:func:`densify`), as the planner built the motion:
   landing foothold (at 0, 0.2, 0.5, 0.8 and 1 of the window): the planner's swing shape, with its apex
   height (:meth:`scenarios.terrain.Terrain.swing_apex_height` plus ``SWING_CLEARANCE_M``).
 * **The torso** is interpolated between the keyframes (linear, the orientation along the geodesic), and
-  **the joints** solve the leg inverse kinematics (``library.inverse_kinematics.LegIK``) for the feet on
+  **the joints** solve the leg inverse kinematics (``robots.inverse_kinematics.LegIK``) for the feet on
   their footholds or their swing paths, every ``DENSE_DT_S``.
 """
 
@@ -28,8 +28,8 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from controller.control.reference import MotionReference
-from library.inverse_kinematics import LegIK
-from library.robot import RobotModel
+from robots.inverse_kinematics import LegIK
+from robots.model import RobotModel
 from scenarios.terrain import Terrain
 
 DENSE_DT_S = 0.02

@@ -8,7 +8,7 @@ from the Pinocchio forward kinematics of the base pose and the joints.
 State ``x`` (24): COM position ``c`` [m] (world), orientation ``R`` (world from base; perturbed as a
 rotation vector ``theta`` in the world frame, ``R = Exp(theta) R_bar``), COM velocity ``c_dot`` [m/s]
 (world), angular velocity ``omega`` [rad/s] (world) and the 12 joint positions [rad]. Input ``u`` (24):
-the four foot forces [N] (world, ``FOOT_NAMES`` order) and the 12 joint velocities [rad/s]. Joint
+the four foot forces [N] (world, canonical ``LEG_NAMES`` order) and the 12 joint velocities [rad/s]. Joint
 vectors are in the robot model's joint order.
 
 ``f_ext, tau_ext`` (world, the torque about the COM) are a constant external wrench, the observer's
@@ -37,7 +37,7 @@ import numpy as np
 import pinocchio as pin
 
 from controller.control.contact_model import GRAVITY_WORLD
-from library.robot import RobotModel
+from robots.model import RobotModel
 
 __all__ = ["GRAVITY_WORLD"]  # re-exported: the shared gravity of :mod:`controller.control.contact_model`
 

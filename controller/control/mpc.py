@@ -52,7 +52,7 @@ from controller.control.targets import Targets
 from controller.errors import ControllerError
 from controller.state import RobotState
 from library.motion import Motion
-from library.robot import RobotModel, load_robot
+from robots.model import RobotModel, load_robot
 from scenarios.terrain import Terrain
 
 ITERATE_MAX_RESIDUAL = 1e-2

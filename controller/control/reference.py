@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from library.motion import Motion
-from library.robot import RobotModel
+from robots.model import RobotModel
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ class Targets:
         base_angular_acceleration: Feed-forward [rad/s^2], (3,).
         joint_positions: [rad], (12,), the model's joint order.
         joint_velocities: [rad/s], (12,).
-        foot_positions: [m], (4, 3), ``FOOT_NAMES`` order.
+        foot_positions: [m], (4, 3), canonical ``LEG_NAMES`` order.
         foot_velocities: [m/s], (4, 3).
         foot_accelerations: [m/s^2], (4, 3).
         contact: Which feet bear weight, (4,).

@@ -2,7 +2,7 @@
 
 The QP's variables are ``x = [a (18), f (12)]``: the joint-space acceleration (Pinocchio's convention: the
 base's linear and angular acceleration in the base frame, then the 12 joints) and one contact force per
-foot (world frame [N], ``FOOT_NAMES`` order).
+foot (world frame [N], canonical ``LEG_NAMES`` order).
 
 A *task* (:class:`Task`) is a weighted least-squares wish ``1/2 w |J x[columns] - b|^2`` with ``b`` the
 desired acceleration less the drift ``Jdot v`` (a PD law plus feed-forward); it returns a
@@ -31,7 +31,7 @@ from controller.trusted import trusted
 
 if TYPE_CHECKING:
     from controller.control.targets import Targets
-    from library.robot import RobotModel
+    from robots.model import RobotModel
 
 N_FEET = 4
 N_V = 18

@@ -18,6 +18,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from cairn.errors import InputError
 from controller.control.mpc_problem import MpcSettings
 from controller.errors import ControllerInputError
 from controller.harness.references import checked_reference
@@ -27,7 +28,6 @@ from controller.harness.state_publisher import StatePublisher
 from library.cli_args import endpoint, output_file, positive_seconds
 from library.motion import Motion, load_motion
 from library.store import parse_reference
-from scenarios.errors import InputError
 from scenarios.reader import resolve_scenario
 
 

@@ -17,7 +17,7 @@ from controller.control.mpc_problem import MpcSettings
 from controller.errors import ControllerInputError
 from controller.harness.references import checked_reference
 from library.motion import Motion
-from library.robot import RobotModel, load_robot
+from robots.model import RobotModel, load_robot
 from scenarios.composition import Composition
 from scenarios.model import Scenario
 from scenarios.reader import resolve_scenario

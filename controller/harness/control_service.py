@@ -63,6 +63,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from cairn.errors import CairnError, InputError
 from controller.compose.composer import ComposedMotion, CompositionRefusedError, Stance
 from controller.compose.pieces import HOLD_SAMPLE_DT_S, hold
 from controller.control.external_wrench import ExternalWrench
@@ -91,12 +92,12 @@ from controller.harness.run import (
 from controller.harness.state_publisher import StatePublisher
 from controller.state import RobotState
 from library.errors import LibraryNotFoundError, MotionNotFoundError
-from library.inverse_kinematics import LegIK
 from library.motion import Motion
-from library.robot import RobotModel, load_robot, yaw_quaternion_xyzw
 from library.service import JSON, RequestError, zenoh_config
+from robots.inverse_kinematics import LegIK
+from robots.model import RobotModel, load_robot
+from robots.rotations import yaw_quaternion_xyzw
 from scenarios.composition import Composition, parse_composition
-from scenarios.errors import CairnError, InputError
 from scenarios.limits import MAX_SCENARIO_BYTES
 from scenarios.model import Scenario
 

@@ -26,8 +26,8 @@ from pathlib import Path
 
 from rich.console import Console
 
+from cairn.errors import CairnError
 from library.service import free_loopback_port
-from scenarios.errors import CairnError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -22,11 +22,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from cairn.errors import CairnError
 from controller.control.external_wrench import ExternalWrench
 from controller.errors import ControllerInputError
 from controller.harness.failures import Failure, FailureKind
 from scenarios.disturbances import DISTURBANCE_KINDS, Disturbance
-from scenarios.errors import CairnError
 
 RUN_FORMAT = "cairn.run/1"
 """The report's ``format``."""

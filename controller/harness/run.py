@@ -79,7 +79,7 @@ from controller.sim.world import build_world
 from controller.state import frozen_array
 from library.errors import MotionMismatchError
 from library.motion import Motion, time_scaled
-from library.robot import RobotModel, load_robot
+from robots.model import RobotModel, load_robot
 from scenarios.model import Goal, Scenario
 
 __all__ = [

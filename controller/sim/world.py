@@ -70,7 +70,7 @@ from scenarios.disturbances import Payload, TerrainPatch
 from scenarios.terrain import Box, Terrain
 
 if TYPE_CHECKING:
-    from library.robot import RobotModel
+    from robots.model import RobotModel
     from scenarios.model import Scenario
 
 MAX_TIMESTEP = 0.001
@@ -555,7 +555,7 @@ def build_world(
     say; or pass ``disturbances`` already resolved.
 
     Args:
-        robot: The robot model (:func:`library.robot.load_robot`).
+        robot: The robot model (:func:`robots.model.load_robot`).
         scenario: The scenario (terrain and disturbances).
         timestep: The physics step [s], in (0, 0.001].
         friction: The Coulomb friction coefficient (> 0) of every robot-terrain contact; ``None``: the

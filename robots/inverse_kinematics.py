@@ -2,7 +2,7 @@
 
 Each leg has three joints and one foot, so the four 3x3 problems are solved together by damped
 Newton iterations on the foot frames' Jacobians, within given joint ranges (the model's by default; the
-planner passes its narrower ``planner.limits.planning_joint_limits``). The planner and the controller
+planner passes its narrower ``robots.joint_ranges.planning_joint_limits``). The planner and the controller
 both use it (the controller for the stance its robot stands in), so it lives with the robot model.
 """
 
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from library.robot import RobotModel
+from robots.model import RobotModel
 
 
 @dataclass(frozen=True)
@@ -68,10 +68,10 @@ class LegIK:
         Args:
             base_position_world: Base position [m], shape (3,).
             base_quaternion_xyzw: Base orientation, shape (4,).
-            foot_targets_world: Foot frame targets in the world frame [m], shape (4, 3), ``FOOT_NAMES``
+            foot_targets_world: Foot frame targets in the world frame [m], shape (4, 3), canonical
                 order; rows of legs not in ``legs`` are ignored.
             initial_joint_positions: The starting guess [rad], shape (12,); joints of other legs keep it.
-            legs: Indices (``FOOT_NAMES`` order) of the legs to solve.
+            legs: Indices (canonical ``LEG_NAMES`` order) of the legs to solve.
             max_iterations: Newton iterations at most.
             tolerance: Stop once every solved foot is this close [m].
 

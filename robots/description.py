@@ -1,0 +1,155 @@
+"""A robot's description (``cairn.robot/1``, TOML): where its model comes from and what names its feet.
+
+A description holds only what the model files cannot tell: the installed distribution and the paths of the
+URDF and SRDF inside it (never a copied file), the SRDF group state of the standing posture, the URDF frame
+of each foot by canonical leg, and the kind of end effector. Everything else (joints, contact shapes, limits,
+dimensions) is read or derived from the model (:mod:`robots.model`, :mod:`robots.dimensions`). The format is
+documented in ``docs/formats.md``; unknown keys and wrong types are errors naming the key.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from robots.errors import RobotModelError
+
+FORMAT = "cairn.robot/1"
+"""The format tag of a robot description."""
+LEG_NAMES: tuple[str, ...] = ("LF", "RF", "LH", "RH")
+"""The canonical legs, in the order of every per-foot array: left and right front, left and right hind."""
+END_EFFECTORS: tuple[str, ...] = ("point_foot", "wheel")
+"""The kinds of end effector: a foot that stands on one point, or a wheel that rolls."""
+_ID = re.compile(r"[a-z][a-z0-9_]{0,31}")
+_NAME = re.compile(r"[A-Za-z0-9_.\-]{1,128}")
+_KEYS = {"format", "id", "name", "maker", "end_effector", "source", "feet"}
+_SOURCE_KEYS = {"distribution", "urdf", "srdf", "standing"}
+
+
+@dataclass(frozen=True)
+class RobotSource:
+    """Where a robot's model files are: inside an installed Python distribution.
+
+    Attributes:
+        distribution: The distribution's name (e.g. ``example-robot-data``).
+        urdf: The URDF's path inside the distribution's files (a suffix of the installed file's path).
+        srdf: The SRDF's path likewise.
+        standing: The SRDF group state of the standing posture.
+    """
+
+    distribution: str
+    urdf: str
+    srdf: str
+    standing: str
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """One robot, as its description file gives it.
+
+    Attributes:
+        robot_id: The id scenarios and motions name (``go2``).
+        name: A human name (``Unitree Go2``).
+        maker: Who builds the robot.
+        end_effector: ``point_foot`` or ``wheel``.
+        source: Where the model files are.
+        feet: The URDF frame of each foot, in :data:`LEG_NAMES` order.
+        path: The description file.
+    """
+
+    robot_id: str
+    name: str
+    maker: str
+    end_effector: str
+    source: RobotSource
+    feet: tuple[str, ...]
+    path: Path
+
+    def __post_init__(self) -> None:
+        if not _ID.fullmatch(self.robot_id):
+            raise RobotModelError(
+                f"{self.path}: id: expected 1 to 32 of a-z 0-9 _, a letter first, got {self.robot_id!r}"
+            )
+        if self.end_effector not in END_EFFECTORS:
+            raise RobotModelError(
+                f"{self.path}: end_effector: expected one of {', '.join(END_EFFECTORS)}, got "
+                f"{self.end_effector!r}"
+            )
+        if len(self.feet) != len(LEG_NAMES) or len(set(self.feet)) != len(self.feet):
+            raise RobotModelError(f"{self.path}: feet: expected four different frames, got {self.feet}")
+
+
+def read_description(path: Path) -> RobotDescription:
+    """Reads a robot description file strictly.
+
+    Args:
+        path: The TOML file.
+
+    Returns:
+        The description.
+
+    Raises:
+        RobotModelError: The file cannot be read, is not TOML, or a key is missing, unknown or of a wrong
+            type; the message names the file and the key.
+    """
+    try:
+        document = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as error:
+        raise RobotModelError(f"{path}: cannot read the robot description: {error}") from error
+    except tomllib.TOMLDecodeError as error:
+        raise RobotModelError(f"{path}: invalid TOML: {error}") from error
+    _check_keys(path, "", document, _KEYS)
+    if document.get("format") != FORMAT:
+        raise RobotModelError(f"{path}: format: expected {FORMAT!r}, got {document.get('format')!r}")
+    source = _table(path, document, "source")
+    _check_keys(path, "source.", source, _SOURCE_KEYS)
+    feet = _table(path, document, "feet")
+    _check_keys(path, "feet.", feet, set(LEG_NAMES))
+    return RobotDescription(
+        robot_id=_text(path, "id", document),
+        name=_text(path, "name", document),
+        maker=_text(path, "maker", document),
+        end_effector=_text(path, "end_effector", document),
+        source=RobotSource(
+            distribution=_text(path, "source.distribution", source),
+            urdf=_text(path, "source.urdf", source),
+            srdf=_text(path, "source.srdf", source),
+            standing=_text(path, "source.standing", source),
+        ),
+        feet=tuple(_frame(path, f"feet.{leg}", feet) for leg in LEG_NAMES),
+        path=path,
+    )
+
+
+def _check_keys(path: Path, prefix: str, table: dict, allowed: set[str]) -> None:
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise RobotModelError(
+            f"{path}: {prefix}{unknown[0]}: unknown key (expected one of {', '.join(sorted(allowed))})"
+        )
+    missing = sorted(allowed - set(table))
+    if missing:
+        raise RobotModelError(f"{path}: {prefix}{missing[0]}: missing")
+
+
+def _table(path: Path, document: dict, key: str) -> dict:
+    value = document.get(key)
+    if not isinstance(value, dict):
+        raise RobotModelError(f"{path}: {key}: expected a table, got {type(value).__name__}")
+    return value
+
+
+def _text(path: Path, key: str, table: dict) -> str:
+    value = table.get(key.rpartition(".")[2])
+    if not isinstance(value, str) or not value.strip() or len(value) > 256:
+        raise RobotModelError(f"{path}: {key}: expected a non-empty string of at most 256 characters")
+    return value
+
+
+def _frame(path: Path, key: str, table: dict) -> str:
+    value = _text(path, key, table)
+    if not _NAME.fullmatch(value):
+        raise RobotModelError(f"{path}: {key}: expected a URDF frame name, got {value!r}")
+    return value
