@@ -13,6 +13,9 @@ it so that the legs' standing foot positions line up with the steppable surfaces
   pose; a moved pose is kept only when it and the segments to its neighbours stay valid
   (``planner.sampler.PoseValidity``), so the path stays valid throughout. Start and goal stay.
 * at most six such passes, fewer when a pass moves no pose by more than 1 mm (or 1 mrad).
+
+The metric (ANYmal C's 0.45 m along the heading and 0.08 m across) and the largest shift of a pose (0.25 m)
+are the robot's dimensions (:class:`robots.dimensions.RobotDimensions`).
 """
 
 from __future__ import annotations
@@ -28,8 +31,6 @@ _ITERATIONS = 6
 _CONVERGED = 1e-3  # [m, rad]: an iteration that moves no pose further than this ends the centring
 _GAIN = 0.5
 _SPACING = 0.05  # [m] between the poses moved
-_METRIC = np.array([0.45, 0.08])  # [m] along and across the heading
-_MAX_SHIFT = 0.25  # [m] of one pose from the sampled path
 
 
 def lateral_corrections(pose: np.ndarray, validity: PoseValidity) -> tuple[float, float]:
@@ -37,9 +38,10 @@ def lateral_corrections(pose: np.ndarray, validity: PoseValidity) -> tuple[float
     workspace, regions = validity.workspace, validity.regions
     feet = workspace.nominal_feet_xy(pose)
     rotation = yaw_rotation(pose[3])
+    metric = np.array(validity.dims.centering_metric)
     lateral = np.zeros(4)
     for leg in range(4):
-        points, _, distances = regions.closest_points(feet[leg], pose[3], _METRIC)
+        points, _, distances = regions.closest_points(feet[leg], pose[3], metric)
         if len(distances) == 0:
             return 0.0, 0.0
         offset = rotation.T @ (points[int(np.argmin(distances))] - feet[leg])
@@ -89,7 +91,7 @@ def center_path(
             proposal[:2] += _GAIN * shift * yaw_rotation(coarse[i, 3])[:, 1]
             proposal[3] += _GAIN * turn
             proposal[[0, 1, 3]] = (0.5 * proposal + 0.25 * (coarse[i - 1] + coarse[i + 1]))[[0, 1, 3]]
-            if np.linalg.norm(proposal[:2] - original[i, :2]) > _MAX_SHIFT:
+            if np.linalg.norm(proposal[:2] - original[i, :2]) > validity.dims.centering_max_shift:
                 continue
             proposal = validity.lift(proposal)[0]
             segment = lifted_path(np.array([coarse[i - 1], proposal, coarse[i + 1]]), validity, resolution)

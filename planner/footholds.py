@@ -4,15 +4,17 @@
 footholds ``foothold_resolution`` apart along the box's own edges, its border included (a face shrunk to
 a strip or a point keeps its border points). A steppable ground gets an axis-aligned grid of the same
 spacing. A candidate is dropped when another box covers it (its footprint holds the point with a higher
-top) or stands higher within ``RISER_MARGIN`` of it: a riser the shank of a foot standing there would
-touch (ANYmal C's lower shank is a 1.75 cm tube reaching 0.3 m up from the foot, tilted by up to about
-20 degrees; the validator wants 1 cm between it and the terrain).
+top) or stands higher within the robot's ``riser_margin`` of it: a riser the shank of a foot standing there
+would touch (ANYmal C's lower shank is a 1.75 cm tube reaching 0.3 m up from the foot, tilted by up to about
+20 degrees, its margin 12 cm; the validator wants 1 cm between it and the terrain). Only boxes reaching down
+to within the robot's ``riser_height`` of the top count.
 
 **Corridor.** Each leg keeps only the candidates within ``reach_forward + corridor`` of the standing
 positions of that leg along the torso-pose path (``planner.workspace.LegWorkspace.nominal_feet_xy``),
 so the search looks along the path, not over the whole terrain.
 
-A foothold is a foot-frame position: the top's height plus ``FOOT_FRAME_HEIGHT``.
+A foothold is a foot-frame position: the top's height plus the foot frame's height over the sole. The
+margins are the robot's dimensions (:class:`robots.dimensions.RobotDimensions`).
 """
 
 from __future__ import annotations
@@ -25,17 +27,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from planner.workspace import FOOT_FRAME_HEIGHT, LegWorkspace, SteppableRegions
+from planner.workspace import LegWorkspace, SteppableRegions
+from robots.dimensions import RobotDimensions
 from scenarios.terrain import Terrain
-
-CORRIDOR = 0.15
-"""How far beyond the reach ellipse's long semi-axis a candidate may lie from the leg's path track [m]."""
-
-RISER_MARGIN = 0.12
-"""Horizontal distance a candidate keeps from terrain higher than its own top [m]."""
-
-LEG_HEIGHT = 0.35
-"""Boxes whose bottom lies this far above a top or more do not count as risers next to it [m]."""
 
 _RISER_TOLERANCE = 0.01  # [m]: a neighbouring top this much higher counts as a riser next to the point
 _RING = 12  # points on each circle checked for risers
@@ -110,14 +104,15 @@ def _face_grid(
     return np.unique(np.round(points, 9), axis=0)
 
 
-def _uncovered(terrain: Terrain, points_xy: np.ndarray, top: float) -> np.ndarray:
+def uncovered(terrain: Terrain, points_xy: np.ndarray, top: float, dimensions: RobotDimensions) -> np.ndarray:
     """Which points of a top at height ``top`` have no higher terrain on them or within the riser margin.
 
-    Only boxes reaching down to within ``LEG_HEIGHT`` of the top count: a bar far overhead is the torso's
-    concern, not the foot's.
+    Only boxes reaching down to within the robot's ``riser_height`` of the top count: a bar far overhead is
+    the torso's concern, not the foot's.
     """
+    reach_up = dimensions.riser_height
     risers = np.array(
-        [box.top_z > top + _RISER_TOLERANCE and box.bottom_z < top + LEG_HEIGHT for box in terrain.boxes],
+        [box.top_z > top + _RISER_TOLERANCE and box.bottom_z < top + reach_up for box in terrain.boxes],
         dtype=bool,
     )
     if not np.any(risers):
@@ -128,7 +123,8 @@ def _uncovered(terrain: Terrain, points_xy: np.ndarray, top: float) -> np.ndarra
 
     keep = clear(points_xy)
     angles = np.linspace(0.0, 2.0 * np.pi, _RING, endpoint=False)
-    for radius in (RISER_MARGIN / 3.0, 2.0 * RISER_MARGIN / 3.0, RISER_MARGIN):
+    margin = dimensions.riser_margin
+    for radius in (margin / 3.0, 2.0 * margin / 3.0, margin):
         if not np.any(keep):
             break
         ring = radius * np.column_stack([np.cos(angles), np.sin(angles)])
@@ -144,6 +140,7 @@ def foothold_grid(
     workspace: LegWorkspace,
     path_poses: np.ndarray,
     resolution: float,
+    dimensions: RobotDimensions,
 ) -> FootholdGrid:
     """The candidate footholds of each leg along a torso-pose path (see the module docstring).
 
@@ -153,6 +150,7 @@ def foothold_grid(
         workspace: The legs' reach model.
         path_poses: Torso poses ``(x, y, z, yaw)`` along the path, shape (N, 4).
         resolution: The grid's spacing [m].
+        dimensions: The robot's dimensions (the corridor, the riser margin and height).
 
     Returns:
         The grid.
@@ -162,7 +160,8 @@ def foothold_grid(
             terrain's size allows).
     """
     tracks = np.stack([workspace.nominal_feet_xy(pose) for pose in path_poses], axis=1)  # (4, N, 2)
-    radius = float(workspace.reach_xy.max()) + CORRIDOR
+    radius = float(workspace.reach_xy.max()) + dimensions.corridor
+    lift = workspace.foot_frame_height
     low = tracks.reshape(-1, 2).min(axis=0) - radius
     high = tracks.reshape(-1, 2).max(axis=0) + radius
     points, labels = [], []
@@ -170,8 +169,8 @@ def foothold_grid(
         if np.any(polygon.max(axis=0) < low) or np.any(polygon.min(axis=0) > high):
             continue
         grid = _face_grid(polygon, resolution, low, high)
-        grid = grid[_uncovered(terrain, grid, float(height))]
-        points.append(np.column_stack([grid, np.full(len(grid), height + FOOT_FRAME_HEIGHT)]))
+        grid = grid[uncovered(terrain, grid, float(height), dimensions)]
+        points.append(np.column_stack([grid, np.full(len(grid), height + lift)]))
         labels.append(np.full(len(grid), index))
         if sum(len(p) for p in points) > _MAX_CANDIDATES:
             raise ValueError(f"more than {_MAX_CANDIDATES} candidate footholds at {resolution} m resolution")
@@ -181,8 +180,8 @@ def foothold_grid(
             raise ValueError(f"more than {_MAX_CANDIDATES} candidate footholds at {resolution} m resolution")
         gx, gy = np.meshgrid(low[0] + resolution * np.arange(nx), low[1] + resolution * np.arange(ny))
         grid = np.column_stack([gx.ravel(), gy.ravel()])
-        grid = grid[_uncovered(terrain, grid, regions.ground_height)]
-        points.append(np.column_stack([grid, np.full(len(grid), regions.ground_height + FOOT_FRAME_HEIGHT)]))
+        grid = grid[uncovered(terrain, grid, regions.ground_height, dimensions)]
+        points.append(np.column_stack([grid, np.full(len(grid), regions.ground_height + lift)]))
         labels.append(np.full(len(grid), -1))
     all_points = np.concatenate(points) if points else np.zeros((0, 3))
     all_labels = np.concatenate(labels) if labels else np.zeros(0, dtype=int)

@@ -53,7 +53,9 @@ __all__ = [
 
 def effective_settings(scenario: Scenario, overrides: dict | None = None) -> PlannerSettings:
     """The defaults, overridden by the scenario's ``[planner]`` table, then by ``overrides``."""
-    settings = PlannerSettings().replace(dict(scenario.planner), source=f"{scenario.source}: [planner]")
+    settings = PlannerSettings.for_robot(scenario.robot).replace(
+        dict(scenario.planner), source=f"{scenario.source}: [planner]"
+    )
     return settings.replace(overrides or {}, source="options")
 
 
@@ -225,7 +227,7 @@ def _attempt(
     sequence, path = stage("stances", stances)
 
     def refine() -> tuple[Motion, dict[str, Any]]:
-        schedule = build_schedule(sequence, scenario.terrain, settings)
+        schedule = build_schedule(sequence, scenario.terrain, settings, validity.dims)
         problem = build_refinement(robot, scenario, schedule, settings)
         refined = solve_refinement(problem, settings, clock)
         planner = f"cairn sampling+optimization ({settings.planner} + crawl + ipopt refinement)"

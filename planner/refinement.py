@@ -39,6 +39,7 @@ from planner.errors import PlanningError
 from planner.kinematics import kinematics_function_rpy, rotation_rpy
 from planner.schedule import KnotSchedule
 from planner.settings import PlannerSettings
+from robots.dimensions import robot_dimensions
 from robots.inverse_kinematics import LegIK
 from robots.joint_ranges import planning_joint_limits
 from robots.model import RobotModel
@@ -47,7 +48,6 @@ from scenarios.model import Scenario
 
 N_VARIABLES = 18  # per knot: position (3), roll-pitch-yaw (3), joints (12)
 ROLL_PITCH_LIMIT = 0.35  # [rad]
-_BOX_NEIGHBOURHOOD = 0.25  # [m]: boxes this close to the torso at the guess get clearance constraints
 
 # Cost weights (dimensionless, on metres and radians).
 W_POSTURE = 0.02
@@ -166,6 +166,7 @@ def _separating_faces(
     center_base = 0.5 * (corners.max(axis=0) + corners.min(axis=0))
     torso_geometry = coal.Box(*(2 * half))
     request, result = coal.DistanceRequest(), coal.DistanceResult()
+    neighbourhood = robot_dimensions(robot).box_neighbourhood  # boxes this close get clearance constraints
     faces = []
     boxes = [(coal.Box(*box.size), box) for box in scenario.terrain.boxes]
     for k in range(schedule.n_knots):
@@ -176,10 +177,7 @@ def _separating_faces(
         for geometry, box in boxes:
             box_tf = coal.Transform3s(box.rotation, np.array(box.center, dtype=float))
             result.clear()
-            if (
-                coal.distance(torso_geometry, torso_tf, geometry, box_tf, request, result)
-                > _BOX_NEIGHBOURHOOD
-            ):
+            if coal.distance(torso_geometry, torso_tf, geometry, box_tf, request, result) > neighbourhood:
                 continue
             local = (world_corners - np.array(box.center)) @ box.rotation
             box_half = 0.5 * np.array(box.size)

@@ -12,10 +12,10 @@ Stages (the travel pipeline's names, so that the provenance reads the same):
 1. ``pose_path``: the torso clears the terrain at the start and the goal pose (coal, ``torso_clearance``).
 2. ``stances``: every foothold stands on a steppable top ``edge_margin`` inside its edges (or on the
    steppable ground); a foothold given up to ``SNAP_HEIGHT`` above or below the top under it is moved onto
-   it (foot frame ``FOOT_FRAME_HEIGHT`` above the top), one further off is refused. A moving foot's goal
-   foothold keeps ``RISER_MARGIN`` from higher terrain, as the crawl's candidates do. The start pose
-   reaches the start footholds and the goal pose the goal footholds (``planner.workspace``), each with the
-   centre of mass ``com_margin`` inside the support polygon. Then each foot further than
+   it (the foot frame its height over the sole above the top), one further off is refused. A moving foot's
+   goal foothold keeps the robot's ``riser_margin`` from higher terrain, as the crawl's candidates do. The
+   start pose reaches the start footholds and the goal pose the goal footholds (``planner.workspace``),
+   each with the centre of mass ``com_margin`` inside the support polygon. Then each foot further than
    ``STANCE_TOLERANCE`` (1 cm) from its goal steps there, one at a time
    (``StanceSequencer.step_to_stance``: the crawl order where every step passes the crawl's transition
    test, another order where one fails); the torso's preferred pose during the ``k``-th of ``n`` steps is
@@ -44,7 +44,7 @@ from library.provenance import (
 from library.validator import validate_motion
 from planner.budget import WallClock
 from planner.errors import PlanningError
-from planner.footholds import RISER_MARGIN, _uncovered
+from planner.footholds import uncovered
 from planner.plan_result import PlanResult, StageTimer, common_facts, finished, nlp_stats
 from planner.polygons import closest_point, convex_hull_ccw, polygon_margin
 from planner.refinement import build_refinement, solve_refinement
@@ -53,7 +53,6 @@ from planner.schedule import build_schedule
 from planner.settings import PlannerSettings
 from planner.stances import STANCE_TOLERANCE, StanceSequence, StanceSequencer
 from planner.trajectory import densify
-from planner.workspace import FOOT_FRAME_HEIGHT
 from robots.description import LEG_NAMES
 from robots.model import RobotModel, load_robot
 from scenarios.model import Scenario
@@ -73,7 +72,7 @@ class SnappedFootholds:
 
     Attributes:
         footholds: Foot-frame positions, world frame [m], shape (4, 3): x and y as given, z the top's
-            height plus ``FOOT_FRAME_HEIGHT``.
+            height plus the foot frame's height over the sole.
         regions: Per foot, the index of its region in ``SteppableRegions`` order, -1 for the ground.
         moved_m: How far each foot was moved vertically [m], shape (4,).
     """
@@ -99,6 +98,7 @@ def snap_footholds(given: np.ndarray, validity: PoseValidity, label: str) -> Sna
             or more than ``SNAP_HEIGHT`` above or below the nearest top under it.
     """
     regions = validity.regions
+    lift = validity.workspace.foot_frame_height
     footholds = np.array(given, dtype=float).reshape(4, 3)
     labels: list[int] = []
     moved = np.zeros(4)
@@ -110,9 +110,9 @@ def snap_footholds(given: np.ndarray, validity: PoseValidity, label: str) -> Sna
             distance = float(np.linalg.norm(closest_point(polygon, xy) - xy))
             nearest = min(nearest, distance)
             if distance <= _ON_TOP_TOLERANCE:
-                under.append((index, float(regions.heights[index]) + FOOT_FRAME_HEIGHT))
+                under.append((index, float(regions.heights[index]) + lift))
         if regions.ground_height is not None:
-            under.append((-1, regions.ground_height + FOOT_FRAME_HEIGHT))
+            under.append((-1, regions.ground_height + lift))
         foot = f"the {LEG_NAMES[leg]} foot's {label} foothold {footholds[leg].round(3).tolist()}"
         if not under:
             where = (
@@ -169,17 +169,17 @@ def _check_stance(
 def _check_risers(
     validity: PoseValidity, start: np.ndarray, goal: np.ndarray, regions: tuple[int, ...]
 ) -> None:
-    """Fails when a moving foot's goal foothold stands within ``RISER_MARGIN`` of higher terrain."""
+    """Fails when a moving foot's goal foothold stands within the riser margin of higher terrain."""
     for leg in range(4):
         if np.linalg.norm(goal[leg] - start[leg]) <= STANCE_TOLERANCE:
             continue
         region = regions[leg]
         top = validity.regions.ground_height if region < 0 else float(validity.regions.heights[region])
-        if not _uncovered(validity.terrain, goal[leg, None, :2], float(top))[0]:
+        if not uncovered(validity.terrain, goal[leg, None, :2], float(top), validity.dims)[0]:
             raise PlanningError(
                 "stances",
                 f"the {LEG_NAMES[leg]} foot's goal foothold {goal[leg].round(3).tolist()} is within "
-                f"{RISER_MARGIN:g} m of higher terrain (a riser its shank would touch)",
+                f"{validity.dims.riser_margin:g} m of higher terrain (a riser its shank would touch)",
             )
 
 
@@ -264,7 +264,7 @@ def plan_reposition(
         poses = np.vstack([start, *(step.torso_pose for step in sequence.steps), goal])
 
         def refine() -> tuple[Motion, dict]:
-            schedule = build_schedule(sequence, scenario.terrain, settings)
+            schedule = build_schedule(sequence, scenario.terrain, settings, validity.dims)
             problem = build_refinement(robot, scenario, schedule, settings)
             refined = solve_refinement(problem, settings, clock)
             motion = densify(

@@ -30,8 +30,9 @@ from library.collision import TorsoTerrainDistance
 from planner.budget import WallClock
 from planner.errors import PlanningError
 from planner.settings import PlannerSettings
-from planner.workspace import FOOT_FRAME_HEIGHT, LegWorkspace, SteppableRegions, yaw_rotation
+from planner.workspace import LegWorkspace, SteppableRegions, yaw_rotation
 from robots.description import LEG_NAMES
+from robots.dimensions import robot_dimensions
 from robots.model import RobotModel
 from scenarios.model import Scenario
 
@@ -59,13 +60,12 @@ class PosePath:
         if self.poses.ndim != 2 or self.poses.shape[1] != 4 or self.poses.shape[0] < 2:
             raise ValueError("PosePath expects poses of shape (N >= 2, 4)")
 
-    def arc_length(self) -> np.ndarray:
-        """Cumulative length along the path [m] (yaw counted as 0.3 m per radian), shape (N,)."""
-        steps = np.diff(self.poses, axis=0) * np.array([1.0, 1.0, 1.0, YAW_LENGTH])
+    def arc_length(self, yaw_length: float) -> np.ndarray:
+        """Cumulative length along the path [m] (yaw counted as ``yaw_length`` [m per rad]), shape (N,)."""
+        steps = np.diff(self.poses, axis=0) * np.array([1.0, 1.0, 1.0, yaw_length])
         return np.concatenate([[0.0], np.cumsum(np.linalg.norm(steps, axis=1))])
 
 
-YAW_LENGTH = 0.3  # [m per rad]: how a change of heading counts in path lengths
 _REGULARIZE_PASSES = 1
 Z_SLOPE = 0.3
 """The steepest the torso's height changes along the pose path [m per m]."""
@@ -98,6 +98,8 @@ class PoseValidity:
         self.clearance = settings.torso_clearance
         self.edge_margin = settings.edge_margin
         self.base_height = settings.base_height
+        self.dims = robot_dimensions(robot)
+        self.yaw_length = self.dims.yaw_length
         self.height_slack = np.abs(self.workspace.standing_feet_base_xy[:, 0]) * math.sin(
             settings.max_torso_tilt
         )
@@ -128,8 +130,9 @@ class PoseValidity:
         tops = self.workspace.nearest_top_heights(pose, self.regions, self._distances(pose))
         if tops is None:
             return float(pose[2])
-        z = float(np.mean(tops) + FOOT_FRAME_HEIGHT + self.base_height)
-        floor = float(max(tops) + FOOT_FRAME_HEIGHT + self.workspace.height_min - self.height_slack.max())
+        lift = self.workspace.foot_frame_height
+        z = float(np.mean(tops) + lift + self.base_height)
+        floor = float(max(tops) + lift + self.workspace.height_min - self.height_slack.max())
         return float(max(floor, min(z, self._ceiling(pose, z))))
 
     def _ceiling(self, pose: np.ndarray, z: float) -> float:
@@ -341,10 +344,12 @@ def lifted_path(waypoints: np.ndarray, validity: PoseValidity, resolution: float
     The heights are then lowered where needed so that they change by at most ``Z_SLOPE`` per metre
     along the path: the torso ducks ahead of a bar and lowers ahead of a step down, instead of jumping.
     """
-    poses = densify_path(waypoints, resolution)
+    poses = densify_path(waypoints, resolution, validity.yaw_length)
     if len(poses) > 2:
         poses[1:-1] = validity.lift(poses[1:-1])
-        steps = np.linalg.norm(np.diff(poses, axis=0) * np.array([1.0, 1.0, 0.0, YAW_LENGTH]), axis=1)
+        steps = np.linalg.norm(
+            np.diff(poses, axis=0) * np.array([1.0, 1.0, 0.0, validity.yaw_length]), axis=1
+        )
         z = poses[:, 2]
         for i in range(1, len(z)):  # no faster rise than the slope, going forwards ...
             z[i] = min(z[i], z[i - 1] + Z_SLOPE * steps[i - 1])
@@ -353,11 +358,14 @@ def lifted_path(waypoints: np.ndarray, validity: PoseValidity, resolution: float
     return poses
 
 
-def densify_path(waypoints: np.ndarray, resolution: float) -> np.ndarray:
-    """Linear interpolation of waypoints ``(x, y, z, yaw)`` at most ``resolution`` apart, shape (N, 4)."""
+def densify_path(waypoints: np.ndarray, resolution: float, yaw_length: float) -> np.ndarray:
+    """Linear interpolation of waypoints ``(x, y, z, yaw)`` at most ``resolution`` apart, shape (N, 4).
+
+    A change of heading counts ``yaw_length`` [m per rad] in the distance.
+    """
     poses = [waypoints[:1]]
     for a, b in itertools.pairwise(waypoints):
-        length = float(np.linalg.norm((b - a) * np.array([1.0, 1.0, 1.0, YAW_LENGTH])))
+        length = float(np.linalg.norm((b - a) * np.array([1.0, 1.0, 1.0, yaw_length])))
         count = max(1, math.ceil(length / resolution))
         fractions = np.linspace(0.0, 1.0, count + 1)[1:, None]
         poses.append(a + fractions * (b - a))

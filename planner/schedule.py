@@ -16,11 +16,10 @@ import numpy as np
 from planner.polygons import convex_hull_ccw, half_planes
 from planner.settings import PlannerSettings
 from planner.stances import StanceSequence
+from robots.dimensions import RobotDimensions
 from scenarios.terrain import Terrain
 
 SWING_FRACTIONS: tuple[float, ...] = (0.25, 0.5, 0.75)
-_SWING_XY_BOX = (0.03, 0.06, 0.03)  # [m] half-widths of the swing foot's horizontal box per swing knot
-_FOOT_CLEARANCE_RADIUS = 0.05  # [m] horizontal distance to boxes counted along a swing
 
 
 @dataclass(frozen=True)
@@ -94,22 +93,27 @@ def _support(footholds: np.ndarray, contact: np.ndarray, margin: float) -> tuple
     return out_a, out_b
 
 
-def swing_apex_height(terrain: Terrain, lift: np.ndarray, land: np.ndarray) -> float:
+def swing_apex_height(
+    terrain: Terrain, lift: np.ndarray, land: np.ndarray, dimensions: RobotDimensions
+) -> float:
     """The highest terrain a swing foot passes over between two footholds [m].
 
-    :meth:`Terrain.swing_apex_height` with ``_FOOT_CLEARANCE_RADIUS``: boxes a foot could hit from above,
-    not overhead obstacles such as a bar the torso ducks under.
+    :meth:`Terrain.swing_apex_height` with the robot's ``swing_band`` and ``swing_ceiling``: boxes a foot
+    could hit from above, not overhead obstacles such as a bar the torso ducks under.
     """
-    return terrain.swing_apex_height(lift, land, _FOOT_CLEARANCE_RADIUS)
+    return terrain.swing_apex_height(lift, land, dimensions.swing_band, dimensions.swing_ceiling)
 
 
-def build_schedule(sequence: StanceSequence, terrain: Terrain, settings: PlannerSettings) -> KnotSchedule:
+def build_schedule(
+    sequence: StanceSequence, terrain: Terrain, settings: PlannerSettings, dimensions: RobotDimensions
+) -> KnotSchedule:
     """Lays out the knots of a stance sequence in time.
 
     Args:
         sequence: The crawl.
         terrain: The terrain (for the swing feet's clearance heights).
         settings: Phase durations, swing clearance and COM margin.
+        dimensions: The robot's dimensions (the swing foot's boxes, the terrain counted along a swing).
 
     Returns:
         The knot schedule.
@@ -144,9 +148,9 @@ def build_schedule(sequence: StanceSequence, terrain: Terrain, settings: Planner
         # At lift-off and touchdown the centre of mass must already (still) be over the three other
         # feet: the samples just after lift-off and just before touchdown stand on them alone.
         add(t, all_down, step.footholds_before, pose, "lift", k, support=others)
-        apex = swing_apex_height(terrain, lift, land) + settings.swing_clearance
+        apex = swing_apex_height(terrain, lift, land, dimensions) + settings.swing_clearance
         in_air = others
-        for fraction, half in zip(SWING_FRACTIONS, _SWING_XY_BOX, strict=True):
+        for fraction, half in zip(SWING_FRACTIONS, dimensions.swing_box, strict=True):
             f = step.footholds_before.copy()
             xy = lift[:2] + (land[:2] - lift[:2]) * (
                 0.0 if fraction < 0.5 else 1.0 if fraction > 0.5 else 0.5

@@ -41,6 +41,11 @@ path_resolution     [0.005, 0.5] m     the densified path and its checks grow wi
 final_stance        free, nominal      nominal adds at most four steps at the goal
 =================== ================== ==================================================
 
+The robot's dimensions (:data:`ROBOT_DIMENSIONS`: the reach region, the stride, the swing clearance, the edge
+margin and the foothold grid) have no default of their own: :meth:`PlannerSettings.for_robot` takes them
+from the robot (:func:`robots.dimensions.robot_dimensions`), and a scenario or the command line may override
+them as any setting.
+
 ``final_stance`` says where a travel plan leaves the feet: ``free`` (the default) where the crawl search's
 goal stance has them (within the goal region, on the foothold grid); ``nominal`` at the nominal stance under
 the goal pose, the same stance the crawl starts from at the start pose (``StanceSequencer.start_footholds``):
@@ -58,6 +63,8 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from planner.errors import PlannerSettingsError
+from robots.dimensions import robot_dimensions
+from robots.model import RobotModel, load_robot
 from scenarios.limits import short_repr
 
 PLANNERS: tuple[str, ...] = ("rrtconnect", "rrt", "rrtstar")
@@ -124,9 +131,22 @@ FLOAT_RANGES: dict[str, FloatRange] = {
 }
 """The range of every float setting (the module docstring's table)."""
 _NOTES = {"com_margin": " (at least the validator's 0.02 m)"}
+ROBOT_DIMENSIONS: tuple[str, ...] = (
+    "reach_forward",
+    "reach_lateral",
+    "swing_reach_forward",
+    "leg_height_min",
+    "leg_height_max",
+    "base_height",
+    "stride",
+    "swing_clearance",
+    "edge_margin",
+    "foothold_resolution",
+)
+"""The settings whose defaults are the robot's dimensions (:meth:`PlannerSettings.for_robot`)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PlannerSettings:
     """Settings of the whole planning pipeline.
 
@@ -141,19 +161,21 @@ class PlannerSettings:
             all of it, refining).
         stance_expansions: Work budget of one crawl search: steps it may test.
         attempts: Pose paths tried, each with a derived seed, before planning fails.
-        foothold_resolution: Spacing of the crawl search's candidate footholds on the steppable tops [m].
+        foothold_resolution: Spacing of the crawl search's candidate footholds on the steppable tops [m] (a
+            robot dimension).
         stance_weight: Weight of the crawl search's cost-to-go (weighted A*; 1 finds the cheapest crawl).
         max_torso_tilt: Largest roll and pitch the crawl gives the torso to follow the terrain's slope
             under it [rad], at most the NLP's 0.35 rad.
         torso_clearance: Distance the torso's collision shapes keep from every box in the pose path [m].
-        edge_margin: Distance a foothold keeps from the edges of its top face [m].
+        edge_margin: Distance a foothold keeps from the edges of its top face [m] (a robot dimension).
         reach_forward: Semi-axis of a leg's reachable ellipse along the heading, about the standing
-            foot position [m] (see ``planner.workspace``).
+            foot position [m] (see ``planner.workspace``). This and the settings below to ``stride`` are the
+            robot's reach region (:class:`robots.dimensions.ReachRegion`).
         reach_lateral: Semi-axis of a leg's reachable ellipse across the heading [m].
         swing_reach_forward: Semi-axis along the heading of the ellipse a swinging leg reaches at
             lift-off and touchdown, where it bears little weight [m], at least ``reach_forward``: used
             only where the ``reach_forward`` ellipse allows no step (a gap), and only while that leg's
-            base-to-foothold height is at most ``planner.workspace.SWING_REACH_HEIGHT_MAX``.
+            base-to-foothold height is at most the robot's ``swing_reach_height_max``.
         leg_height_min: Smallest base-to-foothold height a leg reaches [m].
         leg_height_max: Largest base-to-foothold height a leg reaches [m].
         base_height: Preferred height of the base over the footholds [m].
@@ -161,7 +183,8 @@ class PlannerSettings:
         shift_duration: Duration of a four-foot phase in which the torso shifts its weight [s].
         swing_duration: Duration of one leg's swing [s].
         final_duration: Duration of the last four-foot phase, settling at the goal [s].
-        swing_clearance: Height of a swing foot over the highest terrain along its step [m].
+        swing_clearance: Height of a swing foot over the highest terrain along its step [m] (a robot
+            dimension).
         com_margin: Margin of the centre of mass inside the support polygon in the NLP [m]; above the
             validator's 2 cm so that the samples between knots keep it too.
         sample_dt: Time between two samples of the output motion [s], 0.005 to 0.05.
@@ -179,22 +202,22 @@ class PlannerSettings:
     pose_path_checks: int = 20000
     stance_expansions: int = 1500
     attempts: int = 4
-    foothold_resolution: float = 0.05
+    foothold_resolution: float
     stance_weight: float = 5.0
     max_torso_tilt: float = 0.25
     torso_clearance: float = 0.03
-    edge_margin: float = 0.05
-    reach_forward: float = 0.26
-    reach_lateral: float = 0.17
-    swing_reach_forward: float = 0.33
-    leg_height_min: float = 0.35
-    leg_height_max: float = 0.55
-    base_height: float = 0.50
-    stride: float = 0.36
+    edge_margin: float
+    reach_forward: float
+    reach_lateral: float
+    swing_reach_forward: float
+    leg_height_min: float
+    leg_height_max: float
+    base_height: float
+    stride: float
     shift_duration: float = 0.6
     swing_duration: float = 0.6
     final_duration: float = 0.8
-    swing_clearance: float = 0.08
+    swing_clearance: float
     com_margin: float = 0.03
     sample_dt: float = 0.04
     nlp_max_iterations: int = 500
@@ -221,6 +244,26 @@ class PlannerSettings:
             raise PlannerSettingsError("leg_height_min: expected less than leg_height_max")
         if not self.leg_height_min <= self.base_height <= self.leg_height_max:
             raise PlannerSettingsError("base_height: expected between leg_height_min and leg_height_max")
+
+    @classmethod
+    def for_robot(cls, robot: RobotModel | str, **settings: Any) -> PlannerSettings:
+        """The settings of a robot: its dimensions (:data:`ROBOT_DIMENSIONS`) and the other defaults.
+
+        Args:
+            robot: The robot, or its id.
+            **settings: Settings to set instead (checked as every setting).
+
+        Raises:
+            RobotModelError: For an unknown robot id.
+            PlannerSettingsError: For a bad setting.
+        """
+        model = load_robot(robot) if isinstance(robot, str) else robot
+        dimensions = robot_dimensions(model)
+        reach = dataclasses.asdict(dimensions.reach)
+        robot_values = {
+            name: reach[name] if name in reach else getattr(dimensions, name) for name in ROBOT_DIMENSIONS
+        }
+        return cls(**(robot_values | settings))
 
     def _check_integer(self, name: str, low: int, high: int) -> None:
         value = getattr(self, name)

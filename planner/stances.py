@@ -30,13 +30,14 @@ swing), each within the legs' height range over the feet down then.
 Where no such position exists (a step across a gap: the old and the new foothold are further apart than
 one position reaches with the centre of mass over the other three), the step is queued again for the
 *swing test*: the torso moves during the swing, from a lift-off position that reaches the old foothold
-to a touchdown position that reaches the new one (at most ``MAX_SWING_TRAVEL`` apart, the centre of mass
-over the three standing feet at both, so all the way), and the swinging leg may stretch to the swing's
-reach (``swing_reach_forward``) at lift-off and touchdown, where it bears little weight, while its hip
-is at most ``planner.workspace.SWING_REACH_HEIGHT_MAX`` above the foothold.
+to a touchdown position that reaches the new one (at most the robot's ``max_swing_travel`` apart, the
+centre of mass over the three standing feet at both, so all the way), and the swinging leg may stretch to the
+swing's reach (``swing_reach_forward``) at lift-off and touchdown, where it bears little weight, while its hip
+is at most the robot's ``swing_reach_height_max`` above the foothold. The margins and depths named here are
+the robot's dimensions (:class:`robots.dimensions.RobotDimensions`).
 
 Where the torso would touch the terrain (a bar it must pass under), it ducks: pitches of
-``DUCKING_PITCHES`` first, then a crouch (``CROUCH_DEPTHS`` below ``leg_height_min``, the torso as low as
+``DUCKING_PITCHES`` first, then a crouch (``crouch_depths`` below ``leg_height_min``, the torso as low as
 the legs then allow, every leg's reach ellipse shrunk by :meth:`StanceSequencer.crouch_reach_scale`, the
 region inverse kinematics reaches at that height). Each tilt and crouch tried counts as a tested step.
 
@@ -92,7 +93,7 @@ from planner.polygons import (
 )
 from planner.sampler import PosePath, PoseValidity, _rotation_x, _rotation_y, _rotation_z
 from planner.settings import PlannerSettings
-from planner.workspace import FOOT_FRAME_HEIGHT, SWING_REACH_HEIGHT_MAX, yaw_rotation
+from planner.workspace import yaw_rotation
 from robots.description import LEG_NAMES
 from robots.model import RobotModel
 
@@ -114,19 +115,9 @@ ALTERNATES = 6
 DUCKING_PITCHES = (-0.5, 0.5, -1.0, 1.0)
 """Pitches tried, as fractions of ``max_torso_tilt`` added to the fitted one, when the torso collides:
 the smaller first, since the reach model is made for a level torso."""
-CROUCH_DEPTHS = (0.025, 0.05)
-"""How far below ``leg_height_min`` the crawl lowers the torso, in turn, when it cannot duck under an
-obstacle by pitching [m]."""
-CROUCH_REACH_SCALE = 0.65
-"""The reach ellipse's scale for a leg ``CROUCH_DEPTHS[-1]`` below ``leg_height_min`` (linear between):
-the region inverse kinematics reaches there (``tests/test_workspace.py``)."""
 SWING_REACH_PENALTY = 2.0
 """Added cost of a step whose torso moves during the swing or whose swinging leg stretches past the
 standing reach (the ``swing`` transition test): such steps are taken only where the plain ones fail."""
-MAX_SWING_TRAVEL = 0.15
-"""The farthest the torso moves during a swing [m], when no one position reaches both footholds."""
-MIN_FOOT_SEPARATION = 0.12
-"""Horizontal distance two feet keep from each other [m]."""
 STANCE_TOLERANCE = 0.01
 """How far a foot may be from its target foothold and not step there [m]: the square-up of
 ``final_stance = "nominal"`` and a reposition step only the feet further off."""
@@ -136,10 +127,8 @@ STEP_TESTS = ("standing", "swing", "crouch")
 
 _STEP_TOLERANCE = 0.02  # [m]: a new foothold this close to the old one is no step
 _COM_EXTRA_MARGIN = 0.005  # [m] added to the NLP's margin for the guess
-_INTERIOR_MARGIN = 0.03  # [m] kept from the edges of the torso's feasible region where possible
 _ELLIPSE_CORNERS = 12  # corners of the polygon inscribed in a reach ellipse
 _COMFORT = 0.8  # scale of the standing legs' reach preferred for the torso during a swing
-_HEIGHT_MARGIN = 0.01  # [m] kept from the legs' height limits when the torso height is adjusted
 _NO_HEIGHT, _NO_POSITION, _COLLIDES = "height", "position", "collision"  # why a transition fails
 
 
@@ -294,6 +283,7 @@ class StanceSequencer:
 
     def __init__(self, robot: RobotModel, validity: PoseValidity, settings: PlannerSettings) -> None:
         self.robot = robot
+        self.dims = validity.dims
         self.validity = validity
         self.workspace = validity.workspace
         self.regions = validity.regions
@@ -420,7 +410,7 @@ class StanceSequencer:
             return None
         # Keep away from the region's edges where it is wide enough: a torso at the limit of one leg's
         # reach or of the support triangle leaves the next steps no room.
-        ra, rb = half_planes(region, _INTERIOR_MARGIN)
+        ra, rb = half_planes(region, self.dims.interior_margin)
         interior = intersect(region, ra, rb)
         shifted = pose.copy()
         shifted[:2] = closest_point(interior if len(interior) >= 3 else region, pose[:2])
@@ -469,7 +459,9 @@ class StanceSequencer:
             points, heights, _ = self.regions.closest_points(nominal[leg], start[3], self.workspace.reach_xy)
             order = np.argsort(np.linalg.norm(points - nominal[leg], axis=1), kind="stable")
             for index in order:
-                foothold = np.array([points[index, 0], points[index, 1], heights[index] + FOOT_FRAME_HEIGHT])
+                foothold = np.array(
+                    [points[index, 0], points[index, 1], heights[index] + self.workspace.foot_frame_height]
+                )
                 trial = np.repeat(foothold[None], 4, axis=0)
                 if self.workspace.reaches(start, trial, legs=(leg,)):
                     footholds[leg] = foothold
@@ -487,7 +479,7 @@ class StanceSequencer:
             a, b = half_planes(polygon)
             if (
                 np.all(a @ foothold[:2] <= b + 1e-9)
-                and abs(regions.heights[index] + FOOT_FRAME_HEIGHT - foothold[2]) < 1e-9
+                and abs(regions.heights[index] + self.workspace.foot_frame_height - foothold[2]) < 1e-9
             ):
                 return index
         return -1
@@ -547,7 +539,7 @@ class StanceSequencer:
             if step is not None:
                 return Transition(step, tried)
         # Crouching: the legs below their standing height range, their reach shrunk to match.
-        for crouch in CROUCH_DEPTHS:
+        for crouch in self.dims.crouch_depths:
             for pitch in (0.0, *DUCKING_PITCHES[:2]):
                 tilt = np.array([fitted[0], np.clip(fitted[1] + pitch * limit, -limit, limit)])
                 tried += 1
@@ -563,8 +555,8 @@ class StanceSequencer:
         below it.
         """
         low = self.workspace.height_min
-        below = np.clip((low - np.asarray(leg_heights, dtype=float)) / CROUCH_DEPTHS[-1], 0.0, 1.0)
-        return 1.0 - (1.0 - CROUCH_REACH_SCALE) * below
+        below = np.clip((low - np.asarray(leg_heights, dtype=float)) / self.dims.crouch_depths[-1], 0.0, 1.0)
+        return 1.0 - (1.0 - self.dims.reach.crouch_reach_scale) * below
 
     def _reason(self, why: str | None) -> str:
         """A failed transition's reason in words (empty when it did not fail)."""
@@ -611,8 +603,8 @@ class StanceSequencer:
         level = rows[:, 3] - self.workspace.hip_offsets(rows[:, 0].astype(int), tilt)
         heights = []
         for phase in ([0, 1, 2, 3], [0, 1, 2, 4]):
-            z_low = level[phase].max() + self.workspace.height_min - crouch + _HEIGHT_MARGIN
-            z_high = level[phase].min() + self.workspace.height_max - _HEIGHT_MARGIN
+            z_low = level[phase].max() + self.workspace.height_min - crouch + self.dims.height_margin
+            z_high = level[phase].min() + self.workspace.height_max - self.dims.height_margin
             if z_low > z_high:
                 return None, _NO_HEIGHT
             heights.append(float(np.clip(-np.inf if crouch > 0.0 else pose[2], z_low, z_high)))
@@ -650,7 +642,7 @@ class StanceSequencer:
         semi_axes = np.tile(self.workspace.reach_xy, (5, 1))
         leg_heights = (heights[0] - level[3], heights[1] - level[4])
         for row, leg_height in zip((3, 4), leg_heights, strict=True):
-            if leg_height <= SWING_REACH_HEIGHT_MAX and crouch == 0.0:
+            if leg_height <= self.workspace.swing_height_max and crouch == 0.0:
                 semi_axes[row] = self.workspace.swing_reach_xy
         semi_axes = semi_axes * full[:, None]
         moving = self._moving_swing(pose, rows, heights, semi_axes)
@@ -696,7 +688,7 @@ class StanceSequencer:
             )
             if len(region) < 3:
                 return None
-            ra, rb = half_planes(region, _INTERIOR_MARGIN)
+            ra, rb = half_planes(region, self.dims.interior_margin)
             interior = intersect(region, ra, rb)
             regions.append(interior if len(interior) >= 3 else region)
         lift = closest_point(regions[0], pose[:2])
@@ -704,7 +696,7 @@ class StanceSequencer:
         for _ in range(3):
             lift = closest_point(regions[0], land)
             land = closest_point(regions[1], lift)
-        if np.linalg.norm(land - lift) > MAX_SWING_TRAVEL:
+        if np.linalg.norm(land - lift) > self.dims.max_swing_travel:
             return None
         shifted, landing = pose.copy(), pose.copy()
         shifted[:2], shifted[2] = lift, heights[0]
@@ -781,11 +773,11 @@ class StanceSequencer:
                 if length > self.max_swing_step:
                     fail(depth, f"{foot}: {length:.3f} m, longer than a step ({self.max_swing_step:.2f} m)")
                     continue
-                if gaps.min() < MIN_FOOT_SEPARATION:
+                if gaps.min() < self.dims.min_foot_separation:
                     fail(
                         depth,
                         f"{foot}: it would stand {gaps.min():.3f} m from another foot "
-                        f"(at least {MIN_FOOT_SEPARATION:g} m)",
+                        f"(at least {self.dims.min_foot_separation:g} m)",
                     )
                     continue
                 tested += 1
@@ -926,7 +918,7 @@ class _CrawlSearch:
         self.workspace = sequencer.workspace
         self.clock = clock
         self.poses = path.poses
-        self.arc = path.arc_length()
+        self.arc = path.arc_length(sequencer.dims.yaw_length)
         self.start = path.poses[0]
         self.goal = path.poses[-1]
         self.tracks = np.stack([self.workspace.nominal_feet_xy(p) for p in self.poses], axis=1)  # (4, N, 2)
@@ -938,6 +930,7 @@ class _CrawlSearch:
                 self.workspace,
                 self.poses,
                 self.settings.foothold_resolution,
+                sequencer.dims,
             )
         except ValueError as error:
             raise PlanningError("stances", str(error)) from error
@@ -1126,8 +1119,8 @@ class _CrawlSearch:
             if len(region) < 3:
                 continue
             # Heights: a tilt within max_torso_tilt can raise or lower a hip by up to ``slack``.
-            z_low = rows[:, 3].max() + height_min + _HEIGHT_MARGIN - tilt_slack
-            z_high = rows[:, 3].min() + height_max - _HEIGHT_MARGIN + tilt_slack
+            z_low = rows[:, 3].max() + height_min + self.s.dims.height_margin - tilt_slack
+            z_high = rows[:, 3].min() + height_max - self.s.dims.height_margin + tilt_slack
             if z_low > z_high:
                 continue
             near = np.array(
@@ -1138,12 +1131,22 @@ class _CrawlSearch:
             points = self.points[leg][near]
             step_length = np.linalg.norm(points[:, :2] - footholds[leg, :2], axis=1)
             gaps = np.linalg.norm(points[:, None, :2] - footholds[None, others, :2], axis=2)
-            separate = np.all(gaps >= MIN_FOOT_SEPARATION, axis=1)
+            separate = np.all(gaps >= self.s.dims.min_foot_separation, axis=1)
             # At touchdown the torso may stand at another height than at lift-off: the new foothold
             # needs a height range shared with the three standing feet only.
             standing_z = footholds[others, 2]
-            land_low = np.maximum(standing_z.max(), points[:, 2]) + height_min + _HEIGHT_MARGIN - tilt_slack
-            land_high = np.minimum(standing_z.min(), points[:, 2]) + height_max - _HEIGHT_MARGIN + tilt_slack
+            land_low = (
+                np.maximum(standing_z.max(), points[:, 2])
+                + height_min
+                + self.s.dims.height_margin
+                - tilt_slack
+            )
+            land_high = (
+                np.minimum(standing_z.min(), points[:, 2])
+                + height_max
+                - self.s.dims.height_margin
+                + tilt_slack
+            )
             heights_ok = land_low <= land_high
             keep = separate & heights_ok & (step_length >= _STEP_TOLERANCE)
             if not np.any(keep):

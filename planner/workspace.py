@@ -11,22 +11,21 @@
   ``z - x_l sin(theta) + y_l sin(phi) - f_z``, with ``(x_l, y_l)`` the leg's standing foot position in
   the base frame (``leg_heights``).
 
-The defaults (0.26 m, 0.17 m, 0.35 m to 0.55 m) were derived from ANYmal C's leg kinematics: every point
-of that region is reached by inverse kinematics within the planner's joint ranges
-(``planner.limits``), which ``tests/test_workspace.py`` checks on a grid. The region is narrower across
-the heading because the hip abduction joints allow little inward reach when the base is low.
+The region is the robot's (:class:`robots.dimensions.ReachRegion`, the settings' defaults): every point of
+it is reached by inverse kinematics within the planning joint ranges (:mod:`robots.joint_ranges`), which
+``tests/test_workspace.py`` checks on a grid for every robot. It is narrower across the heading because the
+hip abduction joints allow little inward reach when the base is low.
 
-**The swing's reach.** The forward reach shrinks as the base rises: by inverse kinematics, ANYmal C's
-foot reaches 0.49 m ahead of its standing position with the base 0.35 m above it, 0.38 m at 0.5 m and
-0.30 m at 0.55 m. ``reach_forward`` holds over the whole height range, with a margin. A swinging leg
-bears little weight at lift-off and touchdown, so there it may stretch to ``swing_reach_forward``
-(0.33 m by default; the ellipse with ``reach_lateral`` across) while its base-to-foothold height is at
-most ``SWING_REACH_HEIGHT_MAX``; the test checks that region by inverse kinematics too. The crawl search
-uses it only where the ``reach_forward`` ellipse allows no step, to cross gaps.
+**The swing's reach.** The forward reach shrinks as the base rises (ANYmal C's foot reaches 0.49 m ahead of
+its standing position with the base 0.35 m above it, 0.38 m at 0.5 m and 0.30 m at 0.55 m), and
+``reach_forward`` holds over the whole height range. A swinging leg bears little weight at lift-off and
+touchdown, so there it may stretch to ``swing_reach_forward`` (the ellipse with ``reach_lateral`` across)
+while its base-to-foothold height is at most the robot's ``swing_reach_height_max``. The crawl search uses
+it only where the ``reach_forward`` ellipse allows no step, to cross gaps.
 
 **Footholds.** The steppable regions are the top faces of steppable boxes shrunk by the edge margin
 (and the ground, when it is steppable). A foothold is a point of a region; its height is the top's
-height plus the foot frame's height over the sole contact (``FOOT_FRAME_HEIGHT``).
+height plus the foot frame's height over the sole contact (:attr:`LegWorkspace.foot_frame_height`).
 """
 
 from __future__ import annotations
@@ -36,15 +35,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.settings import PlannerSettings
+from robots.dimensions import robot_dimensions
 from robots.model import RobotModel
 from scenarios.terrain import Terrain
-
-# The foot frame's height over the contact point on a flat top when the shank is upright [m]:
-# the contact sphere (radius 0.03 m) is centred 0.0225 m above the frame.
-FOOT_FRAME_HEIGHT = 0.0075
-
-SWING_REACH_HEIGHT_MAX = 0.52
-"""The largest base-to-foothold height at which a swinging leg may use ``swing_reach_forward`` [m]."""
 
 
 def yaw_rotation(yaw: float) -> np.ndarray:
@@ -169,14 +162,18 @@ class LegWorkspace:
         reach_xy: The ellipse's semi-axes along and across the heading [m], shape (2,).
         height_min: Smallest base-to-foothold height [m].
         height_max: Largest base-to-foothold height [m].
+        foot_frame_height: The foot frame's height over the sole on a flat top [m] (the robot's).
+        swing_height_max: The largest base-to-foothold height at which the swing reach holds [m].
         swing_reach_xy: The semi-axes of a swinging leg's ellipse at lift-off and touchdown, at most
-            ``SWING_REACH_HEIGHT_MAX`` above the foothold [m], shape (2,); ``reach_xy`` when ``None``.
+            ``swing_height_max`` above the foothold [m], shape (2,); ``reach_xy`` when ``None``.
     """
 
     standing_feet_base_xy: np.ndarray
     reach_xy: np.ndarray
     height_min: float
     height_max: float
+    foot_frame_height: float
+    swing_height_max: float
     swing_reach_xy: np.ndarray | None = None
 
     def __post_init__(self) -> None:
@@ -207,6 +204,8 @@ class LegWorkspace:
             reach_xy=np.array([settings.reach_forward, settings.reach_lateral]),
             height_min=settings.leg_height_min,
             height_max=settings.leg_height_max,
+            foot_frame_height=robot.foot_frame_height,
+            swing_height_max=robot_dimensions(robot).reach.swing_reach_height_max,
             swing_reach_xy=np.array([settings.swing_reach_forward, settings.reach_lateral]),
         )
 
@@ -318,7 +317,7 @@ class LegWorkspace:
         """
         slack = np.zeros(4) if height_slack is None else np.asarray(height_slack, dtype=float)
         scaled, heights = distances if distances is not None else self.region_distances(pose, regions)
-        foot_heights = pose[2] - (heights + FOOT_FRAME_HEIGHT)
+        foot_heights = pose[2] - (heights + self.foot_frame_height)
         low, high = self.height_min - slack[:, None], self.height_max + slack[:, None]
         height_ok = (foot_heights[None] >= low) & (foot_heights[None] <= high)
         return np.any((scaled <= 1.0) & height_ok, axis=1)

@@ -25,6 +25,19 @@ END_EFFECTORS: tuple[str, ...] = ("point_foot", "wheel")
 _ID = re.compile(r"[a-z][a-z0-9_]{0,31}")
 _NAME = re.compile(r"[A-Za-z0-9_.\-]{1,128}")
 _KEYS = {"format", "id", "name", "maker", "end_effector", "source", "feet"}
+_OPTIONAL_KEYS = {"reach"}
+REACH_KEYS: tuple[str, ...] = (
+    "leg_height_min",
+    "leg_height_max",
+    "base_height",
+    "reach_forward",
+    "reach_lateral",
+    "swing_reach_forward",
+    "swing_reach_height_max",
+    "crouch_reach_scale",
+    "stride",
+)
+"""The keys of a description's optional ``[reach]`` table (:class:`robots.dimensions.ReachRegion`)."""
 _SOURCE_KEYS = {"distribution", "urdf", "srdf", "standing"}
 
 
@@ -57,6 +70,8 @@ class RobotDescription:
         source: Where the model files are.
         feet: The URDF frame of each foot, in :data:`LEG_NAMES` order.
         path: The description file.
+        reach: The reach region the description states (:data:`REACH_KEYS` and their values [m], a scale
+            for ``crouch_reach_scale``), or ``None``: fitted by inverse kinematics.
     """
 
     robot_id: str
@@ -66,6 +81,7 @@ class RobotDescription:
     source: RobotSource
     feet: tuple[str, ...]
     path: Path
+    reach: tuple[tuple[str, float], ...] | None = None
 
     def __post_init__(self) -> None:
         if not _ID.fullmatch(self.robot_id):
@@ -100,7 +116,7 @@ def read_description(path: Path) -> RobotDescription:
         raise RobotModelError(f"{path}: cannot read the robot description: {error}") from error
     except tomllib.TOMLDecodeError as error:
         raise RobotModelError(f"{path}: invalid TOML: {error}") from error
-    _check_keys(path, "", document, _KEYS)
+    _check_keys(path, "", {k: v for k, v in document.items() if k not in _OPTIONAL_KEYS}, _KEYS)
     if document.get("format") != FORMAT:
         raise RobotModelError(f"{path}: format: expected {FORMAT!r}, got {document.get('format')!r}")
     source = _table(path, document, "source")
@@ -120,7 +136,21 @@ def read_description(path: Path) -> RobotDescription:
         ),
         feet=tuple(_frame(path, f"feet.{leg}", feet) for leg in LEG_NAMES),
         path=path,
+        reach=_reach(path, document["reach"]) if "reach" in document else None,
     )
+
+
+def _reach(path: Path, table: object) -> tuple[tuple[str, float], ...]:
+    if not isinstance(table, dict):
+        raise RobotModelError(f"{path}: reach: expected a table, got {type(table).__name__}")
+    _check_keys(path, "reach.", table, set(REACH_KEYS))
+    values = []
+    for key in REACH_KEYS:
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, int | float) or not 0.0 < value <= 2.0:
+            raise RobotModelError(f"{path}: reach.{key}: expected a number in (0, 2], got {value!r}")
+        values.append((key, float(value)))
+    return tuple(values)
 
 
 def _check_keys(path: Path, prefix: str, table: dict, allowed: set[str]) -> None:

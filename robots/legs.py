@@ -91,6 +91,20 @@ def find_legs(robot_id: str, model: pin.Model, feet: tuple[str, ...]) -> tuple[L
     return tuple(legs)
 
 
+def joint_axis(joint: pin.JointModel) -> np.ndarray:
+    """The unit rotation axis of a revolute joint in its own frame."""
+    fixed = {
+        "JointModelRX": (1.0, 0.0, 0.0),
+        "JointModelRY": (0.0, 1.0, 0.0),
+        "JointModelRZ": (0.0, 0.0, 1.0),
+    }
+    name = joint.shortname()
+    if name in fixed:
+        return np.array(fixed[name])
+    axis = np.array(joint.extract().axis, dtype=float)
+    return axis / np.linalg.norm(axis)
+
+
 def check_sides(robot_id: str, legs: tuple[Leg, ...], hip_positions_base: np.ndarray) -> None:
     """Checks that each leg's hip is on its canonical side of the base (front/hind, left/right).
 

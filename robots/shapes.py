@@ -25,7 +25,7 @@ import pinocchio as pin
 
 from robots.description import LEG_NAMES
 from robots.errors import RobotModelError
-from robots.legs import Leg
+from robots.legs import Leg, joint_axis
 
 LINK_GROUPS: tuple[str, ...] = ("hip", "thigh", "knee", "shank", "foot")
 """The link groups of the leg collision shapes, from the base outwards; ``foot`` is the contact shape."""
@@ -261,7 +261,7 @@ def _group(
         return "hip"
     knee = leg.joint_ids[2]
     origin = data.oMi[knee].translation
-    axis = data.oMi[knee].rotation @ _joint_axis(model.joints[knee])
+    axis = data.oMi[knee].rotation @ joint_axis(model.joints[knee])
     offset = _centre_world(data, g) - origin
     off_axis = np.linalg.norm(offset - axis * float(offset @ axis))
     on_knee = (
@@ -270,17 +270,3 @@ def _group(
     if on_knee:
         return "knee"
     return "thigh" if level == 1 else "shank"
-
-
-def _joint_axis(joint: pin.JointModel) -> np.ndarray:
-    """The unit rotation axis of a revolute joint in its own frame."""
-    fixed = {
-        "JointModelRX": (1.0, 0.0, 0.0),
-        "JointModelRY": (0.0, 1.0, 0.0),
-        "JointModelRZ": (0.0, 0.0, 1.0),
-    }
-    name = joint.shortname()
-    if name in fixed:
-        return np.array(fixed[name])
-    axis = np.array(joint.extract().axis, dtype=float)
-    return axis / np.linalg.norm(axis)

@@ -242,20 +242,22 @@ class Terrain:
         """
         return tuple((i, box) for i, box in enumerate(self.boxes) if box.steppable)
 
-    def swing_apex_height(self, lift: np.ndarray, land: np.ndarray, radius: float = 0.05) -> float:
+    def swing_apex_height(self, lift: np.ndarray, land: np.ndarray, radius: float, reach_up: float) -> float:
         """The highest terrain a swing foot passes over between two footholds [m].
 
         Counts the boxes within ``radius`` [m] of the straight line between the footholds (horizontally)
-        whose bottom lies below the higher foothold plus 0.3 m: boxes a foot could hit from above, not
-        overhead obstacles such as a bar the torso ducks under.
+        whose bottom lies below the higher foothold plus ``reach_up``: boxes a foot could hit from above,
+        not overhead obstacles such as a bar the torso ducks under (the robot's ``swing_band`` and
+        ``swing_ceiling``, :class:`robots.dimensions.RobotDimensions`).
 
         Args:
             lift: The lift-off foothold, world frame (3,) [m].
             land: The landing foothold (3,) [m].
             radius: How far from the line a box still counts [m].
+            reach_up: How far above the higher foothold a box's bottom may be and still count [m].
         """
         height = max(float(lift[2]), float(land[2]), self.ground_height)
-        ceiling = height + 0.3
+        ceiling = height + reach_up
         for box in self.boxes:
             if box.bottom_z >= ceiling or box.top_z <= height:
                 continue

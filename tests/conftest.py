@@ -105,7 +105,7 @@ def flat_crawl(robot, flat_scenario):
     from planner.settings import PlannerSettings
     from planner.stances import StanceSequencer
 
-    settings = PlannerSettings()
+    settings = PlannerSettings.for_robot("anymal_c")
     validity = PoseValidity(robot, flat_scenario, settings)
     path = plan_pose_path(robot, flat_scenario, settings)
     path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))

@@ -83,10 +83,10 @@ def test_free_is_todays_plan_and_does_not_end_nominal_here(plans, robot):
 
 
 def test_final_stance_takes_only_free_or_nominal():
-    assert PlannerSettings().final_stance == "free"
+    assert PlannerSettings.for_robot("anymal_c").final_stance == "free"
     with pytest.raises(
         PlannerSettingsError, match="final_stance: expected one of free, nominal, got 'square'"
     ):
-        PlannerSettings().replace({"final_stance": "square"})
+        PlannerSettings.for_robot("anymal_c").replace({"final_stance": "square"})
     with pytest.raises(PlannerSettingsError, match="final_stance: expected a string"):
-        PlannerSettings().replace({"final_stance": 1})
+        PlannerSettings.for_robot("anymal_c").replace({"final_stance": 1})

@@ -3,17 +3,22 @@
 import numpy as np
 import pytest
 
-from planner.footholds import CORRIDOR, RISER_MARGIN, FootholdGrid, _face_grid, foothold_grid
+from planner.footholds import FootholdGrid, _face_grid, foothold_grid
 from planner.settings import PlannerSettings
-from planner.workspace import FOOT_FRAME_HEIGHT, LegWorkspace, SteppableRegions
+from planner.workspace import LegWorkspace, SteppableRegions
+from robots.dimensions import robot_dimensions
+from robots.model import load_robot
 from scenarios.model import Box, Terrain
+
+DIMS = robot_dimensions(load_robot("anymal_c"))
 
 
 def _grid(robot, terrain, poses, resolution=0.05):
-    settings = PlannerSettings()
+    settings = PlannerSettings.for_robot("anymal_c")
     regions = SteppableRegions.from_terrain(terrain, settings.edge_margin)
     workspace = LegWorkspace.from_settings(robot, settings)
-    return foothold_grid(terrain, regions, workspace, poses, resolution), regions, workspace
+    grid = foothold_grid(terrain, regions, workspace, poses, resolution, robot_dimensions(robot))
+    return grid, regions, workspace
 
 
 def _line(x0, x1, n=60, z=0.5):
@@ -34,13 +39,13 @@ def test_a_face_grid_keeps_its_border_and_the_spacing():
 def test_candidates_lie_on_the_tops_within_the_edge_margin(robot, reference_scenario):
     terrain = reference_scenario.terrain
     grid, regions, _ = _grid(robot, terrain, _line(0.0, 3.3))
-    margin = PlannerSettings().edge_margin
+    margin = PlannerSettings.for_robot("anymal_c").edge_margin
     for points, labels in zip(grid.points, grid.regions, strict=True):
         assert len(points) > 0
         for point, label in zip(points, labels, strict=True):
             box = terrain.boxes[regions.box_indices[label]]
             assert box.contains_xy(point[:2], margin - 1e-9)
-            assert point[2] == pytest.approx(box.top_z + FOOT_FRAME_HEIGHT)
+            assert point[2] == pytest.approx(box.top_z + robot.foot_frame_height)
 
 
 def test_no_candidate_near_a_riser_or_under_a_box(robot):
@@ -52,14 +57,14 @@ def test_no_candidate_near_a_riser_or_under_a_box(robot):
         low = points[regions.box_indices[labels] == 0]
         assert len(low) > 0
         distance_to_step = np.maximum(np.abs(low[:, 0] - 1.5) - 0.5, 0.0)
-        assert np.all(distance_to_step >= RISER_MARGIN - 1e-9)  # none under or beside the step
-        assert np.any(distance_to_step < RISER_MARGIN + 0.06)  # up to the margin, at the grid's spacing
+        assert np.all(distance_to_step >= DIMS.riser_margin - 1e-9)  # none under or beside the step
+        assert np.any(distance_to_step < DIMS.riser_margin + 0.06)  # up to the margin, at the grid's spacing
 
 
 def test_each_leg_keeps_the_candidates_along_its_own_track(robot, reference_scenario):
     poses = _line(0.0, 1.0)
     grid, _, workspace = _grid(robot, reference_scenario.terrain, poses)
-    radius = float(workspace.reach_xy.max()) + CORRIDOR
+    radius = float(workspace.reach_xy.max()) + DIMS.corridor
     for leg in range(4):
         track = np.array([workspace.nominal_feet_xy(pose)[leg] for pose in poses])
         distance = np.min(np.linalg.norm(grid.points[leg][:, None, :2] - track[None], axis=2), axis=1)

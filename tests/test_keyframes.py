@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from controller.control.keyframes import (
-    SWING_CLEARANCE_M,
     SwingPhase,
     densify,
     infer_swings,
@@ -12,6 +11,10 @@ from controller.control.keyframes import (
 )
 from controller.control.reference import MotionReference
 from planner.pipeline import effective_settings, plan
+from robots.dimensions import robot_dimensions
+from robots.model import load_robot
+
+SWING_CLEARANCE_M = robot_dimensions(load_robot("anymal_c")).swing_clearance
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +57,7 @@ def test_the_swing_path_clears_the_step_it_crosses(step_up_down_scenario):
     # From the start platform (top 0) onto the 15 cm step whose front face is at x = 0.7.
     swing = SwingPhase(0, 1.0, 1.5, np.array([0.55, 0.2, 0.0]), np.array([0.85, 0.2, 0.15]))
     times = np.linspace(1.0, 1.5, 101)
-    path = swing_path(swing, terrain, times)
+    path = swing_path(swing, terrain, times, robot_dimensions(load_robot("anymal_c")))
     np.testing.assert_allclose(path[0], swing.lift, atol=1e-12)
     np.testing.assert_allclose(path[-1], swing.land, atol=1e-12)
     over_face = np.abs(path[:, 0] - 0.7) < 0.05

@@ -19,7 +19,6 @@ from planner.pose_task import (
     keyframe_world_poses,
 )
 from planner.refinement import ROLL_PITCH_LIMIT, build_refinement
-from planner.workspace import FOOT_FRAME_HEIGHT
 from robots.rotations import quaternion_xyzw_to_rpy
 from scenarios.model import BasePose
 from scenarios.reader import parse_scenario
@@ -110,7 +109,7 @@ def test_all_four_feet_never_move_and_stand_at_the_nominal_footholds(crouch, rob
     assert np.max(np.abs(motion.foot_positions - motion.foot_positions[0])) < 1e-5
     nominal = robot.standing_foot_positions_base[:, :2] + [scenario.start.x, scenario.start.y]
     assert np.allclose(motion.foot_positions[0, :, :2], nominal, atol=1e-4)
-    assert np.allclose(motion.foot_positions[0, :, 2], FOOT_FRAME_HEIGHT, atol=1e-6)
+    assert np.allclose(motion.foot_positions[0, :, 2], robot.foot_frame_height, atol=1e-6)
     assert np.allclose(result.sequence.start_footholds, motion.foot_positions[0], atol=1e-5)
 
 

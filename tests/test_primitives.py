@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import contextlib
-import fnmatch
 import io
 import json
-import tomllib
 
 import numpy as np
 import pytest
@@ -26,7 +24,6 @@ from scenarios.primitive_set import (
     primitive_names,
     primitive_path,
 )
-from tests.conftest import REPO
 
 POSES = ("crouch", "sway", "nod", "twist")
 
@@ -90,12 +87,7 @@ def test_an_unknown_primitive_names_the_known_ones():
         primitive_path("moonwalk")
 
 
-def test_the_primitives_are_package_data():
-    config = tomllib.loads((REPO / "pyproject.toml").read_text())
-    patterns = config["tool"]["setuptools"]["package-data"]["scenarios"]
-    for name in PRIMITIVE_NAMES:
-        relative = primitive_path(name).relative_to(REPO / "scenarios").as_posix()
-        assert any(fnmatch.fnmatch(relative, pattern) for pattern in patterns), relative
+# That the primitives ship in a wheel install: tests/test_wheel.py (every data file of the tree).
 
 
 @pytest.fixture(scope="module")

@@ -14,13 +14,14 @@ from planner.refinement import (
     torso_corner_points_base,
 )
 from planner.schedule import build_schedule
+from robots.dimensions import robot_dimensions
 from robots.rotations import rpy_to_quaternion_xyzw
 
 
 @pytest.fixture(scope="module")
 def flat_problem(robot, flat_crawl, flat_scenario):
     sequence, settings = flat_crawl
-    schedule = build_schedule(sequence, flat_scenario.terrain, settings)
+    schedule = build_schedule(sequence, flat_scenario.terrain, settings, robot_dimensions(robot))
     return schedule, build_refinement(robot, flat_scenario, schedule, settings), settings
 
 

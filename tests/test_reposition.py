@@ -102,7 +102,7 @@ def test_a_reposition_has_a_full_provenance(two_feet):
     ]
     assert set(provenance.timings_s) == {"pose_path", "stances", "refinement", "validation"}
     assert {"casadi", "pin"} <= set(provenance.versions)
-    assert provenance.settings == PlannerSettings().to_dict()
+    assert provenance.settings == PlannerSettings.for_robot("anymal_c").to_dict()
 
 
 def test_equal_stances_give_a_torso_shift_without_a_step(robot):
@@ -132,7 +132,7 @@ def test_a_foothold_over_the_pit_is_refused_naming_the_foot(robot):
 def test_start_footholds_a_little_off_the_top_are_snapped_and_further_ones_refused(robot):
     start = _nominal(robot)
     scenario = _reposition(start, start.copy(), ground=PIT)
-    validity = PoseValidity(robot, scenario, PlannerSettings())
+    validity = PoseValidity(robot, scenario, PlannerSettings.for_robot("anymal_c"))
     given = start.copy()
     given[2, 2] += 0.015  # LH 1.5 cm above the top: snapped onto it
     given[1, 2] -= 0.01  # RF 1 cm below it
@@ -162,7 +162,7 @@ def test_the_order_is_chosen_per_step_when_the_crawl_order_fails(robot, monkeypa
     goal[0, 0] += 0.10
     goal[3, 1] -= 0.05
     scenario = _reposition(start, goal)
-    settings = PlannerSettings()
+    settings = PlannerSettings.for_robot("anymal_c")
     sequencer = StanceSequencer(robot, PoseValidity(robot, scenario, settings), settings)
     pose = np.array([0.0, 0.0, 0.5, 0.0])
     target = np.array([0.05, 0.0, 0.5, 0.0])

@@ -5,13 +5,17 @@ import pytest
 
 from planner.polygons import convex_hull_ccw, polygon_margin
 from planner.schedule import SWING_FRACTIONS, KnotSchedule, build_schedule, swing_apex_height
+from robots.dimensions import robot_dimensions
+from robots.model import load_robot
 from scenarios.model import Box, Terrain
+
+DIMS = robot_dimensions(load_robot("anymal_c"))
 
 
 @pytest.fixture(scope="module")
 def flat_schedule(flat_crawl, flat_scenario):
     sequence, settings = flat_crawl
-    return sequence, build_schedule(sequence, flat_scenario.terrain, settings), settings
+    return sequence, build_schedule(sequence, flat_scenario.terrain, settings, DIMS), settings
 
 
 def test_five_knots_per_step_plus_start_and_goal(flat_schedule):
@@ -65,7 +69,7 @@ def test_apex_counts_boxes_below_but_not_overhead_bars():
     step = Box((0.5, 0.0, 0.075), (0.2, 1.0, 0.15))
     bar = Box((0.5, 0.0, 0.8), (0.2, 1.0, 0.1), steppable=False)
     terrain = Terrain(-0.6, False, (step, bar))
-    apex = swing_apex_height(terrain, np.array([0.2, 0.0, 0.0]), np.array([0.8, 0.0, 0.0]))
+    apex = swing_apex_height(terrain, np.array([0.2, 0.0, 0.0]), np.array([0.8, 0.0, 0.0]), DIMS)
     assert apex == pytest.approx(0.15)
 
 
@@ -94,7 +98,7 @@ def test_the_torso_moves_to_its_touchdown_height_during_a_swing(flat_crawl, flat
         for step in sequence.steps
     ]
     schedule = build_schedule(
-        dataclasses.replace(sequence, steps=tuple(lowered)), flat_scenario.terrain, settings
+        dataclasses.replace(sequence, steps=tuple(lowered)), flat_scenario.terrain, settings, DIMS
     )
     for k, step in enumerate(lowered):
         knots = np.flatnonzero(schedule.step_of_knot == k)
@@ -113,7 +117,7 @@ def test_the_torso_moves_to_its_touchdown_position_during_a_swing(flat_crawl, fl
         for step in sequence.steps
     ]
     schedule = build_schedule(
-        dataclasses.replace(sequence, steps=tuple(moved)), flat_scenario.terrain, settings
+        dataclasses.replace(sequence, steps=tuple(moved)), flat_scenario.terrain, settings, DIMS
     )
     for k, step in enumerate(moved):
         knots = np.flatnonzero(schedule.step_of_knot == k)

@@ -11,14 +11,16 @@ from planner.settings import _INT_RANGES, FLOAT_RANGES, MAX_SEED, MAX_TIME_LIMIT
 
 
 def test_defaults_are_valid_and_round_trip_through_a_dict():
-    settings = PlannerSettings()
+    settings = PlannerSettings.for_robot("anymal_c")
     assert PlannerSettings(**settings.to_dict()) == settings
 
 
 def test_replace_applies_and_converts_integers_to_floats():
-    settings = PlannerSettings().replace({"seed": 3, "time_limit": 5, "planner": "rrt", "stride": None})
+    settings = PlannerSettings.for_robot("anymal_c").replace(
+        {"seed": 3, "time_limit": 5, "planner": "rrt", "stride": None}
+    )
     assert settings.seed == 3 and settings.time_limit == 5.0 and isinstance(settings.time_limit, float)
-    assert settings.planner == "rrt" and settings.stride == PlannerSettings().stride
+    assert settings.planner == "rrt" and settings.stride == PlannerSettings.for_robot("anymal_c").stride
 
 
 @pytest.mark.parametrize(
@@ -56,7 +58,7 @@ def test_replace_applies_and_converts_integers_to_floats():
 )
 def test_bad_overrides_name_the_key(overrides, message):
     with pytest.raises(PlannerSettingsError, match=message) as error:
-        PlannerSettings().replace(overrides, source="scenario.toml: [planner]")
+        PlannerSettings.for_robot("anymal_c").replace(overrides, source="scenario.toml: [planner]")
     assert "scenario.toml" in str(error.value)
     assert error.value.exit_code == 2
 
@@ -84,10 +86,10 @@ def test_every_float_setting_outside_its_range_is_refused_naming_it_and_the_rang
     below = allowed.low if allowed.open_low else allowed.low / 2
     for value in (below, allowed.high * 1.5, -1.0, float("inf"), float("nan"), True, "1", 10**400):
         with pytest.raises(PlannerSettingsError, match=rf"^options: {name}: expected a number in ") as error:
-            PlannerSettings().replace({name: value}, source="options")
+            PlannerSettings.for_robot("anymal_c").replace({name: value}, source="options")
         assert str(allowed) in str(error.value)
     with pytest.raises(PlannerSettingsError, match=rf"{name}: .*got an integer of 400 digits"):
-        PlannerSettings().replace({name: 10**399})
+        PlannerSettings.for_robot("anymal_c").replace({name: 10**399})
 
 
 @pytest.mark.parametrize("name", sorted(set(FLOAT_FIELDS) - _COUPLED))
@@ -95,76 +97,84 @@ def test_the_ends_of_every_float_range_are_accepted(name):
     allowed = FLOAT_RANGES[name]
     low = allowed.low * (1.0 + 1e-9) + (1e-9 if allowed.open_low else 0.0)
     for value in (low, allowed.high):
-        assert getattr(PlannerSettings().replace({name: value}), name) == value
+        assert getattr(PlannerSettings.for_robot("anymal_c").replace({name: value}), name) == value
 
 
 def test_coupled_reaches_accept_their_whole_range_and_refuse_a_swing_reach_below_the_standing_one():
-    settings = PlannerSettings().replace({"reach_forward": 1.0, "swing_reach_forward": 1.0})
+    settings = PlannerSettings.for_robot("anymal_c").replace(
+        {"reach_forward": 1.0, "swing_reach_forward": 1.0}
+    )
     assert settings.reach_forward == settings.swing_reach_forward == 1.0
     low = FLOAT_RANGES["reach_forward"].low + 1e-9
-    settings = PlannerSettings().replace({"reach_forward": low, "swing_reach_forward": low})
+    settings = PlannerSettings.for_robot("anymal_c").replace(
+        {"reach_forward": low, "swing_reach_forward": low}
+    )
     assert settings.swing_reach_forward == low
     for overrides in ({"reach_forward": 0.34}, {"swing_reach_forward": 0.25}):
         with pytest.raises(
             PlannerSettingsError, match="swing_reach_forward: expected at least reach_forward"
         ):
-            PlannerSettings().replace(overrides)
+            PlannerSettings.for_robot("anymal_c").replace(overrides)
 
 
 def test_coupled_leg_heights_accept_their_whole_range():
-    settings = PlannerSettings().replace({"leg_height_min": 1e-6, "base_height": 1.0, "leg_height_max": 1.0})
+    settings = PlannerSettings.for_robot("anymal_c").replace(
+        {"leg_height_min": 1e-6, "base_height": 1.0, "leg_height_max": 1.0}
+    )
     assert settings.leg_height_min == 1e-6 and settings.base_height == 1.0
     for overrides, message in (
         ({"leg_height_max": 1.01}, r"leg_height_max: expected a number in \(0, 1\] m"),
         ({"base_height": 0.0}, r"base_height: expected a number in \(0, 1\] m"),
     ):
         with pytest.raises(PlannerSettingsError, match=message):
-            PlannerSettings().replace(overrides)
+            PlannerSettings.for_robot("anymal_c").replace(overrides)
 
 
 @pytest.mark.parametrize("name", INT_FIELDS)
 def test_every_integer_setting_outside_its_range_is_refused_naming_it_and_the_range(name):
     high = MAX_SEED if name == "seed" else _INT_RANGES[name]
     low = 0 if name == "seed" else 1
-    assert getattr(PlannerSettings().replace({name: high}), name) == high
+    assert getattr(PlannerSettings.for_robot("anymal_c").replace({name: high}), name) == high
     for value in (low - 1, high + 1, 10**400):
         with pytest.raises(
             PlannerSettingsError, match=rf"{name}: expected an integer in {low}\.\.{high}, got "
         ):
-            PlannerSettings().replace({name: value})
+            PlannerSettings.for_robot("anymal_c").replace({name: value})
     for value in (True, 2.0, "3"):
         with pytest.raises(PlannerSettingsError, match=rf"{name}: expected an integer"):
-            PlannerSettings().replace({name: value})
+            PlannerSettings.for_robot("anymal_c").replace({name: value})
 
 
 def test_a_huge_integer_is_named_by_its_length_not_printed():
     with pytest.raises(PlannerSettingsError, match="got an integer of more than 3999 digits") as error:
-        PlannerSettings().replace({"pose_path_checks": 16**5000})
+        PlannerSettings.for_robot("anymal_c").replace({"pose_path_checks": 16**5000})
     assert len(str(error.value)) < 200
 
 
 def test_the_constructor_checks_types_too():
-    settings = PlannerSettings(time_limit=5, sample_dt=0.01)
+    settings = PlannerSettings.for_robot("anymal_c", time_limit=5, sample_dt=0.01)
     assert settings.time_limit == 5.0 and isinstance(settings.time_limit, float)
-    assert settings == PlannerSettings().replace({"time_limit": 5, "sample_dt": 0.01})
+    assert settings == PlannerSettings.for_robot("anymal_c").replace({"time_limit": 5, "sample_dt": 0.01})
     with pytest.raises(PlannerSettingsError, match="time_limit: expected a number"):
-        PlannerSettings(time_limit=True)
+        PlannerSettings.for_robot("anymal_c", time_limit=True)
     with pytest.raises(PlannerSettingsError, match="sample_dt: expected a number"):
-        PlannerSettings(sample_dt=None)
+        PlannerSettings.for_robot("anymal_c", sample_dt=None)
     with pytest.raises(PlannerSettingsError, match="planner: unknown planner"):
-        PlannerSettings(planner=["rrt"])
+        PlannerSettings.for_robot("anymal_c", planner=["rrt"])
 
 
 def test_sample_dt_has_a_floor_that_bounds_the_samples():
     for value in (1e-9, 1e-6, 0.004):
         with pytest.raises(PlannerSettingsError, match=r"sample_dt: expected a number in \[0.005, 0.05\] s"):
-            PlannerSettings().replace({"sample_dt": value}, source="s.toml: [planner]")
-    assert PlannerSettings().replace({"sample_dt": 0.005}).sample_dt == 0.005
+            PlannerSettings.for_robot("anymal_c").replace({"sample_dt": value}, source="s.toml: [planner]")
+    assert PlannerSettings.for_robot("anymal_c").replace({"sample_dt": 0.005}).sample_dt == 0.005
 
 
 def test_time_limit_is_capped_at_an_hour():
-    assert PlannerSettings().replace({"time_limit": MAX_TIME_LIMIT_S}).time_limit == 3600.0
+    assert (
+        PlannerSettings.for_robot("anymal_c").replace({"time_limit": MAX_TIME_LIMIT_S}).time_limit == 3600.0
+    )
     with pytest.raises(
         PlannerSettingsError, match=r"time_limit: expected a number in \(0, 3600\] s, got 3601"
     ):
-        PlannerSettings().replace({"time_limit": 3601})
+        PlannerSettings.for_robot("anymal_c").replace({"time_limit": 3601})

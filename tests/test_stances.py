@@ -19,7 +19,6 @@ from planner.settings import PlannerSettings
 from planner.stances import (
     CRAWL_ORDER,
     GOAL_SLACK,
-    MAX_SWING_TRAVEL,
     StanceSequencer,
     Step,
     _CrawlSearch,
@@ -31,7 +30,7 @@ from .conftest import GAP_07, make_scenario
 
 @pytest.fixture(scope="module")
 def reference_crawl(robot, reference_scenario):
-    settings = PlannerSettings()
+    settings = PlannerSettings.for_robot("anymal_c")
     validity = PoseValidity(robot, reference_scenario, settings)
     path = plan_pose_path(robot, reference_scenario, settings)
     path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))
@@ -53,7 +52,7 @@ def test_one_leg_moves_per_step_mostly_in_crawl_order(reference_crawl):
         previous = step.leg
         footholds = step.footholds_after
     assert in_order >= 0.8 * (len(sequence.steps) - 1)  # the order is chosen per step, the crawl's mostly
-    assert 0 < sequence.expansions <= PlannerSettings().stance_expansions
+    assert 0 < sequence.expansions <= PlannerSettings.for_robot("anymal_c").stance_expansions
 
 
 def _assert_step_is_feasible(sequencer: StanceSequencer, step: Step) -> None:
@@ -73,7 +72,7 @@ def _assert_step_is_feasible(sequencer: StanceSequencer, step: Step) -> None:
         # the COM over the three standing feet at both ends, so all the way in between
         assert polygon_margin(sequencer.com_xy(pose), hull) >= sequencer.com_margin - 1e-6
     travel = step.landing_pose[:2] - step.torso_pose[:2]
-    assert np.linalg.norm(travel) <= MAX_SWING_TRAVEL + 1e-9
+    assert np.linalg.norm(travel) <= sequencer.dims.max_swing_travel + 1e-9
 
 
 def test_every_swing_pose_reaches_its_footholds_with_the_com_over_the_triangle(reference_crawl):
@@ -87,7 +86,7 @@ def test_every_swing_pose_reaches_its_footholds_with_the_com_over_the_triangle(r
 
 def test_footholds_lie_on_steppable_tops_away_from_edges(reference_crawl, reference_scenario):
     _, sequence, _ = reference_crawl
-    margin = PlannerSettings().edge_margin
+    margin = PlannerSettings.for_robot("anymal_c").edge_margin
     boxes = reference_scenario.terrain.boxes
     for step in sequence.steps:
         box = boxes[int(np.flatnonzero([b.contains_xy(step.foothold[:2], margin - 1e-6) for b in boxes])[0])]
@@ -107,7 +106,7 @@ def test_a_gap_wider_than_a_step_fails_in_the_stances_stage(robot):
     # of 2 x 0.33 m). The
     # sampler finds no pose path here, so the crawl is given a straight one.
     scenario = make_scenario(boxes=GAP_07, goal="[2.1, 0, 0.5, 0]")
-    settings = PlannerSettings(time_limit=5.0)
+    settings = PlannerSettings.for_robot("anymal_c", time_limit=5.0)
     validity = PoseValidity(robot, scenario, settings)
     line = np.linspace(0.0, 1.0, 106)[:, None]
     path = PosePath(np.array([0, 0, 0.5, 0]) + line * np.array([2.1, 0, 0, 0]), "rrtconnect", 0.0, 0)
@@ -119,7 +118,7 @@ def test_a_gap_wider_than_a_step_fails_in_the_stances_stage(robot):
 
 
 def test_the_search_is_bounded_by_work_and_says_how_far_it_got(robot, reference_scenario):
-    settings = PlannerSettings(stance_expansions=20)
+    settings = PlannerSettings.for_robot("anymal_c", stance_expansions=20)
     validity = PoseValidity(robot, reference_scenario, settings)
     path = plan_pose_path(robot, reference_scenario, settings)
     sequencer = StanceSequencer(robot, validity, settings)
@@ -130,7 +129,7 @@ def test_the_search_is_bounded_by_work_and_says_how_far_it_got(robot, reference_
 
 
 def test_a_spent_wall_clock_cuts_the_search_short_and_says_so(robot, reference_scenario):
-    settings = PlannerSettings()
+    settings = PlannerSettings.for_robot("anymal_c")
     validity = PoseValidity(robot, reference_scenario, settings)
     path = plan_pose_path(robot, reference_scenario, settings)
     clock = WallClock(1e-6, time.monotonic() - 1.0)
@@ -141,7 +140,7 @@ def test_a_spent_wall_clock_cuts_the_search_short_and_says_so(robot, reference_s
 
 def test_the_same_path_gives_the_same_crawl(robot, reference_scenario, reference_crawl):
     _, sequence, validity = reference_crawl
-    settings = PlannerSettings()
+    settings = PlannerSettings.for_robot("anymal_c")
     path = plan_pose_path(robot, reference_scenario, settings)
     path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))
     again = StanceSequencer(robot, PoseValidity(robot, reference_scenario, settings), settings).sequence(path)
@@ -231,7 +230,7 @@ def _least_step_costs(points_xy: np.ndarray, max_step: float, max_swing_step: fl
 def test_the_cost_to_go_never_overestimates(robot, reference_scenario, reference_crawl):
     """On the reference path: each leg's bound is at most its true number of steps over its candidates."""
     sequencer, _sequence, _validity = reference_crawl
-    settings = PlannerSettings()
+    settings = PlannerSettings.for_robot("anymal_c")
     path = plan_pose_path(robot, reference_scenario, settings)
     search = _CrawlSearch(sequencer, path, WallClock.unlimited())
     for leg in range(4):
@@ -258,7 +257,7 @@ def test_the_torso_pitches_to_pass_under_a_bar_the_level_torso_would_hit(robot):
     from scenarios.families import overhead
 
     scenario = overhead(7)  # a bar 0.56 m over flat ground: the level torso's lidar cage would touch it
-    settings = PlannerSettings()
+    settings = PlannerSettings.for_robot("anymal_c")
     validity = PoseValidity(robot, scenario, settings)
     path = plan_pose_path(robot, scenario, settings)
     path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))
@@ -285,7 +284,7 @@ def test_a_stair_climb_the_straight_line_cost_to_go_dead_ended_on_now_plans(robo
     # whole budget here (1500 tested steps, the torso 0.5 m short of the goal); the cost-to-go through
     # the candidates finds the crawl within it.
     scenario = stairs(3)
-    settings = PlannerSettings()
+    settings = PlannerSettings.for_robot("anymal_c")
     validity = PoseValidity(robot, scenario, settings)
     path = plan_pose_path(robot, scenario, settings)
     path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))
@@ -295,7 +294,7 @@ def test_a_stair_climb_the_straight_line_cost_to_go_dead_ended_on_now_plans(robo
 
 
 def _crawl(robot, scenario, settings=None):
-    settings = settings or PlannerSettings()
+    settings = settings or PlannerSettings.for_robot("anymal_c")
     validity = PoseValidity(robot, scenario, settings)
     path = plan_pose_path(robot, scenario, settings)
     path = dataclasses.replace(path, poses=center_path(path.poses, validity, settings.path_resolution))
@@ -321,7 +320,9 @@ def test_a_36_cm_gap_is_crossed_by_stretched_swings(robot):
         _assert_step_is_feasible(sequencer, step)
     assert sequence.stats().swing_steps == len(swings)
     # with the swing's reach no longer than the standing one, the same search fails
-    settings = PlannerSettings(swing_reach_forward=PlannerSettings().reach_forward)
+    settings = PlannerSettings.for_robot(
+        "anymal_c", swing_reach_forward=PlannerSettings.for_robot("anymal_c").reach_forward
+    )
     with pytest.raises(PlanningError, match="stance_expansions"):
         _crawl(robot, scenario, settings)
 
@@ -368,7 +369,7 @@ def test_the_torso_crouches_under_a_bar_pitching_cannot_pass(robot):
     # (0.368 m, the lowest within leg_height_min, plus the lidar cage and the clearance), and pitching
     # raises the hips it lowers the cage by.
     scenario = dict((s.name, s) for _, s in benchmark_suite(8))["overhead_01"]
-    settings = PlannerSettings()
+    settings = PlannerSettings.for_robot("anymal_c")
     sequencer, sequence = _crawl(robot, scenario, settings)
     workspace = sequencer.workspace
     lowest = np.inf

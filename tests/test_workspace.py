@@ -6,38 +6,24 @@ import pytest
 from planner.errors import PlannerSettingsError
 from planner.settings import PlannerSettings
 from planner.workspace import (
-    FOOT_FRAME_HEIGHT,
-    SWING_REACH_HEIGHT_MAX,
     LegWorkspace,
     SteppableRegions,
     _closest_polygon_points_to_origin,
 )
+from robots.dimensions import robot_dimensions
 from robots.inverse_kinematics import LegIK
 from robots.joint_ranges import planning_joint_limits
+from robots.model import load_robot
 
 from .conftest import make_scenario
 
-
-@pytest.mark.parametrize("height", [0.35, 0.42, 0.5, 0.55])
-def test_every_point_of_the_reach_ellipse_is_reachable(robot, height):
-    settings = PlannerSettings()
-    workspace = LegWorkspace.from_settings(robot, settings)
-    ik = LegIK(robot, planning_joint_limits(robot))
-    for angle in np.linspace(0, 2 * np.pi, 24, endpoint=False):
-        for scale in (1.0, 0.6, 0.2):
-            targets = np.zeros((4, 3))
-            targets[:, :2] = workspace.standing_feet_base_xy + scale * workspace.reach_xy * [
-                np.cos(angle),
-                np.sin(angle),
-            ]
-            targets[:, 2] = -height
-            result = ik.solve(np.zeros(3), np.array([0, 0, 0, 1.0]), targets, robot.standing_joint_positions)
-            assert result.converged(1e-4), (height, angle, scale, result.foot_errors)
+ROBOTS = ["anymal_c", "anymal_b", "go2"]
+FRACTIONS = [0.0, 0.3, 0.7, 1.0]  # of a height range
 
 
-def _ik_reaches_the_ellipse(robot, semi_axes, height) -> list:
+def _ik_misses(robot, semi_axes, height) -> list:
     """The (angle, scale) points of an ellipse about the standing feet the IK does not reach."""
-    workspace = LegWorkspace.from_settings(robot, PlannerSettings())
+    workspace = LegWorkspace.from_settings(robot, PlannerSettings.for_robot(robot))
     ik = LegIK(robot, planning_joint_limits(robot))
     missed = []
     for angle in np.linspace(0, 2 * np.pi, 24, endpoint=False):
@@ -54,36 +40,52 @@ def _ik_reaches_the_ellipse(robot, semi_axes, height) -> list:
     return missed
 
 
-@pytest.mark.parametrize("height", [0.35, 0.42, 0.48, SWING_REACH_HEIGHT_MAX])
-def test_every_point_of_the_swing_reach_ellipse_is_reachable_up_to_its_height(robot, height):
-    workspace = LegWorkspace.from_settings(robot, PlannerSettings())
-    assert _ik_reaches_the_ellipse(robot, workspace.swing_reach_xy, height) == []
+@pytest.mark.parametrize("fraction", FRACTIONS)
+@pytest.mark.parametrize("robot_id", ROBOTS)
+def test_every_point_of_the_reach_ellipse_is_reachable(robot_id, fraction):
+    robot = load_robot(robot_id)
+    settings = PlannerSettings.for_robot(robot)
+    height = settings.leg_height_min + fraction * (settings.leg_height_max - settings.leg_height_min)
+    workspace = LegWorkspace.from_settings(robot, settings)
+    assert _ik_misses(robot, workspace.reach_xy, height) == []
+
+
+@pytest.mark.parametrize("fraction", FRACTIONS)
+@pytest.mark.parametrize("robot_id", ROBOTS)
+def test_every_point_of_the_swing_reach_ellipse_is_reachable_up_to_its_height(robot_id, fraction):
+    robot = load_robot(robot_id)
+    settings = PlannerSettings.for_robot(robot)
+    workspace = LegWorkspace.from_settings(robot, settings)
+    height = settings.leg_height_min + fraction * (workspace.swing_height_max - settings.leg_height_min)
+    assert _ik_misses(robot, workspace.swing_reach_xy, height) == []
 
 
 def test_the_swing_reach_is_out_of_reach_at_the_top_of_the_height_range(robot):
-    # why the swing's reach stops at SWING_REACH_HEIGHT_MAX: at leg_height_max the IK misses it
-    workspace = LegWorkspace.from_settings(robot, PlannerSettings())
-    assert _ik_reaches_the_ellipse(robot, workspace.swing_reach_xy, PlannerSettings().leg_height_max)
-
-
-@pytest.mark.parametrize("depth", [0.01, 0.025, 0.04, 0.05])
-def test_every_point_of_a_crouched_legs_shrunk_ellipse_is_reachable(robot, depth):
-    from planner.stances import CROUCH_DEPTHS, CROUCH_REACH_SCALE
-
-    settings = PlannerSettings()
-    height = settings.leg_height_min - depth
-    scale = 1.0 - (1.0 - CROUCH_REACH_SCALE) * min(depth / CROUCH_DEPTHS[-1], 1.0)
+    # why ANYmal C's swing reach stops at swing_reach_height_max: at leg_height_max the IK misses it
+    settings = PlannerSettings.for_robot(robot)
     workspace = LegWorkspace.from_settings(robot, settings)
-    assert _ik_reaches_the_ellipse(robot, scale * workspace.reach_xy, height) == []
+    assert _ik_misses(robot, workspace.swing_reach_xy, settings.leg_height_max)
+
+
+@pytest.mark.parametrize("fraction", [0.2, 0.5, 0.8, 1.0])
+@pytest.mark.parametrize("robot_id", ROBOTS)
+def test_every_point_of_a_crouched_legs_shrunk_ellipse_is_reachable(robot_id, fraction):
+    robot = load_robot(robot_id)
+    dims = robot_dimensions(robot)
+    settings = PlannerSettings.for_robot(robot)
+    depth = fraction * dims.crouch_depths[-1]
+    scale = 1.0 - (1.0 - dims.reach.crouch_reach_scale) * fraction
+    workspace = LegWorkspace.from_settings(robot, settings)
+    assert _ik_misses(robot, scale * workspace.reach_xy, settings.leg_height_min - depth) == []
 
 
 def test_a_swing_reach_below_the_standing_reach_is_refused():
     with pytest.raises(PlannerSettingsError, match="swing_reach_forward: expected at least reach_forward"):
-        PlannerSettings(swing_reach_forward=0.2)
+        PlannerSettings.for_robot("anymal_c", swing_reach_forward=0.2)
 
 
 def test_reaches_matches_the_documented_model(robot):
-    workspace = LegWorkspace.from_settings(robot, PlannerSettings())
+    workspace = LegWorkspace.from_settings(robot, PlannerSettings.for_robot("anymal_c"))
     pose = np.array([1.0, 2.0, 0.5, 0.3])
     feet = np.column_stack([workspace.nominal_feet_xy(pose), np.zeros(4)])
     assert workspace.reaches(pose, feet)
@@ -145,11 +147,11 @@ center = [0.0, 0.0, -0.15]
 size = [1.4, 1.2, 0.3]
 """
     )
-    settings = PlannerSettings()
+    settings = PlannerSettings.for_robot("anymal_c")
     workspace = LegWorkspace.from_settings(robot, settings)
     regions = SteppableRegions.from_terrain(scenario.terrain, settings.edge_margin)
     height = 0.5
     assert all(workspace.leg_can_reach(np.array([0, 0, height, 0.0]), regions, leg) for leg in range(4))
     far = np.array([2.0, 0, height, 0.0])  # nothing steppable under the front legs
     assert not workspace.leg_can_reach(far, regions, 0)
-    assert FOOT_FRAME_HEIGHT > 0
+    assert workspace.foot_frame_height == robot.foot_frame_height > 0

@@ -13,7 +13,8 @@ reconstructs what it needs (:func:`densify`), as the planner built the motion:
 * **The swing path**: a PCHIP curve through the lift-off foothold, the foot raised over it to the apex
   height, the apex between the footholds, the foot over the landing foothold at the apex height and the
   landing foothold (at 0, 0.2, 0.5, 0.8 and 1 of the window): the planner's swing shape, with its apex
-  height (:meth:`scenarios.terrain.Terrain.swing_apex_height` plus ``SWING_CLEARANCE_M``).
+  height (:meth:`scenarios.terrain.Terrain.swing_apex_height` plus the robot's ``swing_clearance``, its
+  ``swing_band`` and ``swing_ceiling``: :class:`robots.dimensions.RobotDimensions`).
 * **The torso** is interpolated between the keyframes (linear, the orientation along the geodesic), and
   **the joints** solve the leg inverse kinematics (``robots.inverse_kinematics.LegIK``) for the feet on
   their footholds or their swing paths, every ``DENSE_DT_S``.
@@ -28,6 +29,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from controller.control.reference import MotionReference
+from robots.dimensions import RobotDimensions, robot_dimensions
 from robots.inverse_kinematics import LegIK
 from robots.model import RobotModel
 from scenarios.terrain import Terrain
@@ -36,8 +38,6 @@ DENSE_DT_S = 0.02
 """The interval of the reconstructed motion [s]."""
 DENSIFY_ABOVE_S = 0.05
 """Keyframes coarser than this [s] are reconstructed (the motion format's own interval is 0.05 s at most)."""
-SWING_CLEARANCE_M = 0.08
-"""The swing apex above the highest terrain along the step [m] (the planner's default ``swing_clearance``)."""
 FOOTHOLD_MOVE_M = 0.02
 """A foot whose stance keyframes are this far apart [m] stepped in between."""
 _SHAPE = np.array([0.0, 0.2, 0.5, 0.8, 1.0])
@@ -115,9 +115,12 @@ def _without_overlaps(swings: list[SwingPhase]) -> list[SwingPhase]:
     return out
 
 
-def swing_path(swing: SwingPhase, terrain: Terrain, times: np.ndarray) -> np.ndarray:
+def swing_path(
+    swing: SwingPhase, terrain: Terrain, times: np.ndarray, dimensions: RobotDimensions
+) -> np.ndarray:
     """The foot's positions (len(times), 3) [m] on the swing's path (the module docstring's shape)."""
-    apex = terrain.swing_apex_height(swing.lift, swing.land) + SWING_CLEARANCE_M
+    apex = terrain.swing_apex_height(swing.lift, swing.land, dimensions.swing_band, dimensions.swing_ceiling)
+    apex += dimensions.swing_clearance
     lift, land = swing.lift, swing.land
     mid = 0.5 * (lift + land)
     points = np.array(
@@ -159,9 +162,10 @@ def densify(
     swings = infer_swings(key_t, key_contact, key_feet)
     contact = np.ones((len(times), 4), dtype=bool)
     feet = np.empty((len(times), 4, 3))
+    dimensions = robot_dimensions(robot)
     for swing in swings:
         during = (times > swing.start_s) & (times < swing.end_s)
-        feet[during, swing.foot] = swing_path(swing, terrain, times[during])
+        feet[during, swing.foot] = swing_path(swing, terrain, times[during], dimensions)
         contact[during, swing.foot] = False
     _pin_stance(times, contact, feet, swings, key_feet[0])
     ik = LegIK(robot)
