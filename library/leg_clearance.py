@@ -6,8 +6,9 @@ group (:data:`robots.model.LINK_GROUPS`), the smallest signed distance [m] (nega
 
 Exclusions: the ``foot`` shape (the contact sphere) of a foot in contact is not measured; a swing foot's
 sphere is, under the group ``foot``. Every other shape is measured, also on a stance leg, with one
-exception: the foot adapter tube (group ``shank``, the shape that ends inside the foot sphere, 5.2 mm
-above its centre) of a foot in contact is not measured against the top it stands on (the box whose
+exception: the lower shank next to the foot (the shape of the foot's link whose bounding-box centre is
+nearest the sphere's: ANYmal C's adapter tube, which ends inside the foot sphere 5.2 mm above its centre;
+Go2's lower calf) of a foot in contact is not measured against the top it stands on (the box whose
 footprint holds the sphere's centre with its top within ``SUPPORT_BAND`` of the sphere's bottom, or the
 ground). The tube is part of the foot assembly: a shank tilted by 40 degrees brings its rim within
 8 mm of that top, which is no collision to guard against. What a stance shank must clear is the edge or
@@ -223,7 +224,17 @@ class LegTerrainClearance:
         self._leg = np.array([LEG_NAMES.index(s.leg) for s in shapes])
         self._group = np.array([LINK_GROUPS.index(s.group) for s in shapes])
         self._is_foot = np.array([s.is_foot for s in shapes])
-        # Per leg: its foot sphere and the shape whose centre lies nearest it (the adapter tube).
+        # Per leg: its foot sphere and the shape whose centre lies nearest it (the adapter tube, the lower
+        # calf): the centres of the shapes' bounding boxes in their joints' frames (a mesh's origin is its
+        # link's, not its own).
+        centres = np.array(
+            [
+                s.placement_joint.act(
+                    0.5 * (np.asarray(s.geometry.aabb_local.min_) + s.geometry.aabb_local.max_)
+                )
+                for s in shapes
+            ]
+        )
         self._sphere_of_leg = np.full(len(LEG_NAMES), -1)
         self._tube_of_leg = np.full(len(LEG_NAMES), -1)
         for leg in range(len(LEG_NAMES)):
@@ -233,7 +244,7 @@ class LegTerrainClearance:
             )
             if len(spheres) == 1 and len(others):
                 self._sphere_of_leg[leg] = spheres[0]
-                gaps = np.linalg.norm(self._translation[others] - self._translation[spheres[0]], axis=1)
+                gaps = np.linalg.norm(centres[others] - centres[spheres[0]], axis=1)
                 self._tube_of_leg[leg] = others[int(np.argmin(gaps))]
         self._sphere_radius = np.array(
             [float(shapes[i].geometry.radius) if i >= 0 else 0.0 for i in self._sphere_of_leg]

@@ -16,6 +16,10 @@ class PlannerSettingsError(InputError, PlannerError):
     """A planner setting (from the command line or a scenario's ``[planner]`` table) is invalid (exit 2)."""
 
 
+class StanceHeightError(InputError, PlannerError):
+    """A scenario's start or goal torso height is one its robot cannot stand at (exit 2); names the range."""
+
+
 class PlanningError(PlannerError):
     """No plan was found (exit code 3).
 

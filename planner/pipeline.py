@@ -20,7 +20,7 @@ from library.provenance import Attempt, PosePathStats
 from library.validator import ValidationReport, validate_motion
 from planner.budget import WallClock
 from planner.centering import center_path
-from planner.errors import PlanningError
+from planner.errors import PlanningError, StanceHeightError
 from planner.footholds import region_components
 from planner.plan_result import (
     STAGES,
@@ -38,6 +38,7 @@ from planner.settings import MAX_SEED, PlannerSettings
 from planner.stances import StanceSequence, StanceSequencer
 from planner.trajectory import densify
 from robots.description import LEG_NAMES
+from robots.dimensions import robot_dimensions
 from robots.model import RobotModel, load_robot
 from scenarios.model import Scenario
 
@@ -57,6 +58,34 @@ def effective_settings(scenario: Scenario, overrides: dict | None = None) -> Pla
         dict(scenario.planner), source=f"{scenario.source}: [planner]"
     )
     return settings.replace(overrides or {}, source="options")
+
+
+def check_stance_heights(scenario: Scenario, settings: PlannerSettings, robot: RobotModel) -> None:
+    """Refuses a start or goal torso height the robot cannot stand at over the top under it.
+
+    The range is the legs' height range (``leg_height_min`` less the deepest crouch, to ``leg_height_max``)
+    plus the foot frame's height over the sole. A pose over no steppable top is left to the pose path.
+
+    Raises:
+        StanceHeightError: Naming the pose, its height and the robot's range.
+    """
+    dims = robot_dimensions(robot)
+    low = settings.leg_height_min - dims.crouch_depths[-1] + robot.foot_frame_height
+    high = settings.leg_height_max + robot.foot_frame_height
+    terrain = scenario.terrain
+    for what, base in (("start", scenario.start), ("goal", scenario.goal.base)):
+        xy = np.array([base.x, base.y])
+        if not terrain.ground_steppable and not any(
+            box.steppable and box.top_z < base.z and box.contains_xy(xy) for box in terrain.boxes
+        ):
+            continue  # over a pit: the pose path's reach test says what is wrong
+        height = base.z - terrain.support_height(base.x, base.y, base.z)
+        if not low - 1e-9 <= height <= high + 1e-9:
+            raise StanceHeightError(
+                f"{scenario.source}: the {what} torso is {height:.3f} m over the terrain under it: "
+                f"{robot.robot_id} stands at {low:.3f} to {high:.3f} m (its legs' height range, a crouch, "
+                f"its feet; `cairn scenario scale FILE --robot {robot.robot_id}` scales a scenario to it)"
+            )
 
 
 def attempt_seed(seed: int, attempt: int) -> int:
@@ -96,6 +125,7 @@ def plan(
             ``attempts``, and ``cut_short`` when the wall-clock cap ended it.
     """
     robot = robot or load_robot(scenario.robot)
+    check_stance_heights(scenario, settings, robot)
     if scenario.task.kind == "reposition":  # given footholds, one foot at a time: planner/reposition.py
         from planner.reposition import plan_reposition
 

@@ -79,7 +79,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 
+from library.leg_clearance import LegTerrainClearance
 from library.provenance import StanceStats
+from library.validator import ValidatorSettings
 from planner.budget import WallClock
 from planner.errors import PlanningError
 from planner.footholds import foothold_grid
@@ -95,7 +97,10 @@ from planner.sampler import PosePath, PoseValidity, _rotation_x, _rotation_y, _r
 from planner.settings import PlannerSettings
 from planner.workspace import yaw_rotation
 from robots.description import LEG_NAMES
+from robots.inverse_kinematics import LegIK
+from robots.joint_ranges import planning_joint_limits
 from robots.model import RobotModel
+from robots.rotations import yaw_quaternion_xyzw
 
 CRAWL_ORDER: tuple[int, ...] = (2, 0, 3, 1)  # LH, LF, RH, RF in LEG_NAMES order
 ORDER_PENALTY = 3.0
@@ -862,13 +867,17 @@ class StanceSequencer:
         Once the torso has reached the goal, each foot further than ``STANCE_TOLERANCE`` from its
         nominal foothold (:meth:`start_footholds` of the goal pose: the stance the crawl starts from at the
         start pose) steps there, one at a time, the crawl order going on after the crawl's last leg; each
-        step's torso pose is the goal pose shifted by the transition test.
+        step's torso pose is the goal pose shifted by the transition test. A foot whose leg, standing at
+        its nominal foothold under the goal pose, would come closer to the terrain than the validator allows
+        (a shank leaning over a riser: Go2's hind legs after a step down) stays where the crawl put it.
 
         Raises:
             PlanningError: Stage ``stances``, naming the foot that cannot step and why.
         """
         goal = sequence.goal_pose
         targets = self.start_footholds(goal, where="goal")
+        for leg in self._legs_too_close_to_the_terrain(goal, targets):
+            targets[leg] = sequence.final_footholds[leg]
         last = sequence.steps[-1] if sequence.steps else None
         stepped = self.step_to_stance(
             sequence.final_footholds,
@@ -884,6 +893,24 @@ class StanceSequencer:
         return dataclasses.replace(
             sequence, steps=sequence.steps + stepped.steps, expansions=sequence.expansions + stepped.tested
         )
+
+    def _legs_too_close_to_the_terrain(self, pose: np.ndarray, footholds: np.ndarray) -> list[int]:
+        """The legs whose links come closer than the validator's clearance to the terrain at ``footholds``.
+
+        The legs stand there under the level torso ``pose`` (by inverse kinematics); the feet are not counted.
+        """
+        robot = self.robot
+        base = np.array([pose[0], pose[1], pose[2]])
+        quaternion = yaw_quaternion_xyzw(float(pose[3]))
+        result = LegIK(robot, planning_joint_limits(robot)).solve(
+            base, quaternion, footholds, robot.standing_joint_positions
+        )
+        if not result.converged(1e-4):
+            return []  # the transition test refuses what the legs cannot reach
+        q = robot.configuration(base, quaternion, result.joint_positions)
+        clearance = LegTerrainClearance(robot, self.terrain).clearance(q, np.ones(4, dtype=bool))
+        least = ValidatorSettings().min_leg_clearance
+        return [leg for leg in range(4) if np.nanmin(clearance.distances[leg]) < least]
 
     def sequence(self, path: PosePath, clock: WallClock | None = None) -> StanceSequence:
         """Builds the crawl along a pose path.

@@ -14,7 +14,11 @@ state its reach region instead (ANYmal C's, measured by hand and tuned on the ge
 fitted values are compared in ``docs/robots.md``). A fitted region is cached on disk by the model's sha256.
 
 **Length-scaled dimensions** (:class:`RobotDimensions`) are margins and step sizes tuned on ANYmal C, the
-reference robot, and scaled by the robot's leg length over ANYmal C's (exactly 1 for ANYmal C).
+reference robot, and scaled by the robot's leg length over ANYmal C's (exactly 1 for ANYmal C); the mass
+ratio scales what the controller tuned on ANYmal C (``controller/scaling.py``). The riser margin (how far a
+foothold keeps from higher terrain) is ANYmal C's less its lower shank's width, scaled by leg length and by
+how far the robot's shanks lean over ANYmal C's (a leaning shank reaches back over a riser), plus the
+robot's own lower-shank width (Go2's calf is twice as thick for its size and leans more).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from robots.model import RobotModel
 from robots.reach import ReachTable, reach_table
@@ -36,6 +41,14 @@ from robots.reach import ReachTable, reach_table
 REFERENCE_LEG_LENGTH_M = 0.6516041464478333
 """ANYmal C's leg length (:attr:`RobotModel.leg_length`), the unit the length-scaled dimensions were tuned in
 (``tests/test_robot_dimensions.py`` checks it is ANYmal C's to the bit)."""
+REFERENCE_MASS_KG = 52.13484999999999
+"""ANYmal C's mass (:attr:`RobotModel.mass`), the unit forces and torques tuned on it are scaled by
+(checked to the bit like :data:`REFERENCE_LEG_LENGTH_M`)."""
+REFERENCE_SHANK_WIDTH_M = 0.035
+"""The width of ANYmal C's lower shank (its foot adapter tube): the part of its riser margin that is the
+shank's own, not scaled with leg length (:func:`lower_shank_width`)."""
+REFERENCE_SHANK_LEAN = 0.6223426680352081
+"""ANYmal C's :func:`shank_lean` (checked to the bit): the riser margin's lean part scales with a robot's."""
 REACH_MARGIN = 0.9
 """The fitted ellipse's semi-axes are kept at this fraction."""
 SWING_HEIGHT_MARGIN = 0.03
@@ -94,6 +107,7 @@ class RobotDimensions:
     Attributes:
         robot_id: The robot.
         length_scale: Its leg length over ANYmal C's.
+        mass_scale: Its mass over ANYmal C's.
         foot_frame_height: The foot frame's height over the sole (:attr:`RobotModel.foot_frame_height`).
         reach: The reach region.
         reach_source: ``description`` (stated) or ``fitted``.
@@ -118,6 +132,7 @@ class RobotDimensions:
 
     robot_id: str
     length_scale: float
+    mass_scale: float
     foot_frame_height: float
     reach: ReachRegion
     reach_source: str
@@ -175,6 +190,10 @@ def robot_dimensions(robot: RobotModel) -> RobotDimensions:
         key: tuple(v * scale for v in value) if isinstance(value, tuple) else value * scale
         for key, value in _REFERENCE.items()
     }
+    lean = shank_lean(robot) / REFERENCE_SHANK_LEAN
+    scaled["riser_margin"] = round(
+        scale * lean * (_REFERENCE["riser_margin"] - REFERENCE_SHANK_WIDTH_M) + lower_shank_width(robot), 6
+    )
     if robot.description.reach is not None:
         reach, source = ReachRegion(**dict(robot.description.reach)), "description"
     else:
@@ -182,11 +201,54 @@ def robot_dimensions(robot: RobotModel) -> RobotDimensions:
     return RobotDimensions(
         robot_id=robot.robot_id,
         length_scale=scale,
+        mass_scale=robot.mass / REFERENCE_MASS_KG,
         foot_frame_height=robot.foot_frame_height,
         reach=reach,
         reach_source=source,
         **scaled,
     )
+
+
+def shank_lean(robot: RobotModel) -> float:
+    """How far the shanks lean in the standing posture: the tangent of the lean from vertical.
+
+    The mean over the legs of the knee's horizontal distance from the foot over its height above it.
+    """
+    data = robot.create_data()
+    q = robot.configuration(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), robot.standing_joint_positions)
+    pin.framesForwardKinematics(robot.model, data, q)
+    leans = []
+    for joints, frame in zip(robot.leg_joint_indices, robot.foot_frame_ids, strict=True):
+        knee = data.oMi[robot.model.getJointId(robot.joint_names[joints[2]])].translation
+        offset = knee - data.oMf[frame].translation
+        leans.append(float(np.hypot(offset[0], offset[1]) / offset[2]))
+    return float(np.mean(leans))
+
+
+def lower_shank_width(robot: RobotModel) -> float:
+    """The width of the lower shank [m]: its bounding box's larger cross extent.
+
+    The lower shank is the shape of the first foot's link nearest its contact sphere (ANYmal C's adapter
+    tube, Go2's lower calf).
+    """
+    feet = [s for s in robot.leg_shapes if s.is_foot and s.leg == robot.leg_names[0]]
+    others = [
+        s
+        for s in robot.leg_shapes
+        if not s.is_foot and s.leg == robot.leg_names[0] and s.parent_joint == feet[0].parent_joint
+    ]
+    if not others:
+        return 0.0
+
+    def centre(shape) -> np.ndarray:
+        box = shape.geometry.aabb_local
+        return shape.placement_joint.act(0.5 * (np.asarray(box.min_) + np.asarray(box.max_)))
+
+    foot = centre(feet[0])
+    nearest = min(others, key=lambda s: float(np.linalg.norm(centre(s) - foot)))
+    box = nearest.geometry.aabb_local
+    extents = np.sort(np.asarray(box.max_) - np.asarray(box.min_))
+    return float(extents[1])
 
 
 def fit_reach_region(table: ReachTable, crouch_depth: float, swing_height_margin: float) -> ReachRegion:

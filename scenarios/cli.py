@@ -1,4 +1,4 @@
-"""The ``cairn scenario`` subcommands: ``check``, ``generate`` and ``list``.
+"""The ``cairn scenario`` subcommands: ``check``, ``generate``, ``scale`` and ``list``.
 
 ``generate`` knows the seeded generators' kinds (``stones``, ``curved``, ``overhead``, each at a difficulty)
 and the generalization benchmark's families (:mod:`scenarios.families`) as ``bench-<family>`` kinds, whose
@@ -21,6 +21,7 @@ import sys
 from importlib.metadata import entry_points
 from pathlib import Path
 
+from robots.registry import robot_ids
 from scenarios.errors import ScenarioError
 from scenarios.families import FAMILIES, INFEASIBLE
 from scenarios.generator import DIFFICULTIES, KINDS, generate
@@ -36,7 +37,7 @@ FAMILY_KINDS: tuple[str, ...] = tuple(FAMILY_PREFIX + name for name in (*FAMILIE
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Adds ``cairn scenario {check,generate,list}`` to the ``cairn`` command line.
+    """Adds ``cairn scenario {check,generate,scale,list}`` to the ``cairn`` command line.
 
     Args:
         subparsers: The ``cairn`` parser's subparsers.
@@ -71,11 +72,38 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--seed", type=int, required=True, help="the random seed (>= 0); a benchmark family's index"
     )
     gen.add_argument("--difficulty", choices=DIFFICULTIES, help="default: moderate (generator kinds only)")
+    gen.add_argument(
+        "--robot",
+        type=robot_id,
+        metavar="ID",
+        help="the robot: the scenario's terrain scaled by its leg length over ANYmal C's, its torso heights "
+        "by its stance (default anymal_c, the generators' own; cairn robots lists them)",
+    )
     gen.add_argument("--out", type=Path, metavar="FILE.toml", help="write here instead of to stdout")
     gen.set_defaults(func=generate_command)
 
+    scale = commands.add_parser(
+        "scale",
+        help="scale a scenario to another robot",
+        description="Scale a scenario from its robot to another: the terrain, positions and offsets by the "
+        "ratio of their leg lengths, the torso heights by their stances (scenarios/scaling.py).",
+    )
+    scale.add_argument(
+        "scenario", metavar="FILE_OR_NAME", help="a scenario file or a packaged scenario's name"
+    )
+    scale.add_argument("--robot", type=robot_id, required=True, metavar="ID", help="the robot to scale it to")
+    scale.add_argument("--out", type=Path, metavar="FILE.toml", help="write here instead of to stdout")
+    scale.set_defaults(func=scale_command)
+
     names = commands.add_parser("list", help="list the packaged scenarios")
     names.set_defaults(func=list_command)
+
+
+def robot_id(text: str) -> str:
+    """An argparse type: a packaged robot's id."""
+    if text not in robot_ids():
+        raise argparse.ArgumentTypeError(f"unknown robot {text!r} (expected one of {', '.join(robot_ids())})")
+    return text
 
 
 def check_command(args: argparse.Namespace) -> int:
@@ -135,19 +163,34 @@ def generate_command(args: argparse.Namespace) -> int:
         ScenarioError: On a bad seed, a difficulty for a benchmark family, or when the output file cannot
             be written.
     """
-    text = scenario_to_toml(generated(args.kind, args.seed, args.difficulty))
-    if args.out is None:
+    return _write(scenario_to_toml(generated(args.kind, args.seed, args.difficulty, args.robot)), args.out)
+
+
+def scale_command(args: argparse.Namespace) -> int:
+    """Scales a scenario to another robot and writes its TOML to stdout or to ``--out``.
+
+    Raises:
+        ScenarioError: When the scenario cannot be read, scaled or written.
+        RobotModelError: When a robot cannot be loaded.
+    """
+    from scenarios.scaling import scaled_for_robot
+
+    return _write(scenario_to_toml(scaled_for_robot(resolve_scenario(args.scenario), args.robot)), args.out)
+
+
+def _write(text: str, out: Path | None) -> int:
+    if out is None:
         sys.stdout.write(text)
         return 0
     try:
-        args.out.write_text(text, encoding="utf-8")
+        out.write_text(text, encoding="utf-8")
     except OSError as error:
-        raise ScenarioError(f"cannot write: {error.strerror or error}", source=str(args.out)) from error
-    print(f"wrote {args.out}", file=sys.stderr)
+        raise ScenarioError(f"cannot write: {error.strerror or error}", source=str(out)) from error
+    print(f"wrote {out}", file=sys.stderr)
     return 0
 
 
-def generated(kind: str, seed: int, difficulty: str | None = None) -> Scenario:
+def generated(kind: str, seed: int, difficulty: str | None = None, robot: str | None = None) -> Scenario:
     """The scenario of a ``generate`` kind.
 
     Args:
@@ -155,6 +198,8 @@ def generated(kind: str, seed: int, difficulty: str | None = None) -> Scenario:
             (:data:`FAMILY_KINDS`).
         seed: The seed, or the family index.
         difficulty: The generator's difficulty (``moderate`` when ``None``); must be ``None`` for a family.
+        robot: The robot to scale the scenario to (:func:`scenarios.scaling.scaled_for_robot`); the
+            generators' own (ANYmal C) when ``None``.
 
     Returns:
         The scenario.
@@ -162,6 +207,15 @@ def generated(kind: str, seed: int, difficulty: str | None = None) -> Scenario:
     Raises:
         ScenarioError: On an unknown kind or difficulty, a bad seed, or a difficulty for a family.
     """
+    scenario = _generated(kind, seed, difficulty)
+    if robot is None or robot == scenario.robot:
+        return scenario
+    from scenarios.scaling import scaled_for_robot
+
+    return scaled_for_robot(scenario, robot)
+
+
+def _generated(kind: str, seed: int, difficulty: str | None) -> Scenario:
     if not kind.startswith(FAMILY_PREFIX):
         return generate(kind, seed, difficulty or "moderate")
     family = kind.removeprefix(FAMILY_PREFIX)

@@ -21,7 +21,8 @@ nod             pose     pitch 0.2 rad down, then up, and back
 twist           pose     yaw 0.3 rad left, then right, and back
 =============== ======== =====================================================================
 
-``cairn library add-primitives`` plans (or fetches) every one and stores it under its name. The folder is
+``cairn library add-primitives [--robot ID]`` plans (or fetches) every one, scaled to the robot
+(:mod:`scenarios.scaling`), and stores it under its name. The folder is
 separate from the packaged scenarios (``scenarios.reader.packaged_scenario_names`` lists only this package's
 own ``*.toml`` files), so primitives are loaded by :func:`load_primitive` or by their path.
 """
@@ -89,25 +90,33 @@ def primitive_path(name: str) -> Path:
     return scenario_path_in(PRIMITIVES_DIR, name, primitive_names(), "packaged primitive")
 
 
-def load_primitive(name: str) -> Scenario:
-    """Reads a packaged primitive's scenario.
+def load_primitive(name: str, robot: str | None = None) -> Scenario:
+    """Reads a packaged primitive's scenario, for a robot.
 
     Args:
         name: The primitive's name.
+        robot: The robot; the files' own (ANYmal C) when ``None``, else the primitive scaled to it
+            (:func:`scenarios.scaling.scaled_for_robot`: the same moves, in the robot's size).
 
     Returns:
-        The scenario (read from its file, so its ``text`` and ``content_sha256`` are set).
+        The scenario (its ``text`` and ``content_sha256`` set).
 
     Raises:
         ScenarioError: When no primitive has that name, or its file is not a valid scenario.
+        RobotModelError: For an unknown robot.
     """
-    return load_scenario(primitive_path(name))
+    scenario = load_scenario(primitive_path(name))
+    if robot is None or robot == scenario.robot:
+        return scenario
+    from scenarios.scaling import scaled_for_robot
+
+    return scaled_for_robot(scenario, robot)
 
 
-def load_primitives() -> list[Scenario]:
-    """Reads every packaged primitive, in the order of :func:`primitive_names`.
+def load_primitives(robot: str | None = None) -> list[Scenario]:
+    """Reads every packaged primitive for a robot (see :func:`load_primitive`), in their order.
 
     Raises:
         ScenarioError: When a primitive's file is not a valid scenario.
     """
-    return [load_primitive(name) for name in primitive_names()]
+    return [load_primitive(name, robot) for name in primitive_names()]

@@ -4,6 +4,7 @@ A profile suite is a TOML file (``cairn.disturbances/1``, e.g. the packaged ``di
 
     format = "cairn.disturbances/1"
     description = "..."
+    reference_robot = "anymal_c"     # optional: the robot the magnitudes are written for
 
     [[profiles]]
     name = "push_lateral_medium"
@@ -34,6 +35,12 @@ whose values may also be drawn, per run, from a seeded generator:
   height of the scenario's (planned) terrain there as z. So the patch is centred on the surface the
   foot was planned to stand on: a flat patch of ``size[2] = 2 h`` stands ``h`` above it.
 
+**One suite for every robot.** With ``reference_robot``, a profile applied to a scenario of another robot is
+scaled to it after the draw: forces and payload masses by the robots' mass ratio (so a shove changes the
+torso's velocity by as much and a payload is the same share of the mass), lengths (payload, box, start and
+COM offsets, patch sizes) by their leg-length ratio (``robots.dimensions``); times, angles, frictions,
+factors and sensor noise stay. Without it, the values are applied as written.
+
 :func:`resolve_profile` draws them with ``numpy.random.default_rng([seed, crc32(profile name)])``: the same
 profile, scenario, seed, duration (and footholds) give the same disturbances.
 
@@ -59,6 +66,7 @@ from typing import Any
 import numpy as np
 import pydantic
 
+from robots.registry import robot_ids
 from scenarios import _checks
 from scenarios._schema import FileModel, refuse, tables, validate
 from scenarios._toml import parse_toml
@@ -92,11 +100,13 @@ class Profile:
         name: The profile's name (``[a-z0-9_-]+``).
         description: What a real robot meets that this profile stands for.
         disturbances: The templates: each a ``{"kind": ..., field: value or draw}`` mapping.
+        reference_robot: The robot the magnitudes are written for (the suite's), or ``None``.
     """
 
     name: str
     description: str
     disturbances: tuple[dict[str, Any], ...]
+    reference_robot: str | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not NAME_PATTERN.fullmatch(self.name):
@@ -196,7 +206,8 @@ def parse_suite(text: str, source: str = "<string>") -> ProfileSuite:
     profiles = []
     for p, (entry, raw) in enumerate(zip(document.profiles, data["profiles"], strict=True)):
         try:
-            profiles.append(Profile(entry.name, entry.description, tuple(raw.get("disturbances", ()))))
+            disturbances = tuple(raw.get("disturbances", ()))
+            profiles.append(Profile(entry.name, entry.description, disturbances, document.reference_robot))
         except FieldError as error:
             raise error.rekeyed(source, f"profiles[{p}]") from error
     return ProfileSuite(document.description, tuple(profiles), source)
@@ -238,9 +249,16 @@ class _ProfileFile(FileModel):
     disturbances: tables(_AnyTemplate, MAX_DISTURBANCES) = pydantic.Field(default_factory=list)
 
 
+def _check_reference_robot(robot: str | None) -> str | None:
+    if robot is not None and robot not in robot_ids():
+        raise refuse(f"unknown robot {robot!r}", "one of: " + ", ".join(robot_ids()))
+    return robot
+
+
 class _SuiteFile(FileModel):
     format: typing.Annotated[str, pydantic.AfterValidator(_check_suite_format)]
     description: str = ""
+    reference_robot: typing.Annotated[str | None, pydantic.AfterValidator(_check_reference_robot)] = None
     profiles: tables(_ProfileFile, MAX_PROFILES, at_least=1) = pydantic.Field(
         default_factory=list, validate_default=True
     )
@@ -345,11 +363,41 @@ def resolve_profile(
         }
         if cls is SensorNoise and "seed" not in values:
             values["seed"] = int(seed)
+        if profile.reference_robot is not None and profile.reference_robot != scenario.robot:
+            values = _scaled(cls, values, profile.reference_robot, scenario.robot)
         try:
             out.append(cls(**values))
         except FieldError as error:
             raise error.rekeyed(f"profile {profile.name}", f"disturbances[{index}]") from error
     return tuple(out)
+
+
+_FORCES = {"push": ("force",), "payload": ("mass",)}
+_LENGTHS = {
+    "payload": ("offset",),
+    "box_offset": ("offset",),
+    "start_offset": ("position",),
+    "terrain_patch": ("size",),
+    "model_error": ("com_offset",),
+}
+
+
+def _scaled(cls: type, values: dict[str, Any], source: str, target: str) -> dict[str, Any]:
+    """Drawn values written for robot ``source`` scaled to robot ``target`` (the module docstring)."""
+    from robots.dimensions import robot_dimensions
+    from robots.model import load_robot
+
+    written, applied = robot_dimensions(load_robot(source)), robot_dimensions(load_robot(target))
+    factors = {
+        **dict.fromkeys(_FORCES.get(cls.kind, ()), applied.mass_scale / written.mass_scale),
+        **dict.fromkeys(_LENGTHS.get(cls.kind, ()), applied.length_scale / written.length_scale),
+    }
+    out = dict(values)
+    for name, factor in factors.items():
+        if name in out:
+            value = out[name]
+            out[name] = [v * factor for v in value] if isinstance(value, list | tuple) else value * factor
+    return out
 
 
 @dataclass(frozen=True)

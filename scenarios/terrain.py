@@ -265,6 +265,21 @@ class Terrain:
                 height = max(height, box.top_z)
         return height
 
+    def support_height(self, x: float, y: float, z: float) -> float:
+        """The height of the top a torso at ``(x, y, z)`` stands over [m].
+
+        The highest steppable box top under ``(x, y)`` below ``z``; else the ground, or the highest box top
+        below ``z`` over a pit.
+        """
+        xy = np.array([x, y], dtype=float)
+        under = [box for box in self.boxes if box.top_z < z and box.contains_xy(xy)]
+        steppable = [box.top_z for box in under if box.steppable]
+        if steppable:
+            return max(steppable)
+        if self.ground_steppable or not under:
+            return self.ground_height
+        return max(box.top_z for box in under)
+
     def height_at(self, xy: np.ndarray) -> float:
         """The terrain height at a horizontal point.
 

@@ -1,5 +1,7 @@
 """The whole planner: plans pass the independent validator, deterministically."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -171,3 +173,16 @@ def test_the_plans_report_is_the_final_motions_and_its_provenance_is_typed(
     assert isinstance(typed, PlanProvenance) and typed.to_dict() == reference_plan.motion.provenance
     assert typed.validation == ValidationSummary.from_report(report)
     assert typed.attempts == reference_plan.attempts and typed.seed == 0
+
+
+@pytest.mark.parametrize(("robot_id", "height"), [("go2", 0.5), ("anymal_c", 0.28)])
+def test_a_torso_height_the_robot_cannot_stand_at_is_refused_naming_its_range(robot_id, height):
+    from planner.errors import StanceHeightError
+
+    scenario = make_scenario(boxes=PLATFORM, start=f"[0, 0, {height}, 0]", goal=f"[0.3, 0, {height}, 0]")
+    scenario = dataclasses.replace(scenario, robot=robot_id)
+    with pytest.raises(
+        StanceHeightError, match=rf"the start torso is {height:.3f} m .* {robot_id} stands at"
+    ) as e:
+        plan(scenario, effective_settings(scenario))
+    assert e.value.exit_code == 2 and "cairn scenario scale" in str(e.value)
