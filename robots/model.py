@@ -48,6 +48,8 @@ class RobotModel:
         urdf_path: The URDF file.
         srdf_path: The SRDF file.
         model_sha256: The sha256 of the URDF's and SRDF's bytes: what the model is.
+        package_root: The folder the URDF's ``package://`` paths resolve in.
+        base_frame_id: The Pinocchio frame of the URDF's root link (the torso), on the free-flyer joint.
         joint_names: The joints in the model's order (``q[7:]``, ``v[6:]``).
         foot_names: The foot frames, canonical order.
         leg_joint_indices: Per foot, the indices of its three joints in ``joint_names``, from the base out.
@@ -79,6 +81,8 @@ class RobotModel:
                 f"cannot load the model of {robot_id!r} ({self.urdf_path}): {error}"
             ) from error
         model = self.model
+        self.package_root = Path(package_root)
+        self.base_frame_id: int = _base_frame_id(robot_id, model)
         legs = find_legs(robot_id, model, description.feet)
         self.joint_names: tuple[str, ...] = tuple(model.names[2:])
         if model.nq != 7 + len(self.joint_names) or model.nv != 6 + len(self.joint_names):
@@ -197,6 +201,13 @@ class RobotModel:
         return np.array(pin.centerOfMass(self.model, data, q))
 
 
+def _base_frame_id(robot_id: str, model: pin.Model) -> int:
+    for index, frame in enumerate(model.frames):
+        if frame.parentJoint == 1 and frame.type == pin.FrameType.BODY:
+            return index
+    raise RobotModelError(f"{robot_id}: no link is fixed to the free-flyer base: expected the torso's")
+
+
 def _standing(robot_id: str, model: pin.Model, state: str) -> np.ndarray:
     if state not in model.referenceConfigurations:
         known = ", ".join(sorted(str(k) for k in model.referenceConfigurations)) or "none"
@@ -267,9 +278,9 @@ def model_files(description: RobotDescription) -> tuple[Path, Path, str]:
                 f"{description.robot_id}: {suffix} is not in the installed {source.distribution} package"
             )
     urdf = found[source.urdf]
-    marker = "/" + source.urdf.split("/")[0] + "/"  # the folder ``package://`` paths are relative to
-    root = str(urdf).rsplit(marker, 1)[0]
-    return urdf, found[source.srdf], str(Path(root).parent)
+    # ``package://example-robot-data/robots/...`` resolves in the folder that holds the distribution's data.
+    distribution_data = Path(str(urdf)[: -len(source.urdf)])
+    return urdf, found[source.srdf], str(distribution_data.parent)
 
 
 @functools.cache

@@ -28,14 +28,22 @@ ALLOWED = {
 # the harness.
 CONTROLLER_LAYERS = {
     "controller.trusted": set(),
+    "controller.scaling": set(),
     "controller.state": {"controller.errors", "controller.trusted"},
     "controller.control": {
         "controller.errors",
         "controller.trusted",
+        "controller.scaling",
         "controller.state",
         "controller.control",
     },
-    "controller.sim": {"controller.errors", "controller.trusted", "controller.state", "controller.sim"},
+    "controller.sim": {
+        "controller.errors",
+        "controller.trusted",
+        "controller.scaling",
+        "controller.state",
+        "controller.sim",
+    },
 }
 
 
@@ -180,7 +188,7 @@ class Block:
 
 sys.meta_path.insert(0, Block())
 import controller.control, controller.state
-names = ["controller.trusted", "controller.state"] + [
+names = ["controller.trusted", "controller.scaling", "controller.state"] + [
     "controller.control." + m.name for m in pkgutil.iter_modules(controller.control.__path__)
 ]
 for name in names:

@@ -421,7 +421,7 @@ def _join(
     settings: MpcSettings | None,
 ) -> tuple[Junction, tuple[str, Motion] | None]:
     """Evaluates the step's strategies at the junction into ``aligned`` and picks one."""
-    settings = settings or MpcSettings()
+    settings = settings or MpcSettings.for_robot(robot)
     until = settings.horizon_s + _EVALUATION_HORIZON_MARGIN_S
     terrain = scenario.terrain
     target = Stance.of(aligned, 0, robot)

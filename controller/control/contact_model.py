@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.errors import ControllerInputError
+from controller.scaling import RobotScale
+from robots.model import RobotModel
 
 STANDARD_GRAVITY = 9.81
 """The magnitude of gravity [m/s^2]."""
@@ -55,6 +57,12 @@ class ContactModel:
             raise ControllerInputError(
                 f"f_max: expected a finite force > f_min ({self.f_min} N), got {self.f_max}"
             )
+
+    @classmethod
+    def for_robot(cls, robot: RobotModel) -> ContactModel:
+        """The contact model of a robot: the force bounds tuned on ANYmal C scaled by its mass."""
+        scale = RobotScale.of(robot)
+        return cls(f_min=scale.force_n(cls.f_min), f_max=scale.force_n(cls.f_max))
 
     @property
     def pyramid_slope(self) -> float:

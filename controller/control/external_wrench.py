@@ -31,7 +31,9 @@ import numpy as np
 
 from controller.control.contact_model import STANDARD_GRAVITY
 from controller.errors import ControllerInputError
+from controller.scaling import RobotScale
 from controller.trusted import trusted
+from robots.model import RobotModel
 
 try:  # numpy's LAPACK gesv kernels, which np.linalg.solve calls after its argument checks
     from numpy.linalg import _umath_linalg
@@ -116,6 +118,18 @@ class ObserverSettings:
     estimate_limit_force: float = 0.35
     estimate_limit_torque: float = 40.0
     history_s: float = 0.5
+
+    @classmethod
+    def for_robot(cls, robot: RobotModel) -> ObserverSettings:
+        """The observer of a robot: the torque caps tuned on ANYmal C, scaled by its mass and size.
+
+        The force caps are in body weights already.
+        """
+        scale, tuned = RobotScale.of(robot), cls()
+        return cls(
+            sample_limit_torque=scale.torque_nm(tuned.sample_limit_torque),
+            estimate_limit_torque=scale.torque_nm(tuned.estimate_limit_torque),
+        )
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():

@@ -73,6 +73,7 @@ from controller.control.wbc_terms import (
     structural_kinematics,
 )
 from controller.errors import ControllerError, ControllerInputError
+from controller.scaling import RobotScale
 from controller.trusted import trusted
 from robots.model import RobotModel
 
@@ -131,6 +132,31 @@ class Gains:
         if not (math.isfinite(self.full_gain_age_s) and self.full_gain_age_s > 0.0):
             raise ControllerInputError(f"full_gain_age_s: expected > 0 s, got {self.full_gain_age_s}")
 
+    @classmethod
+    def for_robot(cls, robot: RobotModel) -> Gains:
+        """The gains of a robot: those tuned on ANYmal C, scaled (``controller/scaling.py``)."""
+        scale = RobotScale.of(robot)
+        tuned = cls()
+        return cls(
+            w_force=scale.per_force2(tuned.w_force),
+            **{
+                name: (scale.stiffness_per_s2 if name.startswith("kp") else scale.rate_per_s)(
+                    getattr(tuned, name)
+                )
+                for name in (
+                    "kp_base",
+                    "kd_base",
+                    "kp_orientation",
+                    "kd_orientation",
+                    "kp_swing",
+                    "kd_swing",
+                    "kp_posture",
+                    "kd_posture",
+                    "kd_stance",
+                )
+            },
+        )
+
     def for_measurement_age(self, age_s: float) -> Gains:
         """The gains for a measured state ``age_s`` [s] old.
 
@@ -178,8 +204,11 @@ class Formulation:
     def standard(
         cls, robot: RobotModel, gains: Gains, contact_model: ContactModel | None = None
     ) -> Formulation:
-        """The tasks and constraints of the module docstring with ``gains`` and ``contact_model``."""
-        contact_model = contact_model or ContactModel()
+        """The tasks and constraints of the module docstring with ``gains`` and ``contact_model``.
+
+        The contact model is the robot's (:meth:`ContactModel.for_robot`) when ``None``.
+        """
+        contact_model = contact_model or ContactModel.for_robot(robot)
         return cls(
             tasks=(
                 TorsoPositionTask(gains.w_base, gains.kp_base, gains.kd_base),
@@ -430,12 +459,13 @@ class WholeBodyController:
 
     Args:
         robot: The robot model.
-        gains: Task weights and gains; the documented defaults when ``None``.
-        contact_model: Friction and force bounds; ``ContactModel()`` when ``None``.
+        gains: Task weights and gains; the robot's (:meth:`Gains.for_robot`) when ``None``.
+        contact_model: Friction and force bounds; the robot's (:meth:`ContactModel.for_robot`) when
+            ``None``.
         settings: OSQP's settings; :data:`OSQP_SETTINGS` when ``None``.
         observer: The external-wrench observer's settings (:mod:`controller.control.external_wrench`);
-            ``None`` for the defaults, ``False`` for no observer (the floating base then counts on no
-            external wrench).
+            ``None`` for the robot's (:meth:`ObserverSettings.for_robot`), ``False`` for no observer (the
+            floating base then counts on no external wrench).
     """
 
     def __init__(
@@ -451,10 +481,12 @@ class WholeBodyController:
         if observer is not False:
             legs = 6 + np.array([np.asarray(ix) for ix in robot.leg_joint_indices], dtype=int)
             self.observer = WrenchObserver(
-                robot.mass, legs, observer if isinstance(observer, ObserverSettings) else None
+                robot.mass,
+                legs,
+                observer if isinstance(observer, ObserverSettings) else ObserverSettings.for_robot(robot),
             )
-        self.gains = gains or Gains()
-        self.contact_model = contact_model or ContactModel()
+        self.gains = gains or Gains.for_robot(robot)
+        self.contact_model = contact_model or ContactModel.for_robot(robot)
         self._data = robot.create_data()
         self._lowest_torques = -robot.effort_limit
         self._solver = OsqpSolver(settings or OSQP_SETTINGS, name="inverse-dynamics QP")

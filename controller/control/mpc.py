@@ -321,7 +321,7 @@ class MpcController:
                 due while one is being solved is skipped (``stats.skipped``). :meth:`close` stops the
                 child. ``False`` (the default) solves in the loop, deterministically.
         """
-        self.settings = settings or MpcSettings()
+        self.settings = settings or MpcSettings.for_robot(robot)
         self.robot = robot
         self.terrain = terrain
         interval = reference.sample_interval_s

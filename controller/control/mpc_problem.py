@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 
@@ -70,6 +71,8 @@ from controller.control.mpc_terms import (
 )
 from controller.control.qp_solver import SparseQP
 from controller.errors import ControllerInputError
+from controller.scaling import RobotScale
+from robots.model import RobotModel
 from scenarios.terrain import Terrain
 
 __all__ = [
@@ -134,6 +137,25 @@ class MpcSettings:
     measurement_gain_velocity: float = 0.3
     osqp_max_iter: int = 200
     osqp_eps: float = 1e-3
+
+    @classmethod
+    def for_robot(cls, robot: RobotModel, **settings: Any) -> MpcSettings:
+        """The settings of a robot: the weights, bounds and margin tuned on ANYmal C, scaled.
+
+        The scaling laws are ``controller/scaling.py``'s; ``settings`` are set instead.
+        """
+        scale, tuned = RobotScale.of(robot), cls()
+        scaled = {
+            "w_position": scale.per_length2(tuned.w_position),
+            "w_linear_velocity": scale.per_velocity2(tuned.w_linear_velocity),
+            "w_angular_velocity": scale.per_rate2(tuned.w_angular_velocity),
+            "w_foot": scale.per_length2(tuned.w_foot),
+            "w_force": scale.per_force2(tuned.w_force),
+            "w_joint_velocity": scale.per_rate2(tuned.w_joint_velocity),
+            "contact": ContactModel.for_robot(robot),
+            "touchdown_margin": scale.length_m(tuned.touchdown_margin),
+        }
+        return cls(**(scaled | settings))
 
     def __post_init__(self) -> None:
         def bad(name: str, expected: str) -> ControllerInputError:

@@ -34,6 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.errors import ControllerInputError
+from controller.scaling import RobotScale
+from robots.model import RobotModel
 
 _TIME_EPS = 1e-9
 HISTORY_S = 2.0
@@ -59,6 +61,14 @@ class ClockSettings:
     late_wait_s: float = 0.5
     max_lag_s: float = 10.0
     rate_time_constant_s: float = 0.02
+
+    @classmethod
+    def for_robot(cls, robot: RobotModel) -> ClockSettings:
+        """The settings of a robot: ANYmal C's torso errors scaled by its size."""
+        scale, tuned = RobotScale.of(robot), cls()
+        return cls(
+            slow_error_m=scale.length_m(tuned.slow_error_m), stop_error_m=scale.length_m(tuned.stop_error_m)
+        )
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():

@@ -25,7 +25,9 @@ import numpy as np
 
 from controller.control.targets import Targets
 from controller.errors import ControllerInputError
+from controller.scaling import RobotScale
 from controller.state import RobotState
+from robots.model import RobotModel
 
 
 @dataclass(frozen=True)
@@ -39,6 +41,15 @@ class TouchdownSettings:
 
     search_velocity: float = 0.3
     search_depth: float = 0.02
+
+    @classmethod
+    def for_robot(cls, robot: RobotModel) -> TouchdownSettings:
+        """The settings of a robot: ANYmal C's, scaled (``controller/scaling.py``)."""
+        scale, tuned = RobotScale.of(robot), cls()
+        return cls(
+            search_velocity=scale.velocity_mps(tuned.search_velocity),
+            search_depth=scale.length_m(tuned.search_depth),
+        )
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.search_velocity) and self.search_velocity > 0.0):

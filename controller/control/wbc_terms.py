@@ -166,7 +166,7 @@ def compute_kinematics(robot: RobotModel, data: pin.Data, q: np.ndarray, v: np.n
     pin.computeAllTerms(model, data, q, v)
     pin.updateFramePlacements(model, data)
     feet = robot.foot_frame_ids
-    base_id = _base_frame_id(model)
+    base_id = robot.base_frame_id
     placements = data.oMf
     linear, drift, positions = [], [], []
     for frame_id in feet:
@@ -197,17 +197,6 @@ def compute_kinematics(robot: RobotModel, data: pin.Data, q: np.ndarray, v: np.n
     )
 
 
-_BASE_FRAME_IDS: dict[int, tuple[pin.Model, int]] = {}
-
-
-def _base_frame_id(model: pin.Model) -> int:
-    """The id of ``model``'s frame ``"base"``, looked up once per model (a search by name each time)."""
-    cached = _BASE_FRAME_IDS.get(id(model))
-    if cached is None or cached[0] is not model:
-        cached = _BASE_FRAME_IDS[id(model)] = (model, model.getFrameId("base"))
-    return cached[1]
-
-
 def structural_kinematics(robot: RobotModel) -> Kinematics:
     """A :class:`Kinematics` with 1 at every entry the kinematic tree lets be nonzero, 0 elsewhere.
 
@@ -233,7 +222,7 @@ def structural_kinematics(robot: RobotModel) -> Kinematics:
     for mask in supports:
         coupling |= np.outer(mask, mask)
     feet = np.array([np.tile(frame_mask(fid), (3, 1)) for fid in robot.foot_frame_ids], dtype=float)
-    base = np.tile(frame_mask(model.getFrameId("base")), (6, 1)).astype(float)
+    base = np.tile(frame_mask(robot.base_frame_id), (6, 1)).astype(float)
     return Kinematics(
         joint_positions=np.zeros(N_J),
         velocity=np.zeros(N_V),

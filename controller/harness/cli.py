@@ -28,6 +28,7 @@ from controller.harness.state_publisher import StatePublisher
 from library.cli_args import endpoint, output_file, positive_seconds
 from library.motion import Motion, load_motion
 from library.store import parse_reference
+from robots.model import load_robot
 from scenarios.reader import resolve_scenario
 
 
@@ -242,7 +243,7 @@ def run_command(args: argparse.Namespace) -> int:
                 realtime=args.realtime,
                 on_tick=on_tick,
                 wall_time_limit=args.wall_limit,
-                mpc_settings=MpcSettings(rate_hz=args.mpc_rate),
+                mpc_settings=MpcSettings.for_robot(load_robot(run_scenario.robot), rate_hz=args.mpc_rate),
                 wrench_observer=not args.no_observer,
                 reference_clock=not args.no_clock,
             )

@@ -24,6 +24,7 @@ from controller.harness.run import CONTROLLERS
 from library.cli_args import endpoint
 from library.stop_signals import StopSignals
 from library.store import resolve_library_path
+from robots.model import load_robot
 from scenarios.reader import resolve_scenario
 
 __all__ = ["DEFAULT_CONNECT", "controller_id", "rate_hz", "register", "run_control"]
@@ -130,7 +131,7 @@ def run_control(args: argparse.Namespace) -> int:
             connect=tuple(connect),
             controller=args.controller,
             realtime=args.realtime,
-            mpc_settings=MpcSettings(rate_hz=args.mpc_rate),
+            mpc_settings=MpcSettings.for_robot(load_robot(scenario.robot), rate_hz=args.mpc_rate),
             zenoh_config_path=os.environ.get(CONFIG_ENVIRONMENT) or None,
         )
 

@@ -170,7 +170,7 @@ def standing_stance(robot: RobotModel, scenario: Scenario) -> Stance:
     cos, sin = math.cos(start.yaw), math.sin(start.yaw)
     rotation = np.array([[cos, -sin], [sin, cos]])
     xy = np.asarray(start.position[:2]) + robot.standing_foot_positions_base[:, :2] @ rotation.T
-    lift = robot.foot_radius - robot.foot_sphere_height  # the sphere's bottom is this far below its frame
+    lift = robot.foot_frame_height  # the sphere's bottom is this far below its frame
     targets = np.array([[x, y, scenario.terrain.height_at(np.array([x, y])) + lift] for x, y in xy])
     quaternion = yaw_quaternion_xyzw(start.yaw)
     solved = LegIK(robot).solve(
@@ -713,7 +713,7 @@ class ControlConfig:
         connect: Zenoh endpoints to connect to.
         controller: ``mpc`` or ``tracking``.
         realtime: Pace the simulation to wall time.
-        mpc_settings: The MPC's settings (also of the junction costs).
+        mpc_settings: The MPC's settings (also of the junction costs); the robot's when ``None``.
         zenoh_config_path: A zenoh configuration file to start from, or ``None``.
     """
 
@@ -725,7 +725,7 @@ class ControlConfig:
     connect: tuple[str, ...] = ()
     controller: str = "mpc"
     realtime: bool = False
-    mpc_settings: MpcSettings = dataclasses.field(default_factory=MpcSettings)
+    mpc_settings: MpcSettings | None = None
     zenoh_config_path: str | Path | None = None
 
     def __post_init__(self) -> None:
@@ -743,12 +743,13 @@ class ControlService:
         self.config = config
         self.log = log
         self.robot = load_robot(config.scenario.robot)
+        self.mpc_settings = config.mpc_settings or MpcSettings.for_robot(self.robot)
         self.schedule = _Schedule()
         self.loop = ControlLoop(
             config.scenario,
             self.robot,
             config.controller,
-            config.mpc_settings,
+            self.mpc_settings,
             self.schedule,
             controller_id=config.controller_id,
             realtime=config.realtime,
@@ -938,7 +939,7 @@ class ControlService:
             motions,
             robot=self.robot,
             initial=initial,
-            settings=self.config.mpc_settings,
+            settings=self.mpc_settings,
             progress=lambda line: self._composing(composition.name, line),
         )
         driver, after, end = self.loop.prepare(composed)

@@ -6,7 +6,7 @@ The kinds (:class:`FailureKind`, values as in the report):
 * ``off_terrain``: a foot touches the pit floor, a non-steppable box, or a box (or a ``terrain_patch``)
   anywhere but its top; or a foot the motion has in stance stays off every steppable top (a patch's top
   counts) for ``OFF_TERRAIN_TICKS`` ticks (0.1 s);
-* ``fell``: the torso is less than ``FALL_HEIGHT`` above the highest terrain under it;
+* ``fell``: the torso is less than the fall height (:func:`fall_height_m`) above the highest terrain under it;
 * ``controller_error``: the controller or the inverse dynamics cannot be solved;
 * ``goal_missed``: after the motion and a settling time, the torso is outside the goal tolerances;
 * ``timeout``: the run exceeded its wall-time limit.
@@ -22,13 +22,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from controller.errors import ControllerInputError
+from controller.scaling import RobotScale
+from robots.model import RobotModel
 
 if TYPE_CHECKING:
     from controller.sim.simulator import ContactReport
     from scenarios.disturbances import TerrainPatch
     from scenarios.terrain import Terrain
 
-FALL_HEIGHT = 0.25  # [m] of torso above the terrain under it, below which the robot has fallen
+FALL_HEIGHT = 0.25  # [m] of ANYmal C's torso above the terrain under it, below which it has fallen
 OFF_TERRAIN_TICKS = 40  # control ticks (0.1 s) a stance foot may spend off every steppable top
 HEIGHT_BELOW_TOLERANCE = 0.02  # [m]: the tolerance of Terrain.heights_below's default
 
@@ -218,16 +220,22 @@ class OffTerrainCounter:
         return Failure(FailureKind.OFF_TERRAIN, detail, time_s)
 
 
+def fall_height_m(robot: RobotModel) -> float:
+    """The torso height over the terrain below which a robot has fallen: ANYmal C's, scaled by size [m]."""
+    return RobotScale.of(robot).length_m(FALL_HEIGHT)
+
+
 class FallCheck:
-    """``fell``: the torso less than ``FALL_HEIGHT`` above the highest terrain under it.
+    """``fell``: the torso less than ``fall_height`` above the highest terrain under it.
 
     A bar the torso passes under is not under it (:meth:`Terrain.heights_below`). The terrain is only
-    looked at when the torso is low enough for it to matter: below ``FALL_HEIGHT`` over the highest top (or
+    looked at when the torso is low enough for it to matter: below ``fall_height`` over the highest top (or
     the ground), or over the highest the torso could count.
     """
 
-    def __init__(self, terrain: Terrain) -> None:
+    def __init__(self, terrain: Terrain, fall_height: float) -> None:
         self.terrain = terrain
+        self.fall_height = fall_height
         tops = [box.top_z for box in terrain.boxes]
         self._highest_m = max([terrain.ground_height, *tops])
 
@@ -239,10 +247,10 @@ class FallCheck:
             base_position_world: The torso position, world frame [m], shape (3,).
         """
         z = float(base_position_world[2])
-        if z - self._highest_m >= FALL_HEIGHT:  # no terrain under it can be high enough
+        if z - self._highest_m >= self.fall_height:  # no terrain under it can be high enough
             return None
         height = z - self.terrain.heights_below(np.asarray(base_position_world)[None, :])[0]
-        if height >= FALL_HEIGHT:
+        if height >= self.fall_height:
             return None
         return Failure(
             FailureKind.FELL, f"at t = {time_s:.3f} s the torso is {height:.3f} m above the terrain", time_s

@@ -43,11 +43,10 @@ from controller.control.mpc import MpcController
 from controller.control.mpc_problem import MpcSettings
 from controller.control.reference import MotionReference
 from controller.control.reference_clock import ClockSettings, ReferenceClock, torso_error
-from controller.control.touchdown import TouchdownHandler
+from controller.control.touchdown import TouchdownHandler, TouchdownSettings
 from controller.control.tracking import Controller, TrackingController
 from controller.errors import ControllerError
 from controller.harness.failures import (
-    FALL_HEIGHT,
     OFF_TERRAIN_TICKS,
     Failure,
     FailureKind,
@@ -55,6 +54,7 @@ from controller.harness.failures import (
     OffTerrainCounter,
     SteppableTops,
     contact_failure,
+    fall_height_m,
     goal_failure,
 )
 from controller.harness.report import (
@@ -85,7 +85,6 @@ from scenarios.model import Goal, Scenario
 __all__ = [
     "CONTROLLERS",
     "CONTROL_SUBSTEPS",
-    "FALL_HEIGHT",
     "OFF_TERRAIN_TICKS",
     "PHYSICS_DT",
     "SETTLE_TIME",
@@ -369,7 +368,7 @@ class _Loop:
         )
         self.reference_clock = ReferenceClock(
             self.reference.duration,
-            reference_clock if isinstance(reference_clock, ClockSettings) else None,
+            reference_clock if isinstance(reference_clock, ClockSettings) else ClockSettings.for_robot(robot),
             enabled=reference_clock is not False,
         )
         self.policy = _make_controller(
@@ -390,13 +389,13 @@ class _Loop:
         else:
             self.sim.reset(first.base_position, first.base_quaternion_xyzw, first.joint_positions)
         self.wbc = WholeBodyController(robot, gains, observer=None if wrench_observer else False)
-        self.touchdown = TouchdownHandler()
+        self.touchdown = TouchdownHandler(TouchdownSettings.for_robot(robot))
         self.track = _ReferenceTrack(self.reference)
         self.dt = PHYSICS_DT * CONTROL_SUBSTEPS
         self.end_s = self.reference.duration + SETTLE_TIME
         self.recorder = _Recorder(math.ceil(self.end_s / self.dt) + 2)
         self.off_terrain = OffTerrainCounter(world.terrain, robot.foot_names, world.patches)
-        self.fall = FallCheck(world.terrain)
+        self.fall = FallCheck(world.terrain, fall_height_m(robot))
         self.state = self.sim.state()
         self.clock = _Clock()
         self.startup_wait_s = 0.0
@@ -621,7 +620,7 @@ def loop_report(
         leg_contacts=record.leg_contact_ticks,
         late_touchdowns=LateTouchdowns(stats.late, round(float(stats.longest_late_s), 4), stats.missed),
         timing=timing,
-        physics=PhysicsSettings(PHYSICS_DT, FALL_HEIGHT, SETTLE_TIME),
+        physics=PhysicsSettings(PHYSICS_DT, loop.fall.fall_height, SETTLE_TIME),
         external_wrench=loop.wbc.external_wrench,
         reference_clock=_clock_summary(loop.reference_clock),
     )
@@ -691,12 +690,13 @@ def run_motion(
         on_tick: Called after every control tick with the simulator and the wall time [s] (video,
             progress, state publishing).
         robot: The robot model; the scenario's when ``None``.
-        gains: The inverse dynamics' weights and gains; the documented defaults when ``None``.
+        gains: The inverse dynamics' weights and gains; the robot's (:meth:`Gains.for_robot`) when ``None``.
         wall_time_limit: End the run as ``timeout`` when it has taken this long [s] of wall time.
-        mpc_settings: The MPC's horizon, rate and weights; the documented defaults when ``None``.
+        mpc_settings: The MPC's horizon, rate and weights; the robot's (:meth:`MpcSettings.for_robot`) when
+            ``None``.
         wrench_observer: Estimate the unmodelled wrench on the torso (the inverse dynamics counts on it,
             the MPC's model carries it); ``False`` for neither (an ablation).
-        reference_clock: The reference clock's settings (``True``: the defaults); ``False`` for the
+        reference_clock: The reference clock's settings (``True``: the robot's); ``False`` for the
             clock that marches on with the simulation (an ablation).
 
     Returns:

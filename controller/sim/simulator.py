@@ -202,7 +202,8 @@ class _DataViews:
         self.qpos, self.qvel, self.qacc, self.ctrl = data.qpos, data.qvel, data.qacc, data.ctrl
         self.warning_number = data.warning.number
         self.geom_xpos = data.geom_xpos
-        self.geom_z_axis = data.geom_xmat[:, 2::3]  # the flattened rotations' elements 2, 5, 8: the z axis
+        # The columns of the flattened rotations: the geoms' x (elements 0, 3, 6), y and z axes.
+        self.geom_axes = (data.geom_xmat[:, 0::3], data.geom_xmat[:, 1::3], data.geom_xmat[:, 2::3])
 
 
 @dataclass
@@ -239,6 +240,14 @@ class Simulator:
         if world.mjmodel.nu != len(world.robot.joint_names):
             raise ControllerInputError(f"the world has {world.mjmodel.nu} motors, expected one per joint")
         self._actuators = world.actuator_index
+        spheres = world.robot.contact_spheres
+        self._foot_radii = [float(sphere.radius) for sphere in spheres]
+        centres = np.array([sphere.centre_foot for sphere in spheres], dtype=float)  # (4, 3), foot frames
+        # The foot frame is the sphere centre less its offset along the sphere geom's axes (the foot frame's);
+        # an axis along which every centre is at 0 is left out (z first: ANYmal's centres are on it alone).
+        self._foot_offsets = tuple(
+            (axis, centres[:, [axis]]) for axis in (2, 0, 1) if np.any(centres[:, axis] != 0.0)
+        )
         geom_foot, geom_box, geom_terrain, geom_part = world.geom_tables
         box_top_z, box_steppable = world.box_tops
         self._tables = tuple(
@@ -279,11 +288,11 @@ class Simulator:
         """Resets time to 0 and sets the state, e.g. a motion's first sample.
 
         With ``place_on_terrain`` the torso is shifted vertically so that the foot sphere nearest to the
-        terrain below it rests exactly ``clearance`` above it (the terrain height under a sphere is the
-        highest top face of the simulated boxes whose footprint contains the sphere centre, else the ground;
-        with ``terrain_patch`` disturbances also a patch's top face over it), so the robot neither falls
-        onto nor starts inside the terrain. :attr:`placement_offset_z` says by
-        how much.
+        terrain below it (its lowest point: its centre less its radius, whatever the foot's orientation)
+        rests exactly ``clearance`` above it (the terrain height under a sphere is the highest top face of
+        the simulated boxes whose footprint contains the sphere centre, else the ground; with
+        ``terrain_patch`` disturbances also a patch's top face over it), so the robot neither falls onto nor
+        starts inside the terrain. :attr:`placement_offset_z` says by how much.
 
         Args:
             base_position: Torso position, world frame [m], shape (3,).
@@ -322,10 +331,10 @@ class Simulator:
         self._placement_offset = 0.0
         if place_on_terrain:
             mujoco.mj_kinematics(model, data)
-            radius = world.robot.foot_radius
             height_at = world.support_height_at if world.patches else world.terrain.height_at
             gaps = [
-                data.geom_xpos[g][2] - radius - height_at(data.geom_xpos[g][:2]) for g in world.foot_geom_ids
+                data.geom_xpos[g][2] - radius - height_at(data.geom_xpos[g][:2])
+                for g, radius in zip(world.foot_geom_ids, self._foot_radii, strict=True)
             ]
             self._placement_offset = clearance - float(min(gaps))
             data.qpos[2] += self._placement_offset
@@ -450,10 +459,17 @@ class Simulator:
         return np.array(self.data.actuator_force[self.world.actuator_index])
 
     def foot_positions(self) -> np.ndarray:
-        """The ``*_FOOT`` frame positions (the soles), world frame [m], shape (4, 3), ``foot_names`` order."""
+        """The foot frames' positions (Pinocchio's), world frame [m], shape (4, 3), ``foot_names`` order.
+
+        Each is its contact sphere's centre less the centre's offset in the foot frame
+        (``robot.contact_spheres``), rotated as the sphere geom (aligned with the foot frame).
+        """
         if self._feet is None:
             views, ids = self._views, self.world.foot_geom_ids
-            self._feet = views.geom_xpos[ids] - self.world.robot.foot_sphere_height * views.geom_z_axis[ids]
+            feet = views.geom_xpos[ids]
+            for axis, offset in self._foot_offsets:
+                feet = feet - offset * views.geom_axes[axis][ids]
+            self._feet = feet
         return self._feet.copy()
 
     def contact_summary(self) -> ContactSummary:

@@ -1,15 +1,32 @@
 """The simulated world: the MuJoCo model of the robot and the scenario's terrain, and the state conventions.
 
-:func:`build_world` loads the robot from the same URDF as the Pinocchio model (:mod:`library.robot`), drops
-its visuals (the collision geometry is primitives; no mesh is needed), adds a free joint to the base, torque
-motors on the 12 joints and the scenario's ground plane and boxes.
+:func:`build_world` loads the robot from the same URDF as the Pinocchio model
+(:func:`robots.model.load_robot`), drops its visuals, adds a free joint to its root link (the base), torque
+motors on its joints and the scenario's ground plane and boxes. It builds any packaged robot from its
+:class:`~robots.model.RobotModel`.
+
+Collision geometry. The URDF's primitives stay as they are. Its meshes stay too: MuJoCo collides a mesh's
+convex hull, as the planner's coal shapes do (:mod:`robots.shapes`). Their ``package://`` paths are
+resolved in the robot's installed distribution (MuJoCo does not resolve them), relative paths next to the
+URDF. A mesh file that is missing, or that MuJoCo cannot read, is a :class:`~controller.errors.WorldError`
+naming the file and the link.
+
+Feet. Each foot touches the terrain with one sphere: the robot's contact sphere
+(``robot.contact_spheres[leg]``: its radius, its centre in the foot frame). The URDF's foot collision that the
+robot model picked as the contact shape (:attr:`LegShape.is_foot <robots.shapes.LegShape.is_foot>`) is
+replaced by it: a URDF sphere on the foot link is kept and given the contact sphere's centre and radius (the
+URDF's, to a nanometre); a mesh foot (Go2), or a shape on another link, is deleted and a sphere geom added on
+the foot link. Either is aligned with the foot frame, so the sphere geom's frame is the foot frame moved to
+the centre, and the simulator finds the foot frame from it
+(:meth:`~controller.sim.simulator.Simulator.foot_positions`). A mesh no geom uses any more is dropped.
 
 Inertias. MuJoCo checks every URDF link's inertia (the triangle inequality of its principal moments) before it
 fuses fixed links, and a few sensor links of the ANYmal C description fail that check although the rigid
 bodies they are welded to are fine. So this module lumps the inertia of every fixed link into the moving body
 it is welded to (the base or the link after a revolute joint) with the parallel-axis theorem, exactly as
 Pinocchio does when it merges fixed joints, and MuJoCo then fuses the emptied links (``fusestatic``). The
-model has one body per Pinocchio joint: ``world``, ``base`` and the 12 leg bodies.
+model has one body per Pinocchio joint: ``world``, the base (the URDF's root link, Pinocchio's base frame)
+and the 12 leg bodies.
 
 Contact groups (``contype`` / ``conaffinity`` bits). Only robot-terrain pairs collide:
 
@@ -25,10 +42,12 @@ payload marker    0          0              nothing (drawn only)
 
 Robot geoms have ``conaffinity = 0`` and the terrain ``contype = 0``, so neither robot-robot (no self
 collision) nor terrain-terrain pairs ever pass MuJoCo's filter. The terrain geoms have ``priority = 1`` so the
-scenario's friction coefficient is the one of every contact. The foot spheres (radius 3 cm, centred 2.25 cm
-above the ``*_FOOT`` frames) are named ``LF_FOOT_sphere`` etc., the ground ``ground``, box ``i`` ``box_<i>``,
-the ``terrain_patch`` disturbances' boxes (terrain geoms like the boxes, in the simulated world only, not in
-:attr:`World.terrain`) ``patch_<i>``, and every other robot geom ``<URDF link>_<k>``.
+scenario's friction coefficient is the one of every contact. The foot spheres are named after the foot
+frames (``LF_FOOT_sphere`` on ANYmal C, ``FL_foot_sphere`` on Go2), the ground ``ground``, box ``i``
+``box_<i>``, the ``terrain_patch`` disturbances' boxes (terrain geoms like the boxes, in the simulated world
+only, not in :attr:`World.terrain`) ``patch_<i>``, and every other robot geom ``<URDF link>_<k>``: its
+link's ``k``-th collision element, as Pinocchio names it. A torso geom is one on a link welded to the base;
+a leg geom any other.
 
 A ``model_error`` disturbance changes the robot as MuJoCo simulates it (the Pinocchio model is untouched):
 every body's mass and inertia scaled by ``mass_scale`` (after the fixed links are lumped, before a payload
@@ -39,9 +58,9 @@ State conventions, converted here and nowhere else:
 
 * Quaternions: cairn and Pinocchio store ``x, y, z, w``; MuJoCo stores ``w, x, y, z``
   (:func:`mj_quat_from_xyzw`, :func:`xyzw_from_mj_quat`).
-* Joint order: Pinocchio's ``q[7:]`` / ``v[6:]`` are in ``robot.joint_names`` order (LF, LH, RF, RH); MuJoCo's
-  are in the URDF's order. :attr:`World.qpos_index` / :attr:`World.dof_index` map one to the other. The
-  actuators are created in Pinocchio order: ``ctrl[k]`` is the torque of ``robot.joint_names[k]``.
+* Joint order: Pinocchio's ``q[7:]`` / ``v[6:]`` are in ``robot.joint_names`` order (ANYmal C: LF, LH, RF,
+  RH); MuJoCo's are in the URDF's order. :attr:`World.qpos_index` / :attr:`World.dof_index` map one to the
+  other. The actuators are created in Pinocchio order: ``ctrl[k]`` is the torque of ``robot.joint_names[k]``.
 * Base velocity: MuJoCo's free joint ``qvel[0:3]`` is the linear velocity of the base origin in the WORLD
   frame and ``qvel[3:6]`` the angular velocity in the BASE frame; Pinocchio's ``v[0:3]`` and ``v[3:6]`` are
   both in the BASE frame. So ``v_mj = T v_pin`` with ``T = blockdiag(R_world_base, I3, P)``
@@ -58,6 +77,7 @@ import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -71,6 +91,7 @@ from scenarios.terrain import Box, Terrain
 
 if TYPE_CHECKING:
     from robots.model import RobotModel
+    from robots.shapes import ContactSphere
     from scenarios.model import Scenario
 
 MAX_TIMESTEP = 0.001
@@ -99,7 +120,6 @@ GEOM_PART_TORSO = 2
 GEOM_PART_LEG = 3
 """Any other robot geom."""
 
-_BASE_BODY = "base"
 _FOOT_SPHERE_SUFFIX = "_sphere"
 _TERRAIN_PRIORITY = 1
 _GEOM_GROUP_TERRAIN = 0
@@ -127,7 +147,7 @@ def patch_geom_name(index: int) -> str:
 
 
 def foot_geom_name(foot: str) -> str:
-    """The geom name of a foot's contact sphere, e.g. ``LF_FOOT_sphere`` for ``LF_FOOT``."""
+    """The geom name of a foot's contact sphere, e.g. ``LF_FOOT_sphere`` for the foot frame ``LF_FOOT``."""
     return f"{foot}{_FOOT_SPHERE_SUFFIX}"
 
 
@@ -378,7 +398,7 @@ class World:
         return mujoco.mj_id2name(self.mjmodel, mujoco.mjtObj.mjOBJ_GEOM, geom_id) or f"geom_{geom_id}"
 
     def body_name(self, body_id: int) -> str:
-        """A body's name (the URDF link after the joint that moves it, or ``base``)."""
+        """A body's name (the URDF link after the joint that moves it, or the root link: the base)."""
         return mujoco.mj_id2name(self.mjmodel, mujoco.mjtObj.mjOBJ_BODY, body_id) or f"body_{body_id}"
 
     def make_data(self) -> mujoco.MjData:
@@ -603,11 +623,12 @@ def build_world(
     payload_value = disturbances.payload
     terrain = _offset_terrain(scenario.terrain, disturbances.box_offsets_m)
 
-    spec = _robot_spec(robot)
+    spec, root = _robot_spec(robot)
     if disturbances.has_model_error:
-        _apply_model_error(spec, disturbances.mass_scale, disturbances.com_offset_m)
-    _configure_robot_geoms(spec, robot, friction)
-    spec.body(_BASE_BODY).add_freejoint(name=FREE_JOINT_NAME)
+        _apply_model_error(spec, root, disturbances.mass_scale, disturbances.com_offset_m)
+    _configure_robot_geoms(spec, robot, root, friction)
+    mesh_users = _resolve_mesh_files(spec, robot)
+    spec.body(root).add_freejoint(name=FREE_JOINT_NAME)
     _add_motors(spec, robot)
     if disturbances.torque_scale != 1.0:
         _scale_motors(spec, disturbances.torque_scale)
@@ -615,18 +636,15 @@ def build_world(
     if disturbances.patches:
         _add_patches(spec, disturbances.patches, friction)
     if payload_value is not None:
-        _add_payload(spec, payload_value)
-    _add_camera_and_light(spec)
+        _add_payload(spec, root, payload_value)
+    _add_camera_and_light(spec, root)
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.visual.global_.offwidth = 1920
     spec.visual.global_.offheight = 1080
-    try:
-        mjmodel = spec.compile()
-    except ValueError as error:
-        raise WorldError(f"MuJoCo cannot compile the model of {robot.robot_id!r}: {error}") from error
-    world = _assemble(robot, scenario, mjmodel, terrain, timestep, disturbances)
+    mjmodel = _compile(spec, robot, mesh_users)
+    world = _assemble(robot, scenario, mjmodel, terrain, timestep, disturbances, root)
     object.__setattr__(world, "use_disturbances", bool(use_disturbances))
     return world
 
@@ -660,8 +678,12 @@ def _offset_terrain(terrain: Terrain, offsets: BoxOffsets) -> Terrain:
 # --- the robot ----------------------------------------------------------------------------------------------
 
 
-def _robot_spec(robot: RobotModel) -> mujoco.MjSpec:
-    """Parses the URDF without its visuals, with the fixed links' inertias lumped into the moving bodies."""
+def _robot_spec(robot: RobotModel) -> tuple[mujoco.MjSpec, str]:
+    """Parses the URDF without its visuals, with the fixed links' inertias lumped into the moving bodies.
+
+    Returns:
+        The spec and the name of its root link (the base).
+    """
     try:
         text = robot.urdf_path.read_text()
     except OSError as error:
@@ -669,22 +691,37 @@ def _robot_spec(robot: RobotModel) -> mujoco.MjSpec:
             f"cannot read the URDF of {robot.robot_id!r} at {robot.urdf_path}: {error}"
         ) from error
     text = re.sub(r"<visual\b.*?</visual>", "", text, flags=re.DOTALL)
-    if "<mesh" in text:
-        raise WorldError(f"{robot.urdf_path}: a collision geometry is a mesh; only primitives are supported")
     try:
         spec = mujoco.MjSpec.from_string(text)
     except ValueError as error:
         raise WorldError(f"MuJoCo cannot parse the URDF {robot.urdf_path}: {error}") from error
+    spec.strippath = False  # the mesh files are given by absolute paths (_resolve_mesh_files)
     spec.compiler.fusestatic = True
     spec.compiler.discardvisual = False  # the visuals are stripped above; True would drop the materials
     spec.compiler.balanceinertia = False
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
-    _lump_fixed_link_inertias(spec)
-    return spec
+    root = _root_link(spec, robot)
+    _lump_fixed_link_inertias(spec, root)
+    return spec, root
 
 
-def _is_moving(body: mujoco.MjsBody) -> bool:
-    return body.name == _BASE_BODY or len(body.joints) > 0
+def _root_link(spec: mujoco.MjSpec, robot: RobotModel) -> str:
+    """The URDF's root link, checked to be Pinocchio's base (the body of its free-flyer joint)."""
+    roots = [body.name for body in spec.worldbody.bodies]
+    if len(roots) != 1:
+        raise WorldError(f"{robot.urdf_path}: expected one root link, MuJoCo found {roots}")
+    (root,) = roots
+    model = robot.model
+    if not model.existFrame(root) or model.frames[model.getFrameId(root)].parentJoint != 1:
+        raise WorldError(
+            f"{robot.urdf_path}: the root link {root!r} is not the base of the Pinocchio model of "
+            f"{robot.robot_id!r} (the link its free-flyer joint moves)"
+        )
+    return root
+
+
+def _is_moving(body: mujoco.MjsBody, root: str) -> bool:
+    return body.name == root or len(body.joints) > 0
 
 
 def _link_inertia(body: mujoco.MjsBody) -> tuple[float, np.ndarray, np.ndarray]:
@@ -709,7 +746,7 @@ def _rotation_wxyz(quaternion_wxyz: np.ndarray) -> np.ndarray:
     return rotation.reshape(3, 3)
 
 
-def _lump_fixed_link_inertias(spec: mujoco.MjSpec) -> None:
+def _lump_fixed_link_inertias(spec: mujoco.MjSpec, root: str) -> None:
     """Moves every fixed link's inertia into the moving body it is welded to (parallel-axis theorem).
 
     Afterwards the fixed links are massless, so MuJoCo's per-link inertia checks pass and ``fusestatic`` only
@@ -721,7 +758,7 @@ def _lump_fixed_link_inertias(spec: mujoco.MjSpec) -> None:
             continue
         rotation, translation = np.eye(3), np.zeros(3)  # link frame in the anchor frame
         anchor = body
-        while not _is_moving(anchor):
+        while not _is_moving(anchor, root):
             parent_rotation = _rotation_wxyz(anchor.quat)
             translation = parent_rotation @ translation + np.asarray(anchor.pos, dtype=float)
             rotation = parent_rotation @ rotation
@@ -736,7 +773,7 @@ def _lump_fixed_link_inertias(spec: mujoco.MjSpec) -> None:
     for body in spec.bodies:
         if body.name == "world" or body.parent is None:
             continue
-        members = parts.get(body.name, []) if _is_moving(body) else []
+        members = parts.get(body.name, []) if _is_moving(body, root) else []
         mass = sum(m for m, _, _ in members)
         if mass > 0.0:
             com = sum(m * c for m, c, _ in members) / mass
@@ -764,9 +801,16 @@ def _lump_fixed_link_inertias(spec: mujoco.MjSpec) -> None:
         body.explicitinertial = True
 
 
-def _configure_robot_geoms(spec: mujoco.MjSpec, robot: RobotModel, friction: float) -> None:
-    """Names the robot's collision geoms and puts them in their contact groups."""
-    moving = {body.name: body for body in spec.bodies if body.name != "world" and _is_moving(body)}
+def _configure_robot_geoms(spec: mujoco.MjSpec, robot: RobotModel, root: str, friction: float) -> None:
+    """Names the robot's collision geoms, puts them in their contact groups and makes each foot's sphere.
+
+    The contact shape of each foot (:func:`_contact_geoms`) becomes its contact sphere: kept if it is a
+    sphere on the foot link, else replaced by a new sphere geom there. Meshes no geom uses any more (a mesh
+    foot's) are dropped.
+    """
+    moving = {body.name: body for body in spec.bodies if body.name != "world" and _is_moving(body, root)}
+    contact_legs = _contact_geoms(spec, robot)
+    replaced: list[tuple[int, mujoco.MjsGeom]] = []
     found: dict[str, int] = {}
     for body in spec.bodies:
         if body.name == "world":
@@ -775,35 +819,147 @@ def _configure_robot_geoms(spec: mujoco.MjSpec, robot: RobotModel, friction: flo
         while anchor.name not in moving:
             anchor = anchor.parent
         for k, geom in enumerate(body.geoms):
-            geom.friction = [friction, 0.005, 0.0001]
-            geom.condim = 3
-            geom.group = _GEOM_GROUP_ROBOT
-            geom.margin = 0.0
-            if body.name in robot.foot_names and _is_foot_sphere(geom, robot):
-                geom.name = foot_geom_name(body.name)
-                geom.contype, geom.conaffinity, geom.rgba = CONTYPE_FOOT, 0, _RGBA_FOOT
-                found[body.name] = found.get(body.name, 0) + 1
+            _set_contact_properties(geom, friction)
+            leg = contact_legs.get((body.name, k))
+            if leg is not None:
+                foot = robot.foot_names[leg]
+                if geom.type == mujoco.mjtGeom.mjGEOM_SPHERE and body.name == foot:
+                    _make_foot_sphere(geom, foot, robot.contact_spheres[leg])
+                    found[foot] = found.get(foot, 0) + 1
+                else:
+                    replaced.append((leg, geom))
                 continue
             geom.name = f"{body.name}_{k}"
             geom.conaffinity = 0
-            if anchor.name == _BASE_BODY:
+            if anchor.name == root:
                 geom.contype, geom.rgba = CONTYPE_TORSO, _RGBA_TORSO
             else:
                 geom.contype, geom.rgba = CONTYPE_LEG, _RGBA_LEG
+    for leg, geom in replaced:
+        foot = robot.foot_names[leg]
+        spec.delete(geom)
+        sphere = spec.body(foot).add_geom()
+        _set_contact_properties(sphere, friction)
+        _make_foot_sphere(sphere, foot, robot.contact_spheres[leg])
+        found[foot] = found.get(foot, 0) + 1
     for foot in robot.foot_names:
         if found.get(foot) != 1:
             raise WorldError(
-                f"{robot.urdf_path}: expected one contact sphere of radius {robot.foot_radius} m on {foot}, "
-                f"found {found.get(foot, 0)}"
+                f"{robot.urdf_path}: expected one contact sphere on {foot}, found {found.get(foot, 0)}"
             )
+    used = {geom.meshname for geom in spec.geoms if geom.type == mujoco.mjtGeom.mjGEOM_MESH}
+    for mesh in list(spec.meshes):
+        if mesh.name not in used:
+            spec.delete(mesh)
 
 
-def _is_foot_sphere(geom: mujoco.MjsGeom, robot: RobotModel) -> bool:
-    return (
-        geom.type == mujoco.mjtGeom.mjGEOM_SPHERE
-        and abs(float(geom.size[0]) - robot.foot_radius) < 1e-9
-        and np.allclose(np.asarray(geom.pos), [0.0, 0.0, robot.foot_sphere_height], atol=1e-9)
-    )
+def _contact_geoms(spec: mujoco.MjSpec, robot: RobotModel) -> dict[tuple[str, int], int]:
+    """The URDF collision element that is each foot's contact shape: ``(link, k) -> leg index``.
+
+    The robot model picked it (its leg shape in group ``foot``), named ``<link>_<k>`` as Pinocchio names the
+    ``k``-th collision element of a link; the same element is the link's ``k``-th geom in the spec.
+    """
+    contact: dict[tuple[str, int], int] = {}
+    for leg, (leg_name, foot) in enumerate(zip(robot.leg_names, robot.foot_names, strict=True)):
+        if spec.body(foot) is None:
+            raise WorldError(f"{robot.urdf_path}: the foot frame {foot!r} is not a URDF link")
+        shapes = [shape for shape in robot.leg_shapes if shape.leg == leg_name and shape.is_foot]
+        if len(shapes) != 1:
+            raise WorldError(
+                f"{robot.robot_id}: expected one contact shape of the {leg_name} leg, the model has "
+                f"{len(shapes)}"
+            )
+        (shape,) = shapes
+        link = robot.model.frames[shape.parent_frame].name
+        body = spec.body(link)
+        index = shape.name.removeprefix(f"{link}_")
+        if body is None or not index.isdigit() or int(index) >= len(body.geoms):
+            raise WorldError(
+                f"{robot.urdf_path}: the {leg_name} foot's contact shape {shape.name!r} is not a collision "
+                f"element of the URDF link {link!r}"
+            )
+        contact[(link, int(index))] = leg
+    return contact
+
+
+def _set_contact_properties(geom: mujoco.MjsGeom, friction: float) -> None:
+    geom.friction = [friction, 0.005, 0.0001]
+    geom.condim = 3
+    geom.group = _GEOM_GROUP_ROBOT
+    geom.margin = 0.0
+
+
+def _make_foot_sphere(geom: mujoco.MjsGeom, foot: str, sphere: ContactSphere) -> None:
+    """Makes a geom on the foot link the foot's contact sphere, aligned with the foot frame."""
+    geom.name = foot_geom_name(foot)
+    geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+    geom.size = [float(sphere.radius), 0.0, 0.0]
+    geom.pos = [float(c) for c in sphere.centre_foot]
+    geom.quat = [1.0, 0.0, 0.0, 0.0]
+    geom.contype, geom.conaffinity, geom.rgba = CONTYPE_FOOT, 0, _RGBA_FOOT
+
+
+def _resolve_mesh_files(spec: mujoco.MjSpec, robot: RobotModel) -> dict[str, tuple[str, ...]]:
+    """Points every mesh at its file by an absolute path; the URDF's ``package://`` paths resolved.
+
+    Returns:
+        Per mesh file (as now set), the links whose collisions use it, for errors.
+
+    Raises:
+        WorldError: A mesh file does not exist.
+    """
+    links: dict[str, list[str]] = {}
+    for body in spec.bodies:
+        for geom in body.geoms:
+            if geom.type == mujoco.mjtGeom.mjGEOM_MESH:
+                links.setdefault(geom.meshname, []).append(body.name)
+    users: dict[str, tuple[str, ...]] = {}
+    package_root: list[Path] = []  # found once, when a package:// path needs it
+    for mesh in spec.meshes:
+        where = tuple(links.get(mesh.name, ()))
+        candidates = _mesh_candidates(robot, mesh.file, package_root)
+        path = next((c for c in candidates if c.is_file()), None)
+        if path is None:
+            raise WorldError(
+                f"{robot.urdf_path}: the collision mesh {mesh.file!r} of link {', '.join(where)} does not "
+                f"exist (looked for {', '.join(str(c) for c in candidates)})"
+            )
+        mesh.file = str(path)
+        users[mesh.file] = where
+    return users
+
+
+def _mesh_candidates(robot: RobotModel, filename: str, package_root: list[Path]) -> list[Path]:
+    """Where a URDF mesh file may be, in the order to look.
+
+    ``package://<package>/<path>`` in the robot's distribution (or under a folder named ``<package>`` above
+    the URDF), ``file://`` and absolute paths as they are, other paths relative to the URDF's folder.
+    """
+    if filename.startswith("package://"):
+        package, _, rest = filename.removeprefix("package://").partition("/")
+        if not package_root:
+            package_root.append(robot.package_root)
+        above = [folder / rest for folder in robot.urdf_path.parents if folder.name == package]
+        return [package_root[0] / package / rest, *above]
+    path = Path(filename.removeprefix("file://"))
+    return [path if path.is_absolute() else robot.urdf_path.parent / path]
+
+
+def _compile(
+    spec: mujoco.MjSpec, robot: RobotModel, mesh_users: dict[str, tuple[str, ...]]
+) -> mujoco.MjModel:
+    """Compiles the spec; a mesh MuJoCo cannot read is named with the links that use it."""
+    try:
+        return spec.compile()
+    except ValueError as error:
+        message = str(error)
+        meshes = [
+            f"{file} (the collision mesh of link {', '.join(links)})"
+            for file, links in mesh_users.items()
+            if file in message
+        ]
+        named = f" ({'; '.join(meshes)})" if meshes else ""
+        raise WorldError(f"MuJoCo cannot compile the model of {robot.robot_id!r}{named}: {error}") from error
 
 
 def _add_motors(spec: mujoco.MjSpec, robot: RobotModel) -> None:
@@ -821,7 +977,7 @@ def _add_motors(spec: mujoco.MjSpec, robot: RobotModel) -> None:
 
 
 def _apply_model_error(
-    spec: mujoco.MjSpec, mass_scale: float, com_offset: tuple[float, float, float]
+    spec: mujoco.MjSpec, root: str, mass_scale: float, com_offset: tuple[float, float, float]
 ) -> None:
     """Scales every body's mass and inertia and moves the torso's centre of mass (``model_error``).
 
@@ -836,7 +992,7 @@ def _apply_model_error(
             body.fullinertia = (full * mass_scale).tolist()
         else:
             body.inertia = (np.asarray(body.inertia, dtype=float) * mass_scale).tolist()
-        if body.name == _BASE_BODY:
+        if body.name == root:
             body.ipos = (np.asarray(body.ipos, dtype=float) + np.asarray(com_offset, dtype=float)).tolist()
 
 
@@ -849,11 +1005,11 @@ def _scale_motors(spec: mujoco.MjSpec, torque_scale: float) -> None:
         actuator.forcerange = (np.asarray(actuator.forcerange, dtype=float) * torque_scale).tolist()
 
 
-def _add_payload(spec: mujoco.MjSpec, payload: Payload) -> None:
+def _add_payload(spec: mujoco.MjSpec, root: str, payload: Payload) -> None:
     """A point mass welded to the torso (a tiny solid sphere's inertia), drawn as a translucent ball."""
     radius = _PAYLOAD_MARKER_RADIUS
     moment = 0.4 * payload.mass * radius**2
-    body = spec.body(_BASE_BODY).add_body(
+    body = spec.body(root).add_body(
         name="payload",
         pos=list(payload.offset),
         mass=payload.mass,
@@ -943,7 +1099,7 @@ def _add_patches(spec: mujoco.MjSpec, patches: tuple[TerrainPatch, ...], frictio
         )
 
 
-def _add_camera_and_light(spec: mujoco.MjSpec) -> None:
+def _add_camera_and_light(spec: mujoco.MjSpec, root: str) -> None:
     """A camera at a fixed world offset from the torso's centre of mass, looking at it; a sun light."""
     position = np.array(_CAMERA_OFFSET)
     forward = -position / np.linalg.norm(position)
@@ -953,7 +1109,7 @@ def _add_camera_and_light(spec: mujoco.MjSpec) -> None:
     rotation = np.column_stack([right, up, -forward])  # camera x right, y up, looking along -z
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, rotation.flatten())
-    spec.body(_BASE_BODY).add_camera(
+    spec.body(root).add_camera(
         name=CAMERA_NAME, mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM, pos=position, quat=quat, fovy=45.0
     )
     spec.worldbody.add_light(
@@ -976,6 +1132,7 @@ def _assemble(
     terrain: Terrain,
     timestep: float,
     disturbances: ResolvedDisturbances,
+    root: str,
 ) -> World:
     def object_id(kind: mujoco.mjtObj, name: str) -> int:
         index = mujoco.mj_name2id(mjmodel, kind, name)
@@ -984,7 +1141,7 @@ def _assemble(
         return int(index)
 
     joints = [object_id(mujoco.mjtObj.mjOBJ_JOINT, name) for name in robot.joint_names]
-    base_body = object_id(mujoco.mjtObj.mjOBJ_BODY, _BASE_BODY)
+    base_body = object_id(mujoco.mjtObj.mjOBJ_BODY, root)
     if mjmodel.jnt_type[0] != mujoco.mjtJoint.mjJNT_FREE or mjmodel.jnt_bodyid[0] != base_body:
         raise WorldError("the free joint of the base is not the model's first joint")
     foot_geoms = [object_id(mujoco.mjtObj.mjOBJ_GEOM, foot_geom_name(f)) for f in robot.foot_names]
