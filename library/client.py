@@ -7,8 +7,13 @@ its query once, so a plan request is never sent twice. Replies are taken only fr
 whose ``cairn/service/<zenoh id>`` tokens were found (another peer answering the same key expressions is
 ignored), and a plan request tells the service how long the client waits (``timeout=S``), so the
 service drops it unplanned when the client has given up. Errors the service answers are raised as
-exceptions: bad input (``RemoteInputError``, exit code 2), no plan (``RemotePlanningError``, exit 3),
-others as ``ServiceError``; no service within the timeout is ``ServiceUnavailableError`` (exit 2).
+exceptions: bad input (``RemoteInputError``, exit code 2: an unknown or ambiguous motion, a bad selector,
+...), no plan (``RemotePlanningError``, exit 3), others as ``ServiceError``; no service within the timeout is
+``ServiceUnavailableError`` (exit 2).
+
+The library's entries are identified by robot, name and version: :meth:`ServiceClient.list` takes a robot to
+filter by, and :meth:`ServiceClient.get` the robot whose motion it is (needed when several robots have the
+name: the service answers ``ambiguous_motion`` otherwise).
 """
 
 from __future__ import annotations
@@ -23,7 +28,13 @@ from typing import Any
 import zenoh
 
 from cairn.errors import InputError
-from library.errors import RemoteInputError, RemotePlanningError, ServiceError, ServiceUnavailableError
+from library.errors import (
+    ReferenceFormatError,
+    RemoteInputError,
+    RemotePlanningError,
+    ServiceError,
+    ServiceUnavailableError,
+)
 from library.motion import Motion, motion_from_json
 from library.service import (
     DEFAULT_LISTEN,
@@ -34,11 +45,13 @@ from library.service import (
     check_endpoint,
     zenoh_config,
 )
-from library.store import parse_reference
+from library.store import check_robot, format_reference, parse_reference
 
 CONFIG_ENVIRONMENT = "CAIRN_ZENOH_CONFIG"
 """The environment variable naming a zenoh configuration file for clients (TLS, credentials)."""
-_INPUT_CODES = frozenset({"unknown_motion", "bad_selector", "bad_scenario", "bad_request", "forbidden"})
+_INPUT_CODES = frozenset(
+    {"unknown_motion", "ambiguous_motion", "bad_selector", "bad_scenario", "bad_request", "forbidden"}
+)
 _POLL_S = 0.05
 
 
@@ -103,19 +116,54 @@ class ServiceClient:
         replies = self._live().liveliness().get(f"{KEY_SERVICE_PREFIX}/*", timeout=timeout or self.timeout)
         return sorted(_token_id(r) for r in replies if r.ok is not None)
 
-    def list(self, timeout: float | None = None) -> list[dict[str, Any]]:
-        """The service's library entries (name, version, scenario, duration, created, ...)."""
-        return json.loads(self._query(KEY_MOTIONS, None, timeout))
+    def list(self, robot: str | None = None, timeout: float | None = None) -> list[dict[str, Any]]:
+        """The service's library entries (name, robot, version, scenario, duration, created, ...).
 
-    def get_json(self, reference: str, timeout: float | None = None) -> str:
-        """A stored motion's ``cairn.motion/1`` JSON text, by ``NAME`` or ``NAME@V``."""
-        name, version = parse_reference(reference)
-        selector = f"{KEY_MOTION_PREFIX}/{name}" + (f"?version={version}" if version is not None else "")
-        return self._query(selector, None, timeout)
+        Args:
+            robot: Only this robot's entries; ``None``: every robot's.
+            timeout: How long to wait [s]; the client's default when ``None``.
 
-    def get(self, reference: str, timeout: float | None = None) -> Motion:
-        """A stored motion, by ``NAME`` or ``NAME@V``."""
-        return motion_from_json(self.get_json(reference, timeout), source=f"service motion {reference}")
+        Raises:
+            ReferenceFormatError: When ``robot`` is malformed (before anything is sent).
+            RemoteInputError: When the service does not know the robot (``bad_selector``).
+        """
+        selector = KEY_MOTIONS if robot is None else f"{KEY_MOTIONS}?robot={check_robot(robot)}"
+        return json.loads(self._query(selector, None, timeout))
+
+    def get_json(
+        self,
+        name: str,
+        version: int | None = None,
+        robot: str | None = None,
+        timeout: float | None = None,
+    ) -> str:
+        """A stored motion's ``cairn.motion/1`` JSON text.
+
+        Args:
+            name: The entry's name, or a reference ``NAME@V``.
+            version: The version; the latest (or the reference's) when ``None``.
+            robot: The robot whose motion it is; ``None``: the one robot that has the name.
+            timeout: How long to wait [s]; the client's default when ``None``.
+
+        Raises:
+            ReferenceFormatError: When the name, version or robot is malformed, or a version is given twice
+                (before anything is sent).
+            RemoteInputError: When the motion is unknown (``unknown_motion``), or no robot is given and
+                several have the name (``ambiguous_motion``, its ``details["robots"]`` naming them).
+        """
+        return self._query(_motion_selector(name, version, robot), None, timeout)
+
+    def get(
+        self,
+        name: str,
+        version: int | None = None,
+        robot: str | None = None,
+        timeout: float | None = None,
+    ) -> Motion:
+        """A stored motion (see :meth:`get_json` for the arguments and errors)."""
+        text = self.get_json(name, version, robot, timeout)
+        what = name if version is None else format_reference(name, version)
+        return motion_from_json(text, source=f"service motion {what}" + (f" ({robot})" if robot else ""))
 
     def plan(
         self,
@@ -221,6 +269,29 @@ class ServiceClient:
         replies = session.liveliness().get(f"{KEY_SERVICE_PREFIX}/*", timeout=remaining)
         self._services = {_token_id(reply) for reply in replies if reply.ok is not None}
         return bool(self._services)
+
+
+def _motion_selector(name: str, version: int | None, robot: str | None) -> str:
+    """The selector of a motion: ``cairn/library/motion/NAME[?robot=ID;version=N]``, checked."""
+    name, in_reference = parse_reference(name)
+    if version is not None:
+        if in_reference is not None:
+            raise ReferenceFormatError(
+                f"the version is given twice ({format_reference(name, in_reference)} and version={version}); "
+                "expected NAME with version=N, or NAME@N alone",
+                reference=format_reference(name, in_reference),
+            )
+        if isinstance(version, bool) or not isinstance(version, int):
+            raise ReferenceFormatError(
+                f"bad version {version!r}: expected a positive integer", reference=f"{name}@{version}"
+            )
+        name, in_reference = parse_reference(f"{name}@{version}")
+    parameters = []
+    if robot is not None:
+        parameters.append(f"robot={check_robot(robot)}")
+    if in_reference is not None:
+        parameters.append(f"version={in_reference}")
+    return f"{KEY_MOTION_PREFIX}/{name}" + ("?" + ";".join(parameters) if parameters else "")
 
 
 def _token_id(reply: zenoh.Reply) -> str:

@@ -90,12 +90,15 @@ class ReadOnlyLibraryError(InputError, StoreError):
 
 
 class MotionNotFoundError(InputError, LibraryError):
-    """No stored motion has the requested name (or name and version) (exit code 2).
+    """No stored motion has the requested name (or name and version) for the robot (exit code 2).
 
     Attributes:
         reference: The reference asked for, e.g. ``"stepping_stones@3"``.
         close_matches: Stored names close to the requested one, best first.
-        available: What exists instead: the versions of the name when the name exists, else the stored names.
+        available: What exists instead: the versions of the name when the robot has the name, else the
+            stored names (of the robot, when one was asked for).
+        robot: The robot asked for (or the one robot that has the name), or ``None``.
+        robots: The robots that have the name, when the robot asked for has not, else ``()``.
     """
 
     def __init__(
@@ -105,11 +108,37 @@ class MotionNotFoundError(InputError, LibraryError):
         reference: str,
         close_matches: tuple[str, ...] = (),
         available: tuple[str, ...] = (),
+        robot: str | None = None,
+        robots: tuple[str, ...] = (),
     ) -> None:
         self.reference = reference
         self.close_matches = tuple(close_matches)
         self.available = tuple(available)
+        self.robot = robot
+        self.robots = tuple(robots)
         super().__init__(message)
+
+
+class AmbiguousMotionError(InputError, LibraryError):
+    """A motion asked for without a robot, whose name is stored for several robots (exit code 2).
+
+    Attributes:
+        reference: The reference asked for, e.g. ``"crouch"``.
+        robots: The robots that have the name, sorted.
+        where: Where it is stored (e.g. ``"the library /path/library.sqlite3"``), or ``""``.
+        hint: How to give the robot (e.g. ``"add --robot ID"``).
+    """
+
+    def __init__(self, reference: str, robots: tuple[str, ...], *, where: str = "", hint: str = "") -> None:
+        self.reference = reference
+        self.robots = tuple(robots)
+        self.where = where
+        self.hint = hint or "give the robot it is for"
+        place = f" in {where}" if where else ""
+        super().__init__(
+            f"motion {reference!r} is ambiguous: its name is stored for {len(self.robots)} robots"
+            f"{place} ({', '.join(self.robots)}); {self.hint}, one of {', '.join(self.robots)}"
+        )
 
 
 class MotionRejectedError(InputError, LibraryError):
@@ -216,8 +245,9 @@ class ServiceError(LibraryError):
     """An error answered by (or about) the zenoh plan service.
 
     Attributes:
-        code: The service's error code (``unknown_motion``, ``bad_selector``, ``bad_scenario``,
-            ``planning_failed``, ``busy``, ``timeout``, ``shutting_down``, ``internal``), or
+        code: The service's error code (``unknown_motion``, ``ambiguous_motion``, ``bad_selector``,
+            ``bad_scenario``, ``bad_request``, ``forbidden``, ``planning_failed``, ``planning_unavailable``,
+            ``busy``, ``timeout``, ``shutting_down``, ``internal``; ``docs/service.md``), or
             ``unavailable`` when no service answered.
         details: The rest of the error document.
     """
@@ -236,7 +266,10 @@ class ServiceUnavailableError(InputError, ServiceError):
 
 
 class RemoteInputError(InputError, ServiceError):
-    """The service refused a request as bad input: unknown motion, bad selector or scenario (exit 2)."""
+    """The service refused a request as bad input: unknown or ambiguous motion, bad selector (exit 2).
+
+    Also a bad scenario, a bad request or a forbidden parameter.
+    """
 
 
 class RemotePlanningError(ServiceError):

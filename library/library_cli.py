@@ -1,9 +1,16 @@
 """``cairn library``: list, show, export, import and remove the library's motions, and add the primitives.
 
-``cairn library [--library PATH] list | show NAME[@V] | export NAME[@V] -o FILE.json | import FILE.json
-[--scenario SCENARIO] [--name NAME] [--unchecked] | rm NAME[@V] [--all] | add-primitives [--seed N]``.
-``--library PATH`` (before or after the subcommand) picks the library file; without it ``$CAIRN_LIBRARY``,
-else the per-user location (see :mod:`library.store`).
+``cairn library [--library PATH] list [--robot ID] [--json] [--connect ENDPOINT] | show NAME[@V] [--robot ID]
+| export NAME[@V] [--robot ID] -o FILE.json | import FILE.json [--scenario SCENARIO] [--name NAME]
+[--unchecked] | rm NAME[@V] [--robot ID] [--all] | add-primitives [--seed N]``. ``--library PATH`` (before or
+after the subcommand) picks the library file; without it ``$CAIRN_LIBRARY``, else the per-user location (see
+:mod:`library.store`).
+
+- An entry is identified by its robot, name and version: the same name may be stored for several robots,
+  and versions count per robot and name. ``list`` shows each entry's robot, ``--robot`` lists one robot's.
+  ``show``, ``export`` and ``rm`` take ``--robot``; without it a name stored for one robot means that
+  robot's, and a name stored for several robots is refused, naming them (exit 2). ``import`` stores the
+  motion under its own robot. An unknown robot id is refused (exit 2), naming the known ones.
 
 - The reading commands (``list``, ``show``, ``export``) open the library read-only: they never create,
   migrate or change it, and they work on a library in a read-only folder. On a missing library ``list``
@@ -15,10 +22,11 @@ else the per-user location (see :mod:`library.store`).
   unchecked, which ``list`` and ``show`` display and ``cairn run`` refuses without ``--allow-unchecked``.
 - ``rm NAME`` removes the latest version (a bare name means the latest everywhere), ``rm NAME@V`` that
   version, ``rm NAME --all`` every version; it prints what it removed.
-- ``add-primitives`` plans every packaged primitive (``scenarios.primitive_set``) through the
-  ``cairn.planner`` entry point, or fetches it when the library holds a plan with the same key (scenario
-  content and settings, seed included) under its name, and stores each under its primitive's name,
-  validated; it prints one row per primitive. A primitive that cannot be planned does not stop the others.
+- ``add-primitives [--robot ID]`` plans every packaged primitive (``scenarios.primitive_set``, scaled to the
+  robot) through the ``cairn.planner`` entry point, or fetches it when the library holds a plan with the same
+  key (robot model, scenario content and settings, seed included) under its name, and stores each under its
+  primitive's name for the robot, validated; it prints one row per primitive. A primitive that cannot be
+  planned does not stop the others.
 
 Exit codes: 0 done; 3 a primitive could not be planned (``add-primitives``, the others stored); 2 bad input
 (a malformed reference or file, an unknown motion, a motion the validator refused or could not validate, a
@@ -31,7 +39,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -49,10 +58,17 @@ from rich.table import Table
 from rich.text import Text
 
 from cairn.errors import CairnError, InputError
-from library.errors import LibraryError, LibraryNotFoundError, MotionRejectedError, MotionUncheckedError
+from library.errors import (
+    AmbiguousMotionError,
+    LibraryError,
+    LibraryNotFoundError,
+    MotionRejectedError,
+    MotionUncheckedError,
+)
 from library.planning import PlanRequest, default_planner_backend, fetch_plan, plan_request, store_plan
 from library.provenance import plan_provenance_of
 from library.store import Entry, Library, check_name, format_reference, parse_reference
+from robots.cli import robot_id
 from scenarios.primitive_set import load_primitives
 from scenarios.reader import resolve_scenario
 
@@ -89,8 +105,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "library",
         help="list, show, export, import and remove stored motions; add the packaged primitives",
-        description="The motion library: a versioned store of validated motions. NAME@V names version V of "
-        "NAME; a bare NAME means its latest version. list, show and export only read the library (a missing "
+        description="The motion library: a versioned store of validated motions, per robot. NAME@V names "
+        "version V of NAME; a bare NAME means its latest version; --robot ID picks the robot when the name "
+        "is stored for several. list, show and export only read the library (a missing "
         "one is never created). Exit 0: done, 2: bad input, unknown motion, missing or read-only library, 1: "
         "the library file cannot be used, 3: add-primitives could not plan a primitive.",
     )
@@ -98,7 +115,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     commands = parser.add_subparsers(dest="library_command", metavar="SUBCOMMAND", parser_class=type(parser))
     commands.required = True
 
-    listing = commands.add_parser("list", help="list the stored motions", description="List every entry.")
+    listing = commands.add_parser(
+        "list", help="list the stored motions", description="List every entry, or one robot's."
+    )
+    listing.add_argument("--robot", type=robot_id, metavar="ID", help="list only this robot's entries")
     listing.add_argument("--json", action="store_true", help="print the entries as JSON")
     listing.add_argument(
         "--connect",
@@ -116,6 +136,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "show", help="show an entry's metadata and validation", description="Show one entry."
     )
     show.add_argument("reference", type=_reference, metavar="NAME[@V]", help="the entry")
+    _robot_option(show)
     show.add_argument("--json", action="store_true", help="print the metadata as JSON")
     _library_option(show)
     show.set_defaults(func=run_show)
@@ -124,6 +145,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "export", help="write a stored motion to a file", description="Write a cairn.motion/1 file."
     )
     export.add_argument("reference", type=_reference, metavar="NAME[@V]", help="the entry")
+    _robot_option(export)
     export.add_argument(
         "-o", "--out", required=True, type=_json_output, metavar="FILE.json", help="the file to write"
     )
@@ -133,9 +155,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     importing = commands.add_parser(
         "import",
         help="validate a motion file and store it",
-        description="Store a cairn.motion/1 file as the next version of its name, after validating it on "
-        "its scenario (given, or the packaged scenario it was planned for). A motion that is invalid, or "
-        "whose scenario is not known, is refused unless --unchecked.",
+        description="Store a cairn.motion/1 file as the next version of its name for its robot, after "
+        "validating it on its scenario (given, or the packaged scenario it was planned for). A motion that "
+        "is invalid, or whose scenario is not known, is refused unless --unchecked.",
     )
     importing.add_argument("file", type=Path, metavar="FILE.json", help="the motion file")
     importing.add_argument(
@@ -157,9 +179,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "rm",
         help="remove an entry",
         description="Remove the latest version of NAME, version V of NAME@V, or every version of NAME with "
-        "--all. Versions are never reused.",
+        "--all, of one robot. Versions are never reused.",
     )
     remove.add_argument("reference", type=_reference, metavar="NAME[@V]", help="the entry or name")
+    _robot_option(remove)
     remove.add_argument("--all", action="store_true", help="remove every version of NAME")
     _library_option(remove)
     remove.set_defaults(func=run_remove)
@@ -175,6 +198,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     primitives.add_argument(
         "--seed", type=_seed, default=None, help="the planner's seed (default: each primitive's, else 0)"
     )
+    primitives.add_argument(
+        "--robot",
+        type=robot_id,
+        metavar="ID",
+        default=None,
+        help="plan the primitives for this robot, scaled to it (default: the files' own, anymal_c)",
+    )
     _library_option(primitives)
     primitives.set_defaults(func=run_add_primitives)
 
@@ -183,25 +213,27 @@ def list_entries(args: argparse.Namespace) -> list[dict[str, Any]]:
     """The entries ``cairn library list`` shows: from the local library, or a service's (``--connect``).
 
     Args:
-        args: The parsed arguments (``library``, ``connect``, ``timeout``).
+        args: The parsed arguments (``library``, ``connect``, ``timeout``; ``robot``: only this robot's
+            entries, when given).
 
     Returns:
-        One :meth:`~library.store.EntrySummary.to_dict` per entry, ordered by name, then version; a local
-        library's entries also have ``frame``, the stored motion's (``world`` or ``relative``).
+        One :meth:`~library.store.EntrySummary.to_dict` per entry, ordered by name, then robot, then version;
+        a local library's entries also have ``frame``, the stored motion's (``world`` or ``relative``).
     """
+    robot = getattr(args, "robot", None)
     if getattr(args, "connect", None):
         from library.client import ServiceClient
 
         with ServiceClient(args.connect, timeout=args.timeout) as client:
-            return client.list()
+            return client.list(robot=robot)
     try:
         library = Library(args.library, read_only=True)
     except LibraryNotFoundError:
         return []  # nothing stored yet: an empty list, and nothing is created
     with library:
         return [
-            {**summary.to_dict(), "frame": _motion_frame(library.get(summary.reference))}
-            for summary in library.list()
+            {**summary.to_dict(), "frame": _motion_frame(library.get(summary.reference, robot=summary.robot))}
+            for summary in library.list(robot)
         ]
 
 
@@ -221,15 +253,18 @@ def run_list(args: argparse.Namespace, out: TextIO | None = None) -> int:
         print(json.dumps(entries, indent=2), file=out)
         return EXIT_OK
     console = _console(out)
+    robot = getattr(args, "robot", None)
     if not entries:
-        console.print("the library is empty")
+        console.print("the library is empty" if robot is None else f"the library has no motion for {robot}")
         return EXIT_OK
-    table = Table(title=f"{len(entries)} stored motion{'s' if len(entries) != 1 else ''}")
+    of_robot = "" if robot is None else f" for {robot}"
+    table = Table(title=f"{len(entries)} stored motion{'s' if len(entries) != 1 else ''}{of_robot}")
     table.add_column("name", no_wrap=True)
     table.add_column("version", justify="right")
     table.add_column("scenario", no_wrap=True)
     table.add_column("duration", justify="right", no_wrap=True)
     table.add_column("frame", no_wrap=True)
+    table.add_column("robot", no_wrap=True)
     table.add_column("created (UTC)", no_wrap=True)
     table.add_column("checked", no_wrap=True)
     for entry in entries:
@@ -239,6 +274,7 @@ def run_list(args: argparse.Namespace, out: TextIO | None = None) -> int:
             Text(entry["scenario"]),
             f"{entry['duration_s']:.2f} s",
             Text(str(entry.get("frame", "unknown"))),
+            Text(str(entry.get("robot", "unknown"))),
             Text(str(entry["created"])),
             _checked_cell(entry.get("checked")),
         )
@@ -256,7 +292,7 @@ def run_show(args: argparse.Namespace, out: TextIO | None = None) -> int:
     """Runs ``cairn library show NAME[@V]``.
 
     Args:
-        args: The parsed arguments: ``library``, ``reference`` and ``json``.
+        args: The parsed arguments: ``library``, ``reference``, ``robot`` and ``json``.
         out: Where to print; standard output when ``None``.
 
     Returns:
@@ -264,10 +300,11 @@ def run_show(args: argparse.Namespace, out: TextIO | None = None) -> int:
 
     Raises:
         MotionNotFoundError: When no entry matches (exit code 2).
+        AmbiguousMotionError: When no robot is given and several robots have the name (exit code 2).
     """
     out = sys.stdout if out is None else out
-    with Library(args.library, read_only=True) as library:
-        entry = library.get(args.reference)
+    with Library(args.library, read_only=True) as library, _robot_hint():
+        entry = library.get(args.reference, robot=getattr(args, "robot", None))
     if args.json:
         print(json.dumps(entry.to_metadata_dict(), indent=2), file=out)
         return EXIT_OK
@@ -281,7 +318,7 @@ def run_export(args: argparse.Namespace, out: TextIO | None = None) -> int:
     """Runs ``cairn library export NAME[@V] -o FILE.json``.
 
     Args:
-        args: The parsed arguments: ``library``, ``reference`` and ``out``.
+        args: The parsed arguments: ``library``, ``reference``, ``robot`` and ``out``.
         out: Where to print; standard output when ``None``.
 
     Returns:
@@ -289,12 +326,14 @@ def run_export(args: argparse.Namespace, out: TextIO | None = None) -> int:
 
     Raises:
         MotionNotFoundError: When no entry matches (exit code 2).
+        AmbiguousMotionError: When no robot is given and several robots have the name (exit code 2).
         InputError: When the file cannot be written (exit code 2).
     """
     with Library(args.library, read_only=True) as library:
-        entry = library.get(args.reference)
+        with _robot_hint():
+            entry = library.get(args.reference, robot=getattr(args, "robot", None))
         try:
-            library.export(entry.reference, args.out)
+            library.export(entry.reference, args.out, robot=entry.robot)
         except OSError as error:
             raise InputError(f"cannot write {args.out}: {error.strerror or error}") from error
     print(f"exported {entry.reference} to {args.out}", file=sys.stdout if out is None else out)
@@ -334,10 +373,10 @@ def run_import(args: argparse.Namespace, out: TextIO | None = None) -> int:
 
 
 def run_remove(args: argparse.Namespace, out: TextIO | None = None) -> int:
-    """Runs ``cairn library rm NAME[@V] [--all]``: the latest version, version V, or every version.
+    """Runs ``cairn library rm NAME[@V] [--robot ID] [--all]``: one robot's latest, V-th or every version.
 
     Args:
-        args: The parsed arguments: ``library``, ``reference`` and ``all``.
+        args: The parsed arguments: ``library``, ``reference``, ``robot`` and ``all``.
         out: Where to print; standard output when ``None``.
 
     Returns:
@@ -345,17 +384,19 @@ def run_remove(args: argparse.Namespace, out: TextIO | None = None) -> int:
 
     Raises:
         MotionNotFoundError: When no entry matches (exit code 2).
+        AmbiguousMotionError: When no robot is given and several robots have the name (exit code 2).
         ReferenceFormatError: For ``--all`` with ``NAME@V`` (exit code 2).
         LibraryNotFoundError: When there is no library (exit code 2); none is created.
         ReadOnlyLibraryError: When the library is read-only (exit code 2).
     """
     all_versions = bool(getattr(args, "all", False))
     name, version = parse_reference(args.reference)
-    with Library(args.library, create=False) as library:
-        removed = library.remove(args.reference, all_versions=all_versions)
-        left = library.versions(name)
+    with Library(args.library, create=False) as library, _robot_hint():
+        robot = library.robot_of(args.reference, getattr(args, "robot", None))
+        removed = library.remove(args.reference, robot=robot, all_versions=all_versions)
+        left = library.versions(name, robot)
     what = "entry" if len(removed) == 1 else "entries"
-    line = f"removed {len(removed)} {what}: {', '.join(removed)}"
+    line = f"removed {len(removed)} {what} of {robot}: {', '.join(removed)}"
     if version is None and not all_versions:
         line += (
             f" ({name} now means {format_reference(name, left[-1])})"
@@ -372,6 +413,7 @@ class PrimitiveRow:
 
     Attributes:
         name: The primitive's name (its entry's name).
+        robot: The robot it is planned for (its scenario's).
         kind: Its task's kind (``travel`` or ``pose``).
         frame: The stored motion's frame (the task's when it was not planned).
         duration_s: The motion's duration [s], or ``None`` when it was not planned.
@@ -381,6 +423,7 @@ class PrimitiveRow:
     """
 
     name: str
+    robot: str
     kind: str
     frame: str
     duration_s: float | None
@@ -389,7 +432,10 @@ class PrimitiveRow:
 
 
 def run_add_primitives(args: argparse.Namespace, out: TextIO | None = None) -> int:
-    """Runs ``cairn library add-primitives [--seed N]``: plans or fetches every primitive, stores each.
+    """Runs ``cairn library add-primitives [--seed N] [--robot ID]``: plans or fetches every primitive.
+
+    The primitives are those of the robot (``scenarios.primitive_set.load_primitives``), each stored under its
+    name for that robot.
 
     Every request is resolved (settings, cache key) before anything is planned, so bad settings fail at once.
     Each primitive is then fetched from the library when a plan with its key is stored under its name, else
@@ -397,7 +443,7 @@ def run_add_primitives(args: argparse.Namespace, out: TextIO | None = None) -> i
     Progress goes to standard error; the table to ``out``.
 
     Args:
-        args: The parsed arguments: ``library`` and ``seed``.
+        args: The parsed arguments: ``library``, ``seed`` and ``robot`` (``None``: the files' own robot).
         out: Where to print the table; standard output when ``None``.
 
     Returns:
@@ -412,7 +458,8 @@ def run_add_primitives(args: argparse.Namespace, out: TextIO | None = None) -> i
     out = sys.stdout if out is None else out
     backend = default_planner_backend()
     overrides = {} if args.seed is None else {"seed": args.seed}
-    requests = [plan_request(backend, scenario, overrides, scenario.name) for scenario in load_primitives()]
+    scenarios = load_primitives(getattr(args, "robot", None))
+    requests = [plan_request(backend, scenario, overrides, scenario.name) for scenario in scenarios]
     rows: list[PrimitiveRow] = []
     failures: list[str] = []
     with Library(args.library) as library:
@@ -466,20 +513,22 @@ def _add_primitive(
         except CairnError as error:
             if error.exit_code != PrimitivesNotPlannedError.exit_code:
                 raise  # bad input is not a failed plan: it stops the command (exit 2)
-            return PrimitiveRow(name, scenario.task.kind, scenario.task.frame, None, None, f"FAILED: {error}")
+            task = scenario.task
+            return PrimitiveRow(name, scenario.robot, task.kind, task.frame, None, None, f"FAILED: {error}")
         entry = store_plan(library, request, planned.motion, planned.report)
         outcome = f"stored {entry.reference}"
     provenance = plan_provenance_of(entry.provenance)
     planning_time = None if provenance is None else float(provenance.planning_time_s)
     return PrimitiveRow(
-        name, scenario.task.kind, _motion_frame(entry), entry.duration_s, planning_time, outcome
+        name, entry.robot, scenario.task.kind, _motion_frame(entry), entry.duration_s, planning_time, outcome
     )
 
 
 def _primitives_table(rows: list[PrimitiveRow], path: Path) -> Table:
-    """The table ``add-primitives`` prints: one row per primitive."""
+    """The table ``add-primitives`` prints: one row per primitive, the robot in the title."""
     stored = sum(1 for row in rows if not row.outcome.startswith("FAILED"))
-    table = Table(title=f"{stored} of {len(rows)} primitives in the library {path}")
+    robots = ", ".join(dict.fromkeys(row.robot for row in rows))
+    table = Table(title=f"{stored} of {len(rows)} primitives of {robots} in the library {path}")
     for header in ("name", "kind", "frame"):
         table.add_column(header, no_wrap=True)
     table.add_column(Text("duration [s]"), justify="right", no_wrap=True)  # Text: "[s]" is not markup
@@ -512,6 +561,27 @@ def _seed(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected a non-negative integer seed, got {text!r}")
     return value
+
+
+def _robot_option(parser: argparse.ArgumentParser) -> None:
+    """``--robot ID``: the robot whose entry a reference means (needed when several robots have the name)."""
+    parser.add_argument(
+        "--robot",
+        type=robot_id,
+        metavar="ID",
+        help="the robot whose entry it is (default: the one robot that has the name)",
+    )
+
+
+@contextmanager
+def _robot_hint() -> Iterator[None]:
+    """Re-raises an ambiguous reference saying how to give the robot on the command line."""
+    try:
+        yield
+    except AmbiguousMotionError as error:
+        raise AmbiguousMotionError(
+            error.reference, error.robots, where=error.where, hint="give the robot with --robot ID"
+        ) from None
 
 
 def _library_option(parser: argparse.ArgumentParser, default: object = argparse.SUPPRESS) -> None:

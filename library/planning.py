@@ -1,7 +1,8 @@
 """Plan once, then answer from the library: the plan steps ``cairn plan``, the service and the batch share.
 
-A plan is keyed by the scenario's content and the planner's effective settings (seed included,
-:func:`plan_key`); a stored motion with that key is returned instead of planning again. The planner is
+A plan is keyed by the robot (its id and its model's sha256, so an updated URDF or SRDF plans again), the
+scenario's content and the planner's effective settings (seed included, :func:`plan_key`); a stored motion
+with that key (of the scenario's robot) is returned instead of planning again. The planner is
 reached through the ``cairn.planner`` entry point (:func:`default_planner_backend`), so the library never
 imports it.
 
@@ -31,6 +32,7 @@ from library.errors import LibraryError
 from library.motion import Motion
 from library.store import Entry, Library
 from library.validator import ValidationReport
+from robots.model import load_robot
 from scenarios.model import Scenario
 
 __all__ = [
@@ -87,14 +89,37 @@ class PlanningBackend(Protocol):
         ...
 
 
-def plan_key(scenario_sha256: str, settings: Mapping[str, Any]) -> str:
-    """The cache key of a plan: the scenario's content and the effective settings, seed included.
+def plan_key(
+    scenario_sha256: str, settings: Mapping[str, Any], robot: str, model_sha256: str | None = None
+) -> str:
+    """The cache key of a plan: the robot and its model, the scenario's content and the effective settings.
 
-    Settings in ``UNKEYED_SETTINGS`` are left out: the same plan under another time limit is the same.
+    Settings in ``UNKEYED_SETTINGS`` are left out: the same plan under another time limit is the same. The
+    seed is a setting, so it is in the key.
+
+    Args:
+        scenario_sha256: The scenario's content digest.
+        settings: The effective planner settings.
+        robot: The robot id (the scenario's ``robot``).
+        model_sha256: The robot model's sha256 (``RobotModel.model_sha256``: its URDF and SRDF); ``None``
+            loads the model to read it.
+
+    Returns:
+        The key, a sha256 hex digest.
+
+    Raises:
+        RobotModelError: When ``model_sha256`` is ``None`` and the robot cannot be loaded.
     """
+    if model_sha256 is None:
+        model_sha256 = load_robot(robot).model_sha256
     keyed = {name: value for name, value in settings.items() if name not in UNKEYED_SETTINGS}
-    text = json.dumps({"scenario_sha256": scenario_sha256, "settings": keyed}, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()
+    document = {
+        "robot": robot,
+        "model_sha256": model_sha256,
+        "scenario_sha256": scenario_sha256,
+        "settings": keyed,
+    }
+    return hashlib.sha256(json.dumps(document, sort_keys=True).encode()).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -103,15 +128,17 @@ class PlanRequest:
 
     Attributes:
         scenario: The scenario, read from TOML text (its ``content_sha256`` and ``text`` set): the key is its
-            content's, and the text is stored with the motion.
+            content's (and its robot's), and the text is stored with the motion.
         settings: Every planner setting by name (the backend's ``settings``); a copy, treat it as read-only.
         name: The entry's name; the scenario's when ``None``. A cached plan under another name is not used.
+        model_sha256: The sha256 of the scenario's robot model (``load_robot(scenario.robot)``), computed.
         key: The cache key (:func:`plan_key`), computed.
     """
 
     scenario: Scenario
     settings: dict[str, Any]
     name: str | None = None
+    model_sha256: str = field(init=False)
     key: str = field(init=False)
 
     def __post_init__(self) -> None:
@@ -127,7 +154,15 @@ class PlanRequest:
         if self.name is not None and (not isinstance(self.name, str) or not self.name):
             raise ValueError(f"PlanRequest.name: expected a non-empty string or None, got {self.name!r}")
         object.__setattr__(self, "settings", dict(self.settings))
-        object.__setattr__(self, "key", plan_key(self.scenario.content_sha256, self.settings))
+        robot = self.scenario.robot
+        object.__setattr__(self, "model_sha256", load_robot(robot).model_sha256)
+        key = plan_key(self.scenario.content_sha256, self.settings, robot, self.model_sha256)
+        object.__setattr__(self, "key", key)
+
+    @property
+    def robot(self) -> str:
+        """The robot the plan is for (the scenario's)."""
+        return self.scenario.robot
 
 
 def default_planner_backend() -> Any:
@@ -155,6 +190,7 @@ def plan_request(
     Raises:
         PlannerUnavailableError: When ``backend`` is ``None``.
         InputError: For bad settings (from the backend).
+        RobotModelError: When the scenario's robot model cannot be loaded (exit code 2).
         ValueError: For a scenario built in memory (no content digest).
     """
     if backend is None:
@@ -163,15 +199,20 @@ def plan_request(
 
 
 def fetch_plan(library: Library, request: PlanRequest) -> Entry | None:
-    """The stored motion of a request (the latest with its key, and its name if it has one), or ``None``.
+    """The stored motion of a request (the latest with its key, of its robot, and of its name if it has one).
+
+    Returns:
+        The entry, or ``None``.
 
     Raises:
         StoreError: When the library cannot be read.
     """
     cached = library.find_by_plan_key(request.key)
-    if cached is not None and (request.name is None or cached.name == request.name):
-        return cached
-    return None
+    if cached is None or cached.robot != request.robot:
+        return None
+    if request.name is not None and cached.name != request.name:
+        return None
+    return cached
 
 
 def store_plan(

@@ -27,9 +27,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "serve",
         help="serve the motion library and plan on request over zenoh",
-        description="Serve the motion library over zenoh: cairn/library/motions, cairn/library/motion/<name> "
-        "and cairn/planner/plan. Multicast scouting is off unless --scouting; endpoints are explicit. "
-        "Stops cleanly on SIGINT or SIGTERM.",
+        description="Serve the motion library over zenoh: cairn/library/motions[?robot=ID], "
+        "cairn/library/motion/<name>[?robot=ID;version=N] and cairn/planner/plan. Multicast scouting is off "
+        "unless --scouting; endpoints are explicit. Stops cleanly on SIGINT or SIGTERM.",
     )
     parser.add_argument(
         "--library", metavar="PATH", help="the library file (default: CAIRN_LIBRARY or per-user)"

@@ -2,9 +2,13 @@
 
 Key expressions:
 
-* ``cairn/library/motions``: the list of entries (name, version, scenario, duration, created, ...) as JSON.
-* ``cairn/library/motion/<name>``, selector parameter ``version=N`` optional: the ``cairn.motion/1``
-  JSON, encoding ``application/json``.
+* ``cairn/library/motions``, selector parameter ``robot=ID`` optional (only that robot's): the list of entries
+  (name, robot, version, scenario, duration, created, ...) as JSON.
+* ``cairn/library/motion/<name>``, selector parameters ``robot=ID`` and ``version=N`` optional (separated by
+  ``;``): the ``cairn.motion/1`` JSON, encoding ``application/json``. Without ``robot``, a name stored for
+  one robot means that robot's; a name stored for several is ``ambiguous_motion`` (naming them), a name the
+  robot asked for does not have is ``unknown_motion`` (naming the robots that have it). A robot id this
+  cairn does not know is ``bad_selector``.
 * ``cairn/planner/plan``: the query's payload is a scenario (TOML text), or the selector names a packaged
   scenario (``scenario=stepping_stones``); optional parameters ``seed``, ``planner``, ``time_limit``,
   ``timeout`` (how long the client waits [s]) and ``name``. The reply is the motion. The same scenario
@@ -14,7 +18,8 @@ Key expressions:
 * a liveliness token ``cairn/service/<zenoh id>`` while the service is up: clients take replies only from
   the session that holds it.
 
-Every failure is a ``reply_err`` whose payload is JSON ``{"error": CODE, "message": TEXT, ...}``.
+Every failure is a ``reply_err`` whose payload is JSON ``{"error": CODE, "message": TEXT, ...}`` (the codes:
+``docs/service.md``). A plan's key includes the scenario's robot and its model (``library.planning``).
 
 **Bounded work.** A plan request's work is bounded three ways: the scenario's size (``scenarios.reader``
 limits, a payload of at most 1 MB), the planner's work budgets (settings within documented ranges), and
@@ -54,10 +59,11 @@ from typing import Any
 import zenoh
 
 from cairn.errors import CairnError, InputError
-from library.errors import MotionNotFoundError, ReferenceFormatError, ServiceError
+from library.errors import AmbiguousMotionError, MotionNotFoundError, ReferenceFormatError, ServiceError
 from library.plan_workers import PlanCancelledError, PlanJob, WorkerPool
 from library.planning import PlanRequest, fetch_plan, plan_request, store_plan
 from library.store import Library, check_name, format_reference
+from robots.registry import robot_ids
 from scenarios.limits import MAX_SCENARIO_BYTES
 from scenarios.model import Scenario
 from scenarios.reader import packaged_scenario_path, parse_scenario
@@ -69,6 +75,7 @@ KEY_SERVICE_PREFIX = "cairn/service"
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 JSON = zenoh.Encoding.APPLICATION_JSON
 _PLAN_PARAMETERS = frozenset({"scenario", "seed", "planner", "time_limit", "timeout", "name"})
+_MOTION_PARAMETERS = frozenset({"robot", "version"})
 _MAX_SCENARIO_BYTES = MAX_SCENARIO_BYTES
 _MAX_DIGITS = 12  # of a seed or version in a selector
 DEFAULT_TIME_LIMIT_S = 60.0
@@ -240,6 +247,17 @@ def _count(text: str, what: str) -> int:
             f"{what} must be a non-negative integer of at most {_MAX_DIGITS} digits, got {text[:40]!r}",
         )
     return int(text)
+
+
+def _robot(text: str) -> str:
+    """A robot id of a selector: one this cairn knows (``robots.registry.robot_ids``)."""
+    known = robot_ids()
+    if text not in known:
+        hint = "; selector parameters are separated by ';'" if "&" in text else ""
+        raise RequestError(
+            "bad_selector", f"unknown robot {text[:64]!r} (expected one of {', '.join(known)}){hint}"
+        )
+    return text
 
 
 def _seconds(text: str, what: str, high: float) -> float:
@@ -448,18 +466,23 @@ class PlanService:
         key = str(query.key_expr)
         parameters = _parameters(query)
         if key == KEY_MOTIONS:
-            if parameters:
+            unknown = sorted(set(parameters) - {"robot"})
+            if unknown:
                 raise RequestError(
-                    "bad_selector", f"{KEY_MOTIONS} takes no parameters, got {sorted(parameters)[:10]}"
+                    "bad_selector", f"{KEY_MOTIONS} takes only robot=ID, got parameters {unknown[:10]}"
                 )
-            return json.dumps([entry.to_dict() for entry in self.library.list()])
+            robot = _robot(parameters["robot"]) if "robot" in parameters else None
+            return json.dumps([entry.to_dict() for entry in self.library.list(robot)])
         prefix = KEY_MOTION_PREFIX + "/"
         name = key[len(prefix) :] if key.startswith(prefix) else ""
         if not name or "/" in name:
             raise RequestError("bad_selector", f"expected {KEY_MOTION_PREFIX}/<name>, got {key[:200]!r}")
-        unknown = sorted(set(parameters) - {"version"})
+        unknown = sorted(set(parameters) - _MOTION_PARAMETERS)
         if unknown:
-            raise RequestError("bad_selector", f"unknown parameters {unknown[:10]} (expected only version=N)")
+            raise RequestError(
+                "bad_selector",
+                f"unknown parameters {unknown[:10]} (expected only robot=ID and version=N, separated by ';')",
+            )
         try:
             check_name(name)
         except ReferenceFormatError as error:
@@ -469,7 +492,14 @@ class PlanService:
             version = _count(parameters["version"], "version")
             if version < 1:
                 raise RequestError("bad_selector", f"version must be a positive integer, got {version}")
-        return self.library.get(format_reference(name, version)).motion_json
+        robot = _robot(parameters["robot"]) if "robot" in parameters else None
+        reference = format_reference(name, version)
+        try:
+            return self.library.get(reference, robot=robot).motion_json
+        except AmbiguousMotionError as error:
+            hint = f"add robot=ID to the selector ({KEY_MOTION_PREFIX}/{name}?robot=ID)"
+            ambiguous = AmbiguousMotionError(reference, error.robots, where=error.where, hint=hint)
+            raise RequestError("ambiguous_motion", str(ambiguous), robots=list(error.robots)) from error
 
     def _prepare_plan(self, query: zenoh.Query) -> None:
         """The first part of a plan request, on a library thread: check, then answer from a cache or queue."""
@@ -657,7 +687,11 @@ def _as_request_error(error: BaseException) -> RequestError:
             "timeout" if error.code == "deadline" else error.code, str(error).split(": ", 1)[-1]
         )
     if isinstance(error, MotionNotFoundError):
+        if error.robots:
+            return RequestError("unknown_motion", str(error), robots=list(error.robots))
         return RequestError("unknown_motion", str(error))
+    if isinstance(error, AmbiguousMotionError):
+        return RequestError("ambiguous_motion", str(error), robots=list(error.robots))
     if isinstance(error, InputError):
         return RequestError("bad_request", str(error))
     if isinstance(error, CairnError):

@@ -1,5 +1,8 @@
 """Helpers for the zenoh service tests and benchmark: a real ``cairn serve`` in a subprocess.
 
+Also the ``crouch`` primitive for two robots (ANYmal C and Go2): one name, two robots' motions, for the
+tests of the library's robot-aware identity (store, command line, service, client).
+
 Nothing here is mocked: :func:`start_service` runs ``python -m cairn serve`` with an explicit
 loopback endpoint and a library file, :func:`wait_ready` polls the real client until the service's
 liveliness token is visible, and :func:`stop_service` sends a signal and waits for the exit code.
@@ -26,6 +29,38 @@ from library.service import free_loopback_port
 
 READY_TIMEOUT_S = 30.0
 STOP_TIMEOUT_S = 10.0
+
+
+# -- one primitive for two robots: the same name, two robots' motions --------------------------------------
+
+
+def crouch_text(robot: str = "anymal_c") -> str:
+    """The packaged ``crouch`` primitive's TOML for ANYmal C, or for Go2 (its torso 0.28 m up, not 0.5 m)."""
+    from scenarios.primitive_set import primitive_path
+
+    text = primitive_path("crouch").read_text(encoding="utf-8")
+    if robot == "anymal_c":
+        return text
+    if robot != "go2":
+        raise ValueError(f"crouch_text: expected anymal_c or go2, got {robot!r}")
+    start = "base = [0.0, 0.0, 0.5, 0.0]"
+    assert text.count(start) == 2 and 'robot = "anymal_c"' in text, "the crouch primitive changed"
+    return text.replace('robot = "anymal_c"', 'robot = "go2"').replace(start, "base = [0.0, 0.0, 0.28, 0.0]")
+
+
+def crouch_scenario(robot: str = "anymal_c") -> Any:
+    """The ``crouch`` scenario of :func:`crouch_text`, parsed (its text and content digest set)."""
+    from scenarios.reader import parse_scenario
+
+    return parse_scenario(crouch_text(robot), source=f"<crouch for {robot}>")
+
+
+def crouch_plan(robot: str = "anymal_c") -> Any:
+    """A real plan (``planner.pipeline.PlanResult``) of :func:`crouch_scenario` of a robot."""
+    from planner.pipeline import effective_settings, plan
+
+    scenario = crouch_scenario(robot)
+    return plan(scenario, effective_settings(scenario))
 
 
 def free_port() -> int:

@@ -1,7 +1,8 @@
 """The service client without a running ``cairn serve``: argument checks, error mapping, timeouts.
 
 The few tests that need a service use the real :class:`~library.service.PlanService` in this process,
-on a free loopback port with a real (temporary) library and no planning backend.
+on a free loopback port with a real (temporary) library and no planning backend; one of them serves a
+library holding the ``crouch`` primitive of two robots (real plans).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import time
 import pytest
 
 from cairn.errors import InputError
-from library.client import ServiceClient, _remote_error
+from library.client import ServiceClient, _motion_selector, _remote_error
 from library.errors import (
     ReferenceFormatError,
     RemoteInputError,
@@ -21,10 +22,12 @@ from library.errors import (
     ServiceError,
     ServiceUnavailableError,
 )
+from library.motion import motion_to_json
 from library.service import PlanService, ServiceConfig
 from library.store import Library
+from robots.registry import robot_ids
 
-from .service_helpers import endpoint_of, free_port
+from .service_helpers import crouch_plan, crouch_scenario, endpoint_of, free_port
 
 
 @pytest.fixture(scope="module")
@@ -117,6 +120,7 @@ def test_no_service_means_no_services_and_a_timely_unavailable_error(lonely_clie
     ("code", "cls", "exit_code"),
     [
         ("unknown_motion", RemoteInputError, 2),
+        ("ambiguous_motion", RemoteInputError, 2),
         ("bad_selector", RemoteInputError, 2),
         ("bad_scenario", RemoteInputError, 2),
         ("bad_request", RemoteInputError, 2),
@@ -187,3 +191,99 @@ def test_service_without_a_planner_answers_planning_unavailable(tmp_path):
     finally:
         service.stop()
     assert library.closed
+
+
+# -- the robot of a motion --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("arguments", "selector"),
+    [
+        (("flat", None, None), "cairn/library/motion/flat"),
+        (("flat@3", None, None), "cairn/library/motion/flat?version=3"),
+        (("flat", 2, None), "cairn/library/motion/flat?version=2"),
+        (("flat", None, "go2"), "cairn/library/motion/flat?robot=go2"),
+        (("flat", 2, "go2"), "cairn/library/motion/flat?robot=go2;version=2"),
+        (("flat@7", None, "anymal_c"), "cairn/library/motion/flat?robot=anymal_c;version=7"),
+    ],
+)
+def test_the_motion_selector_separates_its_parameters_with_semicolons(arguments, selector):
+    assert _motion_selector(*arguments) == selector
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (("flat@1", 2, None), "the version is given twice"),
+        (("flat", 0, None), "the version 0 is out of range"),
+        (("flat", -1, None), "not a positive integer"),
+        (("flat", True, None), "bad version True"),
+        (("flat", "2", None), "bad version '2'"),
+        (("flat", None, "a b"), "bad robot id 'a b'"),
+        (("flat", None, "go2;version=1"), "bad robot id"),
+        (("flat", None, ""), "bad robot id"),
+    ],
+)
+def test_a_bad_version_or_robot_fails_before_sending(lonely_client, arguments, message):
+    began = time.monotonic()
+    for call in (lonely_client.get_json, lonely_client.get):
+        with pytest.raises(ReferenceFormatError, match=message) as caught:
+            call(*arguments)
+        assert caught.value.exit_code == 2
+    with pytest.raises(ReferenceFormatError, match="bad robot id"):
+        lonely_client.list(robot="no such/robot")
+    assert time.monotonic() - began < 0.4
+
+
+@pytest.fixture(scope="module")
+def crouch_library(tmp_path_factory):
+    """A library holding crouch@1 of ANYmal C, crouch@1 and crouch@2 of Go2: ``(path, {robot: json})``."""
+    path = tmp_path_factory.mktemp("client") / "library.sqlite3"
+    latest = {}
+    with Library(path) as library:
+        for robot, times in (("anymal_c", 1), ("go2", 2)):
+            scenario, planned = crouch_scenario(robot), crouch_plan(robot)
+            for _ in range(times):
+                latest[robot] = library.store(planned.motion, scenario, report=planned.report).motion_json
+    return path, latest
+
+
+def test_list_and_get_name_the_robot_on_a_library_of_two_robots(crouch_library):
+    path, latest = crouch_library
+    port = free_port()
+    service = PlanService(ServiceConfig(listen=(endpoint_of(port),)), backend=None, library=Library(path))
+    service.start()
+    try:
+        with ServiceClient([endpoint_of(port)], timeout=10.0) as client:
+            listed = [(e["name"], e["robot"], e["version"]) for e in client.list()]
+            assert listed == [("crouch", "anymal_c", 1), ("crouch", "go2", 1), ("crouch", "go2", 2)]
+            assert [e["reference"] for e in client.list(robot="go2")] == ["crouch@1", "crouch@2"]
+            assert client.list(robot="anymal_b") == []
+            with pytest.raises(RemoteInputError) as caught:
+                client.list(robot="spot")
+            assert caught.value.code == "bad_selector" and "unknown robot 'spot'" in str(caught.value)
+            assert ", ".join(robot_ids()) in str(caught.value)
+
+            assert client.get_json("crouch", robot="go2") == latest["go2"]
+            assert client.get_json("crouch", robot="anymal_c") == latest["anymal_c"]
+            assert client.get_json("crouch@2", robot="go2") == latest["go2"]
+            assert motion_to_json(client.get("crouch", 1, "anymal_c")) == latest["anymal_c"]
+            assert client.get("crouch", version=1, robot="go2").robot == "go2"
+            for reference in ("crouch", "crouch@1"):
+                with pytest.raises(RemoteInputError) as caught:
+                    client.get(reference)
+                error = caught.value
+                assert error.code == "ambiguous_motion" and error.exit_code == 2
+                assert error.details == {"robots": ["anymal_c", "go2"]}
+                assert "stored for 2 robots" in str(error) and "add robot=ID to the selector" in str(error)
+            with pytest.raises(RemoteInputError) as caught:
+                client.get("crouch", robot="anymal_b")
+            assert caught.value.code == "unknown_motion" and caught.value.details == {
+                "robots": ["anymal_c", "go2"]
+            }
+            assert "unknown motion 'crouch' for robot 'anymal_b'" in str(caught.value)
+            with pytest.raises(RemoteInputError) as caught:
+                client.get("crouch", robot="spot")
+            assert caught.value.code == "bad_selector"
+    finally:
+        service.stop()

@@ -151,6 +151,10 @@ def _cases() -> list[Case]:
         Case("show-empty-name", ("library", "show", "", "--library", "{library}")),
         Case("show-bad-name", ("library", "show", "bad name", "--library", "{library}")),
         Case("show-unknown", ("library", "show", "nothing_here", "--library", "{library}")),
+        Case("show-unknown-robot", ("library", "show", "flat", "--robot", "spot", "--library", "{library}")),
+        Case("show-robot-long", ("library", "show", "flat", "--robot", "x" * 5000, "--library", "{library}")),
+        Case("list-unknown-robot", ("library", "list", "--robot", "spot", "--library", "{library}")),
+        Case("rm-unknown-robot", ("library", "rm", "flat", "--robot", "../go2", "--library", "{library}")),
         Case("rm-unknown", ("library", "rm", "nothing_here", "--library", "{library}")),
         Case("export-to-folder",
              ("library", "export", "nothing_here", "-o", "{dir}", "--library", "{library}")),
@@ -232,6 +236,11 @@ QUERIES: list[tuple[str, str, str | bytes | None, str]] = [
     ("name-not-allowed", f"{KEY_PLAN}?scenario=flat;name=stepping_stones", None, "forbidden"),
     ("planner-long", f"{KEY_PLAN}?scenario=flat;planner={'x' * 5000}", None, "bad_selector"),
     ("motions-with-parameters", f"{KEY_MOTIONS}?x=1", None, "bad_selector"),
+    ("motions-robot-long", f"{KEY_MOTIONS}?robot={'x' * 5000}", None, "bad_selector"),
+    ("motions-robot-unicode", f"{KEY_MOTIONS}?robot=gö2", None, "bad_selector"),
+    ("motion-robot-long", f"{KEY_MOTION_PREFIX}/flat?robot={'x' * 5000}", None, "bad_selector"),
+    ("motion-robot-ampersand", f"{KEY_MOTION_PREFIX}/flat?robot=go2&version=1", None, "bad_selector"),
+    ("motion-of-another-robot", f"{KEY_MOTION_PREFIX}/nothing_here?robot=go2", None, "unknown_motion"),
     ("unknown-motion", f"{KEY_MOTION_PREFIX}/nothing_here", None, "unknown_motion"),
     *[
         (f"payload-{name}", KEY_PLAN, content, "bad_scenario")

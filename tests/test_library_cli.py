@@ -17,6 +17,9 @@ from cairn.cli import main
 from library import Library
 from library.library_cli import list_entries
 from library.motion import load_motion, motion_from_dict, motion_to_dict, save_motion
+from robots.registry import robot_ids
+
+from .service_helpers import crouch_plan, crouch_text
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +74,7 @@ def test_import_then_list_shows_a_table(cairn, motion_file):
     code, out, _ = cairn("list")
     assert code == 0
     assert "2 stored motions" in out
-    for header in ("name", "version", "scenario", "duration", "created (UTC)"):
+    for header in ("name", "robot", "version", "scenario", "duration", "created (UTC)"):
         assert header in out
     duration = load_motion(motion_file).duration
     lines = [line for line in out.splitlines() if "flat" in line or "walk" in line]
@@ -134,15 +137,19 @@ def test_export_writes_the_stored_motion(cairn, motion_file, tmp_path):
 def test_rm_removes_the_latest_version_one_version_or_every_version(cairn, motion_file, library_path):
     for _ in range(4):
         cairn("import", str(motion_file))
-    assert cairn("rm", "flat@2") == (0, "removed 1 entry: flat@2\n", "")
-    assert cairn("rm", "flat") == (0, "removed 1 entry: flat@4 (flat now means flat@3)\n", "")
+    assert cairn("rm", "flat@2") == (0, "removed 1 entry of anymal_c: flat@2\n", "")
+    assert cairn("rm", "flat") == (0, "removed 1 entry of anymal_c: flat@4 (flat now means flat@3)\n", "")
     code, _, err = cairn("rm", "flat@3", "--all")
     assert code == 2 and "expected a bare NAME, not NAME@VERSION" in err
-    assert cairn("rm", "flat", "--all") == (0, "removed 2 entries: flat@1, flat@3\n", "")
+    assert cairn("rm", "flat", "--all") == (0, "removed 2 entries of anymal_c: flat@1, flat@3\n", "")
     with Library(library_path) as library:
         assert library.list() == []
     cairn("import", str(motion_file))
-    assert cairn("rm", "flat") == (0, "removed 1 entry: flat@5 (no version of flat is left)\n", "")
+    assert cairn("rm", "flat") == (
+        0,
+        "removed 1 entry of anymal_c: flat@5 (no version of flat is left)\n",
+        "",
+    )
     code, _, err = cairn("rm", "flat")
     assert code == 2 and "no motion named 'flat'" in err
 
@@ -441,3 +448,127 @@ def test_the_real_command_prints_no_traceback(template, bad_files, motion_file, 
     assert result.returncode == 2 and result.stdout == ""
     assert "Traceback" not in result.stderr
     assert result.stderr.splitlines()[-1].startswith("cairn library")
+
+
+# -- one name, two robots ------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def crouch_files(tmp_path_factory) -> dict[str, tuple[Path, Path]]:
+    """Per robot (ANYmal C, Go2): the crouch primitive's scenario file and a real plan of it."""
+    folder = tmp_path_factory.mktemp("crouch")
+    files = {}
+    for robot in ("anymal_c", "go2"):
+        scenario, motion = folder / f"crouch_{robot}.toml", folder / f"crouch_{robot}.json"
+        scenario.write_text(crouch_text(robot), encoding="utf-8")
+        save_motion(crouch_plan(robot).motion, motion)
+        files[robot] = (scenario, motion)
+    return files
+
+
+@pytest.fixture
+def two_robots(cairn, crouch_files, motion_file):
+    """The library with crouch@1 of ANYmal C, crouch@1 and crouch@2 of Go2, and flat@1 of ANYmal C."""
+    for robot, times in (("anymal_c", 1), ("go2", 2)):
+        scenario, motion = crouch_files[robot]
+        for _ in range(times):
+            code, out, err = cairn("import", str(motion), "--scenario", str(scenario))
+            assert code == 0 and out.startswith("stored crouch@") and "validated" in out, err
+    assert cairn("import", str(motion_file))[0] == 0
+    return cairn
+
+
+def test_list_shows_the_robot_and_filters_by_it(two_robots, library_path):
+    cairn = two_robots
+    code, out, _ = cairn("list")
+    assert code == 0 and "4 stored motions" in out and "robot" in out
+    cells = [line.split("│") for line in out.splitlines() if "crouch" in line or "│ flat" in line]
+    rows = [[row[1].strip(), row[6].strip(), row[2].strip()] for row in cells]
+    assert rows == [
+        ["crouch", "anymal_c", "1"],
+        ["crouch", "go2", "1"],
+        ["crouch", "go2", "2"],
+        ["flat", "anymal_c", "1"],
+    ]
+    code, out, _ = cairn("list", "--robot", "go2")
+    assert code == 0 and "2 stored motions for go2" in out and "anymal_c" not in out
+    entries = json.loads(cairn("list", "--json")[1])
+    assert [(e["name"], e["robot"], e["version"]) for e in entries] == [
+        ("crouch", "anymal_c", 1),
+        ("crouch", "go2", 1),
+        ("crouch", "go2", 2),
+        ("flat", "anymal_c", 1),
+    ]
+    go2 = json.loads(cairn("list", "--robot", "go2", "--json")[1])
+    assert [(e["reference"], e["robot"], e["frame"]) for e in go2] == [
+        ("crouch@1", "go2", "relative"),
+        ("crouch@2", "go2", "relative"),
+    ]
+    assert list_entries(argparse.Namespace(library=str(library_path), robot="go2")) == go2
+    assert cairn("list", "--robot", "anymal_b") == (0, "the library has no motion for anymal_b\n", "")
+
+
+def test_show_export_and_rm_of_a_name_of_two_robots_need_the_robot(two_robots, crouch_files, tmp_path):
+    cairn = two_robots
+    out_file = tmp_path / "out.json"
+    for arguments in (
+        ["show", "crouch"],
+        ["show", "crouch@1"],
+        ["export", "crouch", "-o", str(out_file)],
+        ["rm", "crouch"],
+        ["rm", "crouch", "--all"],
+    ):
+        code, out, err = cairn(*arguments)
+        assert code == 2 and out == "", arguments
+        assert err == (
+            f"cairn library: error: motion {arguments[1]!r} is ambiguous: its name is stored for 2 robots in "
+            f"the library {tmp_path / 'library.sqlite3'} (anymal_c, go2); give the robot with --robot ID, "
+            "one of anymal_c, go2\n"
+        ), err
+    assert not out_file.exists() and len(json.loads(cairn("list", "--json")[1])) == 4
+    code, out, _ = cairn("show", "crouch", "--robot", "go2", "--json")
+    metadata = json.loads(out)
+    assert code == 0 and (metadata["reference"], metadata["robot"]) == ("crouch@2", "go2")
+    code, out, _ = cairn("show", "crouch@1", "--robot", "anymal_c")
+    assert code == 0 and "motion crouch@1" in out and "anymal_c" in out
+    code, out, _ = cairn("export", "crouch@1", "--robot", "go2", "-o", str(out_file))
+    assert code == 0 and out == f"exported crouch@1 to {out_file}\n"
+    assert out_file.read_text(encoding="utf-8") == crouch_files["go2"][1].read_text(encoding="utf-8")
+    removed = "removed 1 entry of go2: crouch@2 (crouch now means crouch@1)\n"
+    assert cairn("rm", "crouch", "--robot", "go2") == (0, removed, "")
+    code, _, err = cairn("show", "flat", "--robot", "go2")
+    assert (
+        code == 2
+        and "unknown motion 'flat' for robot 'go2'" in err
+        and "stored for robot anymal_c only" in err
+    )
+    assert cairn("rm", "crouch", "--robot", "go2", "--all") == (0, "removed 1 entry of go2: crouch@1\n", "")
+    code, out, _ = cairn("show", "crouch", "--json")  # now a name of one robot: no robot needed
+    assert code == 0 and json.loads(out)["robot"] == "anymal_c"
+
+
+def test_import_takes_the_robot_from_the_motion_and_refuses_another_robots_scenario(cairn, crouch_files):
+    go2_scenario, go2_motion = crouch_files["go2"]
+    anymal_scenario, _ = crouch_files["anymal_c"]
+    code, out, err = cairn("import", str(go2_motion), "--scenario", str(anymal_scenario))
+    assert code == 2 and out == ""
+    assert "motion 'crouch' is for robot 'go2', but scenario 'crouch' is for robot 'anymal_c'" in err
+    code, _, err = cairn("import", str(go2_motion), "--scenario", str(anymal_scenario), "--unchecked")
+    assert code == 2 and "is for robot 'go2'" in err
+    assert cairn("import", str(go2_motion), "--scenario", str(go2_scenario))[0] == 0
+    assert [(e["reference"], e["robot"]) for e in json.loads(cairn("list", "--json")[1])] == [
+        ("crouch@1", "go2")
+    ]
+
+
+@pytest.mark.parametrize(
+    "subcommand",
+    [["list"], ["show", "flat"], ["export", "flat", "-o", "m.json"], ["rm", "flat"], ["add-primitives"]],
+    ids=["list", "show", "export", "rm", "add-primitives"],
+)
+def test_an_unknown_robot_exits_2_naming_the_known_ones(cairn, subcommand, capsys):
+    with pytest.raises(SystemExit) as error:
+        cairn(*subcommand, "--robot", "spot")
+    assert error.value.code == 2
+    (line,) = [line for line in capsys.readouterr().err.splitlines() if ": error: " in line]
+    assert f"unknown robot 'spot' (expected one of {', '.join(robot_ids())})" in line

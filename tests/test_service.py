@@ -7,6 +7,7 @@ module-scoped service with ``flat`` planned once serves the robustness and malfo
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import queue
 import signal
@@ -30,6 +31,7 @@ from .conftest import SCENARIOS, scenario_text
 from .service_helpers import (
     QUERY_KINDS,
     client_process,
+    crouch_text,
     endpoint_of,
     error_document,
     free_port,
@@ -41,6 +43,7 @@ from .service_helpers import (
     start_service,
     wait_ready,
 )
+from .service_helpers import raw_session as open_raw_session
 
 FLAT_TOML = SCENARIOS / "flat.toml"
 PLAN_SEED = 0  # the seed the shared service's flat motion was planned with
@@ -226,6 +229,14 @@ PLAN = "cairn/planner/plan"
 MALFORMED = [
     ("motions-with-parameter", "cairn/library/motions?x=1", None, "bad_selector"),
     ("motions-with-payload-and-parameter", "cairn/library/motions?version=1", b"x", "bad_selector"),
+    ("motions-unknown-robot", "cairn/library/motions?robot=spot", None, "bad_selector"),
+    ("motions-empty-robot", "cairn/library/motions?robot=", None, "bad_selector"),
+    ("motions-robot-and-other", "cairn/library/motions?robot=anymal_c;x=1", None, "bad_selector"),
+    ("motion-unknown-robot", f"{MOTION}/flat?robot=spot", None, "bad_selector"),
+    ("motion-empty-robot", f"{MOTION}/flat?robot=", None, "bad_selector"),
+    ("motion-robot-with-ampersand", f"{MOTION}/flat?robot=anymal_c&version=1", None, "bad_selector"),
+    ("motion-of-another-robot", f"{MOTION}/flat?robot=go2", None, "unknown_motion"),
+    ("version-missing-for-robot", f"{MOTION}/flat?robot=anymal_c;version=99", None, "unknown_motion"),
     ("unknown-motion", f"{MOTION}/nope", None, "unknown_motion"),
     ("version-zero", f"{MOTION}/flat?version=0", None, "bad_selector"),
     ("version-negative", f"{MOTION}/flat?version=-1", None, "bad_selector"),
@@ -495,3 +506,84 @@ def test_a_signal_during_a_plan_stops_within_2_s_cancels_it_and_keeps_the_librar
         assert library.integrity_check() == "ok"
         assert [entry.reference for entry in library.list()] == ["flat@1"]
         assert library.get("flat@1").motion_json == stored
+
+
+# -- 7. one name, two robots ---------------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(240)
+def test_the_service_lists_gets_and_plans_per_robot(tmp_path):
+    library_path = tmp_path / "library.sqlite3"
+    robots = ("anymal_c", "go2")
+    with running_service(library_path) as endpoint, ServiceClient([endpoint], timeout=120.0) as client:
+        planned = {robot: motion_to_json(client.plan(crouch_text(robot))) for robot in robots}
+        assert (
+            json.loads(planned["go2"])["robot"] == "go2"
+            and json.loads(planned["anymal_c"])["robot"] == "anymal_c"
+        )
+        entries = client.list()
+        assert [(e["name"], e["robot"], e["version"]) for e in entries] == [("crouch", r, 1) for r in robots]
+        assert [(e["reference"], e["robot"]) for e in client.list(robot="go2")] == [("crouch@1", "go2")]
+        assert client.list(robot="anymal_b") == []
+        # The plan cache is per robot: the same primitive for each robot is answered from the library.
+        for robot in robots:
+            assert motion_to_json(client.plan(crouch_text(robot))) == planned[robot]
+            assert client.get_json("crouch", robot=robot) == planned[robot]
+            assert client.get_json("crouch", version=1, robot=robot) == planned[robot]
+        with pytest.raises(RemoteInputError) as caught:
+            client.get("crouch")
+        assert caught.value.code == "ambiguous_motion" and caught.value.details["robots"] == list(robots)
+        with pytest.raises(RemoteInputError) as caught:
+            client.get("crouch", robot="anymal_b")
+        assert caught.value.code == "unknown_motion" and "for robot 'anymal_b'" in str(caught.value)
+
+        session = open_raw_session(endpoint)
+        try:
+            (reply,) = _replies(session, f"{MOTION}/crouch?robot=go2;version=1")
+            assert reply.ok is not None and reply.ok.payload.to_string() == planned["go2"]
+            document = _check_error_reply(_replies(session, f"{MOTION}/crouch"), "ambiguous_motion")
+            assert document["robots"] == list(robots) and "add robot=ID" in document["message"]
+            document = _check_error_reply(
+                _replies(session, f"{MOTION}/crouch?robot=go2&version=1"), "bad_selector"
+            )
+            assert "separated by ';'" in document["message"]
+            document = _check_error_reply(
+                _replies(session, "cairn/library/motions?robot=spot"), "bad_selector"
+            )
+            assert "unknown robot 'spot'" in document["message"] and "go2" in document["message"]
+        finally:
+            session.close()
+
+        listed = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "cairn",
+                "library",
+                "list",
+                "--connect",
+                endpoint,
+                "--robot",
+                "go2",
+                "--json",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert listed.returncode == 0, listed.stderr
+        assert [(e["reference"], e["robot"]) for e in json.loads(listed.stdout)] == [("crouch@1", "go2")]
+        refused = subprocess.run(
+            [sys.executable, "-m", "cairn", "library", "list", "--connect", endpoint, "--robot", "spot"],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert refused.returncode == 2 and "unknown robot 'spot'" in refused.stderr
+
+        log = read_log(library_path, int(endpoint.rsplit(":", 1)[1]))
+        assert log.count("planned in") == 2 and log.count("answered from the library") == 2, log
+    with Library(library_path) as library:
+        assert library.integrity_check() == "ok"
+        assert [(s.robot, s.reference) for s in library.list()] == [(r, "crouch@1") for r in robots]

@@ -1,6 +1,7 @@
 """The motion library store: versions, validation, round trips, errors, concurrency and crash safety.
 
-Real SQLite files in ``tmp_path``; the motions are one real plan of the packaged ``flat`` scenario.
+Real SQLite files in ``tmp_path``; the motions are one real plan of the packaged ``flat`` scenario, and real
+plans of the ``crouch`` primitive for ANYmal C and for Go2 (one name, two robots).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import pytest
 from cairn.errors import InputError
 from library import Library, Motion
 from library.errors import (
+    AmbiguousMotionError,
     LibraryNotFoundError,
     LibraryPathError,
     MotionFormatError,
@@ -45,6 +47,8 @@ from library.store import (
 )
 from library.validator import ValidatorSettings, validate_motion
 from scenarios.reader import load_scenario, packaged_scenario_path, resolve_scenario
+
+from .service_helpers import crouch_plan, crouch_scenario
 
 # -- fixtures and helpers ----------------------------------------------------------------------------------
 
@@ -905,10 +909,283 @@ def test_a_schema_1_library_is_read_as_it_is_and_migrated_by_a_writer_without_lo
         assert library.integrity_check() == "ok"
         assert library.store(motion, flat).reference == "flat@3"
     with sqlite3.connect(path) as raw:
-        assert raw.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 2
+        assert raw.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 3
         columns = [row[1] for row in raw.execute("PRAGMA table_info(entries)")]
         assert columns.index("checked") < columns.index("provenance_json")  # small columns first
         checked = raw.execute("SELECT name, version, checked FROM entries ORDER BY rowid").fetchall()
         assert checked == [("flat", 1, 1), ("other", 1, 0), ("flat", 2, 1), ("flat", 3, 1)]
         assert "entries_by_plan_key" in [row[1] for row in raw.execute("PRAGMA index_list(entries)")]
     raw.close()
+
+
+# -- schema 2 (an entry is a name and a version) to schema 3 (robot, name and version) ----------------------
+
+_SCHEMA_2 = (
+    _SCHEMA_1[0],
+    """CREATE TABLE entries (
+        name TEXT NOT NULL REFERENCES names (name), version INTEGER NOT NULL CHECK (version >= 1),
+        scenario TEXT NOT NULL, robot TEXT NOT NULL, duration_s REAL NOT NULL, n_samples INTEGER NOT NULL,
+        created TEXT NOT NULL, validated INTEGER NOT NULL CHECK (validated IN (0, 1)),
+        checked INTEGER NOT NULL DEFAULT 0 CHECK (checked IN (0, 1)),
+        motion_sha256 TEXT NOT NULL, scenario_sha256 TEXT, plan_key TEXT, provenance_json TEXT NOT NULL,
+        validation_json TEXT NOT NULL, scenario_text TEXT, motion_json TEXT NOT NULL,
+        PRIMARY KEY (name, version))""",
+    _SCHEMA_1[2],
+)
+
+
+def _schema_2_library(path: Path, entries: list[Entry], counters: dict[str, int]) -> None:
+    """A library file as cairn wrote it before robots were part of an entry's identity (schema 2).
+
+    ``counters``: each name's last version given (at least its entries' largest; a name without entries had
+    every version removed).
+    """
+    with sqlite3.connect(path, isolation_level=None) as raw:
+        raw.execute("PRAGMA journal_mode = WAL")
+        raw.execute("PRAGMA foreign_keys = ON")
+        for statement in _SCHEMA_2:
+            raw.execute(statement)
+        raw.executemany("INSERT INTO names VALUES (?, ?)", sorted(counters.items()))
+        for entry in entries:
+            raw.execute(
+                f"INSERT INTO entries ({_SCHEMA_1_COLUMNS}, checked) VALUES ({', '.join('?' * 16)})",
+                (
+                    *(entry.name, entry.version, entry.scenario, entry.robot, entry.duration_s),
+                    *(entry.n_samples, entry.created, int(entry.validated), entry.motion_sha256),
+                    *(entry.scenario_sha256, entry.plan_key, entry.provenance_json, entry.validation_json),
+                    *(entry.scenario_text, entry.motion_json, int(entry.checked)),
+                ),
+            )
+        raw.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+        raw.execute("PRAGMA user_version = 2")
+    raw.close()
+
+
+@pytest.fixture
+def schema_2_file(tmp_path, motion, flat):
+    """A schema-2 library: flat@1 (key k), flat@3 (unchecked; flat@2 removed), walk@1 (key k), and the
+    counter of ``gone``, whose 4 versions were all removed."""
+    with Library(tmp_path / "source.sqlite3") as source:
+        first = source.store(motion, flat, plan_key="k")
+        source.store(tagged(motion, n=2), flat)
+        third = source.store(truncated(motion), flat, unchecked=True)
+        walk = source.store(tagged(motion, n=4), flat, name="walk", plan_key="k")
+    old = [first, third, walk]
+    path = tmp_path / "v2.sqlite3"
+    _schema_2_library(path, old, {"flat": 3, "walk": 1, "gone": 4})
+    return path, old
+
+
+def test_a_schema_2_library_is_read_as_it_is_and_migrated_by_a_writer_without_losing_data(
+    schema_2_file, motion, flat
+):
+    path, old = schema_2_file
+    before = path.read_bytes()
+    with Library(path, read_only=True) as library:  # read as it is: no migration, nothing written
+        assert library.list() == [entry.summary() for entry in old]
+        assert library.get("flat").reference == "flat@3" and library.get("flat").checked is False
+        assert library.get("flat@1", robot="anymal_c") == old[0]
+        assert library.robots() == ["anymal_c"] and library.versions("flat") == [1, 3]
+        assert library.find_by_plan_key("k").reference == "walk@1"
+    assert path.read_bytes() == before
+    with Library(path) as library:  # a writer migrates it
+        assert [library.get(entry.reference, robot="anymal_c") for entry in old] == old
+        assert library.list() == [entry.summary() for entry in old]
+        assert library.find_by_plan_key("k").reference == "walk@1"  # the insertion order is kept
+        assert library.integrity_check() == "ok"
+        # Versions go on from each name's counter, never reused: flat@2 and gone@1..4 were given before.
+        assert library.store(motion, flat).reference == "flat@4"
+        assert library.store(motion, flat, name="gone").reference == "gone@5"
+        assert library.store(tagged(motion, n=5), flat, name="walk").reference == "walk@2"
+    with sqlite3.connect(path) as raw:
+        assert raw.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 3
+        counters = raw.execute("SELECT name, robot, last_version FROM names ORDER BY name").fetchall()
+        assert counters == [("flat", "anymal_c", 4), ("gone", "anymal_c", 5), ("walk", "anymal_c", 2)]
+        columns = [row[1] for row in raw.execute("PRAGMA table_info(entries)")]
+        assert columns.index("checked") < columns.index("provenance_json")  # small columns first
+        keys = [row[1] for row in raw.execute("PRAGMA index_list(entries)")]
+        assert "entries_by_plan_key" in keys
+        assert raw.execute("PRAGMA foreign_key_check").fetchall() == []
+        foreign = raw.execute("PRAGMA foreign_key_list(entries)").fetchall()
+        assert {(row[2], row[3], row[4]) for row in foreign} == {
+            ("names", "name", "name"),
+            ("names", "robot", "robot"),
+        }
+    raw.close()
+
+
+def test_a_migration_that_fails_leaves_the_old_file_as_it_was(schema_2_file, monkeypatch):
+    path, old = schema_2_file
+    import library.store_schema as schema
+
+    real = schema._migration
+
+    def failing(version: int) -> tuple[str, ...]:
+        statements = real(version)
+        return (*statements[:-2], "SELECT no_such_function()", *statements[-2:])  # fails after the drops
+
+    monkeypatch.setattr(schema, "_migration", failing)
+    with pytest.raises(StoreError, match="cannot open: no such function"):
+        Library(path)
+    monkeypatch.undo()
+    with sqlite3.connect(path) as raw:
+        assert raw.execute("PRAGMA user_version").fetchone()[0] == 2
+        assert raw.execute("SELECT count(*) FROM entries").fetchone()[0] == len(old)
+        assert raw.execute("SELECT name, last_version FROM names ORDER BY name").fetchall() == [
+            ("flat", 3),
+            ("gone", 4),
+            ("walk", 1),
+        ]
+    raw.close()
+    with Library(path) as library:  # the next writer migrates it
+        assert [library.get(entry.reference) for entry in old] == old
+
+
+# -- one name, several robots --------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def crouches():
+    """Real plans of the crouch primitive for ANYmal C and Go2: ``{robot: (scenario, PlanResult)}``."""
+    return {robot: (crouch_scenario(robot), crouch_plan(robot)) for robot in ("anymal_c", "go2")}
+
+
+@pytest.fixture
+def two_robots(library, crouches, motion, flat):
+    """A library with crouch@1 of ANYmal C, crouch@1 and crouch@2 of Go2, and flat@1 (ANYmal C)."""
+    for robot, times in (("anymal_c", 1), ("go2", 2)):
+        scenario, planned = crouches[robot]
+        for n in range(times):
+            library.store(tagged(planned.motion, n=n), scenario)
+    library.store(motion, flat)
+    return library
+
+
+def test_the_same_name_is_stored_for_two_robots_with_versions_of_its_own(two_robots, crouches):
+    library = two_robots
+    listed = [(s.name, s.robot, s.version) for s in library.list()]
+    assert listed == [
+        ("crouch", "anymal_c", 1),
+        ("crouch", "go2", 1),
+        ("crouch", "go2", 2),
+        ("flat", "anymal_c", 1),
+    ]
+    go2 = library.get("crouch", robot="go2")
+    assert (go2.robot, go2.reference, go2.motion().robot) == ("go2", "crouch@2", "go2")
+    assert library.get("crouch@1", robot="go2").provenance["n"] == 0
+    assert library.get("crouch", robot="anymal_c").motion_sha256 != go2.motion_sha256
+    assert library.motion("crouch@1", robot="anymal_c").robot == "anymal_c"
+    scenario, planned = crouches["anymal_c"]
+    assert library.store(planned.motion, scenario).reference == "crouch@2"  # ANYmal C's own count
+    assert library.versions("crouch", "anymal_c") == [1, 2] and library.versions("crouch", "go2") == [1, 2]
+    assert library.get("flat").robot == "anymal_c"  # a name of one robot needs no robot
+
+
+def test_listing_filters_by_robot(two_robots):
+    library = two_robots
+    assert [s.reference for s in library.list("go2")] == ["crouch@1", "crouch@2"]
+    assert [s.reference for s in library.list("anymal_c")] == ["crouch@1", "flat@1"]
+    assert library.list("anymal_b") == [] and library.names("anymal_b") == []
+    assert library.names() == ["crouch", "flat"] and library.names("go2") == ["crouch"]
+    assert library.robots() == ["anymal_c", "go2"] and library.robots("flat") == ["anymal_c"]
+    assert library.robots("crouch") == ["anymal_c", "go2"] and library.robots("nothing") == []
+    assert {s.to_dict()["robot"] for s in library.list("go2")} == {"go2"}
+    with pytest.raises(ReferenceFormatError, match="bad robot id 'a b'"):
+        library.list("a b")
+
+
+def test_a_name_of_several_robots_without_a_robot_is_ambiguous_and_names_them(two_robots, tmp_path):
+    library = two_robots
+    calls = {
+        "get": lambda: library.get("crouch"),
+        "get@1": lambda: library.get("crouch@1"),
+        "motion": lambda: library.motion("crouch"),
+        "export": lambda: library.export("crouch", tmp_path / "out.json"),
+        "remove": lambda: library.remove("crouch"),
+        "remove-all": lambda: library.remove("crouch", all_versions=True),
+        "versions": lambda: library.versions("crouch"),
+        "robot_of": lambda: library.robot_of("crouch"),
+    }
+    for what, call in calls.items():
+        with pytest.raises(AmbiguousMotionError) as raised:
+            call()
+        error = raised.value
+        assert error.robots == ("anymal_c", "go2") and error.exit_code == 2, what
+        assert isinstance(error, InputError) and error.reference.startswith("crouch")
+        message = str(error)
+        assert "is stored for 2 robots" in message and str(library.path) in message, message
+        assert "give the robot it is for, one of anymal_c, go2" in message, message
+    assert len(library.list()) == 4 and not (tmp_path / "out.json").exists()  # nothing removed or written
+
+
+def test_a_name_the_robot_asked_for_does_not_have_is_unknown_naming_the_robots_that_have_it(two_robots):
+    library = two_robots
+    with pytest.raises(MotionNotFoundError) as raised:
+        library.get("flat", robot="go2")
+    error = raised.value
+    assert error.robot == "go2" and error.robots == ("anymal_c",) and error.available == ("crouch",)
+    assert "unknown motion 'flat' for robot 'go2'" in str(error)
+    assert "it is stored for robot anymal_c only" in str(error) and error.exit_code == 2
+    with pytest.raises(MotionNotFoundError, match="stored for robots anymal_c, go2 only") as raised:
+        library.remove("crouch", robot="anymal_b")
+    assert raised.value.robots == ("anymal_c", "go2")
+    with pytest.raises(
+        MotionNotFoundError, match=r"no version 2 of motion 'crouch' for robot 'anymal_c'.*version 1$"
+    ):
+        library.get("crouch@2", robot="anymal_c")
+    with pytest.raises(
+        MotionNotFoundError, match=r"no motion named 'crouhc' for robot 'go2'.*did you mean 'crouch'"
+    ):
+        library.get("crouhc", robot="go2")
+    with pytest.raises(MotionNotFoundError, match="the library has no motion for robot 'anymal_b'"):
+        library.get("walk", robot="anymal_b")
+    for robot in ("", "a/b", 3):
+        with pytest.raises(ReferenceFormatError, match="bad robot id"):
+            library.get("crouch", robot=robot)
+    assert library.versions("nothing") == [] and library.versions("flat", "go2") == []
+    assert library.robot_of("nothing") is None and library.robot_of("crouch", "anymal_b") == "anymal_b"
+
+
+def test_removing_one_robots_versions_leaves_the_others_and_never_reuses_a_version(
+    two_robots, crouches, tmp_path
+):
+    library = two_robots
+    assert library.remove("crouch", robot="go2") == ("crouch@2",)
+    assert library.get("crouch", robot="go2").reference == "crouch@1"
+    assert library.remove("crouch", robot="go2", all_versions=True) == ("crouch@1",)
+    assert library.robots("crouch") == ["anymal_c"]
+    assert library.get("crouch").robot == "anymal_c"  # now a name of one robot: no robot needed
+    path = library.export("crouch", tmp_path / "crouch.json")
+    assert load_motion(path).robot == "anymal_c"
+    scenario, planned = crouches["go2"]
+    assert library.store(planned.motion, scenario).reference == "crouch@3"  # Go2's 1 and 2 are not reused
+
+
+def test_a_motion_for_another_robot_than_the_scenarios_is_refused_even_unchecked(library, crouches):
+    go2_scenario, go2_plan = crouches["go2"]
+    anymal_scenario, anymal_plan = crouches["anymal_c"]
+    for motion, scenario, report in (
+        (go2_plan.motion, anymal_scenario, None),
+        (anymal_plan.motion, go2_scenario, None),
+        (go2_plan.motion, anymal_scenario, go2_plan.report),
+    ):
+        for unchecked in (False, True):
+            with pytest.raises(MotionMismatchError) as raised:
+                library.store(motion, scenario, report=report, unchecked=unchecked)
+            message = str(raised.value)
+            assert (
+                f"is for robot {motion.robot!r}, but scenario 'crouch' is for robot {scenario.robot!r}"
+                in message
+            )
+            assert raised.value.exit_code == 2
+    assert library.list() == [] and library.names() == []
+
+
+def test_a_packaged_scenario_of_another_robot_is_not_the_motions(library, crouches):
+    on_flat = dataclasses.replace(crouches["go2"][1].motion, scenario="flat")  # flat is ANYmal C's
+    with pytest.raises(
+        MotionUncheckedError, match="the packaged scenario 'flat' is for robot 'anymal_c', not"
+    ):
+        library.store(on_flat)
+    entry = library.store(on_flat, unchecked=True)
+    assert entry.robot == "go2" and entry.checked is False and entry.validated is False
