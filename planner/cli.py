@@ -32,8 +32,9 @@ from library.store import Library, check_name
 from planner.backend import PlannerBackend
 from planner.pipeline import STAGES, PlanResult, plan
 from planner.settings import PLANNERS, PlannerSettings
+from robots.cli import ROBOT_HELP, robot_id
 from scenarios.model import Scenario
-from scenarios.reader import resolve_scenario
+from scenarios.scaling import resolve_for_robot
 
 _STAGE_TITLES = {
     "pose_path": "sampling torso poses (OMPL + coal)",
@@ -66,6 +67,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "refinement and validation. Exit 0 for a valid plan, 2 for bad input, 3 when no plan was found.",
     )
     parser.add_argument("scenario", help="a scenario file (.toml) or the name of a packaged scenario")
+    parser.add_argument("--robot", type=robot_id, metavar="ID", help=ROBOT_HELP)
     parser.add_argument("--seed", type=_non_negative_int, help="random seed (default: scenario's, else 0)")
     parser.add_argument("--planner", choices=PLANNERS, help="OMPL planner of the torso-pose path")
     parser.add_argument(
@@ -121,7 +123,7 @@ def run_plan(args: argparse.Namespace) -> int:
         MotionNotStoredError: When the plan was made but could not be stored, or ``--out`` or ``--plot``
             could not be written; it says what was kept (exit code of the cause, 2 for a file not written).
     """
-    scenario = resolve_scenario(args.scenario)
+    scenario = resolve_for_robot(args.scenario, args.robot)
     overrides = {"seed": args.seed, "planner": args.planner, "time_limit": args.time_limit}
     request = plan_request(PlannerBackend(), scenario, overrides, args.name)  # bad settings fail here
     out = Console(highlight=False)

@@ -7,7 +7,19 @@ import importlib.metadata
 import json
 from dataclasses import asdict, dataclass
 
-__all__ = ["RobotSummary", "register", "robot_summary"]
+__all__ = ["ROBOT_HELP", "RobotSummary", "register", "robot_id", "robot_summary"]
+
+ROBOT_HELP = "the robot: the scenario scaled to it (scenarios/scaling.py; default: the scenario's own)"
+"""The help of a command's ``--robot ID`` that scales its scenario to a robot."""
+
+
+def robot_id(text: str) -> str:
+    """An argparse type: a packaged robot's id."""
+    from robots.registry import robot_ids
+
+    if text not in robot_ids():
+        raise argparse.ArgumentTypeError(f"unknown robot {text!r} (expected one of {', '.join(robot_ids())})")
+    return text
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ import sys
 from importlib.metadata import entry_points
 from pathlib import Path
 
-from robots.registry import robot_ids
+from robots.cli import robot_id
 from scenarios.errors import ScenarioError
 from scenarios.families import FAMILIES, INFEASIBLE
 from scenarios.generator import DIFFICULTIES, KINDS, generate
@@ -97,13 +97,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     names = commands.add_parser("list", help="list the packaged scenarios")
     names.set_defaults(func=list_command)
-
-
-def robot_id(text: str) -> str:
-    """An argparse type: a packaged robot's id."""
-    if text not in robot_ids():
-        raise argparse.ArgumentTypeError(f"unknown robot {text!r} (expected one of {', '.join(robot_ids())})")
-    return text
 
 
 def check_command(args: argparse.Namespace) -> int:

@@ -20,7 +20,7 @@ from scenarios.generator import validated
 from scenarios.model import BasePose, Box, Goal, PlannerSettings, Scenario, Terrain
 from scenarios.task import PoseKeyframe, Task
 
-__all__ = ["ROBOT_DIMENSION_SETTINGS", "nominal_torso_height", "scaled_for_robot"]
+__all__ = ["ROBOT_DIMENSION_SETTINGS", "nominal_torso_height", "resolve_for_robot", "scaled_for_robot"]
 
 ROBOT_DIMENSION_SETTINGS = frozenset(
     {
@@ -116,3 +116,16 @@ def _scaled_task(task: Task, length) -> Task:
         for key, value in (("feet_start", task.feet_start), ("feet_goal", task.feet_goal))
     }
     return dataclasses.replace(task, keyframes=keyframes, **feet)
+
+
+def resolve_for_robot(reference: str, robot: str | None) -> Scenario:
+    """A scenario file or packaged name (:func:`scenarios.reader.resolve_scenario`), scaled to ``robot``.
+
+    Raises:
+        ScenarioError: For an unreadable scenario.
+        RobotModelError: For an unknown robot.
+    """
+    from scenarios.reader import resolve_scenario
+
+    scenario = resolve_scenario(reference)
+    return scenario if robot is None else scaled_for_robot(scenario, robot)

@@ -399,20 +399,26 @@ def test_checked_reference_refuses_an_unchecked_entry_unless_allowed():
         {"name": "walk", "version": 3, "checked": False, "validated": True},
         {"name": "old", "version": 2, "validated": True},  # a service older than the checked flag
         {"name": "old_unknown", "version": 1, "validated": False},
+        {"name": "walk", "version": 9, "checked": True, "validated": True, "robot": "go2"},  # another robot's
     ]
-    assert checked_reference(entries, "walk@1") == "walk@1"
+    for entry in entries[:4]:
+        entry["robot"] = "anymal_c"
+    assert checked_reference(entries, "walk@1", "anymal_c") == "walk@1"
     with pytest.raises(
         ControllerInputError, match=r"^motion walk@3 is unchecked: .* with --allow-unchecked$"
     ):
-        checked_reference(entries, "walk")  # the bare name is the latest version
+        checked_reference(entries, "walk", "anymal_c")  # the bare name is the latest version
     with pytest.raises(ControllerInputError, match="motion walk@3 is unchecked"):
-        checked_reference(entries, "walk@3")
-    assert checked_reference(entries, "walk", allow_unchecked=True) == "walk@3"
-    assert checked_reference(entries, "old") == "old@2"
+        checked_reference(entries, "walk@3", "anymal_c")
+    assert checked_reference(entries, "walk", "anymal_c", allow_unchecked=True) == "walk@3"
+    assert checked_reference(entries, "old", "anymal_c") == "old@2"
     with pytest.raises(ControllerInputError, match="motion old_unknown@1 is unchecked"):
-        checked_reference(entries, "old_unknown")
-    assert checked_reference(entries, "nothing") == "nothing"  # fetching it reports the unknown motion
-    assert checked_reference(entries, "walk@2") == "walk@2"
+        checked_reference(entries, "old_unknown", "anymal_c")
+    assert (
+        checked_reference(entries, "nothing", "anymal_c") == "nothing"
+    )  # fetching it reports the unknown motion
+    assert checked_reference(entries, "walk@2", "anymal_c") == "walk@2"
+    assert checked_reference(entries, "walk", "go2") == "walk@9"
 
 
 def test_run_refuses_an_unchecked_library_motion_before_simulating(

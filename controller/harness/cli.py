@@ -28,8 +28,9 @@ from controller.harness.state_publisher import StatePublisher
 from library.cli_args import endpoint, output_file, positive_seconds
 from library.motion import Motion, load_motion
 from library.store import parse_reference
+from robots.cli import ROBOT_HELP, robot_id
 from robots.model import load_robot
-from scenarios.reader import resolve_scenario
+from scenarios.scaling import resolve_for_robot
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -46,6 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(cairn.run/1). Exit 0 on success, 1 when the run failed, 2 for bad input or no service.",
     )
     parser.add_argument("scenario", help="a scenario file (.toml) or a packaged scenario's name")
+    parser.add_argument("--robot", type=robot_id, metavar="ID", help=ROBOT_HELP)
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument(
         "--motion", type=_motion_reference, metavar="NAME[@V]", help="a motion of the service's library"
@@ -147,6 +149,7 @@ def _compose(args: argparse.Namespace, scenario):
     composition = resolve_composition(args.composition, require_scenario=False)
     motions = fetch_motions(
         [step.motion for step in composition.steps],
+        scenario.robot,
         library=args.library,
         connect=args.connect if args.library is None else None,
         timeout_s=args.timeout,
@@ -167,15 +170,17 @@ def _motion_reference(text: str) -> str:
     return text
 
 
-def _fetch(args: argparse.Namespace) -> Motion:
+def _fetch(args: argparse.Namespace, robot: str) -> Motion:
+    """The motion to run: the file's, or the service's motion of that name for ``robot``."""
     if args.motion_file is not None:
         return load_motion(args.motion_file)
     from library.client import ServiceClient
     from library.service import DEFAULT_LISTEN
 
     with ServiceClient(args.connect or [DEFAULT_LISTEN], timeout=args.timeout) as client:
-        reference = checked_reference(client.list(), args.motion, allow_unchecked=args.allow_unchecked)
-        return client.get(reference)
+        listing = client.list(robot=robot)
+        reference = checked_reference(listing, args.motion, robot, allow_unchecked=args.allow_unchecked)
+        return client.get(reference, robot=robot)
 
 
 def run_command(args: argparse.Namespace) -> int:
@@ -187,7 +192,7 @@ def run_command(args: argparse.Namespace) -> int:
     Returns:
         0 when the run succeeded, 1 when it failed (bad input raises and maps to exit code 2).
     """
-    scenario = resolve_scenario(args.scenario)
+    scenario = resolve_for_robot(args.scenario, args.robot)
     if args.viewer and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise ControllerInputError("--viewer needs a display (DISPLAY is not set); use --video to record one")
     composed = None
@@ -198,7 +203,7 @@ def run_command(args: argparse.Namespace) -> int:
     else:
         if args.library is not None:
             raise ControllerInputError("--library is for --composition (--motion fetches from the service)")
-        motion = _fetch(args)
+        motion = _fetch(args, scenario.robot)
         run_scenario = scenario
     run_id = uuid.uuid4().hex[:12]
     console = Console(highlight=False)

@@ -16,7 +16,9 @@ from controller.compose.composer import ComposedMotion
 from controller.harness.composing import compose_file, fetch_motions, scenario_of
 from library.cli_args import endpoint, output_file, positive_seconds
 from library.motion import save_motion
+from robots.cli import ROBOT_HELP, robot_id
 from scenarios.composition import resolve_composition
+from scenarios.scaling import scaled_for_robot
 
 __all__ = ["junction_table", "register"]
 
@@ -31,6 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "or the cheapest that passes for auto) and evaluate it with one MPC iteration. Exit 0 when every "
         "junction passes, 2 for bad input or a refused composition.",
     )
+    parser.add_argument("--robot", type=robot_id, metavar="ID", help=ROBOT_HELP)
     parser.add_argument(
         "composition", help="a composition file (.toml) or a packaged composition's name (dance, course)"
     )
@@ -57,8 +60,11 @@ def compose_command(args: argparse.Namespace) -> int:
     console = Console(highlight=False)
     composition = resolve_composition(args.composition)
     scenario = scenario_of(composition)
+    if args.robot is not None:
+        scenario = scaled_for_robot(scenario, args.robot)
     motions = fetch_motions(
         [step.motion for step in composition.steps],
+        scenario.robot,
         library=args.library,
         connect=args.connect,
         timeout_s=args.timeout,

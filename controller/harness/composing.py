@@ -41,15 +41,18 @@ def scenario_of(composition: Composition, override: str | None = None) -> Scenar
 
 def fetch_motions(
     references: Sequence[str],
+    robot: str,
     *,
     library: str | Path | None = None,
     connect: Sequence[str] | None = None,
     timeout_s: float = 10.0,
 ) -> list[Motion]:
-    """The library motions of a composition's steps, in order (a reference fetched once).
+    """The library motions of a composition's steps for a robot, in order (a reference fetched once).
 
     Args:
         references: ``NAME`` or ``NAME@V`` per step.
+        robot: The robot the motions are for (the composition's scenario's): another robot's motion of the
+            same name is never taken.
         library: The library file (the default library when ``None`` and no ``connect``).
         connect: Zenoh endpoints of a cairn service to fetch from instead.
         timeout_s: The service's timeout [s].
@@ -63,16 +66,16 @@ def fetch_motions(
         from library.client import ServiceClient
 
         with ServiceClient(list(connect), timeout=timeout_s) as client:
-            listing = client.list()
+            listing = client.list(robot=robot)
             for reference in dict.fromkeys(references):
-                fetched[reference] = client.get(checked_reference(listing, reference))
+                fetched[reference] = client.get(checked_reference(listing, reference, robot), robot=robot)
     else:
         from library.store import Library
 
         with Library(library, read_only=True) as store:
-            listing = [summary.to_dict() for summary in store.list()]
+            listing = [summary.to_dict() for summary in store.list(robot)]
             for reference in dict.fromkeys(references):
-                fetched[reference] = store.motion(checked_reference(listing, reference))
+                fetched[reference] = store.motion(checked_reference(listing, reference, robot), robot=robot)
     return [fetched[reference] for reference in references]
 
 

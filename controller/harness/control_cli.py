@@ -24,8 +24,9 @@ from controller.harness.run import CONTROLLERS
 from library.cli_args import endpoint
 from library.stop_signals import StopSignals
 from library.store import resolve_library_path
+from robots.cli import ROBOT_HELP, robot_id
 from robots.model import load_robot
-from scenarios.reader import resolve_scenario
+from scenarios.scaling import resolve_for_robot
 
 __all__ = ["DEFAULT_CONNECT", "controller_id", "rate_hz", "register", "run_control"]
 
@@ -64,6 +65,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "Stops cleanly on SIGINT or SIGTERM (exit 0).",
     )
     parser.add_argument("scenario", help="a scenario file (.toml) or a packaged scenario's name")
+    parser.add_argument("--robot", type=robot_id, metavar="ID", help=ROBOT_HELP)
     parser.add_argument(
         "--connect",
         action="append",
@@ -118,7 +120,7 @@ def run_control(args: argparse.Namespace) -> int:
         ControllerError: When the zenoh session cannot be opened.
     """
     with StopSignals() as signals:
-        scenario = resolve_scenario(args.scenario)
+        scenario = resolve_for_robot(args.scenario, args.robot)
         connect = list(args.connect) or ([] if args.listen else [DEFAULT_CONNECT])
         from library.client import CONFIG_ENVIRONMENT
 

@@ -925,9 +925,8 @@ class ControlService:
         if self.schedule.full():
             raise RequestError("busy", f"{MAX_QUEUED} compositions are waiting; try again later")
         try:
-            motions = fetch_motions(
-                [step.motion for step in composition.steps], library=self.config.library_path
-            )
+            references = [step.motion for step in composition.steps]
+            motions = fetch_motions(references, self.robot.robot_id, library=self.config.library_path)
         except ControllerInputError as error:  # an unchecked motion (not found valid when stored)
             raise RequestError("refused", str(error)) from error
         self._check_running()
@@ -1016,6 +1015,9 @@ def _request_error(error: BaseException) -> RequestError:
         return error
     if isinstance(error, CompositionRefusedError):
         return RequestError("refused", str(error))
+    if isinstance(error, MotionNotFoundError) and error.robots:
+        # The motion exists, for another robot than the controller's: a request that cannot be, never run.
+        return RequestError("bad_request", str(error))
     if isinstance(error, MotionNotFoundError | LibraryNotFoundError):
         return RequestError("unknown_motion", str(error))
     if isinstance(error, InputError):

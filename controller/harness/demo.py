@@ -28,6 +28,7 @@ from rich.console import Console
 
 from cairn.errors import CairnError
 from library.service import free_loopback_port
+from robots.cli import robot_id
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -47,6 +48,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--no-video", action="store_true", help="skip the video (faster)")
     parser.add_argument(
+        "--robot",
+        type=robot_id,
+        metavar="ID",
+        help="the robot (default anymal_c): the scenario and the primitives scaled to it (cairn robots)",
+    )
+    parser.add_argument(
         "--dance",
         action="store_true",
         help="the composer's demo: twelve library primitives composed into a dance and run with the MPC",
@@ -63,10 +70,11 @@ def run_demo(args: argparse.Namespace) -> int:
     if args.library:
         env["CAIRN_LIBRARY"] = str(Path(args.library).resolve())
     cairn = [sys.executable, "-m", "cairn"]
+    robot = ["--robot", args.robot] if args.robot else []
     endpoint = f"tcp/127.0.0.1:{free_loopback_port()}"
     if args.dance:
         console.rule("1. plan the primitives into the library (reused when already stored)")
-        added = subprocess.run([*cairn, "library", "add-primitives"], env=env, check=False)
+        added = subprocess.run([*cairn, "library", "add-primitives", *robot], env=env, check=False)
         if added.returncode != 0:
             raise CairnError(f"planning the primitives failed (exit code {added.returncode})")
     else:
@@ -76,12 +84,13 @@ def run_demo(args: argparse.Namespace) -> int:
     )
     try:
         if args.dance:
-            return _dance(console, cairn, endpoint, env, out, video=not args.no_video)
+            return _dance(console, cairn, robot, endpoint, env, out, video=not args.no_video)
         planned = subprocess.run(
             [
                 *cairn,
                 "plan",
                 "stepping_stones",
+                *robot,
                 "--connect",
                 endpoint,
                 "--timeout",
@@ -97,7 +106,9 @@ def run_demo(args: argparse.Namespace) -> int:
         if planned.returncode != 0:
             raise CairnError(f"planning failed (exit code {planned.returncode})")
         console.rule("2. the controller process fetches the motion over zenoh and runs it in MuJoCo")
-        command = _run_command(cairn, "stepping_stones", ["--motion", "stepping_stones"], endpoint, out)
+        command = _run_command(
+            cairn, "stepping_stones", [*robot, "--motion", "stepping_stones"], endpoint, out
+        )
         if not args.no_video:
             command += ["--video", str(out / "run.mp4")]
         return _run_and_report(console, command, env, out, step=3)
@@ -127,19 +138,25 @@ def _run_and_report(console: Console, command: list[str], env: dict[str, str], o
 
 
 def _dance(
-    console: Console, cairn: list[str], endpoint: str, env: dict[str, str], out: Path, video: bool
+    console: Console,
+    cairn: list[str],
+    robot: list[str],
+    endpoint: str,
+    env: dict[str, str],
+    out: Path,
+    video: bool,
 ) -> int:
     """The dance: composed from the service's library, then run with the MPC as another process."""
     console.rule("2. compose the dance: each junction evaluated with one MPC iteration")
     composed = subprocess.run(
-        [*cairn, "compose", "dance", "--connect", endpoint, "--plot", str(out / "composed.png")],
+        [*cairn, "compose", "dance", *robot, "--connect", endpoint, "--plot", str(out / "composed.png")],
         env=env,
         check=False,
     )
     if composed.returncode != 0:
         raise CairnError(f"composing the dance failed (exit code {composed.returncode})")
     console.rule("3. the controller process fetches the primitives over zenoh, composes and runs the dance")
-    command = _run_command(cairn, "flat", ["--composition", "dance"], endpoint, out)
+    command = _run_command(cairn, "flat", [*robot, "--composition", "dance"], endpoint, out)
     if video:
         command += ["--video", str(out / "run.mp4")]
     return _run_and_report(console, command, env, out, step=4)

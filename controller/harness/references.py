@@ -8,13 +8,16 @@ from library.store import format_reference, parse_reference
 __all__ = ["checked_reference"]
 
 
-def checked_reference(entries: list[dict], reference: str, *, allow_unchecked: bool = False) -> str:
-    """The exact ``name@version`` a reference means in a library listing, refusing an unchecked motion.
+def checked_reference(
+    entries: list[dict], reference: str, robot: str, *, allow_unchecked: bool = False
+) -> str:
+    """The exact ``name@version`` a reference means for a robot in a listing; an unchecked motion refused.
 
     Args:
         entries: The library's listing (:meth:`~library.store.EntrySummary.to_dict` per entry, as the
-            service's ``cairn/library/motions`` answers).
+            service's ``cairn/library/motions`` answers); only ``robot``'s entries count.
         reference: ``NAME`` (the latest version) or ``NAME@VERSION``.
+        robot: The robot the motion is for.
         allow_unchecked: Accept an entry that is not checked.
 
     Returns:
@@ -26,7 +29,11 @@ def checked_reference(entries: list[dict], reference: str, *, allow_unchecked: b
     """
     name, version = parse_reference(reference)
     versions = [
-        entry for entry in entries if entry.get("name") == name and version in (None, entry.get("version"))
+        entry
+        for entry in entries
+        if entry.get("name") == name
+        and entry.get("robot") == robot
+        and version in (None, entry.get("version"))
     ]
     if not versions:
         return reference
