@@ -1,14 +1,15 @@
 """Generalization benchmark: valid plans, planning times and margins per scenario family.
 
-Usage: python benchmarks/generalization.py [--per-family 8] [--seeds 3] [--families steps,stones] [--jobs 1]
-[--execute [--execute-limit N]] [--json FILE]
+Usage: python benchmarks/generalization.py [--robot ID] [--per-family 8] [--seeds 3] [--families steps,stones]
+[--jobs 1] [--execute [--execute-limit N]] [--json FILE]
 
 Plans every scenario of ``scenarios.families.benchmark_suite(per_family)`` and of the infeasible family
-(``infeasible_suite``) with planner seeds 0..N-1 (``planner.pipeline.plan``), one (family, scenario, seed)
-run after another in this process (``--jobs 1``, the default, so that wall times are honest) or in a pool
-of worker processes. A run counts as valid only when ``plan`` returns a plan and the independent validator
-(``library.validator.validate_motion``, run again on the returned motion) passes it; a ``PlanningError``
-(exit code 3) is recorded with its stage and reason, any other exception as an ``error``.
+(``infeasible_suite``), scaled to ``--robot`` (default ANYmal C, the families' own:
+``scenarios.scaling.scaled_for_robot``), with planner seeds 0..N-1 (``planner.pipeline.plan``), one (family,
+scenario, seed) run after another in this process (``--jobs 1``, the default, so that wall times are honest)
+or in a pool of worker processes. A run counts as valid only when ``plan`` returns a plan and the
+independent validator (``library.validator.validate_motion``, run again on the returned motion) passes it; a
+``PlanningError`` (exit code 3) is recorded with its stage and reason, any other exception as an ``error``.
 
 Prints one row per feasible family (valid / runs; median, p95 and max wall time of planning over all
 runs; the smallest COM margin, torso clearance and leg clearance over the valid plans; failures by
@@ -50,8 +51,10 @@ from rich.progress import (  # noqa: E402
 )
 from rich.table import Table  # noqa: E402
 
+from robots.errors import RobotModelError  # noqa: E402
 from scenarios.families import FAMILIES, INFEASIBLE, benchmark_suite, infeasible_suite  # noqa: E402
 from scenarios.model import Scenario  # noqa: E402
+from scenarios.scaling import scaled_for_robot  # noqa: E402
 from scenarios.writer import scenario_to_toml  # noqa: E402
 
 TARGET_VALID_OVERALL = 0.98
@@ -711,12 +714,15 @@ def to_json(
     }
 
 
-def select_suite(per_family: int, families: Sequence[str] | None = None) -> list[tuple[str, Scenario]]:
+def select_suite(
+    per_family: int, families: Sequence[str] | None = None, robot: str | None = None
+) -> list[tuple[str, Scenario]]:
     """The benchmark's scenarios: the fixed suite and the infeasible family, optionally a subset.
 
     Args:
         per_family: Scenarios per family.
         families: The families to keep (feasible or ``infeasible``); ``None`` for all.
+        robot: The robot the scenarios are scaled to; the families' own (ANYmal C) when ``None``.
 
     Returns:
         ``(family, scenario)`` pairs, the feasible families first.
@@ -729,7 +735,8 @@ def select_suite(per_family: int, families: Sequence[str] | None = None) -> list
     if unknown:
         raise ValueError(f"unknown families {', '.join(unknown)} (expected some of: {', '.join(known)})")
     suite = [*benchmark_suite(per_family), *infeasible_suite(per_family)]
-    return [(f, s) for f, s in suite if families is None or f in families]
+    chosen = [(f, s) for f, s in suite if families is None or f in families]
+    return chosen if robot is None else [(f, scaled_for_robot(s, robot)) for f, s in chosen]
 
 
 def _progress_line(task: Task, plan: PlanRecord, execution: ExecutionRecord | None) -> str | None:
@@ -754,6 +761,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit code: 0 (the targets are reported, not enforced).
     """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", metavar="ID", help="scale the scenarios to this robot (default anymal_c)")
     parser.add_argument("--per-family", type=int, default=8, metavar="K", help="scenarios per family (8)")
     parser.add_argument("--seeds", type=int, default=3, metavar="N", help="planner seeds 0..N-1 (3)")
     parser.add_argument(
@@ -782,13 +790,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error("--execute-limit must be >= 0")
     families = [f.strip() for f in args.families.split(",") if f.strip()] if args.families else None
     try:
-        suite = select_suite(args.per_family, families)
-    except ValueError as error:
+        suite = select_suite(args.per_family, families, args.robot)
+    except (ValueError, RobotModelError) as error:
         parser.error(str(error))
     tasks = make_tasks(suite, range(args.seeds), args.execute, args.execute_limit, args.execute_wall_limit)
     console = Console(width=200)
     console.print(
-        f"{len(suite)} scenarios x {args.seeds} seeds = {len(tasks)} plans, {args.jobs} process(es)"
+        f"{args.robot or 'anymal_c'}: {len(suite)} scenarios x {args.seeds} seeds = {len(tasks)} plans, "
+        f"{args.jobs} process(es)"
         + (f", closed loop for {sum(t.execute for t in tasks)} scenarios" if args.execute else "")
     )
     began = time.perf_counter()
@@ -816,6 +825,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     console.print(f"total wall time {time.perf_counter() - began:.0f} s")
     if args.json is not None:
         settings = {
+            "robot": args.robot or "anymal_c",
             "per_family": args.per_family,
             "seeds": args.seeds,
             "families": families,

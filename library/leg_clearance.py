@@ -306,6 +306,54 @@ class LegTerrainClearance:
         contact = self._contacts(contact, len(q), single=True)
         return self._profile(q, contact, math.inf).at(0)
 
+    def clears(self, q: np.ndarray, contact: np.ndarray, threshold: float) -> np.ndarray:
+        """Per leg, whether its shapes keep ``threshold`` [m] from the terrain at one configuration.
+
+        The feet in contact and each stance foot's lower shank against its own top are not counted, as in
+        :meth:`clearance`; coal runs only for the pairs whose bound is below the threshold, the nearest
+        first, until one is closer.
+
+        Args:
+            q: Pinocchio configuration, shape (19,).
+            contact: Whether each foot is in contact, canonical ``LEG_NAMES`` order, shape (4,).
+            threshold: The clearance [m].
+
+        Returns:
+            Shape (4,) booleans.
+
+        Raises:
+            ValueError: For arrays of the wrong shape or non-finite values.
+            LibraryError: When coal fails.
+        """
+        q = self._configurations(q, single=True)
+        contact = self._contacts(contact, len(q), single=True)
+        rotation, center = self._shape_poses(q)
+        bounds = self._lower_bounds(rotation, center)
+        bounds[self._is_foot[None, :] & contact[:, self._leg]] = np.inf
+        self._exclude_support(bounds, center, contact)
+        clear = np.ones(len(LEG_NAMES), dtype=bool)
+        close = np.argwhere(bounds[0] < threshold)  # (pairs, 2): shape, obstacle
+        for s, o in close[np.argsort(bounds[0][close[:, 0], close[:, 1]], kind="stable")]:
+            leg = self._leg[s]
+            if not clear[leg]:
+                continue
+            obstacle = self._obstacles[o]
+            self._result.clear()
+            try:
+                d = coal.distance(
+                    self._geometries[s],
+                    coal.Transform3s(rotation[0, s], center[0, s]),
+                    obstacle.geometry,
+                    obstacle.transform,
+                    self._request,
+                    self._result,
+                )
+            except RuntimeError as error:
+                raise LibraryError(f"leg clearance: coal failed on {self.shape_names[s]}: {error}") from error
+            if d < threshold:
+                clear[leg] = False
+        return clear
+
     def profile(
         self, q: np.ndarray, contact: np.ndarray, exact_below: float = math.inf
     ) -> LegClearanceProfile:

@@ -235,16 +235,16 @@ def _attempt(
 
     sampled, centred = stage("pose_path", pose_paths)
 
-    def stances() -> tuple[StanceSequence, PosePath]:
+    def stances(check_legs: bool = False) -> tuple[StanceSequence, PosePath]:
         # The path centred over the stones first; the sampled path when no crawl follows the centred one.
         first: PlanningError | None = None
         for path in (centred, sampled):
-            key = path.poses.tobytes()
+            key = path.poses.tobytes() + bytes([check_legs])
             if key in searched:
                 first = first or searched[key]
                 continue
             try:
-                return StanceSequencer(robot, validity, settings).sequence(path, clock), path
+                return StanceSequencer(robot, validity, settings, check_legs).sequence(path, clock), path
             except PlanningError as error:
                 if error.cut_short:
                     raise
@@ -277,6 +277,11 @@ def _attempt(
 
     motion, facts = stage("refinement", refine)
     report = stage("validation", lambda: validate_motion(motion, scenario, robot))
+    if not report.valid and "leg_clearance" in report.failed:
+        # The legs touched the terrain, which the NLP does not see: the crawl again, checking them.
+        sequence, path = stage("stances", lambda: stances(check_legs=True))
+        motion, facts = stage("refinement", refine)
+        report = stage("validation", lambda: validate_motion(motion, scenario, robot))
     if not report.valid:
         raise PlanningError("validation", report.summary())
     return _Attempted(motion, report, sequence, path, facts)

@@ -22,7 +22,13 @@ legs' height range, the height of the path pose that fits the stance best, whose
   little), so the shift before the swing ends statically stable and the swing stays so;
 * lets every leg reach its foothold, old and new (``planner.workspace``): an intersection of convex
   polygons;
-* keeps the torso ``torso_clearance`` from the terrain (coal), there and halfway through the shift.
+* keeps the torso ``torso_clearance`` from the terrain (coal), there and halfway through the shift;
+* with ``check_legs``, keeps the legs, by inverse kinematics at lift-off and at touchdown, the
+  validator's clearance from boxes higher than their feet within a leg's length (coal on their collision
+  shapes; the feet and a stance foot's lower shank against its own top not counted). The planner asks
+  for it when a plan without it failed the validator's leg clearance (``planner.pipeline``): a shank
+  leaning over a riser the NLP does not see (Go2's, whose knees all point back, after a step down). It
+  costs an inverse kinematics and a clearance per transition tested, so it is not the default.
 
 The torso may stand at another height at touchdown than at lift-off (a step down lowers it during the
 swing), each within the legs' height range over the feet down then.
@@ -75,6 +81,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
@@ -100,7 +107,6 @@ from robots.description import LEG_NAMES
 from robots.inverse_kinematics import LegIK
 from robots.joint_ranges import planning_joint_limits
 from robots.model import RobotModel
-from robots.rotations import yaw_quaternion_xyzw
 
 CRAWL_ORDER: tuple[int, ...] = (2, 0, 3, 1)  # LH, LF, RH, RF in LEG_NAMES order
 ORDER_PENALTY = 3.0
@@ -134,6 +140,7 @@ _STEP_TOLERANCE = 0.02  # [m]: a new foothold this close to the old one is no st
 _COM_EXTRA_MARGIN = 0.005  # [m] added to the NLP's margin for the guess
 _ELLIPSE_CORNERS = 12  # corners of the polygon inscribed in a reach ellipse
 _COMFORT = 0.8  # scale of the standing legs' reach preferred for the torso during a swing
+_RISER_HEIGHT = 0.005  # [m] a box this much higher than a foot's top may touch its leg
 _NO_HEIGHT, _NO_POSITION, _COLLIDES = "height", "position", "collision"  # why a transition fails
 
 
@@ -272,6 +279,13 @@ class StanceSteps:
     tested: int
 
 
+def _with(footholds: np.ndarray, leg: int, foothold: np.ndarray) -> np.ndarray:
+    """``footholds`` with ``leg``'s replaced by ``foothold``."""
+    out = footholds.copy()
+    out[leg] = foothold
+    return out
+
+
 def _next_in_order(leg: int) -> int:
     return CRAWL_ORDER[(CRAWL_ORDER.index(leg) + 1) % 4]
 
@@ -286,9 +300,22 @@ def _crawl_order_after(last: int, legs: Sequence[int]) -> list[int]:
 class StanceSequencer:
     """Turns a pose path into a crawl for one robot, terrain and settings."""
 
-    def __init__(self, robot: RobotModel, validity: PoseValidity, settings: PlannerSettings) -> None:
+    def __init__(
+        self, robot: RobotModel, validity: PoseValidity, settings: PlannerSettings, check_legs: bool = False
+    ) -> None:
         self.robot = robot
+        self.check_legs = check_legs
         self.dims = validity.dims
+        self._ik = LegIK(robot, planning_joint_limits(robot))
+        self._leg_clearance = LegTerrainClearance(robot, validity.terrain)
+        self._least_clearance = ValidatorSettings().min_leg_clearance
+        boxes = validity.terrain.boxes
+        self._box_tops = np.array([box.top_z for box in boxes])
+        # Each box's footprint bounded by a square about its centre (any yaw): centre and half extent.
+        self._box_centres = np.array([box.center[:2] for box in boxes]).reshape(-1, 2)
+        self._box_halves = np.array([[0.5 * float(np.hypot(*box.size[:2]))] * 2 for box in boxes]).reshape(
+            -1, 2
+        )
         self.validity = validity
         self.workspace = validity.workspace
         self.regions = validity.regions
@@ -431,6 +458,16 @@ class StanceSequencer:
             pose[:3], rotation, stop_below=self.settings.torso_clearance
         )
         return clearance >= self.settings.torso_clearance
+
+    def _legs_clear(self, pose: np.ndarray, tilt: np.ndarray, footholds: np.ndarray) -> bool:
+        """Whether the legs at ``footholds`` under the torso ``pose`` and ``tilt`` clear the terrain.
+
+        As the validator wants them to (by inverse kinematics; the feet are not counted).
+        """
+        if not self.check_legs:
+            return True
+        rotation = _rotation_z(pose[3]) @ _rotation_y(float(tilt[1])) @ _rotation_x(float(tilt[0]))
+        return not self._legs_too_close(pose[:3], rotation, footholds)
 
     def torso_tilt(self, rows: np.ndarray) -> np.ndarray:
         """The roll and pitch that level the legs' hips over footholds ``(leg, x, y, z)`` [rad], shape (2,).
@@ -632,6 +669,8 @@ class StanceSequencer:
                 self._torso_clear(shifted, tilt)
                 and self._torso_clear(landing, tilt)
                 and self._torso_clear(0.5 * (parent_pose + shifted), 0.5 * (parent_tilt + tilt))
+                and self._legs_clear(shifted, tilt, before)
+                and self._legs_clear(landing, tilt, _with(before, leg, foothold))
             ):
                 kind = "crouch" if crouch > 0.0 else "standing"
                 step = Step(leg, shifted, before, foothold.copy(), region, tilt, heights[1], None, kind)
@@ -660,6 +699,8 @@ class StanceSequencer:
             and self._torso_clear(landing, tilt)
             and self._torso_clear(0.5 * (shifted + landing), tilt)
             and self._torso_clear(0.5 * (parent_pose + shifted), 0.5 * (parent_tilt + tilt))
+            and self._legs_clear(shifted, tilt, before)
+            and self._legs_clear(landing, tilt, _with(before, leg, foothold))
         ):
             touchdown_xy = landing[:2].copy() if np.linalg.norm(travel) > _STEP_TOLERANCE / 10 else None
             kind = "crouch" if crouch > 0.0 else "swing"
@@ -876,7 +917,7 @@ class StanceSequencer:
         """
         goal = sequence.goal_pose
         targets = self.start_footholds(goal, where="goal")
-        for leg in self._legs_too_close_to_the_terrain(goal, targets):
+        for leg in self._legs_too_close(np.array(goal[:3]), _rotation_z(float(goal[3])), targets):
             targets[leg] = sequence.final_footholds[leg]
         last = sequence.steps[-1] if sequence.steps else None
         stepped = self.step_to_stance(
@@ -894,23 +935,38 @@ class StanceSequencer:
             sequence, steps=sequence.steps + stepped.steps, expansions=sequence.expansions + stepped.tested
         )
 
-    def _legs_too_close_to_the_terrain(self, pose: np.ndarray, footholds: np.ndarray) -> list[int]:
+    def _legs_too_close(self, base: np.ndarray, rotation: np.ndarray, footholds: np.ndarray) -> list[int]:
         """The legs whose links come closer than the validator's clearance to the terrain at ``footholds``.
 
-        The legs stand there under the level torso ``pose`` (by inverse kinematics); the feet are not counted.
+        The legs stand there under the torso at ``base`` turned by ``rotation`` (by inverse kinematics from
+        the standing posture); the feet are not counted. Legs the IK cannot put there count as clear: the
+        reach model decides what they reach.
         """
+        near = self._near_higher_terrain(footholds)
+        if not near.any():
+            return []
         robot = self.robot
-        base = np.array([pose[0], pose[1], pose[2]])
-        quaternion = yaw_quaternion_xyzw(float(pose[3]))
-        result = LegIK(robot, planning_joint_limits(robot)).solve(
-            base, quaternion, footholds, robot.standing_joint_positions
+        quaternion = pin.Quaternion(rotation).coeffs()
+        legs = tuple(int(leg) for leg in np.flatnonzero(near))
+        result = self._ik.solve(
+            base, quaternion, footholds, robot.standing_joint_positions, legs=legs, max_iterations=30
         )
-        if not result.converged(1e-4):
-            return []  # the transition test refuses what the legs cannot reach
         q = robot.configuration(base, quaternion, result.joint_positions)
-        clearance = LegTerrainClearance(robot, self.terrain).clearance(q, np.ones(4, dtype=bool))
-        least = ValidatorSettings().min_leg_clearance
-        return [leg for leg in range(4) if np.nanmin(clearance.distances[leg]) < least]
+        clear = self._leg_clearance.clears(q, np.ones(4, dtype=bool), self._least_clearance)
+        return [leg for leg in legs if result.foot_errors[leg] <= 1e-4 and not clear[leg]]
+
+    def _near_higher_terrain(self, footholds: np.ndarray) -> np.ndarray:
+        """Per leg, whether a box higher than its foot's top stands within a leg's length of it, (4,).
+
+        The other legs clear the terrain.
+        """
+        if not self._box_tops.size:
+            return np.zeros(4, dtype=bool)
+        soles = footholds[:, 2] - self.workspace.foot_frame_height
+        higher = self._box_tops[None, :] > soles[:, None] + _RISER_HEIGHT
+        offsets = np.abs(footholds[:, None, :2] - self._box_centres[None]) - self._box_halves[None]
+        gaps = np.linalg.norm(np.maximum(offsets, 0.0), axis=2)
+        return np.any(higher & (gaps < self.robot.leg_length), axis=1)
 
     def sequence(self, path: PosePath, clock: WallClock | None = None) -> StanceSequence:
         """Builds the crawl along a pose path.
