@@ -422,3 +422,28 @@ def test_a_stance_foots_tube_is_measured_against_a_riser_beside_it(robot):
     assert clearance.leg("LF")["shank"] < 0.05  # the tube (1.75 cm) is inset from the sphere (3 cm)
     brute = _brute_force(robot, terrain, q, ALL_DOWN)
     assert np.allclose(clearance.distances, brute, atol=1e-9, equal_nan=True)
+
+
+@pytest.mark.parametrize("robot_id", ["anymal_c", "go2"])
+def test_the_threshold_check_agrees_with_the_exact_clearances(robot_id):
+    from robots.model import load_robot
+    from scenarios.reader import resolve_scenario
+    from scenarios.scaling import scaled_for_robot
+
+    robot = load_robot(robot_id)
+    terrain = scaled_for_robot(resolve_scenario("step_up_down"), robot_id).terrain
+    checker = LegTerrainClearance(robot, terrain)
+    rng = np.random.default_rng(4)
+    contact = np.ones(4, dtype=bool)
+    for _ in range(40):
+        q = robot.configuration(
+            np.array(
+                [rng.uniform(0.0, 1.5), rng.uniform(-0.2, 0.2), rng.uniform(0.6, 1.1) * robot.leg_length]
+            ),
+            np.array([0.0, 0.0, 0.0, 1.0]),
+            robot.standing_joint_positions + rng.uniform(-0.4, 0.4, 12),
+        )
+        exact = checker.clearance(q, contact).distances
+        for threshold in (0.0, 0.01, 0.05):
+            expected = np.array([np.nanmin(exact[leg]) >= threshold for leg in range(4)])
+            np.testing.assert_array_equal(checker.clears(q, contact, threshold), expected)
