@@ -22,10 +22,6 @@ class LibraryError(CairnError):
     """Base class of the library package's errors."""
 
 
-class RobotModelError(InputError, LibraryError):
-    """An unknown robot id, or a robot description that cannot be found or loaded (exit code 2)."""
-
-
 class MotionFormatError(InputError, LibraryError):
     """A motion document is malformed: names the field and what was expected (exit code 2)."""
 

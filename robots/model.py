@@ -31,6 +31,7 @@ from robots.errors import RobotModelError
 from robots.legs import JOINTS_PER_LEG, check_sides, find_legs
 from robots.registry import robot_description
 from robots.shapes import LINK_GROUPS, ContactSphere, LegShape, TorsoShape, leg_shapes, torso_shapes
+from robots.urdf_meshes import check_collision_meshes, mesh_load_error
 
 __all__ = ["LEG_NAMES", "LINK_GROUPS", "LegShape", "RobotModel", "TorsoShape", "load_robot", "model_files"]
 
@@ -70,6 +71,7 @@ class RobotModel:
         self.model_sha256 = hashlib.sha256(
             self.urdf_path.read_bytes() + self.srdf_path.read_bytes()
         ).hexdigest()
+        meshes = check_collision_meshes(self.urdf_path, Path(package_root))
         try:
             self.model: pin.Model = pin.buildModelFromUrdf(str(self.urdf_path), pin.JointModelFreeFlyer())
             collision_model = pin.buildGeomFromUrdf(
@@ -77,7 +79,8 @@ class RobotModel:
             )
             pin.loadReferenceConfigurations(self.model, str(self.srdf_path), False)
         except (ValueError, RuntimeError, OSError) as error:
-            raise RobotModelError(
+            named = mesh_load_error(self.urdf_path, meshes, error)
+            raise named or RobotModelError(
                 f"cannot load the model of {robot_id!r} ({self.urdf_path}): {error}"
             ) from error
         model = self.model
