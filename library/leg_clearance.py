@@ -8,11 +8,12 @@ Exclusions: the ``foot`` shape (the contact sphere) of a foot in contact is not 
 sphere is, under the group ``foot``. Every other shape is measured, also on a stance leg, with one
 exception: the lower shank next to the foot (the shape of the foot's link whose bounding-box centre is
 nearest the sphere's: ANYmal C's adapter tube, which ends inside the foot sphere 5.2 mm above its centre;
-Go2's lower calf) of a foot in contact is not measured against the top it stands on (the box whose
-footprint holds the sphere's centre with its top within ``SUPPORT_BAND`` of the sphere's bottom, or the
-ground). The tube is part of the foot assembly: a shank tilted by 40 degrees brings its rim within
-8 mm of that top, which is no collision to guard against. What a stance shank must clear is the edge or
-riser of another box, and that is measured.
+ANYmal B's, which reaches down to the foot frame, 7.8 mm above the sole; Go2's lower calf) is not
+measured against the top its foot stands on or is at (the box whose footprint holds the sphere's centre
+with its top within ``SUPPORT_BAND`` of the sphere's bottom, or the ground): in stance, and while a swing
+foot is that close, lifting off or touching down. The tube is part of the foot assembly: a shank tilted by
+40 degrees brings its rim within 8 mm of that top, which is no collision to guard against. What a shank
+must clear is the edge or riser of another box, and that is measured.
 
 Broadphase: for each shape and obstacle a lower bound of their distance is computed for all samples at
 once: the largest gap between their projections on the obstacle's face normals (for the ground, the exact
@@ -557,13 +558,15 @@ class LegTerrainClearance:
         return LegClearanceProfile(distances, nearest, exact)
 
     def _exclude_support(self, bounds: np.ndarray, center: np.ndarray, contact: np.ndarray) -> None:
-        """Drops each stance foot's adapter tube against the top the foot stands on (see the module)."""
+        """Drops each foot's adapter tube against the top the foot stands on or is at (see the module)."""
         terrain = self._terrain
         for leg in range(len(LEG_NAMES)):
             sphere, tube = self._sphere_of_leg[leg], self._tube_of_leg[leg]
-            if sphere < 0 or tube < 0 or not np.any(contact[:, leg]):
+            if sphere < 0 or tube < 0:
                 continue
-            samples = np.flatnonzero(contact[:, leg])
+            # A stance foot's sphere is on its top; a swing foot's is at one while it lifts off and touches
+            # down: both are found by the band below.
+            samples = np.arange(contact.shape[0])
             bottom = center[samples, sphere, 2] - self._sphere_radius[leg]
             if terrain.boxes:
                 inside = terrain.footprints_contain(center[samples, sphere, :2])  # (M, B)

@@ -14,6 +14,7 @@ import pytest
 from library.leg_clearance import GROUND, NOT_CHECKED, LegClearance, LegTerrainClearance
 from library.validator import ValidationReport, ValidatorSettings, midpoints, validate_motion
 from robots.description import LEG_NAMES
+from robots.model import load_robot
 from robots.shapes import LINK_GROUPS, LegShape
 from scenarios.model import Box, Terrain
 from scenarios.reader import parse_scenario
@@ -66,8 +67,8 @@ def _brute_force(robot, terrain, q, contact):
             continue
         tf = coal.Transform3s(pose.rotation, pose.translation)
         for index, (geometry, obstacle_tf) in enumerate(obstacles):
-            if shape.name.endswith("_FOOT_0") and contact[leg] and supports(shape.leg, index):
-                continue  # a stance foot's adapter tube against the top it stands on
+            if shape.name.endswith("_FOOT_0") and supports(shape.leg, index):
+                continue  # a foot's adapter tube against the top it stands on or is at
             result.clear()
             d = coal.distance(shape.geometry, tf, geometry, obstacle_tf, request, result)
             out[leg, group] = np.fmin(out[leg, group], d)
@@ -155,10 +156,21 @@ def test_standing_on_flat_ground(robot):
     for leg in LEG_NAMES:  # a symmetric pose: every leg alike
         assert clearance.leg(leg) == pytest.approx(clearance.leg("LF"), abs=1e-9)
     assert np.allclose(clearance.distances, _brute_force(robot, FLAT, q, ALL_DOWN), atol=1e-9, equal_nan=True)
-    # The feet in the air: their adapter tubes are measured against the ground too (1.7 cm), and the sphere.
-    lifted = LegTerrainClearance(robot, FLAT).clearance(q, np.zeros(4, dtype=bool))
-    assert lifted.group("shank") == pytest.approx(0.0170, abs=1e-3)
-    assert np.isfinite(lifted.group("foot"))
+    # Swing feet at the ground (lifting off, touching down): their tubes are part of the feet there too, and
+    # the spheres are measured.
+    at_ground = LegTerrainClearance(robot, FLAT).clearance(q, np.zeros(4, dtype=bool))
+    assert at_ground.group("shank") == pytest.approx(groups["shank"], abs=1e-9)
+    assert np.isfinite(at_ground.group("foot"))
+    # Swing feet 5 cm up, above the support band: their tubes are measured against the ground (6.7 cm).
+    lifted_q = _standing(robot, SRDF_BASE_HEIGHT + 0.05)
+    lifted = LegTerrainClearance(robot, FLAT).clearance(lifted_q, np.zeros(4, dtype=bool))
+    assert lifted.group("shank") == pytest.approx(0.0170 + 0.05, abs=1e-3)
+    assert np.allclose(
+        lifted.distances,
+        _brute_force(robot, FLAT, lifted_q, np.zeros(4, dtype=bool)),
+        atol=1e-9,
+        equal_nan=True,
+    )
 
 
 def test_ground_distance_agrees_with_the_support_function(robot):
@@ -170,7 +182,15 @@ def test_ground_distance_agrees_with_the_support_function(robot):
         q[7:] += rng.uniform(-0.4, 0.4, 12)
         clearance = LegTerrainClearance(robot, FLAT).clearance(q, np.zeros(4, dtype=bool))
         expected = np.full((4, len(LINK_GROUPS)), np.inf)
-        for shape, pose in zip(robot.leg_shapes, _shape_poses(robot, q), strict=True):
+        poses = _shape_poses(robot, q)
+        at_ground = {  # a foot within the support band of the ground: its tube is part of it (not measured)
+            s.leg: abs(p.translation[2] - s.geometry.radius) <= 0.02
+            for s, p in zip(robot.leg_shapes, poses, strict=True)
+            if s.is_foot
+        }
+        for shape, pose in zip(robot.leg_shapes, poses, strict=True):
+            if shape.name.endswith("_FOOT_0") and at_ground[shape.leg]:
+                continue
             g, r = shape.geometry, pose.rotation
             if isinstance(g, coal.Box):
                 reach = np.abs(r[2]) @ np.array(g.halfSide)
@@ -411,6 +431,29 @@ def test_report_fields_and_settings_check_their_values():
     assert report.to_dict()["min_leg_clearance_m"] is None
 
 
+def test_anymal_bs_tube_at_the_ground_is_part_of_its_swing_foot():
+    # ANYmal B's adapter tube reaches down to the foot frame, 7.8 mm above the sole: a swing foot 5 mm up
+    # has it 1.3 cm from the ground, close to the validator's 1 cm (less when the leg tilts); 5 cm up it is
+    # measured again.
+    robot_b = load_robot("anymal_b")
+    standing = robot_b.standing_base_height
+    for lift, measured in ((0.005, False), (0.05, True)):
+        q = robot_b.configuration(
+            np.array([0.0, 0.0, standing + lift]),
+            np.array([0.0, 0.0, 0.0, 1.0]),
+            robot_b.standing_joint_positions,
+        )
+        clearance = LegTerrainClearance(robot_b, FLAT).clearance(q, np.zeros(4, dtype=bool))
+        tube_bottom = lift + 0.0078
+        if measured:
+            # the tube's bottom disc (radius 1.5 cm), its rim lowered by the shank's tilt
+            assert tube_bottom - 0.015 <= clearance.group("shank") <= tube_bottom
+        else:
+            assert (
+                clearance.group("shank") > tube_bottom + 0.05
+            )  # the tube is left out: the shank's box counts
+
+
 def test_a_stance_foots_tube_is_measured_against_a_riser_beside_it(robot):
     q = _standing(robot)
     lf = robot.foot_positions(q)[0]
@@ -426,7 +469,7 @@ def test_a_stance_foots_tube_is_measured_against_a_riser_beside_it(robot):
 
 @pytest.mark.parametrize("robot_id", ["anymal_c", "go2"])
 def test_the_threshold_check_agrees_with_the_exact_clearances(robot_id):
-    from robots.model import load_robot
+
     from scenarios.reader import resolve_scenario
     from scenarios.scaling import scaled_for_robot
 

@@ -192,7 +192,8 @@ def test_crafted_motion_passes_every_check(valid_motion, scenario, robot):
     assert report.n_samples == 60
     assert 0.05 < report.min_com_margin_m < 0.15  # three-foot support while RF swings
     assert 0.3 < report.min_torso_clearance_m < 0.5  # the torso over the platform
-    assert 0.015 < report.min_leg_clearance_m < 0.03  # the stance shank adapters over the top face
+    # the shanks' brackets: the adapter tubes are part of the feet at the top (stance, and RF lifting off)
+    assert 0.03 < report.min_leg_clearance_m < 0.06
     assert list(report.leg_clearance_by_group_m) == ["hip", "thigh", "knee", "shank", "foot"]
     assert report.min_leg_clearance_m == min(
         v for k, v in report.leg_clearance_by_group_m.items() if k != "foot"
