@@ -338,19 +338,7 @@ class LegTerrainClearance:
             leg = self._leg[s]
             if not clear[leg]:
                 continue
-            obstacle = self._obstacles[o]
-            self._result.clear()
-            try:
-                d = coal.distance(
-                    self._geometries[s],
-                    coal.Transform3s(rotation[0, s], center[0, s]),
-                    obstacle.geometry,
-                    obstacle.transform,
-                    self._request,
-                    self._result,
-                )
-            except RuntimeError as error:
-                raise LibraryError(f"leg clearance: coal failed on {self.shape_names[s]}: {error}") from error
+            d = self._distance(s, coal.Transform3s(rotation[0, s], center[0, s]), o)
             if d < threshold:
                 clear[leg] = False
         return clear
@@ -557,6 +545,22 @@ class LegTerrainClearance:
                     best = min(best, self._exact_cell(i, shapes, cell[i], rotation, center, column))
         return LegClearanceProfile(distances, nearest, exact)
 
+    def _distance(self, shape: int, pose: coal.Transform3s, obstacle_index: int) -> float:
+        """Coal's signed distance of one leg shape at ``pose`` to one obstacle [m]."""
+        obstacle = self._obstacles[obstacle_index]
+        self._result.clear()
+        try:
+            return coal.distance(
+                self._geometries[shape],
+                pose,
+                obstacle.geometry,
+                obstacle.transform,
+                self._request,
+                self._result,
+            )
+        except RuntimeError as error:
+            raise LibraryError(f"leg clearance: coal failed on {self.shape_names[shape]}: {error}") from error
+
     def _exclude_support(self, bounds: np.ndarray, center: np.ndarray, contact: np.ndarray) -> None:
         """Drops each foot's adapter tube against the top the foot stands on or is at (see the module)."""
         terrain = self._terrain
@@ -600,19 +604,7 @@ class LegTerrainClearance:
             s, o = int(shapes[flat // n_obstacles]), int(flat % n_obstacles)
             if s not in transforms:
                 transforms[s] = coal.Transform3s(rotation[i, s], center[i, s])
-            obstacle = self._obstacles[o]
-            self._result.clear()
-            try:
-                d = coal.distance(
-                    self._geometries[s],
-                    transforms[s],
-                    obstacle.geometry,
-                    obstacle.transform,
-                    self._request,
-                    self._result,
-                )
-            except RuntimeError as error:
-                raise LibraryError(f"leg clearance: coal failed on {self.shape_names[s]}: {error}") from error
+            d = self._distance(s, transforms[s], o)
             if d < best:
                 best, best_obstacle = float(d), o - 1
         column[0][i], column[1][i], column[2][i] = best, best_obstacle, True

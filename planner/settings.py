@@ -63,7 +63,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from planner.errors import PlannerSettingsError
-from robots.dimensions import robot_dimensions
+from robots.dimensions import PLANNER_SETTINGS, robot_dimensions
 from robots.model import RobotModel, load_robot
 from scenarios.limits import short_repr
 
@@ -131,18 +131,7 @@ FLOAT_RANGES: dict[str, FloatRange] = {
 }
 """The range of every float setting (the module docstring's table)."""
 _NOTES = {"com_margin": " (at least the validator's 0.02 m)"}
-ROBOT_DIMENSIONS: tuple[str, ...] = (
-    "reach_forward",
-    "reach_lateral",
-    "swing_reach_forward",
-    "leg_height_min",
-    "leg_height_max",
-    "base_height",
-    "stride",
-    "swing_clearance",
-    "edge_margin",
-    "foothold_resolution",
-)
+ROBOT_DIMENSIONS: tuple[str, ...] = PLANNER_SETTINGS
 """The settings whose defaults are the robot's dimensions (:meth:`PlannerSettings.for_robot`)."""
 
 

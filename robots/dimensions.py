@@ -59,6 +59,20 @@ RULE_VERSION = 2
 """The version of the fitting rule: a cached region of another version is fitted again."""
 CACHE_ENVIRONMENT = "CAIRN_CACHE_DIR"
 """Where fitted reach regions are cached (default ``$XDG_CACHE_HOME/cairn``, else ``~/.cache/cairn``)."""
+
+PLANNER_SETTINGS: tuple[str, ...] = (
+    "reach_forward",
+    "reach_lateral",
+    "swing_reach_forward",
+    "leg_height_min",
+    "leg_height_max",
+    "base_height",
+    "stride",
+    "swing_clearance",
+    "edge_margin",
+    "foothold_resolution",
+)
+"""The planner settings whose defaults are a robot's dimensions (``PlannerSettings.for_robot``), in order."""
 _B_STEP = 0.005  # [m] the lateral semi-axis' grid in the fit
 _DECIMALS = 3  # fitted values are kept to a millimetre
 

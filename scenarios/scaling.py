@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from robots.dimensions import RobotDimensions, robot_dimensions
+from robots.dimensions import PLANNER_SETTINGS, RobotDimensions, robot_dimensions
 from robots.model import load_robot
 from scenarios.generator import validated
 from scenarios.model import BasePose, Box, Goal, PlannerSettings, Scenario, Terrain
@@ -22,20 +22,7 @@ from scenarios.task import PoseKeyframe, Task
 
 __all__ = ["ROBOT_DIMENSION_SETTINGS", "nominal_torso_height", "resolve_for_robot", "scaled_for_robot"]
 
-ROBOT_DIMENSION_SETTINGS = frozenset(
-    {
-        "reach_forward",
-        "reach_lateral",
-        "swing_reach_forward",
-        "leg_height_min",
-        "leg_height_max",
-        "base_height",
-        "stride",
-        "swing_clearance",
-        "edge_margin",
-        "foothold_resolution",
-    }
-)
+ROBOT_DIMENSION_SETTINGS = frozenset(PLANNER_SETTINGS)
 """The planner settings that are a robot's dimensions (``planner.settings.ROBOT_DIMENSIONS``)."""
 _DECIMALS = 4  # scaled coordinates are kept to 0.1 mm, as the generators keep theirs
 
