@@ -271,6 +271,8 @@ def _plan_remote(args: argparse.Namespace, scenario: Scenario) -> Motion:
             "time_limit": args.time_limit,
             "name": args.name,
         }
+        if args.robot:  # scaled to --robot here: the service plans the scaled scenario's text
+            return client.plan(scenario.text, **request)
         if source.is_file():
             return client.plan(source, **request)
         return client.plan(packaged=scenario.name, **request)

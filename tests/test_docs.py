@@ -50,4 +50,8 @@ def test_every_linked_file_and_picture_is_in_the_repository(document: Path) -> N
 
 def test_the_link_pattern_finds_pictures_and_links() -> None:
     text = "see ![a](docs/figures/a.png) and [b](docs/b.md#x), not [c](https://x.org/c.png)"
-    assert _LINK.findall(text) == [("!", "docs/figures/a.png"), ("", "docs/b.md"), ("", "https://x.org/c.png")]
+    assert _LINK.findall(text) == [
+        ("!", "docs/figures/a.png"),
+        ("", "docs/b.md"),
+        ("", "https://x.org/c.png"),
+    ]

@@ -246,3 +246,19 @@ def test_plan_stores_the_planners_report_without_validating_again(tmp_path, caps
         assert entry.checked and entry.validation["min_com_margin_m"] == 0.0555
         assert entry.scenario_text == load_scenario(SCENARIOS / "flat.toml").text
         assert entry.motion() == load_motion(out)
+
+
+@pytest.mark.slow
+def test_a_scenario_scaled_to_another_robot_is_planned_by_the_service_for_that_robot(tmp_path, capsys):
+    from library.store import Library
+
+    from .service_helpers import running_service
+
+    library_path, out = tmp_path / "service.sqlite3", tmp_path / "m.json"
+    with running_service(library_path) as endpoint:
+        argv = ["plan", "flat", "--robot", "go2", "--connect", endpoint, "--timeout", "120"]
+        assert main([*argv, "--out", str(out)]) == 0, capsys.readouterr().err
+    motion = load_motion(out)
+    assert motion.robot == "go2"
+    with Library(library_path) as library:
+        assert [(entry.robot, entry.reference) for entry in library.list()] == [("go2", "flat@1")]
