@@ -331,7 +331,7 @@ class LegTerrainClearance:
         rotation, center = self._shape_poses(q)
         bounds = self._lower_bounds(rotation, center)
         bounds[self._is_foot[None, :] & contact[:, self._leg]] = np.inf
-        self._exclude_support(bounds, center, contact)
+        self._exclude_support(bounds, center)
         clear = np.ones(len(LEG_NAMES), dtype=bool)
         close = np.argwhere(bounds[0] < threshold)  # (pairs, 2): shape, obstacle
         for s, o in close[np.argsort(bounds[0][close[:, 0], close[:, 1]], kind="stable")]:
@@ -519,7 +519,7 @@ class LegTerrainClearance:
         rotation, center = self._shape_poses(q)
         bounds = self._lower_bounds(rotation, center)  # (N, S, O)
         bounds[self._is_foot[None, :] & contact[:, self._leg]] = np.inf  # the feet in contact
-        self._exclude_support(bounds, center, contact)
+        self._exclude_support(bounds, center)
         n, legs, groups = len(q), len(LEG_NAMES), len(LINK_GROUPS)
         distances = np.full((n, legs, groups), math.nan)
         nearest = np.full((n, legs, groups), NOT_CHECKED)
@@ -561,7 +561,7 @@ class LegTerrainClearance:
         except RuntimeError as error:
             raise LibraryError(f"leg clearance: coal failed on {self.shape_names[shape]}: {error}") from error
 
-    def _exclude_support(self, bounds: np.ndarray, center: np.ndarray, contact: np.ndarray) -> None:
+    def _exclude_support(self, bounds: np.ndarray, center: np.ndarray) -> None:
         """Drops each foot's adapter tube against the top the foot stands on or is at (see the module)."""
         terrain = self._terrain
         for leg in range(len(LEG_NAMES)):
@@ -570,7 +570,7 @@ class LegTerrainClearance:
                 continue
             # A stance foot's sphere is on its top; a swing foot's is at one while it lifts off and touches
             # down: both are found by the band below.
-            samples = np.arange(contact.shape[0])
+            samples = np.arange(center.shape[0])
             bottom = center[samples, sphere, 2] - self._sphere_radius[leg]
             if terrain.boxes:
                 inside = terrain.footprints_contain(center[samples, sphere, :2])  # (M, B)

@@ -41,10 +41,10 @@ path_resolution     [0.005, 0.5] m     the densified path and its checks grow wi
 final_stance        free, nominal      nominal adds at most four steps at the goal
 =================== ================== ==================================================
 
-The robot's dimensions (:data:`ROBOT_DIMENSIONS`: the reach region, the stride, the swing clearance, the edge
-margin and the foothold grid) have no default of their own: :meth:`PlannerSettings.for_robot` takes them
-from the robot (:func:`robots.dimensions.robot_dimensions`), and a scenario or the command line may override
-them as any setting.
+The robot's dimensions (``robots.dimensions.PLANNER_SETTINGS``: the reach region, the stride, the swing
+clearance, the edge margin and the foothold grid) have no default of their own:
+:meth:`PlannerSettings.for_robot` takes them from the robot (:func:`robots.dimensions.robot_dimensions`), and
+a scenario or the command line may override them as any setting.
 
 ``final_stance`` says where a travel plan leaves the feet: ``free`` (the default) where the crawl search's
 goal stance has them (within the goal region, on the foothold grid); ``nominal`` at the nominal stance under
@@ -131,8 +131,6 @@ FLOAT_RANGES: dict[str, FloatRange] = {
 }
 """The range of every float setting (the module docstring's table)."""
 _NOTES = {"com_margin": " (at least the validator's 0.02 m)"}
-ROBOT_DIMENSIONS: tuple[str, ...] = PLANNER_SETTINGS
-"""The settings whose defaults are the robot's dimensions (:meth:`PlannerSettings.for_robot`)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -236,7 +234,7 @@ class PlannerSettings:
 
     @classmethod
     def for_robot(cls, robot: RobotModel | str, **settings: Any) -> PlannerSettings:
-        """The settings of a robot: its dimensions (:data:`ROBOT_DIMENSIONS`) and the other defaults.
+        """The settings of a robot: its dimensions (``PLANNER_SETTINGS``) and the other defaults.
 
         Args:
             robot: The robot, or its id.
@@ -250,7 +248,7 @@ class PlannerSettings:
         dimensions = robot_dimensions(model)
         reach = dataclasses.asdict(dimensions.reach)
         robot_values = {
-            name: reach[name] if name in reach else getattr(dimensions, name) for name in ROBOT_DIMENSIONS
+            name: reach[name] if name in reach else getattr(dimensions, name) for name in PLANNER_SETTINGS
         }
         return cls(**(robot_values | settings))
 

@@ -20,10 +20,8 @@ from scenarios.generator import validated
 from scenarios.model import BasePose, Box, Goal, PlannerSettings, Scenario, Terrain
 from scenarios.task import PoseKeyframe, Task
 
-__all__ = ["ROBOT_DIMENSION_SETTINGS", "nominal_torso_height", "resolve_for_robot", "scaled_for_robot"]
+__all__ = ["nominal_torso_height", "resolve_for_robot", "scaled_for_robot"]
 
-ROBOT_DIMENSION_SETTINGS = frozenset(PLANNER_SETTINGS)
-"""The planner settings that are a robot's dimensions (``planner.settings.ROBOT_DIMENSIONS``)."""
 _DECIMALS = 4  # scaled coordinates are kept to 0.1 mm, as the generators keep theirs
 
 
@@ -76,7 +74,7 @@ def scaled_for_robot(scenario: Scenario, robot_id: str) -> Scenario:
 
     goal = scenario.goal
     planner = PlannerSettings(
-        {key: value for key, value in scenario.planner.items() if key not in ROBOT_DIMENSION_SETTINGS}
+        {key: value for key, value in scenario.planner.items() if key not in PLANNER_SETTINGS}
     )
     return validated(
         dataclasses.replace(
