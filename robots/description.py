@@ -2,7 +2,8 @@
 
 A description holds only what the model files cannot tell: the installed distribution and the paths of the
 URDF and SRDF inside it (never a copied file), the SRDF group state of the standing posture, the URDF frame
-of each foot by canonical leg, and the kind of end effector. Everything else (joints, contact shapes, limits,
+of each foot by canonical leg, the kind of end effector and which point of each foot cairn plans and controls
+(:data:`FOOT_POINTS`). Everything else (joints, contact shapes, limits,
 dimensions) is read or derived from the model (:mod:`robots.model`, :mod:`robots.dimensions`). The format is
 documented in ``docs/formats.md``; unknown keys and wrong types are errors naming the key.
 """
@@ -25,7 +26,15 @@ END_EFFECTORS: tuple[str, ...] = ("point_foot", "wheel")
 _ID = re.compile(r"[a-z][a-z0-9_]{0,31}")
 _NAME = re.compile(r"[A-Za-z0-9_.\-]{1,128}")
 _KEYS = {"format", "id", "name", "maker", "end_effector", "source", "feet"}
-_OPTIONAL_KEYS = {"reach"}
+_OPTIONAL_KEYS = {"reach", "foot_point"}
+FOOT_POINTS: tuple[str, ...] = ("frame", "sphere_bottom")
+"""Which point of each foot cairn plans and controls (a description's optional ``foot_point``).
+
+``frame`` (the default): the URDF's foot frame, for a URDF that puts it at the sole (ANYmal's, 7.5 mm above
+the contact sphere's lowest point). ``sphere_bottom``: the contact sphere's lowest point in the standing
+posture, its axes the world's there, for a URDF whose foot frame is the foot ball's centre (Go2's): a ball
+that rolls in stance as the shank turns carries its centre ``radius x angle`` along (1 to 3 cm per stance
+on Go2), while the point on its sole moves only to second order."""
 REACH_KEYS: tuple[str, ...] = (
     "leg_height_min",
     "leg_height_max",
@@ -72,6 +81,7 @@ class RobotDescription:
         path: The description file.
         reach: The reach region the description states (:data:`REACH_KEYS` and their values [m], a scale
             for ``crouch_reach_scale``), or ``None``: fitted by inverse kinematics.
+        foot_point: Which point of each foot cairn plans and controls, one of :data:`FOOT_POINTS`.
     """
 
     robot_id: str
@@ -82,6 +92,7 @@ class RobotDescription:
     feet: tuple[str, ...]
     path: Path
     reach: tuple[tuple[str, float], ...] | None = None
+    foot_point: str = "frame"
 
     def __post_init__(self) -> None:
         if not _ID.fullmatch(self.robot_id):
@@ -92,6 +103,10 @@ class RobotDescription:
             raise RobotModelError(
                 f"{self.path}: end_effector: expected one of {', '.join(END_EFFECTORS)}, got "
                 f"{self.end_effector!r}"
+            )
+        if self.foot_point not in FOOT_POINTS:
+            raise RobotModelError(
+                f"{self.path}: foot_point: expected one of {', '.join(FOOT_POINTS)}, got {self.foot_point!r}"
             )
         if len(self.feet) != len(LEG_NAMES) or len(set(self.feet)) != len(self.feet):
             raise RobotModelError(f"{self.path}: feet: expected four different frames, got {self.feet}")
@@ -137,6 +152,7 @@ def read_description(path: Path) -> RobotDescription:
         feet=tuple(_frame(path, f"feet.{leg}", feet) for leg in LEG_NAMES),
         path=path,
         reach=_reach(path, document["reach"]) if "reach" in document else None,
+        foot_point=_text(path, "foot_point", document) if "foot_point" in document else "frame",
     )
 
 

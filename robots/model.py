@@ -17,6 +17,7 @@ own per thread unless given one, and code that runs Pinocchio's algorithms itsel
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import importlib.metadata
@@ -52,7 +53,10 @@ class RobotModel:
         package_root: The folder the URDF's ``package://`` paths resolve in.
         base_frame_id: The Pinocchio frame of the URDF's root link (the torso), on the free-flyer joint.
         joint_names: The joints in the model's order (``q[7:]``, ``v[6:]``).
-        foot_names: The foot frames, canonical order.
+        foot_links: The URDF's foot frames (the description's), canonical order: the links that carry
+            the feet.
+        foot_names: The frames of ``foot_frame_ids``, canonical order: the feet's names in motions and in
+            the simulated world (the URDF's unless the description's ``foot_point`` adds frames).
         leg_joint_indices: Per foot, the indices of its three joints in ``joint_names``, from the base out.
         contact_spheres: Per foot, its contact sphere in its frame.
         foot_radius: The contact spheres' radius [m] (the same on every foot).
@@ -61,16 +65,20 @@ class RobotModel:
             frame's z axis is vertical [m] (``foot_radius - foot_sphere_height``).
         standing_base_height: The base height over flat ground at which the standing posture's lowest
             contact sphere touches it [m].
-        leg_length: The mean over the legs of hip-flexion-to-knee plus knee-to-foot-frame distances [m].
+        leg_length: The mean over the legs of hip-flexion-to-knee plus knee-to-foot-frame distances [m] (the
+            URDF's foot frames: a robot's size does not depend on its ``foot_point``).
+        foot_frame_ids: The Pinocchio frames of the feet, canonical order: the URDF's foot frames, or with
+            the description's ``foot_point = "sphere_bottom"`` frames ``<foot>_sole`` added at the contact
+            spheres' lowest points (:data:`robots.description.FOOT_POINTS`).
+        foot_in_link: Per foot, its frame in the URDF's foot frame (the identity unless ``foot_point`` moves
+            it).
     """
 
     def __init__(self, description: RobotDescription) -> None:
         self.description = description
         self.robot_id = robot_id = description.robot_id
         self.urdf_path, self.srdf_path, package_root = model_files(description)
-        self.model_sha256 = hashlib.sha256(
-            self.urdf_path.read_bytes() + self.srdf_path.read_bytes()
-        ).hexdigest()
+        self.model_sha256 = _model_sha256(description, self.urdf_path, self.srdf_path)
         meshes = check_collision_meshes(self.urdf_path, Path(package_root))
         try:
             self.model: pin.Model = pin.buildModelFromUrdf(str(self.urdf_path), pin.JointModelFreeFlyer())
@@ -90,6 +98,7 @@ class RobotModel:
         self.joint_names: tuple[str, ...] = tuple(model.names[2:])
         if model.nq != 7 + len(self.joint_names) or model.nv != 6 + len(self.joint_names):
             raise RobotModelError(f"{robot_id}: expected one position per joint on a free-flyer base")
+        self.foot_links: tuple[str, ...] = description.feet
         self.foot_names: tuple[str, ...] = description.feet
         self.leg_names: tuple[str, ...] = LEG_NAMES
         self.foot_frame_ids: tuple[int, ...] = tuple(leg.foot_frame_id for leg in legs)
@@ -121,6 +130,21 @@ class RobotModel:
         self.leg_shapes, self.contact_spheres = _shapes(
             robot_id, model, collision_model, legs, q, self.leg_length
         )
+        self.foot_in_link: tuple[pin.SE3, ...] = tuple(pin.SE3.Identity() for _ in legs)
+        if description.foot_point == "sphere_bottom":
+            self.foot_frame_ids, self.foot_in_link = _add_sphere_bottom_frames(
+                model, data, self.foot_frame_ids, self.contact_spheres
+            )
+            legs = tuple(
+                dataclasses.replace(leg, foot_frame=f"{leg.foot_frame}_sole", foot_frame_id=frame_id)
+                for leg, frame_id in zip(legs, self.foot_frame_ids, strict=True)
+            )
+            self.foot_names = tuple(model.frames[frame_id].name for frame_id in self.foot_frame_ids)
+            data = self.create_data()
+            self.leg_shapes, self.contact_spheres = _shapes(
+                robot_id, model, collision_model, legs, q, self.leg_length
+            )
+            self.standing_foot_positions_base = self.foot_positions(q, data)
         sphere = self.contact_spheres[0]
         self.foot_radius: float = sphere.radius
         self.foot_sphere_height: float = float(sphere.centre_foot[2])
@@ -202,6 +226,42 @@ class RobotModel:
         """
         data = self.thread_data() if data is None else data
         return np.array(pin.centerOfMass(self.model, data, q))
+
+
+def _model_sha256(description: RobotDescription, urdf: Path, srdf: Path) -> str:
+    """The sha256 of the URDF's and SRDF's bytes, and of the foot point when it is not the URDF's frame."""
+    content = urdf.read_bytes() + srdf.read_bytes()
+    if description.foot_point != "frame":
+        content += f"\nfoot_point={description.foot_point}".encode()
+    return hashlib.sha256(content).hexdigest()
+
+
+def _add_sphere_bottom_frames(
+    model: pin.Model, data: pin.Data, foot_frame_ids: tuple[int, ...], spheres: tuple[ContactSphere, ...]
+) -> tuple[tuple[int, ...], tuple[pin.SE3, ...]]:
+    """Adds a frame at each contact sphere's lowest point in the standing posture, its axes the world's there.
+
+    ``data`` holds the standing posture's frame placements (base at the origin, level); the model has more
+    frames after, so make a new data. Each frame is named ``<foot>_sole`` and hangs from the foot's frame.
+
+    Returns:
+        The new frames' ids, and each in its URDF foot frame, canonical order.
+    """
+    ids, in_link = [], []
+    for frame_id, sphere in zip(foot_frame_ids, spheres, strict=True):
+        rotation = np.array(data.oMf[frame_id].rotation).T  # the world's axes in the URDF foot frame
+        bottom = np.asarray(sphere.centre_foot) + rotation @ np.array([0.0, 0.0, -sphere.radius])
+        offset = pin.SE3(rotation, bottom)
+        frame = model.frames[frame_id]
+        ids.append(
+            model.addFrame(
+                pin.Frame(
+                    f"{frame.name}_sole", frame.parentJoint, frame_id, frame.placement * offset, pin.OP_FRAME
+                )
+            )
+        )
+        in_link.append(offset)
+    return tuple(ids), tuple(in_link)
 
 
 def _base_frame_id(robot_id: str, model: pin.Model) -> int:

@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from robots.description import LEG_NAMES
+from robots.description import LEG_NAMES, read_description
 from robots.errors import RobotModelError
 from robots.joint_ranges import planning_joint_limits
 from robots.model import RobotModel, load_robot
@@ -50,7 +50,7 @@ def test_an_unknown_robot_is_refused_naming_the_known_ones():
 @pytest.mark.parametrize("robot_id", ["anymal_c", "anymal_b", "go2"])
 def test_each_robot_has_four_three_joint_legs_in_canonical_order(robot_id):
     robot = load_robot(robot_id)
-    assert robot.foot_names == robot.description.feet and robot.leg_names == LEG_NAMES
+    assert robot.foot_links == robot.description.feet and robot.leg_names == LEG_NAMES
     assert len(robot.joint_names) == 12 and robot.model.nq == 19 and robot.model.nv == 18
     for leg, indices, hip in zip(LEG_NAMES, robot.leg_joint_indices, robot.hip_positions_base, strict=True):
         assert len(indices) == 3
@@ -124,17 +124,46 @@ def test_go2s_mesh_feet_become_fitted_spheres_and_its_meshes_convex_hulls():
 
 def test_the_fitted_sole_is_where_the_foot_mesh_ends():
     robot = load_robot("go2")
+    urdf_model = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
     collision = pin.buildGeomFromUrdf(
-        robot.model, str(robot.urdf_path), pin.COLLISION, package_dirs=[str(robot.urdf_path.parents[4])]
+        urdf_model, str(robot.urdf_path), pin.COLLISION, package_dirs=[str(robot.urdf_path.parents[4])]
     )
     (mesh,) = [g for g in collision.geometryObjects if g.name == "FL_foot_0"]
-    frame = robot.model.frames[robot.foot_frame_ids[0]]
-    in_foot = frame.placement.inverse() * mesh.placement
-    vertices = np.asarray(mesh.geometry.vertices()) @ in_foot.rotation.T + in_foot.translation
+    frame = robot.model.frames[robot.foot_frame_ids[0]]  # the sole frame, on the foot's joint
+    in_sole = frame.placement.inverse() * mesh.placement
+    vertices = np.asarray(mesh.geometry.vertices()) @ in_sole.rotation.T + in_sole.translation
     sphere = robot.contact_spheres[0]
-    assert sphere.centre_foot[2] - sphere.radius == pytest.approx(vertices[:, 2].min(), abs=1.5e-3)
     distances = np.linalg.norm(vertices - sphere.centre_foot, axis=1)
     assert np.all(np.abs(distances - sphere.radius) < 0.005)
+    # Go2's foot point is the ball's lowest point standing: the sphere right above it, the mesh ending there.
+    assert sphere.centre_foot == pytest.approx([0.0, 0.0, sphere.radius], abs=1e-9)
+    assert robot.foot_frame_height == pytest.approx(0.0, abs=1e-9)
+    assert vertices[:, 2].min() == pytest.approx(0.0, abs=2.5e-3)  # a faceted ball: its lowest vertex 2 mm up
+
+
+def test_a_sphere_bottom_foot_point_is_the_lowest_point_of_each_standing_ball():
+    robot = load_robot("go2")
+    data = robot.create_data()
+    q = robot.configuration(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), robot.standing_joint_positions)
+    pin.framesForwardKinematics(robot.model, data, q)
+    assert robot.foot_names == tuple(f"{link}_sole" for link in robot.foot_links)  # the motions' feet
+    for leg, frame_id in enumerate(robot.foot_frame_ids):
+        foot = data.oMf[frame_id]
+        assert np.allclose(foot.rotation, np.eye(3), atol=1e-9)  # the world's axes, standing
+        urdf_frame = data.oMf[robot.model.getFrameId(robot.foot_links[leg])]
+        assert np.allclose((urdf_frame * robot.foot_in_link[leg]).homogeneous, foot.homogeneous, atol=1e-12)
+        centre = foot.act(robot.contact_spheres[leg].centre_foot)
+        assert centre - foot.translation == pytest.approx([0.0, 0.0, robot.foot_radius], abs=1e-9)
+    # The size of a robot is its URDF's: the foot point does not change it.
+    assert robot.leg_length == pytest.approx(0.426, abs=1e-6)
+
+
+def test_a_frame_foot_point_leaves_the_urdf_frames():
+    robot = load_robot("anymal_c")
+    assert robot.description.foot_point == "frame"
+    assert [robot.model.frames[i].name for i in robot.foot_frame_ids] == list(robot.foot_names)
+    assert robot.foot_names == robot.foot_links == robot.description.feet
+    assert all(np.allclose(p.homogeneous, np.eye(4)) for p in robot.foot_in_link)
 
 
 def test_a_convex_hull_gives_the_penetration_depth():
@@ -187,3 +216,23 @@ def test_a_foot_that_is_not_a_leg_end_is_named():
 def test_a_foot_frame_without_a_contact_shape_is_named():
     with pytest.raises(RobotModelError, match="contact shape 'LF_shank_fixed_0' is a Cylinder"):
         _with_feet("anymal_c", LF="LF_SHANK")
+
+
+def test_a_description_names_a_bad_foot_point(tmp_path):
+    text = robot_description("go2").path.read_text().replace('"sphere_bottom"', '"ankle"')
+    path = tmp_path / "go2.toml"
+    path.write_text(text)
+    with pytest.raises(RobotModelError, match=r"foot_point: expected one of frame, sphere_bottom, got 'ank"):
+        read_description(path)
+
+
+def test_a_description_without_a_foot_point_plans_the_urdf_frame(tmp_path):
+    text = robot_description("go2").path.read_text().replace('foot_point = "sphere_bottom"\n', "")
+    path = tmp_path / "go2.toml"
+    path.write_text(text)
+    description = read_description(path)
+    assert description.foot_point == "frame"
+    robot = RobotModel(description)
+    assert [robot.model.frames[i].name for i in robot.foot_frame_ids] == list(robot.foot_names)
+    assert robot.model_sha256 != load_robot("go2").model_sha256  # the foot point is part of what a model is
+    assert robot.foot_frame_height == pytest.approx(load_robot("go2").foot_radius, abs=1e-3)

@@ -43,11 +43,12 @@ payload marker    0          0              nothing (drawn only)
 Robot geoms have ``conaffinity = 0`` and the terrain ``contype = 0``, so neither robot-robot (no self
 collision) nor terrain-terrain pairs ever pass MuJoCo's filter. The terrain geoms have ``priority = 1`` so the
 scenario's friction coefficient is the one of every contact. The foot spheres are named after the foot
-frames (``LF_FOOT_sphere`` on ANYmal C, ``FL_foot_sphere`` on Go2), the ground ``ground``, box ``i``
-``box_<i>``, the ``terrain_patch`` disturbances' boxes (terrain geoms like the boxes, in the simulated world
-only, not in :attr:`World.terrain`) ``patch_<i>``, and every other robot geom ``<URDF link>_<k>``: its
-link's ``k``-th collision element, as Pinocchio names it. A torso geom is one on a link welded to the base;
-a leg geom any other.
+frames (``robot.foot_names``: ``LF_FOOT_sphere`` on ANYmal C, ``FL_foot_sole_sphere`` on Go2), the ground
+``ground``, box ``i`` ``box_<i>``, the ``terrain_patch`` disturbances' boxes (terrain geoms like the boxes,
+in the simulated world only, not in :attr:`World.terrain`) ``patch_<i>``, and every other robot geom
+``<URDF link>_<k>``: its link's ``k``-th collision element, as Pinocchio names it. A torso geom is one on a
+link welded to the base; a leg geom any other. A foot's sphere is on the URDF link of its foot
+(``robot.foot_links``), placed and turned by ``robot.foot_in_link``.
 
 A ``model_error`` disturbance changes the robot as MuJoCo simulates it (the Pinocchio model is untouched):
 every body's mass and inertia scaled by ``mass_scale`` (after the fixed links are lumped, before a payload
@@ -90,6 +91,8 @@ from scenarios.disturbances import Payload, TerrainPatch
 from scenarios.terrain import Box, Terrain
 
 if TYPE_CHECKING:
+    import pinocchio
+
     from robots.model import RobotModel
     from robots.shapes import ContactSphere
     from scenarios.model import Scenario
@@ -823,8 +826,8 @@ def _configure_robot_geoms(spec: mujoco.MjSpec, robot: RobotModel, root: str, fr
             leg = contact_legs.get((body.name, k))
             if leg is not None:
                 foot = robot.foot_names[leg]
-                if geom.type == mujoco.mjtGeom.mjGEOM_SPHERE and body.name == foot:
-                    _make_foot_sphere(geom, foot, robot.contact_spheres[leg])
+                if geom.type == mujoco.mjtGeom.mjGEOM_SPHERE and body.name == robot.foot_links[leg]:
+                    _make_foot_sphere(geom, foot, robot.contact_spheres[leg], robot.foot_in_link[leg])
                     found[foot] = found.get(foot, 0) + 1
                 else:
                     replaced.append((leg, geom))
@@ -838,9 +841,9 @@ def _configure_robot_geoms(spec: mujoco.MjSpec, robot: RobotModel, root: str, fr
     for leg, geom in replaced:
         foot = robot.foot_names[leg]
         spec.delete(geom)
-        sphere = spec.body(foot).add_geom()
+        sphere = spec.body(robot.foot_links[leg]).add_geom()
         _set_contact_properties(sphere, friction)
-        _make_foot_sphere(sphere, foot, robot.contact_spheres[leg])
+        _make_foot_sphere(sphere, foot, robot.contact_spheres[leg], robot.foot_in_link[leg])
         found[foot] = found.get(foot, 0) + 1
     for foot in robot.foot_names:
         if found.get(foot) != 1:
@@ -860,7 +863,7 @@ def _contact_geoms(spec: mujoco.MjSpec, robot: RobotModel) -> dict[tuple[str, in
     ``k``-th collision element of a link; the same element is the link's ``k``-th geom in the spec.
     """
     contact: dict[tuple[str, int], int] = {}
-    for leg, (leg_name, foot) in enumerate(zip(robot.leg_names, robot.foot_names, strict=True)):
+    for leg, (leg_name, foot) in enumerate(zip(robot.leg_names, robot.foot_links, strict=True)):
         if spec.body(foot) is None:
             raise WorldError(f"{robot.urdf_path}: the foot frame {foot!r} is not a URDF link")
         shapes = [shape for shape in robot.leg_shapes if shape.leg == leg_name and shape.is_foot]
@@ -889,13 +892,20 @@ def _set_contact_properties(geom: mujoco.MjsGeom, friction: float) -> None:
     geom.margin = 0.0
 
 
-def _make_foot_sphere(geom: mujoco.MjsGeom, foot: str, sphere: ContactSphere) -> None:
-    """Makes a geom on the foot link the foot's contact sphere, aligned with the foot frame."""
+def _make_foot_sphere(
+    geom: mujoco.MjsGeom, foot: str, sphere: ContactSphere, foot_in_link: pinocchio.SE3
+) -> None:
+    """Makes a geom on the foot link the foot's contact sphere, aligned with the foot frame.
+
+    ``foot_in_link`` is the foot frame in the URDF link (:attr:`RobotModel.foot_in_link`).
+    """
     geom.name = foot_geom_name(foot)
     geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
     geom.size = [float(sphere.radius), 0.0, 0.0]
-    geom.pos = [float(c) for c in sphere.centre_foot]
-    geom.quat = [1.0, 0.0, 0.0, 0.0]
+    geom.pos = [float(c) for c in foot_in_link.act(np.asarray(sphere.centre_foot, dtype=float))]
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(foot_in_link.rotation, dtype=float).ravel())
+    geom.quat = [float(c) for c in quat]
     geom.contype, geom.conaffinity, geom.rgba = CONTYPE_FOOT, 0, _RGBA_FOOT
 
 
