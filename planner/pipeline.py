@@ -17,7 +17,7 @@ import numpy as np
 
 from library.motion import Motion
 from library.provenance import Attempt, PosePathStats
-from library.validator import ValidationReport, validate_motion
+from library.validator import ValidationReport, ValidatorSettings, validate_motion
 from planner.budget import WallClock
 from planner.centering import center_path
 from planner.errors import PlanningError, StanceHeightError
@@ -256,9 +256,9 @@ def _attempt(
 
     sequence, path = stage("stances", stances)
 
-    def refine() -> tuple[Motion, dict[str, Any]]:
+    def refine(leg_clearance: float | None = None) -> tuple[Motion, dict[str, Any]]:
         schedule = build_schedule(sequence, scenario.terrain, settings, validity.dims)
-        problem = build_refinement(robot, scenario, schedule, settings)
+        problem = build_refinement(robot, scenario, schedule, settings, upper_leg_clearance=leg_clearance)
         refined = solve_refinement(problem, settings, clock)
         planner = f"cairn sampling+optimization ({settings.planner} + crawl + ipopt refinement)"
         facts: dict[str, Any] = {
@@ -281,6 +281,12 @@ def _attempt(
         # The legs touched the terrain, which the NLP does not see: the crawl again, checking them.
         sequence, path = stage("stances", lambda: stances(check_legs=True))
         motion, facts = stage("refinement", refine)
+        report = stage("validation", lambda: validate_motion(motion, scenario, robot))
+    if not report.valid and "leg_clearance" in report.failed:
+        # Still: an upper leg under a box overhead, which the crawl cannot move. The NLP again, holding the
+        # upper legs' corners under such boxes.
+        clearance = ValidatorSettings().min_leg_clearance
+        motion, facts = stage("refinement", lambda: refine(clearance))
         report = stage("validation", lambda: validate_motion(motion, scenario, robot))
     if not report.valid:
         raise PlanningError("validation", report.summary())

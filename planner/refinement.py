@@ -10,7 +10,8 @@ Decision variables per knot ``k``: base position ``p_k`` [m] (world), base roll,
   ``com_margin``;
 * the torso clear of every box near it: the corners of the bounding boxes of the torso's collision
   shapes stay on the free side of the box face that separates them at the initial guess, by
-  ``torso_clearance``;
+  ``torso_clearance``; when asked (``upper_leg_clearance``), the upper legs' corners below every box the
+  torso passes under too;
 * the planner's joint ranges (``planner.limits``), roll and pitch within +/- 0.35 rad;
 * the start pose (position, yaw; roll and pitch zero) and the goal's horizontal position and yaw;
 * optionally (``base_targets``, a pose task's keyframes, ``planner.pose_task``) given torso coordinates at
@@ -37,6 +38,7 @@ import pinocchio as pin
 from planner.budget import WallClock
 from planner.errors import PlanningError
 from planner.kinematics import kinematics_function_rpy, rotation_rpy
+from planner.leg_corners import upper_leg_corners_function, upper_leg_shape_legs
 from planner.schedule import KnotSchedule
 from planner.settings import PlannerSettings
 from robots.dimensions import robot_dimensions
@@ -48,6 +50,8 @@ from scenarios.model import Scenario
 
 N_VARIABLES = 18  # per knot: position (3), roll-pitch-yaw (3), joints (12)
 ROLL_PITCH_LIMIT = 0.35  # [rad]
+OVERHEAD_REACH = 0.3
+"""How far [leg lengths] around a hip a box's footprint counts as over that leg (``upper_leg_clearance``)."""
 
 # Cost weights (dimensionless, on metres and radians).
 W_POSTURE = 0.02
@@ -194,12 +198,41 @@ def _separating_faces(
     return faces
 
 
+def _overhead_boxes(robot: RobotModel, scenario: Scenario, x0: np.ndarray) -> list[tuple[int, int, float]]:
+    """Per (knot, leg) with a box over the leg at the guess: ``(knot, leg, the box's bottom height [m])``.
+
+    A box is over a leg when its bottom is above the leg's hip and its footprint, grown by
+    :data:`OVERHEAD_REACH` leg lengths, holds the hip (all at the initial guess ``x0``, (N, 18)); the lowest
+    such bottom counts.
+    """
+    data = robot.create_data()
+    reach = OVERHEAD_REACH * robot.leg_length
+    hips = [robot.model.getJointId(robot.joint_names[joints[0]]) for joints in robot.leg_joint_indices]
+    found = []
+    for k, row in enumerate(x0):
+        q = robot.configuration(row[:3], rpy_to_quaternion_xyzw(row[3:6]), row[6:])
+        pin.forwardKinematics(robot.model, data, q)
+        for leg, joint in enumerate(hips):
+            hip = np.array(data.oMi[joint].translation)
+            bottoms = []
+            for box in scenario.terrain.boxes:
+                bottom = box.center[2] - 0.5 * box.size[2]
+                local = box.rotation.T @ (hip - np.array(box.center, dtype=float))
+                inside = np.all(np.abs(local[:2]) <= 0.5 * np.array(box.size[:2]) + reach)
+                if bottom > hip[2] and inside:
+                    bottoms.append(bottom)
+            if bottoms:
+                found.append((k, leg, float(min(bottoms))))
+    return found
+
+
 def build_refinement(
     robot: RobotModel,
     scenario: Scenario,
     schedule: KnotSchedule,
     settings: PlannerSettings,
     base_targets: np.ndarray | None = None,
+    upper_leg_clearance: float | None = None,
 ) -> RefinementProblem:
     """Builds the refinement NLP of a knot schedule (see the module docstring).
 
@@ -212,6 +245,9 @@ def build_refinement(
             shape (N, 6), NaN where a coordinate is free: each finite entry pins its variable (equal lower
             and upper bounds, so IPOPT treats it as fixed). ``None`` (a travel plan) pins none but the start
             and goal. A finite target overrides the start's and goal's bounds at its entry.
+        upper_leg_clearance: When given [m], the upper legs' corners (``planner.leg_corners``) keep this
+            far below every box over the leg (:func:`_overhead_boxes`), group ``upper_leg_clearance``;
+            ``None`` (the default) leaves the legs to the validator.
 
     Returns:
         The problem with its initial guess and bounds.
@@ -277,8 +313,34 @@ def build_refinement(
             )
         )
 
-    cost = _cost(robot, schedule, p, rpy, q, feet, swing)
     x0 = np.hstack([schedule.base_guess, initial_joint_guess(robot, schedule)])
+    overhead = [] if upper_leg_clearance is None else _overhead_boxes(robot, scenario, x0)
+    if overhead:
+        corners = upper_leg_corners_function(robot)
+        shape_legs = upper_leg_shape_legs(robot)
+        columns_of_leg = [
+            [8 * s + i for s, owner in enumerate(shape_legs) if owner == leg for i in range(8)]
+            for leg in range(4)
+        ]
+        exprs, knots = [], []
+        for k, leg, bottom in overhead:
+            if not columns_of_leg[leg]:
+                continue
+            heights = corners(p[:, k], rpy[:, k], q[:, k])[2, columns_of_leg[leg]]
+            exprs.append(bottom - heights.T)
+            knots += [k] * len(columns_of_leg[leg])
+    if overhead and exprs:
+        groups.append(
+            (
+                "upper_leg_clearance",
+                ca.vertcat(*exprs),
+                np.full(len(knots), upper_leg_clearance),
+                np.full(len(knots), np.inf),
+                knots,
+            )
+        )
+
+    cost = _cost(robot, schedule, p, rpy, q, feet, swing)
     lbx, ubx = _variable_bounds(robot, scenario, n)
     if base_targets is not None:
         lbx, ubx = _pin_base(lbx, ubx, base_targets, n)

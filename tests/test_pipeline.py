@@ -10,8 +10,10 @@ from library.validator import validate_motion
 from planner.errors import PlanningError
 from planner.pipeline import STAGES, attempt_seed, effective_settings, plan
 from planner.settings import MAX_SEED
+from scenarios.families import benchmark_suite
 from scenarios.generator import generate
 from scenarios.reader import load_scenario
+from scenarios.scaling import scaled_for_robot
 
 from .conftest import GAP_07, PLATFORM, SCENARIOS, make_scenario
 
@@ -81,6 +83,16 @@ def test_overhead_bar_makes_the_torso_duck():
     under = np.abs(result.motion.base_position[:, 0] - bar.center[0]) < 0.1
     assert result.motion.base_position[under, 2].max() < bar.bottom_z - 0.19
     assert result.report.valid
+
+
+def test_go2s_thighs_that_meet_a_bar_are_held_under_it():
+    # Go2 ducking under the generalization suite's overhead_01 (scaled to it): its hind thighs rise to the bar
+    # in every crawl, so the plan is valid only through the NLP that holds the upper legs under it.
+    scenario = next(s for _, s in benchmark_suite(8) if s.name == "overhead_01")
+    scenario = scaled_for_robot(scenario, "go2")
+    result = plan(scenario, effective_settings(scenario))
+    assert result.report.valid
+    assert result.report.min_leg_clearance_m >= 0.01
 
 
 def test_a_gap_wider_than_a_step_fails_at_once_with_that_reason():

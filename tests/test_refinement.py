@@ -4,6 +4,7 @@ import dataclasses
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from planner.errors import PlanningError
@@ -104,3 +105,36 @@ def test_torso_corner_points_enclose_the_torso(robot):
     points = torso_corner_points_base(robot)
     assert points.shape == (8 * len(robot.torso_shapes), 3)
     assert points[:, 2].max() > 0.15 and points[:, 0].max() > 0.45
+
+
+def test_upper_leg_clearance_holds_the_upper_legs_under_a_bar(robot, flat_crawl, flat_scenario):
+    from planner.leg_corners import upper_leg_corners_function
+    from scenarios.terrain import Box
+
+    sequence, settings = flat_crawl
+    schedule = build_schedule(sequence, flat_scenario.terrain, settings, robot_dimensions(robot))
+    plain = build_refinement(robot, flat_scenario, schedule, settings, upper_leg_clearance=0.01)
+    assert "upper_leg_clearance" not in {group for group, _ in plain.constraint_labels}  # no box overhead
+    corners = upper_leg_corners_function(robot)
+    knots = plain.x0.reshape(-1, N_VARIABLES)
+    highest = max(float(np.max(np.array(corners(k[:3], k[3:6], k[6:]))[2])) for k in knots)
+    torso = torso_corner_points_base(robot)
+    torso_top = max(float(np.max(k[2] + torso @ pin.rpy.rpyToMatrix(k[3:6]).T[:, 2])) for k in knots)
+    # A wide bar over the walk, above the torso; the legs held 2 cm lower than the guess has them.
+    bottom = max(highest, torso_top) + 0.05
+    clearance = bottom - highest + 0.02
+    bar = Box(center=(1.3, 0.0, bottom + 0.05), size=(1.5, 2.0, 0.1), yaw=0.0, steppable=False)
+    terrain = dataclasses.replace(flat_scenario.terrain, boxes=(*flat_scenario.terrain.boxes, bar))
+    scenario = dataclasses.replace(flat_scenario, terrain=terrain)
+    problem = build_refinement(robot, scenario, schedule, settings, upper_leg_clearance=clearance)
+    rows = [k for group, k in problem.constraint_labels if group == "upper_leg_clearance"]
+    assert len(rows) > 0
+    without = build_refinement(robot, scenario, schedule, settings)
+    assert "upper_leg_clearance" not in {group for group, _ in without.constraint_labels}
+    result = solve_refinement(problem, settings)
+    x = np.hstack([result.base, result.joints]).ravel()
+    labels = np.array([group == "upper_leg_clearance" for group, _ in problem.constraint_labels])
+    # Each row is the bar's bottom less a corner's height: at least the clearance at the solution, and the
+    # guess broke at least one row by nearly the 2 cm asked.
+    assert problem.constraint_values(x)[labels].min() >= clearance - 1e-6
+    assert problem.constraint_values(problem.x0)[labels].min() < clearance - 0.015
