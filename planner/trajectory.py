@@ -5,7 +5,9 @@ interpolation in time, which never overshoots the knots. A stance foot stays exa
 a swing foot follows a PCHIP curve through its five swing knots (lift-off, raised, apex, lowered,
 touchdown). The joint positions at every sample are found by leg inverse kinematics for those foot
 positions, started from the knots' joints interpolated linearly, so the stance feet do not slide
-between knots. Samples are ``sample_dt`` apart, plus the knot times themselves; a motion has at most
+between knots. Where the interpolated torso does not reach a foot (the NLP holds the feet within reach
+at the knots only), that sample's torso moves toward it, by at most :data:`REACH_REPAIR_M`. Samples are
+``sample_dt`` apart, plus the knot times themselves; a motion has at most
 :data:`~library.motion.MAX_MOTION_SAMPLES` (200 000) of them, checked before any is computed.
 """
 
@@ -20,12 +22,16 @@ from library.motion import MAX_MOTION_SAMPLES, Motion
 from planner.errors import PlanningError
 from planner.refinement import RefinementResult
 from planner.schedule import KnotSchedule
-from robots.inverse_kinematics import LegIK
+from robots.inverse_kinematics import IKResult, LegIK
 from robots.joint_ranges import planning_joint_limits
 from robots.model import RobotModel
 from robots.rotations import rpy_to_quaternion_xyzw
 
 _IK_TOLERANCE = 1e-5  # [m]
+REACH_REPAIR_M = 0.005
+"""The most [m] a sample's torso moves to reach a foot the knots' interpolation lost."""
+REACH_REPAIR_MOVES = 4
+"""Moves of the torso, each with its inverse kinematics, before a sample's unreached foot is an error."""
 
 
 def sample_times(knot_times: np.ndarray, dt: float, max_samples: int = MAX_MOTION_SAMPLES) -> np.ndarray:
@@ -63,6 +69,38 @@ def sample_times(knot_times: np.ndarray, dt: float, max_samples: int = MAX_MOTIO
         nearest = np.minimum(np.abs(grid - knots[after - 1]), np.abs(grid - knots[after]))
     keep = nearest > 0.2 * dt
     return np.unique(np.concatenate([grid[keep], knots]))
+
+
+def _reach_by_moving_the_torso(
+    ik: LegIK,
+    robot: RobotModel,
+    position: np.ndarray,
+    quaternion: np.ndarray,
+    feet: np.ndarray,
+    solved: IKResult,
+) -> tuple[IKResult, np.ndarray]:
+    """A sample whose feet the interpolated torso does not reach: the torso moved toward the one it misses.
+
+    The NLP holds the feet within reach at the knots only; between two knots the interpolated torso can
+    lose a stretched leg's foothold by a millimetre or two. The torso moves by what that foot lacks, at
+    most :data:`REACH_REPAIR_M` in all, each move followed by the inverse kinematics again
+    (:data:`REACH_REPAIR_MOVES` at most).
+
+    Returns:
+        The last inverse kinematics and the torso's move [m], shape (3,) (zero when none was made).
+    """
+    shift = np.zeros(3)
+    for _ in range(REACH_REPAIR_MOVES):
+        leg = int(np.argmax(solved.foot_errors))
+        q = robot.configuration(position + shift, quaternion, solved.joint_positions)
+        missing = feet[leg] - robot.foot_positions(q)[leg]
+        if np.linalg.norm(shift + missing) > REACH_REPAIR_M:
+            break
+        shift = shift + missing
+        solved = ik.solve(position + shift, quaternion, feet, solved.joint_positions, tolerance=1e-9)
+        if solved.converged(_IK_TOLERANCE):
+            return solved, shift
+    return solved, np.zeros(3)
 
 
 def densify(
@@ -125,6 +163,11 @@ def densify(
     data = robot.create_data()
     for i in range(len(t)):
         solved = ik.solve(base_t[i, :3], quaternions[i], feet[i], joints_linear[i], tolerance=1e-9)
+        if not solved.converged(_IK_TOLERANCE):
+            solved, shift = _reach_by_moving_the_torso(
+                ik, robot, base_t[i, :3], quaternions[i], feet[i], solved
+            )
+            base_t[i, :3] += shift
         if not solved.converged(_IK_TOLERANCE):
             leg = int(np.argmax(solved.foot_errors))
             raise PlanningError(

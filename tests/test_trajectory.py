@@ -7,7 +7,10 @@ import pytest
 
 from library.motion import MAX_MOTION_SAMPLES
 from planner.errors import PlanningError
-from planner.trajectory import sample_times
+from planner.trajectory import REACH_REPAIR_M, _reach_by_moving_the_torso, sample_times
+from robots.inverse_kinematics import LegIK
+from robots.joint_ranges import planning_joint_limits
+from robots.model import load_robot
 
 
 def _by_matrix(knot_times: np.ndarray, dt: float) -> np.ndarray:
@@ -59,3 +62,36 @@ def test_the_sample_limit_is_the_motion_formats():
     assert len(sample_times(np.array([0.0, longest]), 0.05)) <= MAX_MOTION_SAMPLES
     with pytest.raises(PlanningError, match=f"more than {MAX_MOTION_SAMPLES}"):
         sample_times(np.array([0.0, longest]), 0.005)
+
+
+def _furthest_forward_reach(robot, ik, feet, quaternion, leg):
+    low, high = 0.0, robot.leg_length
+    for _ in range(40):
+        middle = 0.5 * (low + high)
+        targets = feet.copy()
+        targets[leg, 0] += middle
+        solved = ik.solve(np.zeros(3), quaternion, targets, robot.standing_joint_positions)
+        low, high = (middle, high) if solved.converged(1e-5) else (low, middle)
+    return low
+
+
+@pytest.mark.parametrize("robot_id", ["anymal_c", "go2"])
+def test_a_foot_just_out_of_reach_is_reached_by_moving_the_torso_a_little(robot_id):
+    robot = load_robot(robot_id)
+    ik = LegIK(robot, planning_joint_limits(robot))
+    level = np.array([0.0, 0.0, 0.0, 1.0])
+    feet = robot.standing_foot_positions_base.copy()  # base at the origin, level
+    furthest = _furthest_forward_reach(robot, ik, feet, level, leg=0)
+    for over, reached in ((0.002, True), (0.02, False)):
+        targets = feet.copy()
+        targets[0, 0] += furthest + over  # the left front foot a little beyond its reach, the others easy
+        solved = ik.solve(np.zeros(3), level, targets, robot.standing_joint_positions, tolerance=1e-9)
+        assert not solved.converged(1e-5)
+        solved, shift = _reach_by_moving_the_torso(ik, robot, np.zeros(3), level, targets, solved)
+        assert solved.converged(1e-5) is reached
+        if reached:
+            assert 0.0 < np.linalg.norm(shift) <= REACH_REPAIR_M
+            q = robot.configuration(shift, level, solved.joint_positions)
+            assert robot.foot_positions(q) == pytest.approx(targets, abs=1e-5)
+        else:
+            assert not shift.any()  # beyond the repair: the sample is an error, the torso where it was
