@@ -14,6 +14,7 @@ import numpy as np
 
 from planner.kinematics import kinematics_expressions, rotation_rpy
 from robots.model import RobotModel
+from robots.shapes import box_corners_local
 
 UPPER_LEG_GROUPS = ("hip", "thigh", "knee")
 """The link groups whose corners :func:`upper_leg_corners_function` gives."""
@@ -34,16 +35,7 @@ def _upper_leg_shapes(robot: RobotModel) -> list[tuple[int, int, np.ndarray]]:
     for shape in robot.leg_shapes:
         if shape.group not in UPPER_LEG_GROUPS:
             continue
-        shape.geometry.computeLocalAABB()
-        aabb = shape.geometry.aabb_local
-        corners = np.array(
-            [
-                shape.placement_joint.act(
-                    np.array([(aabb.min_ if (i >> a) & 1 == 0 else aabb.max_)[a] for a in range(3)])
-                )
-                for i in range(8)
-            ]
-        )
+        corners = np.array([shape.placement_joint.act(c) for c in box_corners_local(shape.geometry)])
         shapes.append((robot.leg_names.index(shape.leg), shape.parent_joint, corners))
     return shapes
 

@@ -46,6 +46,7 @@ from robots.inverse_kinematics import LegIK
 from robots.joint_ranges import planning_joint_limits
 from robots.model import RobotModel
 from robots.rotations import rpy_to_quaternion_xyzw
+from robots.shapes import box_corners_local
 from scenarios.model import Scenario
 
 N_VARIABLES = 18  # per knot: position (3), roll-pitch-yaw (3), joints (12)
@@ -139,14 +140,13 @@ class RefinementResult:
 
 def torso_corner_points_base(robot: RobotModel) -> np.ndarray:
     """The corners of each torso collision shape's bounding box, base frame [m], shape (8 S, 3)."""
-    points = []
-    for shape in robot.torso_shapes:
-        shape.geometry.computeLocalAABB()
-        aabb = shape.geometry.aabb_local
-        for i in range(8):
-            corner = np.array([(aabb.min_ if (i >> a) & 1 == 0 else aabb.max_)[a] for a in range(3)])
-            points.append(shape.placement_base.act(corner))
-    return np.array(points)
+    return np.array(
+        [
+            shape.placement_base.act(corner)
+            for shape in robot.torso_shapes
+            for corner in box_corners_local(shape.geometry)
+        ]
+    )
 
 
 def initial_joint_guess(robot: RobotModel, schedule: KnotSchedule) -> np.ndarray:

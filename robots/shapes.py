@@ -113,6 +113,19 @@ class ContactSphere:
     fitted: bool
 
 
+def box_corners_local(geometry: coal.CollisionGeometry) -> np.ndarray:
+    """The eight corners of a shape's local bounding box, in its own frame [m], shape (8, 3).
+
+    Corner ``i`` takes the box's maximum on axis ``a`` where bit ``a`` of ``i`` is set, its minimum elsewhere.
+    """
+    geometry.computeLocalAABB()
+    aabb = geometry.aabb_local
+    return np.array(
+        [[(aabb.min_ if (i >> a) & 1 == 0 else aabb.max_)[a] for a in range(3)] for i in range(8)],
+        dtype=float,
+    )
+
+
 def torso_shapes(collision_model: pin.GeometryModel) -> tuple[TorsoShape, ...]:
     """The shapes fixed to the base (joint 1), as convex coal geometry."""
     return tuple(
