@@ -99,8 +99,8 @@ class ValidatorSettings:
         stance_slip_m: The largest displacement of a contact foot within one contact interval [m].
         foothold_margin_m: How far inside a top face's edges a contact foot's x, y must be [m].
         foothold_height_below_m: How far a contact foot frame may be below a top face [m].
-        foothold_height_above_m: How far a contact foot frame may be above a top face [m] (the frame sits at
-            the sole, 7.5 mm below the contact sphere's lowest point).
+        foothold_height_above_m: How far a contact foot frame may be above a top face [m] (ANYmal's frame sits
+            7.5 mm above its contact sphere's lowest point, Go2's at it).
         joint_limit_tolerance_rad: How far beyond a model joint limit a joint may be [rad].
         torso_clearance_m: The smallest distance of the torso shapes to any box or the ground [m].
         torso_prefilter_m: Box-torso pairs whose bounding boxes are farther apart than this are not handed to

@@ -256,9 +256,13 @@ def _attempt(
 
     sequence, path = stage("stances", stances)
 
-    def refine(leg_clearance: float | None = None) -> tuple[Motion, dict[str, Any]]:
+    def refine(leg_clearance: float | None = None) -> tuple[Motion, dict[str, Any]] | None:
         schedule = build_schedule(sequence, scenario.terrain, settings, validity.dims)
         problem = build_refinement(robot, scenario, schedule, settings, upper_leg_clearance=leg_clearance)
+        if leg_clearance is not None and not any(
+            g == "upper_leg_clearance" for g, _ in problem.constraint_labels
+        ):
+            return None  # no box over a leg: the same NLP as before, which would fail the same way
         refined = solve_refinement(problem, settings, clock)
         planner = f"cairn sampling+optimization ({settings.planner} + crawl + ipopt refinement)"
         facts: dict[str, Any] = {
@@ -275,19 +279,21 @@ def _attempt(
         )
         return motion, facts
 
-    motion, facts = stage("refinement", refine)
+    motion, facts = stage("refinement", refine)  # type: ignore[misc] (no leg clearance asked: never None)
     report = stage("validation", lambda: validate_motion(motion, scenario, robot))
     if not report.valid and "leg_clearance" in report.failed:
         # The legs touched the terrain, which the NLP does not see: the crawl again, checking them.
         sequence, path = stage("stances", lambda: stances(check_legs=True))
-        motion, facts = stage("refinement", refine)
+        motion, facts = stage("refinement", refine)  # type: ignore[misc]
         report = stage("validation", lambda: validate_motion(motion, scenario, robot))
     if not report.valid and "leg_clearance" in report.failed:
         # Still: an upper leg under a box overhead, which the crawl cannot move. The NLP again, holding the
         # upper legs' corners under such boxes.
         clearance = ValidatorSettings().min_leg_clearance
-        motion, facts = stage("refinement", lambda: refine(clearance))
-        report = stage("validation", lambda: validate_motion(motion, scenario, robot))
+        refined = stage("refinement", lambda: refine(clearance))
+        if refined is not None:
+            motion, facts = refined
+            report = stage("validation", lambda: validate_motion(motion, scenario, robot))
     if not report.valid:
         raise PlanningError("validation", report.summary())
     return _Attempted(motion, report, sequence, path, facts)

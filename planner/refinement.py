@@ -10,8 +10,8 @@ Decision variables per knot ``k``: base position ``p_k`` [m] (world), base roll,
   ``com_margin``;
 * the torso clear of every box near it: the corners of the bounding boxes of the torso's collision
   shapes stay on the free side of the box face that separates them at the initial guess, by
-  ``torso_clearance``; when asked (``upper_leg_clearance``), the upper legs' corners below every box the
-  torso passes under too;
+  ``torso_clearance``; when asked (``upper_leg_clearance``), the upper legs' corners below every box over a
+  hip (its footprint grown by ``OVERHEAD_REACH`` leg lengths) too;
 * the planner's joint ranges (``planner.limits``), roll and pitch within +/- 0.35 rad;
 * the start pose (position, yaw; roll and pitch zero) and the goal's horizontal position and yaw;
 * optionally (``base_targets``, a pose task's keyframes, ``planner.pose_task``) given torso coordinates at
@@ -314,6 +314,12 @@ def build_refinement(
         )
 
     x0 = np.hstack([schedule.base_guess, initial_joint_guess(robot, schedule)])
+    if upper_leg_clearance is not None and not (
+        math.isfinite(upper_leg_clearance) and upper_leg_clearance >= 0
+    ):
+        raise PlanningError(
+            "refinement", f"upper_leg_clearance: expected a finite distance >= 0 m, got {upper_leg_clearance}"
+        )
     overhead = [] if upper_leg_clearance is None else _overhead_boxes(robot, scenario, x0)
     if overhead:
         corners = upper_leg_corners_function(robot)

@@ -4,7 +4,8 @@ The URDF is found inside the installed package (never copied into this repositor
 free-flyer base: ``q = [base position (3, world), base quaternion (x, y, z, w), joint positions]`` and ``v =
 [base linear velocity (3, base frame), base angular velocity (3, base frame), joint velocities]`` (Pinocchio's
 conventions). Joint order is the model's; foot order is canonical (:data:`LEG_NAMES`: left front, right
-front, left hind, right hind), each foot the URDF frame the description names. The standing posture is the
+front, left hind, right hind), each foot the URDF frame the description names, or a frame added at its contact
+sphere's lowest point (the description's ``foot_point``). The standing posture is the
 SRDF's group state the description names; limits are the URDF's.
 
 Threads: :func:`load_robot` gives one model per robot and process, shared by every caller, and safe to use
@@ -49,7 +50,8 @@ class RobotModel:
         description: Its description.
         urdf_path: The URDF file.
         srdf_path: The SRDF file.
-        model_sha256: The sha256 of the URDF's and SRDF's bytes: what the model is.
+        model_sha256: The sha256 of the URDF's and SRDF's bytes, and of the foot point when it is not the
+            URDF's frame: what the model is.
         package_root: The folder the URDF's ``package://`` paths resolve in.
         base_frame_id: The Pinocchio frame of the URDF's root link (the torso), on the free-flyer joint.
         joint_names: The joints in the model's order (``q[7:]``, ``v[6:]``).
@@ -133,7 +135,7 @@ class RobotModel:
         self.foot_in_link: tuple[pin.SE3, ...] = tuple(pin.SE3.Identity() for _ in legs)
         if description.foot_point == "sphere_bottom":
             self.foot_frame_ids, self.foot_in_link = _add_sphere_bottom_frames(
-                model, data, self.foot_frame_ids, self.contact_spheres
+                robot_id, model, data, self.foot_frame_ids, self.contact_spheres
             )
             legs = tuple(
                 dataclasses.replace(leg, foot_frame=f"{leg.foot_frame}_sole", foot_frame_id=frame_id)
@@ -237,7 +239,11 @@ def _model_sha256(description: RobotDescription, urdf: Path, srdf: Path) -> str:
 
 
 def _add_sphere_bottom_frames(
-    model: pin.Model, data: pin.Data, foot_frame_ids: tuple[int, ...], spheres: tuple[ContactSphere, ...]
+    robot_id: str,
+    model: pin.Model,
+    data: pin.Data,
+    foot_frame_ids: tuple[int, ...],
+    spheres: tuple[ContactSphere, ...],
 ) -> tuple[tuple[int, ...], tuple[pin.SE3, ...]]:
     """Adds a frame at each contact sphere's lowest point in the standing posture, its axes the world's there.
 
@@ -253,6 +259,11 @@ def _add_sphere_bottom_frames(
         bottom = np.asarray(sphere.centre_foot) + rotation @ np.array([0.0, 0.0, -sphere.radius])
         offset = pin.SE3(rotation, bottom)
         frame = model.frames[frame_id]
+        if model.existFrame(f"{frame.name}_sole"):
+            raise RobotModelError(
+                f"{robot_id}: the URDF already has a frame {frame.name}_sole: expected that name free for "
+                'the foot point that foot_point = "sphere_bottom" adds'
+            )
         ids.append(
             model.addFrame(
                 pin.Frame(

@@ -118,8 +118,7 @@ def box_corners_local(geometry: coal.CollisionGeometry) -> np.ndarray:
 
     Corner ``i`` takes the box's maximum on axis ``a`` where bit ``a`` of ``i`` is set, its minimum elsewhere.
     """
-    geometry.computeLocalAABB()
-    aabb = geometry.aabb_local
+    aabb = geometry.aabb_local  # computed when the model was loaded: the shapes are never mutated after
     return np.array(
         [[(aabb.min_ if (i >> a) & 1 == 0 else aabb.max_)[a] for a in range(3)] for i in range(8)],
         dtype=float,

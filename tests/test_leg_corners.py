@@ -37,13 +37,31 @@ def test_every_upper_leg_shape_has_its_box_and_leg(robot_id):
     boxes, legs = upper_leg_corners_joint(robot), upper_leg_shape_legs(robot)
     assert len(boxes) == len(legs) == len(upper) > 0
     assert sorted(set(legs)) == [0, 1, 2, 3]
-    for shape, (joint, box), leg in zip(upper, boxes, legs, strict=True):
+    for shape, (joint, _), leg in zip(upper, boxes, legs, strict=True):
         assert joint == shape.parent_joint and robot.leg_names[leg] == shape.leg
-        # The shape's own points (its local bounding box's centre) lie inside the corners' box.
-        centre = shape.placement_joint.act(
-            0.5 * (np.asarray(shape.geometry.aabb_local.min_) + np.asarray(shape.geometry.aabb_local.max_))
-        )
-        assert np.all(centre >= box.min(axis=0) - 1e-12) and np.all(centre <= box.max(axis=0) + 1e-12)
+
+
+def test_the_corners_enclose_the_urdfs_collision_meshes():
+    # Go2's upper legs are meshes: every vertex, placed as a fresh Pinocchio collision model places it (not
+    # through the shapes the corners came from), lies inside its shape's corner box.
+    robot = load_robot("go2")
+    urdf_model = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
+    collision = pin.buildGeomFromUrdf(
+        urdf_model, str(robot.urdf_path), pin.COLLISION, package_dirs=[str(robot.urdf_path.parents[4])]
+    )
+    by_name = {g.name: g for g in collision.geometryObjects}
+    upper = [s for s in robot.leg_shapes if s.group in UPPER_LEG_GROUPS]
+    checked = 0
+    for shape, (joint, corners) in zip(upper, upper_leg_corners_joint(robot), strict=True):
+        g = by_name[shape.name]
+        assert g.parentJoint == joint
+        vertices = np.array([g.placement.act(v) for v in np.asarray(g.geometry.vertices())])
+        rotation = shape.placement_joint.rotation  # the corner box's axes, in the joint frame
+        local = (vertices - shape.placement_joint.translation) @ rotation
+        box = (corners - shape.placement_joint.translation) @ rotation
+        assert np.all(local >= box.min(axis=0) - 1e-9) and np.all(local <= box.max(axis=0) + 1e-9)
+        checked += 1
+    assert checked == len(upper) > 0
 
 
 def test_the_function_takes_symbols():

@@ -138,3 +138,11 @@ def test_upper_leg_clearance_holds_the_upper_legs_under_a_bar(robot, flat_crawl,
     # guess broke at least one row by nearly the 2 cm asked.
     assert problem.constraint_values(x)[labels].min() >= clearance - 1e-6
     assert problem.constraint_values(problem.x0)[labels].min() < clearance - 0.015
+
+
+@pytest.mark.parametrize("clearance", [float("nan"), -0.01, float("inf")])
+def test_a_bad_upper_leg_clearance_is_refused(robot, flat_crawl, flat_scenario, clearance):
+    sequence, settings = flat_crawl
+    schedule = build_schedule(sequence, flat_scenario.terrain, settings, robot_dimensions(robot))
+    with pytest.raises(PlanningError, match="upper_leg_clearance: expected a finite distance >= 0 m"):
+        build_refinement(robot, flat_scenario, schedule, settings, upper_leg_clearance=clearance)

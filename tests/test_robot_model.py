@@ -236,3 +236,19 @@ def test_a_description_without_a_foot_point_plans_the_urdf_frame(tmp_path):
     assert [robot.model.frames[i].name for i in robot.foot_frame_ids] == list(robot.foot_names)
     assert robot.model_sha256 != load_robot("go2").model_sha256  # the foot point is part of what a model is
     assert robot.foot_frame_height == pytest.approx(load_robot("go2").foot_radius, abs=1e-3)
+
+
+def test_a_urdf_that_already_has_a_sole_frame_is_refused_naming_it(tmp_path, monkeypatch):
+    import robots.model as robot_model
+    from robots.model import model_files
+
+    urdf, srdf, root = model_files(robot_description("go2"))
+    extra = (
+        '<link name="FL_foot_sole"/><joint name="FL_foot_sole_joint" type="fixed">'
+        '<parent link="FL_foot"/><child link="FL_foot_sole"/><origin xyz="0 0 0"/></joint></robot>'
+    )
+    changed = tmp_path / "go2.urdf"
+    changed.write_text(urdf.read_text().replace("</robot>", extra, 1))
+    monkeypatch.setattr(robot_model, "model_files", lambda description: (changed, srdf, root))
+    with pytest.raises(RobotModelError, match=r"go2: the URDF already has a frame FL_foot_sole"):
+        RobotModel(robot_description("go2"))

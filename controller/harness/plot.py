@@ -61,7 +61,7 @@ def plot_run(
         top.add_patch(Polygon(box.corners_xy(), closed=True, lw=0.6, **style))
     top.plot(ref_base[:, 0], ref_base[:, 1], ":", color="purple", lw=1.5, label="torso, planned")
     top.plot(base[:, 0], base[:, 1], "-", color="purple", lw=1.0, label="torso, executed")
-    names = [name.removesuffix("_FOOT") for name in motion.feet]
+    names = [name.removesuffix("_sole").removesuffix("_FOOT").removesuffix("_foot") for name in motion.feet]
     for leg in range(4):
         top.plot(ref_feet[:, leg, 0], ref_feet[:, leg, 1], ":", color=FOOT_COLORS[leg], lw=1.2)
         top.plot(feet[:, leg, 0], feet[:, leg, 1], "-", color=FOOT_COLORS[leg], lw=0.8, label=names[leg])
