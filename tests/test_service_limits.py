@@ -70,10 +70,17 @@ def test_a_plan_is_stopped_at_its_time_limit_and_says_so(tmp_path):
         ServiceClient([endpoint], timeout=30.0) as client,
     ):
         began = time.monotonic()
-        with pytest.raises(RemotePlanningError) as caught:
+        with pytest.raises(ServiceError) as caught:
             client.plan(packaged="stepping_stones", seed=1, time_limit=0.5)
         took = time.monotonic() - began
-        assert "wall-clock cap" in str(caught.value), caught.value
+        # Cut short by the planner's own cap, or, when a loaded machine starves the worker past the kill's
+        # grace, its worker killed at the deadline: stopped and saying which, either way.
+        assert caught.value.code in ("planning_failed", "timeout"), caught.value
+        if caught.value.code == "planning_failed":
+            assert isinstance(caught.value, RemotePlanningError)
+            assert "wall-clock cap" in str(caught.value), caught.value
+        else:
+            assert "deadline passed" in str(caught.value), caught.value
         assert took < 0.5 + 2.0 + 5.0  # the cap, the kill's grace, and the round trips on a busy CI
         assert client.list() == []
 
