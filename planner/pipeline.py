@@ -31,9 +31,9 @@ from planner.plan_result import (
     nlp_stats,
     package_versions,
 )
-from planner.refinement import build_refinement, solve_refinement
+from planner.refinement import RefinementProblem, build_refinement, solve_refinement
 from planner.sampler import PosePath, PoseValidity, plan_pose_path, valid_endpoints
-from planner.schedule import build_schedule
+from planner.schedule import KnotSchedule, build_schedule
 from planner.settings import MAX_SEED, PlannerSettings
 from planner.stances import StanceSequence, StanceSequencer
 from planner.trajectory import densify
@@ -256,14 +256,8 @@ def _attempt(
 
     sequence, path = stage("stances", stances)
 
-    def refine(leg_clearance: float | None = None) -> tuple[Motion, dict[str, Any]] | None:
-        schedule = build_schedule(sequence, scenario.terrain, settings, validity.dims)
-        problem = build_refinement(robot, scenario, schedule, settings, upper_leg_clearance=leg_clearance)
-        if leg_clearance is not None and not any(
-            g == "upper_leg_clearance" for g, _ in problem.constraint_labels
-        ):
-            return None  # no box over a leg: the same NLP as before, which would fail the same way
-        refined = solve_refinement(problem, settings, clock)
+    def refined(schedule: KnotSchedule, problem: RefinementProblem) -> tuple[Motion, dict[str, Any]]:
+        solution = solve_refinement(problem, settings, clock)
         planner = f"cairn sampling+optimization ({settings.planner} + crawl + ipopt refinement)"
         facts: dict[str, Any] = {
             **common_facts(planner, scenario, user_settings, settings.seed),
@@ -271,28 +265,39 @@ def _attempt(
             "knots": schedule.n_knots,
             "pose_path": PosePathStats(int(path.poses.shape[0]), int(path.validity_checks)),
             "stances": sequence.stats(),
-            "nlp": nlp_stats(problem, refined),
+            "nlp": nlp_stats(problem, solution),
         }
         # The provenance is written once the plan is done (PlanProvenance, in plan()).
         motion = densify(
-            robot, schedule, refined, settings.sample_dt, name or scenario.name, scenario.name, {}
+            robot, schedule, solution, settings.sample_dt, name or scenario.name, scenario.name, {}
         )
         return motion, facts
 
-    motion, facts = stage("refinement", refine)  # type: ignore[misc] (no leg clearance asked: never None)
+    def refine() -> tuple[Motion, dict[str, Any]]:
+        schedule = build_schedule(sequence, scenario.terrain, settings, validity.dims)
+        return refined(schedule, build_refinement(robot, scenario, schedule, settings))
+
+    def refine_holding_upper_legs() -> tuple[Motion, dict[str, Any]] | None:
+        """The NLP holding the upper legs under boxes over them; ``None`` when no box is over a leg."""
+        schedule = build_schedule(sequence, scenario.terrain, settings, validity.dims)
+        clearance = ValidatorSettings().min_leg_clearance
+        problem = build_refinement(robot, scenario, schedule, settings, upper_leg_clearance=clearance)
+        if "upper_leg_clearance" not in {group for group, _ in problem.constraint_labels}:
+            return None  # the NLP that just failed, which would fail the same way
+        return refined(schedule, problem)
+
+    motion, facts = stage("refinement", refine)
     report = stage("validation", lambda: validate_motion(motion, scenario, robot))
     if not report.valid and "leg_clearance" in report.failed:
         # The legs touched the terrain, which the NLP does not see: the crawl again, checking them.
         sequence, path = stage("stances", lambda: stances(check_legs=True))
-        motion, facts = stage("refinement", refine)  # type: ignore[misc]
+        motion, facts = stage("refinement", refine)
         report = stage("validation", lambda: validate_motion(motion, scenario, robot))
     if not report.valid and "leg_clearance" in report.failed:
-        # Still: an upper leg under a box overhead, which the crawl cannot move. The NLP again, holding the
-        # upper legs' corners under such boxes.
-        clearance = ValidatorSettings().min_leg_clearance
-        refined = stage("refinement", lambda: refine(clearance))
-        if refined is not None:
-            motion, facts = refined
+        # Still: an upper leg under a box overhead, which the crawl cannot move.
+        again = stage("refinement", refine_holding_upper_legs)
+        if again is not None:
+            motion, facts = again
             report = stage("validation", lambda: validate_motion(motion, scenario, robot))
     if not report.valid:
         raise PlanningError("validation", report.summary())

@@ -205,25 +205,24 @@ def _overhead_boxes(robot: RobotModel, scenario: Scenario, x0: np.ndarray) -> li
     :data:`OVERHEAD_REACH` leg lengths, holds the hip (all at the initial guess ``x0``, (N, 18)); the lowest
     such bottom counts.
     """
+    terrain = scenario.terrain
+    if not terrain.boxes:
+        return []
     data = robot.create_data()
-    reach = OVERHEAD_REACH * robot.leg_length
-    hips = [robot.model.getJointId(robot.joint_names[joints[0]]) for joints in robot.leg_joint_indices]
-    found = []
+    joints = [robot.model.getJointId(robot.joint_names[leg[0]]) for leg in robot.leg_joint_indices]
+    hips = np.zeros((len(x0), 4, 3))
     for k, row in enumerate(x0):
-        q = robot.configuration(row[:3], rpy_to_quaternion_xyzw(row[3:6]), row[6:])
-        pin.forwardKinematics(robot.model, data, q)
-        for leg, joint in enumerate(hips):
-            hip = np.array(data.oMi[joint].translation)
-            bottoms = []
-            for box in scenario.terrain.boxes:
-                bottom = box.center[2] - 0.5 * box.size[2]
-                local = box.rotation.T @ (hip - np.array(box.center, dtype=float))
-                inside = np.all(np.abs(local[:2]) <= 0.5 * np.array(box.size[:2]) + reach)
-                if bottom > hip[2] and inside:
-                    bottoms.append(bottom)
-            if bottoms:
-                found.append((k, leg, float(min(bottoms))))
-    return found
+        pin.forwardKinematics(
+            robot.model, data, robot.configuration(row[:3], rpy_to_quaternion_xyzw(row[3:6]), row[6:])
+        )
+        hips[k] = [data.oMi[joint].translation for joint in joints]
+    points = hips.reshape(-1, 3)
+    bottoms = np.array([box.bottom_z for box in terrain.boxes])
+    over = terrain.footprints_contain_grown(points, OVERHEAD_REACH * robot.leg_length) & (
+        bottoms[None] > points[:, 2:3]
+    )
+    lowest = np.where(over, bottoms[None], np.inf).min(axis=1)
+    return [(row // 4, row % 4, float(lowest[row])) for row in np.flatnonzero(np.isfinite(lowest))]
 
 
 def build_refinement(
@@ -322,24 +321,24 @@ def build_refinement(
         )
     overhead = [] if upper_leg_clearance is None else _overhead_boxes(robot, scenario, x0)
     if overhead:
-        corners = upper_leg_corners_function(robot)
-        shape_legs = upper_leg_shape_legs(robot)
+        owners = upper_leg_shape_legs(robot)
         columns_of_leg = [
-            [8 * s + i for s, owner in enumerate(shape_legs) if owner == leg for i in range(8)]
+            [8 * s + i for s, owner in enumerate(owners) if owner == leg for i in range(8)]
             for leg in range(4)
         ]
-        exprs, knots = [], []
-        for k, leg, bottom in overhead:
-            if not columns_of_leg[leg]:
-                continue
-            heights = corners(p[:, k], rpy[:, k], q[:, k])[2, columns_of_leg[leg]]
-            exprs.append(bottom - heights.T)
-            knots += [k] * len(columns_of_leg[leg])
-    if overhead and exprs:
+        overhead = [(k, leg, bottom) for k, leg, bottom in overhead if columns_of_leg[leg]]
+    if overhead:
+        corners = upper_leg_corners_function(robot)
+        # One call per (knot, leg), as the plans measured were built (one per knot differs by round-off).
+        rows = [
+            bottom - corners(p[:, k], rpy[:, k], q[:, k])[2, columns_of_leg[leg]].T
+            for k, leg, bottom in overhead
+        ]
+        knots = [k for k, leg, _ in overhead for _ in columns_of_leg[leg]]
         groups.append(
             (
                 "upper_leg_clearance",
-                ca.vertcat(*exprs),
+                ca.vertcat(*rows),
                 np.full(len(knots), upper_leg_clearance),
                 np.full(len(knots), np.inf),
                 knots,
