@@ -164,3 +164,26 @@ def test_an_unreachable_scheduler_exits_2(short_scenario, tmp_path, capsys):
     assert code == 2 and "cannot reach the Dask scheduler" in capsys.readouterr().err
     with Library() as library:  # it failed before planning anything
         assert library.list() == []
+
+
+def test_a_cell_scales_its_profile_to_the_scenarios_robot(reference_scenario, tmp_path):
+    """The worker draws the suite's profile as the suite wrote it: for another robot than the suite's
+    reference robot, its shoves are scaled by mass (a cell that dropped the reference robot shoved a
+    16 kg Go2 with ANYmal C's forces)."""
+    from controller.harness.batch import disturbed_scenario, grid_cells
+    from library.motion import motion_to_json
+    from robots.model import load_robot
+    from scenarios.profiles import apply_profile, load_suite
+    from scenarios.scaling import scaled_for_robot
+
+    from .mpc_helpers import swing_motion
+
+    go2 = scaled_for_robot(reference_scenario, "go2")
+    motion = swing_motion(load_robot("go2"))
+    profile = load_suite().get("push_lateral_medium")
+    motions = {(go2.name, 0): (go2.text, f"{go2.name}@1", motion_to_json(motion))}
+    (cell,) = grid_cells(motions, ["mpc"], [profile], [0], tmp_path, 60.0)
+    (push,) = disturbed_scenario(cell, motion).disturbances
+    (expected,) = apply_profile(go2, profile, 0, motion.duration).disturbances
+    (written,) = apply_profile(reference_scenario, profile, 0, motion.duration).disturbances
+    assert push == expected and abs(push.force[1]) < 0.5 * abs(written.force[1])

@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -28,6 +28,10 @@ from controller.errors import ControllerError, ControllerInputError
 from controller.harness.failures import FailureKind
 from controller.harness.report import RunReport
 from scenarios.profiles import Profile, ProfileSuite
+
+if TYPE_CHECKING:
+    from library.motion import Motion
+    from scenarios.model import Scenario
 
 RUNS_CSV_COLUMNS = (
     "scenario",
@@ -59,9 +63,7 @@ class Cell:
         motion_reference: The library reference of the motion (``name@version``).
         motion_json: The motion (``cairn.motion/1``).
         controller: ``mpc`` or ``tracking``.
-        profile_name: The disturbance profile's name.
-        profile_description: Its description.
-        profile_disturbances: Its disturbance templates.
+        profile: The disturbance profile (its templates and the robot its magnitudes are written for).
         seed: The run's seed (the plan's and the profile's draws).
         report_path: Where the worker writes the run report.
         wall_time_limit: The run's wall-time limit [s].
@@ -72,9 +74,7 @@ class Cell:
     motion_reference: str
     motion_json: str
     controller: str
-    profile_name: str
-    profile_description: str
-    profile_disturbances: tuple[dict[str, Any], ...]
+    profile: Profile
     seed: int
     report_path: str
     wall_time_limit: float
@@ -82,7 +82,7 @@ class Cell:
     @property
     def key(self) -> tuple[str, str, str, int]:
         """The cell's place in the grid: scenario, controller, profile, seed."""
-        return (self.scenario, self.controller, self.profile_name, self.seed)
+        return (self.scenario, self.controller, self.profile.name, self.seed)
 
 
 def cell_file_name(scenario: str, controller: str, profile: str, seed: int) -> str:
@@ -97,21 +97,27 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         The cell's row of ``runs.csv``.
     """
     from controller.harness.run import run_motion
-    from library.motion import motion_from_json, touchdown_footholds
-    from scenarios.profiles import apply_profile
-    from scenarios.reader import parse_scenario
+    from library.motion import motion_from_json
 
-    scenario = parse_scenario(cell.scenario_text, source=f"<{cell.scenario}>")
     motion = motion_from_json(cell.motion_json)
-    profile = Profile(cell.profile_name, cell.profile_description, cell.profile_disturbances)
-    disturbed = apply_profile(scenario, profile, cell.seed, motion.duration, touchdown_footholds(motion))
+    disturbed = disturbed_scenario(cell, motion)
     try:
         report = run_motion(disturbed, motion, cell.controller, wall_time_limit=cell.wall_time_limit).report
     except ControllerError as error:
         raise ControllerError(f"run {cell.key}: {error}") from error
-    report = report.in_batch(cell.motion_reference, cell.profile_name, cell.seed)
+    report = report.in_batch(cell.motion_reference, cell.profile.name, cell.seed)
     Path(cell.report_path).write_text(json.dumps(report.to_dict(), indent=1) + "\n")
     return row_of(cell, report)
+
+
+def disturbed_scenario(cell: Cell, motion: Motion) -> Scenario:
+    """The cell's scenario with its profile drawn for its seed and motion (scaled to the scenario's robot)."""
+    from library.motion import touchdown_footholds
+    from scenarios.profiles import apply_profile
+    from scenarios.reader import parse_scenario
+
+    scenario = parse_scenario(cell.scenario_text, source=f"<{cell.scenario}>")
+    return apply_profile(scenario, cell.profile, cell.seed, motion.duration, touchdown_footholds(motion))
 
 
 def row_of(cell: Cell, report: RunReport) -> dict[str, Any]:
@@ -120,7 +126,7 @@ def row_of(cell: Cell, report: RunReport) -> dict[str, Any]:
     return {
         "scenario": cell.scenario,
         "controller": cell.controller,
-        "profile": cell.profile_name,
+        "profile": cell.profile.name,
         "seed": cell.seed,
         "motion": cell.motion_reference,
         "success": report.success,
@@ -230,9 +236,7 @@ def grid_cells(
                             reference,
                             motion_json,
                             controller,
-                            profile.name,
-                            profile.description,
-                            profile.disturbances,
+                            profile,
                             seed,
                             str(runs_dir / cell_file_name(scenario, controller, profile.name, seed)),
                             wall_time_limit,
@@ -256,7 +260,7 @@ def run_grid(
     Returns:
         The rows in the cells' order.
     """
-    order = {(c.scenario, c.controller, c.profile_name, c.seed): i for i, c in enumerate(cells)}
+    order = {cell.key: i for i, cell in enumerate(cells)}
     rows: list[dict[str, Any] | None] = [None] * len(cells)
     for row in executor.run(run_cell, cells):
         rows[order[(row["scenario"], row["controller"], row["profile"], row["seed"])]] = row
