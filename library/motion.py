@@ -310,6 +310,26 @@ class Motion:
             )
         return np.array([self.joint_names.index(name) for name in robot.joint_names])
 
+    def foot_order(self, robot: RobotModel) -> np.ndarray:
+        """The column of ``feet`` (and of ``foot_positions``, ``contact``) holding each of the robot's feet.
+
+        Args:
+            robot: The robot model.
+
+        Returns:
+            Indices into ``feet``, one per ``robot.foot_names`` entry, shape (4,).
+
+        Raises:
+            MotionMismatchError: When the motion's feet are not the robot's (as sets): a motion planned for
+                another foot point of the robot, or for another robot.
+        """
+        if sorted(self.feet) != sorted(robot.foot_names):
+            raise MotionMismatchError(
+                f"motion {self.name!r}: feet {list(self.feet)} are not those of robot {robot.robot_id!r} "
+                f"({list(robot.foot_names)}); plan it again for this model"
+            )
+        return np.array([self.feet.index(name) for name in robot.foot_names])
+
     def configurations(self, robot: RobotModel | None = None) -> np.ndarray:
         """Every sample's Pinocchio configuration, joints in the robot model's order.
 

@@ -33,7 +33,7 @@ JOINTS = tuple(f"{leg}_{j}" for leg in ("LF", "LH", "RF", "RH") for j in ("HAA",
 FEET = ("LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT")
 
 
-def _motion(n: int = 6, *, optional: bool = False, seed: int = 0, joint_names=JOINTS) -> Motion:
+def _motion(n: int = 6, *, optional: bool = False, seed: int = 0, joint_names=JOINTS, feet=FEET) -> Motion:
     rng = np.random.default_rng(seed)
     yaw = np.linspace(0.0, 0.3, n)
     contact = np.ones((n, 4), dtype=bool)
@@ -51,7 +51,7 @@ def _motion(n: int = 6, *, optional: bool = False, seed: int = 0, joint_names=JO
         robot="anymal_c",
         scenario="flat",
         joint_names=joint_names,
-        feet=FEET,
+        feet=feet,
         t=np.arange(n) * 0.02,
         base_position=rng.normal(size=(n, 3)),
         base_orientation=np.array([yaw_quaternion_xyzw(a) for a in yaw]),
@@ -491,3 +491,12 @@ def test_the_content_digest_changes_with_what_the_motion_does(change):
     motion = _motion(8, optional=True)
     fields = _fields(motion)
     assert motion_content_sha256(Motion(**{**fields, **change(fields)})) != motion_content_sha256(motion)
+
+
+def test_foot_order_maps_the_robots_feet_and_rejects_others():
+    robot = load_robot("anymal_c")
+    reversed_feet = tuple(reversed(robot.foot_names))
+    motion = _motion(3, feet=reversed_feet)
+    np.testing.assert_array_equal(motion.foot_order(robot), [3, 2, 1, 0])
+    with pytest.raises(MotionMismatchError, match=r"feet .*LF_FOOT.* are not those of robot 'go2'"):
+        _motion(3).foot_order(load_robot("go2"))

@@ -84,7 +84,7 @@ class MotionReference:
 
     def __init__(self, motion: Motion, robot: RobotModel) -> None:
         order = motion.joint_order(robot)
-        feet = [motion.feet.index(name) for name in robot.foot_names]
+        feet = motion.foot_order(robot)
         self._build(
             motion,
             motion.t,
@@ -115,7 +115,7 @@ class MotionReference:
         if not (np.isfinite(interval) and interval > 0.0):
             raise ValueError(f"resampled: expected a positive interval [s], got {interval_s!r}")
         order = motion.joint_order(robot)
-        feet = [motion.feet.index(name) for name in robot.foot_names]
+        feet = motion.foot_order(robot)
         duration = motion.duration
         # Exact multiples of the interval below the duration (one within 1 ns of it is the last sample).
         times = [k * interval for k in range(int(duration / interval) + 1) if k * interval < duration - 1e-9]

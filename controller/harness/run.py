@@ -183,7 +183,7 @@ def _angle_error(a: float, b: float) -> float:
 
 
 def check_motion_fits(motion: Motion, scenario: Scenario, robot: RobotModel) -> None:
-    """Refuses a motion for another robot, or one that does not start at the scenario's start.
+    """Refuses a motion for another robot or model of it, or one not starting at the scenario's start.
 
     A ``start_offset`` disturbance does not move the scenario's start: the motion must still start there
     (the simulated robot is what starts elsewhere), so it is accepted as without one.
@@ -195,6 +195,8 @@ def check_motion_fits(motion: Motion, scenario: Scenario, robot: RobotModel) -> 
         raise MotionMismatchError(
             f"the motion is for robot {motion.robot!r}, the scenario's is {robot.robot_id!r}"
         )
+    motion.joint_order(robot)  # raises naming joints that are not the model's
+    motion.foot_order(robot)  # and feet
     start = scenario.start
     offset = float(np.linalg.norm(motion.base_position[0] - start.position))
     yaw_error = _angle_error(yaw_of(motion.base_orientation[0]), start.yaw)
