@@ -100,6 +100,10 @@ if TYPE_CHECKING:
 MAX_TIMESTEP = 0.001
 """The coarsest physics step allowed [s]: 1 kHz or finer."""
 
+IMPRATIO = 100.0
+"""MuJoCo's ratio of frictional to normal constraint impedance: friction as hard as the normal contact, so a foot
+in stance does not creep under a varying tangential force (``docs/architecture.md``)."""
+
 CAMERA_NAME = "track"
 """The camera that follows the torso's centre of mass (MuJoCo ``trackcom`` mode)."""
 
@@ -644,6 +648,7 @@ def build_world(
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = IMPRATIO
     spec.visual.global_.offwidth = 1920
     spec.visual.global_.offheight = 1080
     mjmodel = _compile(spec, robot, mesh_users)
