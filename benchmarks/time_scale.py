@@ -31,7 +31,7 @@ from rich.table import Table  # noqa: E402
 
 from controller.harness.batch import LocalExecutor, grid_cells, run_grid  # noqa: E402
 from controller.harness.report import RunReport  # noqa: E402
-from controller.harness.run import CONTROLLERS  # noqa: E402
+from controller.options import CONTROLLERS  # noqa: E402
 from library.planning import default_planner_backend, plan_or_fetch  # noqa: E402
 from library.store import Library  # noqa: E402
 from scenarios.profiles import Profile  # noqa: E402

@@ -1,8 +1,10 @@
-"""Argument types shared by the packages' subcommands (``type=`` functions of argparse)."""
+"""Argument types shared by the packages' subcommands (``type=`` functions of argparse), and lazy commands."""
 
 from __future__ import annotations
 
 import argparse
+import importlib
+from collections.abc import Callable
 from pathlib import Path
 
 from cairn.errors import CairnError
@@ -66,3 +68,17 @@ def positive_seconds(text: str) -> float:
     if not 0.0 < value < float("inf"):
         raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
     return value
+
+
+def command(module: str, function: str) -> Callable[[argparse.Namespace], int]:
+    """A subcommand's ``func`` that imports ``module`` when the command runs, not when it registers.
+
+    Registering every subcommand then costs only argparse: ``cairn --help`` and ``cairn CMD --help`` never
+    import CasADi, Pinocchio, OMPL, MuJoCo or zenoh (``tests/test_cli_imports.py``).
+    """
+
+    def run(args: argparse.Namespace) -> int:
+        return getattr(importlib.import_module(module), function)(args)
+
+    run.__qualname__ = run.__name__ = function
+    return run

@@ -6,16 +6,7 @@ import argparse
 import sys
 
 from library.cli_args import endpoint
-from library.planning import default_planner_backend
-from library.service import (
-    DEFAULT_LISTEN,
-    DEFAULT_TIME_LIMIT_S,
-    LIMIT_CEILING_S,
-    MAX_TIME_LIMIT_S,
-    PlanService,
-    ServiceConfig,
-)
-from library.stop_signals import StopSignals
+from library.service_names import DEFAULT_LISTEN, DEFAULT_TIME_LIMIT_S, LIMIT_CEILING_S, MAX_TIME_LIMIT_S
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -120,6 +111,10 @@ def run_serve(args: argparse.Namespace) -> int:
         InputError: For a bad option combination or zenoh configuration file (exit code 2).
         ServiceError: When the session cannot be opened (exit code 2).
     """
+    from library.planning import default_planner_backend
+    from library.service import PlanService, ServiceConfig
+    from library.stop_signals import StopSignals
+
     with StopSignals() as signals:
         listen = tuple(args.listen) if args.listen else (None if args.zenoh_config else (DEFAULT_LISTEN,))
         config = ServiceConfig(

@@ -62,28 +62,27 @@ from cairn.errors import CairnError, InputError
 from library.errors import AmbiguousMotionError, MotionNotFoundError, ReferenceFormatError, ServiceError
 from library.plan_workers import PlanCancelledError, PlanJob, WorkerPool
 from library.planning import PlanRequest, fetch_plan, plan_request, store_plan
+from library.service_names import (
+    DEFAULT_LISTEN,
+    DEFAULT_TIME_LIMIT_S,
+    KEY_MOTION_PREFIX,
+    KEY_MOTIONS,
+    KEY_PLAN,
+    KEY_SERVICE_PREFIX,
+    LIMIT_CEILING_S,
+    MAX_TIME_LIMIT_S,
+)
 from library.store import Library, check_name, format_reference
 from robots.registry import robot_ids
 from scenarios.limits import MAX_SCENARIO_BYTES
 from scenarios.model import Scenario
 from scenarios.reader import packaged_scenario_path, parse_scenario
 
-KEY_MOTIONS = "cairn/library/motions"
-KEY_MOTION_PREFIX = "cairn/library/motion"
-KEY_PLAN = "cairn/planner/plan"
-KEY_SERVICE_PREFIX = "cairn/service"
-DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 JSON = zenoh.Encoding.APPLICATION_JSON
 _PLAN_PARAMETERS = frozenset({"scenario", "seed", "planner", "time_limit", "timeout", "name"})
 _MOTION_PARAMETERS = frozenset({"robot", "version"})
 _MAX_SCENARIO_BYTES = MAX_SCENARIO_BYTES
 _MAX_DIGITS = 12  # of a seed or version in a selector
-DEFAULT_TIME_LIMIT_S = 60.0
-"""The wall-clock cap of a plan request that gives no ``time_limit`` [s]."""
-MAX_TIME_LIMIT_S = 300.0
-"""The largest ``time_limit`` a service accepts by default [s] (``ServiceConfig.max_time_limit``)."""
-LIMIT_CEILING_S = 3600.0
-"""The largest ``max_time_limit`` and client ``timeout`` there are [s]."""
 KILL_GRACE_S = 2.0
 """How long past its time limit a plan may run before its worker is killed [s]: the planner stops itself
 at its time limit (and says so); the kill is the backstop."""

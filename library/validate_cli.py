@@ -9,11 +9,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
-from library.motion import load_motion
-from library.validator import ValidationReport, validate_motion
-from scenarios.reader import resolve_scenario
+if TYPE_CHECKING:  # the command line registers without the heavy modules; the command imports what it runs
+    from library.validator import ValidationReport
 
 EXIT_VALID = 0
 EXIT_INVALID = 1
@@ -56,6 +55,10 @@ def run_validate(args: argparse.Namespace, out: TextIO | None = None) -> int:
         ScenarioError: When the scenario is missing or malformed (exit code 2).
         RobotModelError: When the robot model cannot be loaded (exit code 2).
     """
+    from library.motion import load_motion
+    from library.validator import validate_motion
+    from scenarios.reader import resolve_scenario
+
     out = sys.stdout if out is None else out
     motion = load_motion(args.motion)
     scenario = resolve_scenario(args.scenario)

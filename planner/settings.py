@@ -63,11 +63,11 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from planner.errors import PlannerSettingsError
+from planner.planners import PLANNERS
 from robots.dimensions import PLANNER_SETTINGS, robot_dimensions
 from robots.model import RobotModel, load_robot
 from scenarios.limits import short_repr
 
-PLANNERS: tuple[str, ...] = ("rrtconnect", "rrt", "rrtstar")
 FINAL_STANCES: tuple[str, ...] = ("free", "nominal")
 """The values of ``final_stance``: the crawl's goal stance as found, or squared up to the nominal stance."""
 MAX_SEED = 2**31 - 2

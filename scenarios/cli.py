@@ -20,19 +20,19 @@ import argparse
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from robots.cli import robot_id
 from scenarios.errors import ScenarioError
-from scenarios.families import FAMILIES, INFEASIBLE
-from scenarios.generator import DIFFICULTIES, KINDS, generate
-from scenarios.model import Scenario
-from scenarios.reader import packaged_scenario_names, resolve_scenario
-from scenarios.writer import scenario_to_toml
+from scenarios.kinds import DIFFICULTIES, FAMILY_NAMES, INFEASIBLE_NAMES, KINDS
+
+if TYPE_CHECKING:  # the command line registers without NumPy; a command imports what it runs
+    from scenarios.model import Scenario
 
 FAMILY_PREFIX = "bench-"
 """The prefix of the benchmark families' kinds: ``bench-steps`` is the ``steps`` family."""
 
-FAMILY_KINDS: tuple[str, ...] = tuple(FAMILY_PREFIX + name for name in (*FAMILIES, *INFEASIBLE))
+FAMILY_KINDS: tuple[str, ...] = tuple(FAMILY_PREFIX + name for name in (*FAMILY_NAMES, *INFEASIBLE_NAMES))
 """The ``generate`` kinds of the benchmark families."""
 
 
@@ -112,6 +112,8 @@ def check_command(args: argparse.Namespace) -> int:
         ScenarioError: When the scenario cannot be read or is invalid.
         InputError: When its ``[planner]`` table holds a setting the installed planner refuses.
     """
+    from scenarios.reader import resolve_scenario
+
     scenario = resolve_scenario(args.scenario)
     check_planner_settings(scenario)
     print(summary(scenario))
@@ -156,6 +158,8 @@ def generate_command(args: argparse.Namespace) -> int:
         ScenarioError: On a bad seed, a difficulty for a benchmark family, or when the output file cannot
             be written.
     """
+    from scenarios.writer import scenario_to_toml
+
     return _write(scenario_to_toml(generated(args.kind, args.seed, args.difficulty, args.robot)), args.out)
 
 
@@ -166,7 +170,9 @@ def scale_command(args: argparse.Namespace) -> int:
         ScenarioError: When the scenario cannot be read, scaled or written.
         RobotModelError: When a robot cannot be loaded.
     """
+    from scenarios.reader import resolve_scenario
     from scenarios.scaling import scaled_for_robot
+    from scenarios.writer import scenario_to_toml
 
     return _write(scenario_to_toml(scaled_for_robot(resolve_scenario(args.scenario), args.robot)), args.out)
 
@@ -209,6 +215,9 @@ def generated(kind: str, seed: int, difficulty: str | None = None, robot: str | 
 
 
 def _generated(kind: str, seed: int, difficulty: str | None) -> Scenario:
+    from scenarios.families import FAMILIES, INFEASIBLE
+    from scenarios.generator import generate
+
     if not kind.startswith(FAMILY_PREFIX):
         return generate(kind, seed, difficulty or "moderate")
     family = kind.removeprefix(FAMILY_PREFIX)
@@ -239,6 +248,8 @@ def list_command(args: argparse.Namespace) -> int:
     Returns:
         0.
     """
+    from scenarios.reader import packaged_scenario_names
+
     for name in packaged_scenario_names():
         print(name)
     return 0

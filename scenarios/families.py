@@ -88,6 +88,7 @@ from scenarios.generator import (
     validated,
 )
 from scenarios.geometry import convex_polygons_overlap
+from scenarios.kinds import FAMILY_NAMES, INFEASIBLE_NAMES
 from scenarios.model import BasePose, Box, Goal, Scenario, Terrain
 from scenarios.rotation import rotate_scenario
 
@@ -744,6 +745,11 @@ FAMILIES: dict[str, Callable[[int], Scenario]] = {**_STRAIGHT, "turned": turned}
 
 INFEASIBLE: dict[str, Callable[[int], Scenario]] = {"infeasible": infeasible}
 """The infeasible family by name: no plan exists, the planner must fail (exit code 3)."""
+if (tuple(FAMILIES), tuple(INFEASIBLE)) != (FAMILY_NAMES, INFEASIBLE_NAMES):
+    raise ImportError(
+        f"scenarios.families: families {tuple(FAMILIES)} and {tuple(INFEASIBLE)} are not the names of "
+        f"scenarios.kinds, {FAMILY_NAMES} and {INFEASIBLE_NAMES}"
+    )
 
 
 def _suite(families: dict[str, Callable[[int], Scenario]], per_family: int) -> list[tuple[str, Scenario]]:

@@ -37,6 +37,7 @@ import numpy as np
 
 from scenarios.errors import ScenarioError
 from scenarios.geometry import convex_polygons_overlap
+from scenarios.kinds import DIFFICULTIES, KINDS
 from scenarios.model import BasePose, Box, Goal, Scenario, Terrain
 from scenarios.reader import parse_scenario
 from scenarios.writer import scenario_to_toml
@@ -316,18 +317,14 @@ def overhead_bar(
     return _validated(scenario)
 
 
-KINDS: tuple[str, ...] = ("stones", "curved", "overhead")
-"""The kinds :func:`generate` knows."""
-
-DIFFICULTIES: tuple[str, ...] = ("easy", "moderate", "hard")
-"""The difficulties :func:`generate` knows."""
-
 GENERATORS: Mapping[str, Callable[..., Scenario]] = {
     "stones": stepping_stone_field,
     "curved": curved_stone_path,
     "overhead": overhead_bar,
 }
 """The generator of each kind."""
+if tuple(GENERATORS) != KINDS:
+    raise ImportError(f"scenarios.generator: generators {tuple(GENERATORS)} are not the kinds {KINDS}")
 
 PRESETS: Mapping[str, Mapping[str, Mapping[str, Any]]] = {
     "stones": {

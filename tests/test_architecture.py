@@ -29,11 +29,13 @@ ALLOWED = {
 CONTROLLER_LAYERS = {
     "controller.trusted": set(),
     "controller.scaling": set(),
+    "controller.options": set(),
     "controller.state": {"controller.errors", "controller.trusted"},
     "controller.control": {
         "controller.errors",
         "controller.trusted",
         "controller.scaling",
+        "controller.options",
         "controller.state",
         "controller.control",
     },

@@ -15,7 +15,7 @@ import pytest
 
 from cairn.cli import main
 from library import Library
-from library.library_cli import list_entries
+from library.library_commands import list_entries
 from library.motion import load_motion, motion_from_dict, motion_to_dict, save_motion
 from robots.registry import robot_ids
 

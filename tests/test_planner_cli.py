@@ -148,7 +148,7 @@ def _never_plan(*_args, **_kwargs):
     ids=["proc", "not-sqlite", "folder"],
 )
 def test_an_unusable_library_fails_before_planning(tmp_path, capsys, monkeypatch, make, message):
-    monkeypatch.setattr("planner.cli._plan_local", _never_plan)
+    monkeypatch.setattr("planner.plan_command._plan_local", _never_plan)
     out = tmp_path / "m.json"
     code = main(["plan", "flat", "--out", str(out), "--library", str(make(tmp_path))])
     err = capsys.readouterr().err
@@ -163,7 +163,7 @@ def test_a_read_only_library_fails_before_planning(tmp_path, capsys, monkeypatch
     path = tmp_path / "lib.sqlite3"
     Library(path).close()
     monkeypatch.setattr("library.store._unwritable", lambda _: f"its folder {tmp_path} is not writable")
-    monkeypatch.setattr("planner.cli._plan_local", _never_plan)
+    monkeypatch.setattr("planner.plan_command._plan_local", _never_plan)
     assert main(["plan", "flat", "--library", str(path)]) == 2
     err = capsys.readouterr().err
     assert err == (
@@ -181,7 +181,7 @@ def _write(path: Path, text: str) -> Path:
 def test_a_store_that_fails_after_planning_keeps_the_files_and_says_so(tmp_path, capsys, monkeypatch):
     from library.errors import StoreError
     from library.store import Library
-    from planner import cli
+    from planner import plan_command as cli
 
     plans = []
     original = cli._plan_local
@@ -229,7 +229,7 @@ def test_plan_stores_the_planners_report_without_validating_again(tmp_path, caps
     import dataclasses
 
     from library.store import Library
-    from planner import cli
+    from planner import plan_command as cli
 
     original = cli._plan_local
 

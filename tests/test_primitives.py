@@ -166,9 +166,9 @@ class _TravelFails:
 
 
 def test_a_primitive_that_cannot_be_planned_exits_3_and_the_others_are_stored(monkeypatch, tmp_path):
-    import library.library_cli as library_cli
+    import library.library_commands as library_commands
 
-    monkeypatch.setattr(library_cli, "default_planner_backend", _TravelFails)
+    monkeypatch.setattr(library_commands, "default_planner_backend", _TravelFails)
     path = tmp_path / "library.sqlite3"
     code, out, err = run_cli("library", "add-primitives", "--library", str(path), "--seed", "3")
     assert code == 3

@@ -434,7 +434,7 @@ def test_run_refuses_an_unchecked_library_motion_before_simulating(
         simulated.append(motion)
         raise ControllerInputError("stopped before simulating")
 
-    monkeypatch.setattr("controller.harness.cli.run_motion", no_simulation)
+    monkeypatch.setattr("controller.harness.run.run_motion", no_simulation)
     with running_service(library_path) as endpoint:
         code = main(["run", "flat", "--motion", "walk", "--connect", endpoint])
         err = capsys.readouterr().err

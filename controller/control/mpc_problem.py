@@ -71,6 +71,7 @@ from controller.control.mpc_terms import (
 )
 from controller.control.qp_solver import SparseQP
 from controller.errors import ControllerInputError
+from controller.options import MPC_RATE_HZ
 from controller.scaling import RobotScale
 from robots.model import RobotModel
 from scenarios.terrain import Terrain
@@ -120,7 +121,7 @@ class MpcSettings:
 
     horizon_s: float = 1.0
     intervals: int = 20
-    rate_hz: float = 50.0
+    rate_hz: float = MPC_RATE_HZ
     w_position: float = 2e4
     w_orientation: float = 1e4
     w_linear_velocity: float = 1e3

@@ -5,28 +5,18 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
-
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from typing import TYPE_CHECKING
 
 from controller.errors import ControllerInputError
-from controller.harness.batch import (
-    DaskExecutor,
-    Executor,
-    LocalExecutor,
-    batch_settings,
-    grid_cells,
-    run_grid,
-    success_rates,
-    write_outputs,
-)
-from controller.harness.run import CONTROLLERS
+from controller.options import CONTROLLERS
 from library.cli_args import positive_seconds
-from library.planning import default_planner_backend, plan_or_fetch
-from library.store import Library
-from scenarios.model import Scenario
-from scenarios.profiles import Profile, ProfileSuite, load_suite
-from scenarios.reader import packaged_scenario_names, packaged_scenario_path, parse_scenario
+
+if TYPE_CHECKING:  # the command line registers without the heavy modules; the command imports what it runs
+    from rich.console import Console
+
+    from controller.harness.batch import Executor
+    from scenarios.model import Scenario
+    from scenarios.profiles import Profile, ProfileSuite
 
 DEFAULT_WALL_LIMIT_S = 900.0
 
@@ -124,6 +114,8 @@ def _scheduler(text: str) -> str:
 
 def _read_scenario(name_or_path: str) -> tuple[Scenario, str]:
     """A packaged scenario or a file, with its TOML text (which the workers parse again)."""
+    from scenarios.reader import packaged_scenario_names, packaged_scenario_path, parse_scenario
+
     path = Path(name_or_path)
     if path.suffix != ".toml" and name_or_path in packaged_scenario_names():
         path = packaged_scenario_path(name_or_path)
@@ -146,6 +138,11 @@ def batch_command(args: argparse.Namespace) -> int:
     Returns:
         0 when the grid ran (bad input raises and maps to exit code 2).
     """
+    from rich.console import Console
+
+    from controller.harness.batch import DaskExecutor, LocalExecutor
+    from scenarios.profiles import load_suite
+
     console = Console(highlight=False, stderr=True)
     suite = load_suite(args.disturbances)
     profiles = suite.select(args.profiles)
@@ -180,6 +177,13 @@ def _plan_and_run(
     executor: Executor,
 ) -> int:
     """Takes or plans the motions, runs the grid and writes the outputs."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from controller.harness.batch import batch_settings, grid_cells, run_grid, success_rates, write_outputs
+    from library.planning import default_planner_backend, plan_or_fetch
+    from library.store import Library
+
     out = args.out
     runs_dir = out / "runs"
     # One motion per scenario and seed, from the library or planned once.

@@ -13,24 +13,20 @@ import json
 import os
 import uuid
 from pathlib import Path
-
-from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
+from typing import TYPE_CHECKING
 
 from cairn.errors import InputError
-from controller.control.mpc_problem import MpcSettings
 from controller.errors import ControllerInputError
-from controller.harness.references import checked_reference
-from controller.harness.report import RunReport
-from controller.harness.run import CONTROLLERS, run_motion
-from controller.harness.state_publisher import StatePublisher
+from controller.options import CONTROLLERS, MPC_RATE_HZ
 from library.cli_args import endpoint, output_file, positive_seconds
-from library.motion import Motion, load_motion
-from library.store import parse_reference
+from library.references import parse_reference
 from robots.cli import ROBOT_HELP, robot_id
-from robots.model import load_robot
-from scenarios.scaling import resolve_for_robot
+
+if TYPE_CHECKING:  # the command line registers without the heavy modules; a command imports what it runs
+    from rich.table import Table
+
+    from controller.harness.report import RunReport
+    from library.motion import Motion
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -93,9 +89,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--mpc-rate",
         type=positive_hz,
-        default=MpcSettings().rate_hz,
+        default=MPC_RATE_HZ,
         metavar="HZ",
-        help="how often the MPC re-solves, in simulated time (default 50 Hz)",
+        help=f"how often the MPC re-solves, in simulated time (default {MPC_RATE_HZ:g} Hz)",
     )
     parser.add_argument(
         "--report", type=output_file(".json"), metavar="FILE.json", help="write the run report here"
@@ -142,6 +138,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _compose(args: argparse.Namespace, scenario):
     """The composition of ``--composition`` on the run's scenario, printed junction by junction."""
+    from rich.console import Console
+
     from controller.harness.compose_cli import junction_table
     from controller.harness.composing import compose_file, fetch_motions
     from scenarios.composition import resolve_composition
@@ -172,6 +170,9 @@ def _motion_reference(text: str) -> str:
 
 def _fetch(args: argparse.Namespace, robot: str) -> Motion:
     """The motion to run: the file's, or the service's motion of that name for ``robot``."""
+    from controller.harness.references import checked_reference
+    from library.motion import load_motion
+
     if args.motion_file is not None:
         return load_motion(args.motion_file)
     from library.client import ServiceClient
@@ -192,6 +193,15 @@ def run_command(args: argparse.Namespace) -> int:
     Returns:
         0 when the run succeeded, 1 when it failed (bad input raises and maps to exit code 2).
     """
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from controller.control.mpc_problem import MpcSettings
+    from controller.harness.run import run_motion
+    from controller.harness.state_publisher import StatePublisher
+    from robots.model import load_robot
+    from scenarios.scaling import resolve_for_robot
+
     scenario = resolve_for_robot(args.scenario, args.robot)
     if args.viewer and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise ControllerInputError("--viewer needs a display (DISPLAY is not set); use --video to record one")
@@ -283,6 +293,8 @@ def run_command(args: argparse.Namespace) -> int:
 
 def summary_table(report: RunReport) -> Table:
     """A one-screen summary of a run report."""
+    from rich.table import Table
+
     outcome = "success" if report.failure is None else f"FAILED: {report.failure.kind.value}"
     table = Table(title=f"run of {report.scenario} with {report.controller}: {outcome}", show_header=False)
     table.add_column("what")

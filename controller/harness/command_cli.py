@@ -16,18 +16,18 @@ import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
-
-from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
+from typing import TYPE_CHECKING, Any
 
 from controller.errors import ControllerInputError
 from controller.harness.control_cli import DEFAULT_CONNECT, controller_id
-from controller.harness.control_service import KEY_CONTROLLER_PREFIX
-from controller.harness.report import RunReport
+from controller.harness.control_names import KEY_CONTROLLER_PREFIX
 from library.cli_args import endpoint, positive_seconds
-from scenarios.composition import load_composition
+
+if TYPE_CHECKING:  # the command line registers without the heavy modules; the command imports what it runs
+    from rich.console import Console
+    from rich.table import Table
+
+    from controller.harness.report import RunReport
 
 __all__ = [
     "CommandRefusedError",
@@ -88,9 +88,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def command_command(args: argparse.Namespace) -> int:
     """Runs ``cairn command``."""
     import zenoh
+    from rich.console import Console
 
     from library.client import CONFIG_ENVIRONMENT
     from library.service import zenoh_config
+    from scenarios.composition import load_composition
 
     composition = load_composition(args.composition, require_scenario=False)
     console = Console(highlight=False)
@@ -210,6 +212,8 @@ def _cost(cost: dict[str, Any] | None) -> str:
 
 def junction_table(reply: dict[str, Any]) -> Table:
     """The junctions of an accepted composition, as ``cairn compose`` prints them."""
+    from rich.table import Table
+
     table = Table(title=f"junctions of {reply['name']}")
     columns = ("#", "into", "at [s]", "gap torso / feet [m]", "continuous", "threshold", "tried", "taken")
     for column in columns:
@@ -221,6 +225,11 @@ def junction_table(reply: dict[str, Any]) -> Table:
 
 def _wait(session: Any, target: str, reply: dict[str, Any], timeout_s: float, console: Console) -> int:
     """Polls the status until the composition has finished; its exit code (0 success, 1 otherwise)."""
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from controller.harness.report import RunReport
+
     selector = f"{KEY_CONTROLLER_PREFIX}/{target}/status?id={reply['id']}"
     total = float(reply["duration_s"]) + 1.0
     progress = Progress(
@@ -268,6 +277,8 @@ def _wait(session: Any, target: str, reply: dict[str, Any], timeout_s: float, co
 
 def outcome_table(report: RunReport, composition_id: int) -> Table:
     """The outcome of an executed composition (a ``RunReport``): success, errors, timing."""
+    from rich.table import Table
+
     outcome = "success" if report.failure is None else f"FAILED: {report.failure.kind.value}"
     name = (report.composition or {}).get("name", "?")
     table = Table(title=f"composition {composition_id} ({name}) with {report.controller}: {outcome}")

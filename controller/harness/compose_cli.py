@@ -8,17 +8,15 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from typing import TYPE_CHECKING
 
-from rich.console import Console
-from rich.table import Table
-
-from controller.compose.composer import ComposedMotion
-from controller.harness.composing import compose_file, fetch_motions, scenario_of
 from library.cli_args import endpoint, output_file, positive_seconds
-from library.motion import save_motion
 from robots.cli import ROBOT_HELP, robot_id
-from scenarios.composition import resolve_composition
-from scenarios.scaling import scaled_for_robot
+
+if TYPE_CHECKING:  # the command line registers without the heavy modules; the command imports what it runs
+    from rich.table import Table
+
+    from controller.compose.composer import ComposedMotion
 
 __all__ = ["junction_table", "register"]
 
@@ -57,6 +55,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def compose_command(args: argparse.Namespace) -> int:
     """Runs ``cairn compose``."""
+    from rich.console import Console
+
+    from controller.harness.composing import compose_file, fetch_motions, scenario_of
+    from library.motion import save_motion
+    from scenarios.composition import resolve_composition
+    from scenarios.scaling import scaled_for_robot
+
     console = Console(highlight=False)
     composition = resolve_composition(args.composition)
     scenario = scenario_of(composition)
@@ -94,6 +99,8 @@ def compose_command(args: argparse.Namespace) -> int:
 
 def junction_table(composed: ComposedMotion) -> Table:
     """The junctions: the gap, the strategies tried with their costs, the one taken."""
+    from rich.table import Table
+
     table = Table(title=f"junctions of {composed.name}")
     for column in (
         "#",

@@ -11,26 +11,16 @@ import os
 import sys
 import uuid
 
-from controller.control.mpc_problem import MpcSettings
 from controller.errors import ControllerInputError
-from controller.harness.control_service import (
-    KEY_CONTROLLER_PREFIX,
-    MAX_QUEUED,
-    ControlConfig,
-    ControlService,
-    check_controller_id,
-)
-from controller.harness.run import CONTROLLERS
+from controller.harness.control_names import KEY_CONTROLLER_PREFIX, MAX_QUEUED, check_controller_id
+from controller.options import CONTROLLERS, MPC_RATE_HZ
 from library.cli_args import endpoint
-from library.stop_signals import StopSignals
-from library.store import resolve_library_path
+from library.service_names import DEFAULT_LISTEN
 from robots.cli import ROBOT_HELP, robot_id
-from robots.model import load_robot
-from scenarios.scaling import resolve_for_robot
 
 __all__ = ["DEFAULT_CONNECT", "controller_id", "rate_hz", "register", "run_control"]
 
-DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
+DEFAULT_CONNECT = DEFAULT_LISTEN
 """Where ``cairn control`` connects when given no endpoint: the cairn service or a router there."""
 
 
@@ -102,7 +92,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--mpc-rate",
         type=rate_hz,
-        default=MpcSettings().rate_hz,
+        default=MPC_RATE_HZ,
         metavar="HZ",
         help="how often the MPC re-solves, in simulated time (default 50 Hz)",
     )
@@ -119,6 +109,13 @@ def run_control(args: argparse.Namespace) -> int:
         InputError: For a bad scenario, or one the robot cannot stand in (exit code 2).
         ControllerError: When the zenoh session cannot be opened.
     """
+    from controller.control.mpc_problem import MpcSettings
+    from controller.harness.control_service import ControlConfig, ControlService
+    from library.stop_signals import StopSignals
+    from library.store import resolve_library_path
+    from robots.model import load_robot
+    from scenarios.scaling import resolve_for_robot
+
     with StopSignals() as signals:
         scenario = resolve_for_robot(args.scenario, args.robot)
         connect = list(args.connect) or ([] if args.listen else [DEFAULT_CONNECT])

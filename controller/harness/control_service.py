@@ -51,7 +51,6 @@ import dataclasses
 import json
 import math
 import queue
-import re
 import threading
 import time
 import traceback
@@ -75,13 +74,13 @@ from controller.control.touchdown import TouchdownStats
 from controller.control.tracking import Controller, TrackingController
 from controller.errors import ControllerError, ControllerInputError
 from controller.harness.composing import compose_file, fetch_motions
+from controller.harness.control_names import KEY_CONTROLLER_PREFIX, MAX_QUEUED, check_controller_id
 from controller.harness.failures import Failure, FailureKind
 from controller.harness.report import (
     REALTIME_LAG_TOLERANCE_S,
     RealtimePacing,
 )
 from controller.harness.run import (
-    CONTROLLERS,
     SETTLE_TIME,
     _Clock,
     _Loop,
@@ -90,6 +89,7 @@ from controller.harness.run import (
     loop_report,
 )
 from controller.harness.state_publisher import StatePublisher
+from controller.options import CONTROLLERS
 from controller.state import RobotState
 from library.errors import LibraryNotFoundError, MotionNotFoundError
 from library.motion import Motion
@@ -114,9 +114,6 @@ __all__ = [
     "standing_stance",
 ]
 
-KEY_CONTROLLER_PREFIX = "cairn/controller"
-MAX_QUEUED = 8
-"""Compositions that may wait behind the executing one; more are answered ``busy``."""
 MAX_COMPOSITION_BYTES = MAX_SCENARIO_BYTES
 """The largest execute payload [bytes] (1 MB)."""
 MAX_WAITING_QUERIES = 64
@@ -132,22 +129,10 @@ IDLE_RECORD_TICKS = 4000
 CONTROLLER_ERRORS_FATAL = 3
 """Consecutive ticks the controller cannot be solved, holding afresh each time, before the process stops."""
 _JOIN_S = 0.5  # the longest stop() waits for one thread [s]
-_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
 _IK_ITERATIONS = 50
 _IK_TOLERANCE_M = 1e-6
 
 Log = Callable[[str], None]
-
-
-def check_controller_id(text: str) -> str:
-    """A controller id: 1 to 64 of ``A-Z a-z 0-9 _ -`` (a key expression's chunk).
-
-    Raises:
-        ControllerInputError: For anything else.
-    """
-    if not isinstance(text, str) or not _ID.fullmatch(text):
-        raise ControllerInputError(f"bad controller id {text!r}: expected 1 to 64 of A-Z a-z 0-9 _ -")
-    return text
 
 
 # --- standing ---------------------------------------------------------------------------------------------

@@ -23,12 +23,13 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-
-from rich.console import Console
+from typing import TYPE_CHECKING
 
 from cairn.errors import CairnError
-from library.service import free_loopback_port
 from robots.cli import robot_id
+
+if TYPE_CHECKING:  # the command line registers without the heavy modules; the command imports what it runs
+    from rich.console import Console
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -63,6 +64,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run_demo(args: argparse.Namespace) -> int:
     """Runs the demo; returns the run's exit code (0 on success)."""
+    from rich.console import Console
+
+    from library.service import free_loopback_port
+
     console = Console(highlight=False)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)

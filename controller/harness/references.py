@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from controller.errors import ControllerInputError
-from library.store import format_reference, parse_reference
+from library.references import format_reference, parse_reference
 
 __all__ = ["checked_reference"]
 

@@ -73,6 +73,7 @@ from controller.harness.report import (
     TrackingErrors,
     WallTimeShares,
 )
+from controller.options import CONTROLLERS
 from controller.sim.disturbances import ResolvedDisturbances
 from controller.sim.simulator import Simulator
 from controller.sim.world import build_world
@@ -105,8 +106,6 @@ START_POSITION_TOLERANCE = 0.05  # [m]
 START_YAW_TOLERANCE = 0.1  # [rad]
 START_OFFSET_CLEARANCE = 0.01
 """How high above the terrain [m] the lowest foot starts under a ``start_offset`` (the feet then land)."""
-CONTROLLERS = ("mpc", "tracking")
-"""The controllers ``run_motion`` knows: the online MPC (the default) and the set-point tracker."""
 
 _SteppableTops = SteppableTops  # the name the tests knew
 

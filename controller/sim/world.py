@@ -101,8 +101,8 @@ MAX_TIMESTEP = 0.001
 """The coarsest physics step allowed [s]: 1 kHz or finer."""
 
 IMPRATIO = 100.0
-"""MuJoCo's ratio of frictional to normal constraint impedance: friction as hard as the normal contact, so a foot
-in stance does not creep under a varying tangential force (``docs/architecture.md``)."""
+"""MuJoCo's ratio of frictional to normal constraint impedance: friction as hard as the normal contact, so a
+foot in stance does not creep under a varying tangential force (``docs/architecture.md``)."""
 
 CAMERA_NAME = "track"
 """The camera that follows the torso's centre of mass (MuJoCo ``trackcom`` mode)."""
