@@ -158,19 +158,24 @@ class _Worker:
     busy: bool = False
     ready: bool = False
     started: float = field(default_factory=time.monotonic)
+    handshake: threading.Lock = field(default_factory=threading.Lock)
+    """Held by whoever reads the ready message (the pool's watcher, or a run that took the worker)."""
 
     def wait_ready(self, deadline: float, cancelled: threading.Event) -> bool:
         """Waits for the worker's ready message until ``deadline``; whether it came."""
         while not self.ready:
             if cancelled.is_set() or time.monotonic() >= deadline:
                 return False
-            try:
-                if self.connection.poll(_POLL_S):
-                    self.ready = self.connection.recv() == _READY
-                    if not self.ready:
-                        return False
-            except (EOFError, OSError):
-                return False
+            with self.handshake:
+                if self.ready:
+                    break
+                try:
+                    if self.connection.poll(_POLL_S):
+                        self.ready = self.connection.recv() == _READY
+                        if not self.ready:
+                            return False
+                except (EOFError, OSError):
+                    return False
         return True
 
 
@@ -192,16 +197,23 @@ class WorkerPool:
         self.killed = 0
         """How many workers were killed (deadlines passed, cancellations)."""
 
-    def start(self, cancelled: threading.Event | None = None) -> None:
-        """Starts the workers and waits until each has imported the planner (a few seconds, in parallel).
-
-        Raises:
-            PlanCancelledError: Code ``internal`` when a worker is not ready within ``READY_TIMEOUT_S``.
-        """
-        cancelled = cancelled or threading.Event()
+    def launch(self) -> None:
+        """Starts the workers without waiting for them (each imports the planner, a few seconds)."""
         with self._lock:
             while len(self._workers) < self.size:
                 self._workers.append(self._spawn())
+
+    def wait_ready(self, cancelled: threading.Event | None = None) -> None:
+        """Waits until every worker has imported the planner, at most ``READY_TIMEOUT_S``.
+
+        A run that arrives meanwhile takes an idle worker and waits for it itself, within its deadline.
+
+        Raises:
+            PlanCancelledError: Code ``internal`` when a worker is not ready within ``READY_TIMEOUT_S``
+                (nothing when ``cancelled`` is set meanwhile).
+        """
+        cancelled = cancelled or threading.Event()
+        with self._lock:
             workers = list(self._workers)
         deadline = time.monotonic() + READY_TIMEOUT_S
         for worker in workers:
@@ -209,6 +221,17 @@ class WorkerPool:
                 raise PlanCancelledError(
                     "internal", f"a planner worker was not ready within {READY_TIMEOUT_S:g} s"
                 )
+
+    def start(self, cancelled: threading.Event | None = None) -> None:
+        """Starts the workers and waits until each has imported the planner.
+
+        :meth:`launch`, then :meth:`wait_ready`.
+
+        Raises:
+            PlanCancelledError: Code ``internal`` when a worker is not ready within ``READY_TIMEOUT_S``.
+        """
+        self.launch()
+        self.wait_ready(cancelled)
 
     def _spawn(self) -> _Worker:
         parent, child = self._context.Pipe(duplex=True)

@@ -137,7 +137,7 @@ def run_serve(args: argparse.Namespace) -> int:
                 f"cairn serve: service {service.id} up, library {service.library.path}"
                 + (f", listening on {', '.join(listen)}" if listen else "")
                 + (f", connected to {', '.join(config.connect)}" if config.connect else "")
-                + f", {config.planner_workers} planner worker(s), storing "
+                + f", {config.planner_workers} planner worker(s) starting, storing "
                 + ("on" if config.allow_store else "off (--allow-store)"),
                 file=sys.stderr,
                 flush=True,

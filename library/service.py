@@ -71,6 +71,7 @@ from library.service_names import (
     KEY_SERVICE_PREFIX,
     LIMIT_CEILING_S,
     MAX_TIME_LIMIT_S,
+    PLANNER_READY,
 )
 from library.store import Library, check_name, format_reference
 from robots.registry import robot_ids
@@ -303,6 +304,7 @@ class PlanService:
         self.id = ""
         self._session: zenoh.Session | None = None
         self._declared: list[Any] = []
+        self._declare_lock = threading.Lock()
         self._library_queue: queue.Queue = queue.Queue()
         self._plan_queue: queue.Queue = queue.Queue(maxsize=config.plan_queue_size)
         self._threads: list[threading.Thread] = []
@@ -318,7 +320,11 @@ class PlanService:
     # -- life cycle -------------------------------------------------------------------------------------
 
     def start(self) -> None:
-        """Starts the planner processes, opens the session, declares the queryables and the token.
+        """Launches the planner processes, opens the session, declares the queryables and the token.
+
+        It does not wait for the planner processes (each imports the planner, seconds): ``list`` and
+        ``get`` are answered at once, a plan request that comes first waits for a worker within its
+        deadline, and the token ``cairn/service/<id>/planner`` says when every worker is ready.
 
         Raises:
             ServiceError: When zenoh cannot open the session (e.g. the listen endpoint is taken).
@@ -331,7 +337,7 @@ class PlanService:
             base_path=self.config.zenoh_config_path,
         )
         if self._pool is not None:
-            self._pool.start(self._stopping)
+            self._pool.launch()
         try:
             self._session = zenoh.open(config)
         except zenoh.ZError as error:
@@ -351,6 +357,36 @@ class PlanService:
             session.declare_queryable(KEY_PLAN, self._enqueue),
             session.liveliness().declare_token(f"{KEY_SERVICE_PREFIX}/{self.id}"),
         ]
+        if self._pool is not None:
+            self._spawn("cairn-planner-ready", self._announce_planner)
+            if callable(getattr(self.backend, "warm_up", None)):
+                self._spawn("cairn-backend-warm-up", self._warm_up_backend)
+
+    def _warm_up_backend(self) -> None:
+        """Imports the backend's modules now (a thread): the first plan request's cache key is then quick."""
+        try:
+            self.backend.warm_up()  # type: ignore[union-attr]
+        except Exception as error:  # a plan request that needs the backend reports the failure itself
+            self.log(f"the planner backend's warm-up failed: {type(error).__name__}: {error}")
+
+    def _announce_planner(self) -> None:
+        """Declares ``cairn/service/<id>/planner`` once every planner worker is ready (a thread)."""
+        began = time.monotonic()
+        try:
+            self._pool.wait_ready(self._stopping)  # type: ignore[union-attr]
+        except PlanCancelledError as error:
+            self.log(f"{error}; plan requests wait for a worker within their deadlines")
+            return
+        with self._declare_lock:
+            if self._stopping.is_set() or self._session is None:
+                return
+            token = self._session.liveliness().declare_token(
+                f"{KEY_SERVICE_PREFIX}/{self.id}/{PLANNER_READY}"
+            )
+            self._declared.append(token)
+        self.log(
+            f"{self.config.planner_workers} planner worker(s) ready after {time.monotonic() - began:.1f} s"
+        )
 
     def stop(self, timeout: float = 1.5) -> None:
         """Stops within about ``timeout``: cancels the plans in flight, answers what waits, closes.
@@ -374,10 +410,11 @@ class PlanService:
             if thread.name.startswith("cairn-planner"):
                 thread.join(max(0.0, deadline - time.monotonic()))
         self._reject_waiting()
-        for declared in reversed(self._declared):
+        with self._declare_lock:
+            declared_now, self._declared = self._declared, []
+        for declared in reversed(declared_now):
             with contextlib.suppress(zenoh.ZError):
                 declared.undeclare()
-        self._declared = []
         for _ in range(self.config.library_threads):
             self._library_queue.put(None)
         for thread in self._threads:

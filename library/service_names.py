@@ -11,12 +11,16 @@ __all__ = [
     "KEY_SERVICE_PREFIX",
     "LIMIT_CEILING_S",
     "MAX_TIME_LIMIT_S",
+    "PLANNER_READY",
 ]
 
 KEY_MOTIONS = "cairn/library/motions"
 KEY_MOTION_PREFIX = "cairn/library/motion"
 KEY_PLAN = "cairn/planner/plan"
 KEY_SERVICE_PREFIX = "cairn/service"
+"""A service's liveliness token is ``cairn/service/<zenoh id>`` (up: ``list`` and ``get`` are answered)."""
+PLANNER_READY = "planner"
+"""``cairn/service/<zenoh id>/planner`` is declared too once every planner worker is ready."""
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 """Where the service listens, and clients and controllers connect, when given no endpoint."""
 DEFAULT_TIME_LIMIT_S = 60.0

@@ -1,19 +1,19 @@
 """The planner as the library service's planning backend (entry point ``cairn.planner``).
 
 The library sits below the planner and never imports it; ``cairn serve`` finds this backend through
-the ``cairn.planner`` entry-point group, so the service can plan on demand.
+the ``cairn.planner`` entry-point group, so the service can plan on demand. The planner's modules (CasADi,
+OMPL, Pinocchio) are imported when a method first needs them, not with the entry point: a service listens
+before it has them (its first plan request pays for them, its workers import them at start).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from planner.pipeline import PlanResult, effective_settings, plan
-from planner.settings import PlannerSettings
-from robots.model import load_robot
-from robots.registry import robot_ids
-from scenarios.model import Scenario
+if TYPE_CHECKING:
+    from planner.pipeline import PlanResult
+    from scenarios.model import Scenario
 
 
 class PlannerBackend:
@@ -32,10 +32,16 @@ class PlannerBackend:
         Raises:
             PlannerSettingsError: For an unknown key or a bad value (exit code 2).
         """
+        from planner.pipeline import effective_settings
+
         return effective_settings(scenario, dict(overrides)).to_dict()
 
     def warm_up(self) -> None:
         """Loads every robot's model (cached per process): a worker's first plan does not pay for it."""
+        import planner.pipeline  # noqa: F401 - the planner's modules, before the first plan
+        from robots.model import load_robot
+        from robots.registry import robot_ids
+
         for robot_id in robot_ids():
             load_robot(robot_id)
 
@@ -61,6 +67,9 @@ class PlannerBackend:
         Raises:
             PlanningError: When no plan was found (exit code 3).
         """
+        from planner.pipeline import plan
+        from planner.settings import PlannerSettings
+
         return plan(scenario, PlannerSettings(**settings), name=name, progress=progress)
 
 

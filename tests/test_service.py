@@ -41,6 +41,7 @@ from .service_helpers import (
     service_process,
     sha256,
     start_service,
+    stop_service,
     wait_ready,
 )
 from .service_helpers import raw_session as open_raw_session
@@ -379,9 +380,9 @@ def test_sigkill_while_planning_and_storing_leaves_the_library_intact(tmp_path):
         assert client.get_json("flat@1") == flat_json
         for reference, digest in stored.items():
             assert sha256(client.get_json(reference)) == digest
-        began = time.monotonic()
         assert motion_to_json(client.plan(packaged="flat", seed=0)) == flat_json  # the plan cache survived
-        assert time.monotonic() - began < 1.0
+        log = read_log(library_path, int(endpoint.rsplit(":", 1)[1]))
+        assert "answered from the library" in log and "planned in" not in log, log
     with Library(library_path) as library:
         assert library.integrity_check() == "ok"
 
@@ -587,3 +588,39 @@ def test_the_service_lists_gets_and_plans_per_robot(tmp_path):
     with Library(library_path) as library:
         assert library.integrity_check() == "ok"
         assert [(s.robot, s.reference) for s in library.list()] == [(r, "crouch@1") for r in robots]
+
+
+# -- start-up: answering before the planner workers are ready --------------------------------------------
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_a_plan_sent_before_the_planner_is_ready_waits_for_it_and_is_answered(tmp_path):
+    """The service answers as soon as its token is up: list at once, and a plan request sent then (before
+    its workers have imported the planner) waits for a worker and gets its motion. The planner token
+    ``cairn/service/<id>/planner`` appears once the workers are ready."""
+    from library.service_names import PLANNER_READY
+
+    library_path = tmp_path / "library.sqlite3"
+    port = free_port()
+    endpoint = endpoint_of(port)
+    process = start_service(library_path, port, ("--allow-store", "--workers", "1"))
+    try:
+        service_id = wait_ready(process, endpoint)
+        with ServiceClient([endpoint], timeout=60.0) as client:
+            assert client.list() == []
+            motion = client.plan(crouch_text(), seed=1)
+            assert motion.name == "crouch" and [e["name"] for e in client.list()] == ["crouch"]
+        planner_key = f"{KEY_SERVICE_PREFIX}/{service_id}/{PLANNER_READY}"
+        session = open_raw_session(endpoint)
+        try:
+            replies = session.liveliness().get(f"{KEY_SERVICE_PREFIX}/**", timeout=2.0)
+            keys = {str(reply.ok.key_expr) for reply in replies if reply.ok is not None}
+        finally:
+            session.close()
+        assert keys == {f"{KEY_SERVICE_PREFIX}/{service_id}", planner_key}, keys
+        log = read_log(library_path, port)
+        assert "planner worker(s) starting" in log and "1 planner worker(s) ready after" in log, log
+    finally:
+        code = stop_service(process)
+    assert code == 0, read_log(library_path, port)
