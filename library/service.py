@@ -235,8 +235,22 @@ def zenoh_config(
     return config
 
 
-def _parameters(query: zenoh.Query) -> dict[str, str]:
-    return {str(key): str(value) for key, value in query.parameters}
+def selector_parameters(query: zenoh.Query) -> dict[str, str]:
+    """A query's selector parameters by name.
+
+    Raises:
+        RequestError: Code ``bad_selector`` when a parameter is given twice (``seed=0;seed=1``: which one
+            was meant is not for the service to guess).
+    """
+    parameters: dict[str, str] = {}
+    for key, value in query.parameters:
+        name = str(key)
+        if name in parameters:
+            raise RequestError(
+                "bad_selector", f"parameter {name[:64]!r} is given twice in the selector; give each once"
+            )
+        parameters[name] = str(value)
+    return parameters
 
 
 def _count(text: str, what: str) -> int:
@@ -500,7 +514,7 @@ class PlanService:
 
     def _library_answer(self, query: zenoh.Query) -> str:
         key = str(query.key_expr)
-        parameters = _parameters(query)
+        parameters = selector_parameters(query)
         if key == KEY_MOTIONS:
             unknown = sorted(set(parameters) - {"robot"})
             if unknown:
@@ -563,7 +577,7 @@ class PlanService:
         """The request's plan task, or the motion JSON when a cache already has it."""
         if self.backend is None or self._pool is None:
             raise RequestError("planning_unavailable", "no planner backend is installed (cairn.planner)")
-        parameters = _parameters(query)
+        parameters = selector_parameters(query)
         unknown = sorted(set(parameters) - _PLAN_PARAMETERS)
         if unknown:
             raise RequestError(

@@ -201,6 +201,8 @@ def test_a_fresh_controller_stands_publishes_and_refuses_malformed_commands(cont
         assert named in error["message"], (payload, error)
     answer, error = _ask(controller.session, f"{KEY}/status?id=x")
     assert answer is None and error["error"] == "bad_request"
+    answer, error = _ask(controller.session, f"{KEY}/status?id=1;id=2")
+    assert answer is None and error["error"] == "bad_selector" and "'id' is given twice" in error["message"]
     assert controller.process.poll() is None
     after = _status(controller)
     assert after["state"] == "idle" and after["queue"] == [] and after["time_s"] > second["time_s"]

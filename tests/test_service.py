@@ -277,6 +277,10 @@ MALFORMED = [
     ("name-bad", f"{PLAN}?scenario=flat;name=bad name", None, "bad_selector"),
     ("name-empty", f"{PLAN}?scenario=flat;name=", None, "bad_selector"),
     ("plan-unknown-parameter", f"{PLAN}?scenario=flat;colour=red", None, "bad_selector"),
+    ("plan-seed-twice", f"{PLAN}?scenario=flat;seed=0;seed=1", None, "bad_selector"),
+    ("plan-scenario-twice", f"{PLAN}?scenario=flat;scenario=stepping_stones", None, "bad_selector"),
+    ("get-version-twice", f"{MOTION}/flat?version=1;version=2", None, "bad_selector"),
+    ("list-robot-twice", "cairn/library/motions?robot=anymal_c;robot=go2", None, "bad_selector"),
     ("plan-no-goal-foothold", f"{PLAN}?time_limit=2", NO_GOAL_FOOTHOLD.encode(), "planning_failed"),
 ]
 

@@ -93,7 +93,7 @@ from controller.options import CONTROLLERS
 from controller.state import RobotState
 from library.errors import LibraryNotFoundError, MotionNotFoundError
 from library.motion import Motion
-from library.service import JSON, RequestError, zenoh_config
+from library.service import JSON, RequestError, selector_parameters, zenoh_config
 from robots.inverse_kinematics import LegIK
 from robots.model import RobotModel, load_robot
 from robots.rotations import yaw_quaternion_xyzw
@@ -889,7 +889,7 @@ class ControlService:
     # -- answers --------------------------------------------------------------------------------------------
 
     def _status(self, query: zenoh.Query) -> dict[str, Any]:
-        parameters = {str(key): str(value) for key, value in query.parameters}
+        parameters = selector_parameters(query)
         unknown = sorted(set(parameters) - {"id"})
         if unknown:
             raise RequestError("bad_request", f"unknown parameters {unknown[:10]} (expected only id=N)")
