@@ -8,7 +8,9 @@ samples exceeds :data:`MAX_SAMPLE_GAP_S`, so that a reader may interpolate linea
 The reader is strict: a wrong or unsupported ``format`` tag, a missing required key, a wrong type (a boolean
 is never a number), an array of the wrong length or shape, a non-finite number, a non-unit quaternion or a
 bad time axis is a :class:`~library.errors.MotionFormatError` naming the source, the field and what was
-expected. Keys the format does not define are kept in :attr:`Motion.extra` and written back unchanged.
+expected; so is a key that appears twice in one object, and a top-level key that is neither the format's,
+nor one cairn adds (:data:`EXTENSION_KEYS`), nor a user's own ``x_*`` key. Those two kinds are kept in
+:attr:`Motion.extra` and written back unchanged.
 
 Limits, so that a motion file bounds the work it can cause: at most :data:`MAX_MOTION_SAMPLES` (200 000)
 samples, every number of its arrays within +-1e6 (:data:`MAX_MOTION_VALUE`), at most
@@ -102,6 +104,10 @@ _KNOWN_KEYS = frozenset(
         "frame",
     }
 )
+EXTENSION_KEYS = frozenset({"composition"})
+"""Top-level keys cairn adds beside the format's (``composition``: what ``cairn compose --out`` composed)."""
+EXTENSION_PREFIX = "x_"
+"""The prefix of a user's own top-level keys (``x_note``), kept in ``extra`` as they are."""
 MOTION_FRAMES = ("world", "relative")
 """A motion's ``frame``: tied to the terrain it was planned on, or planned from its own start (movable)."""
 
@@ -237,6 +243,13 @@ class Motion:
         clash = sorted(set(self.extra) & _KNOWN_KEYS)
         if clash:
             raise _FieldError(f"keys {clash} are fields of the format, expected only other keys", "extra")
+        unknown = sorted(key for key in self.extra if not _is_extension(key))
+        if unknown:
+            raise _FieldError(
+                f"keys {unknown[:10]} are not extension keys, expected {', '.join(sorted(EXTENSION_KEYS))} "
+                f"or keys starting with {EXTENSION_PREFIX!r}",
+                "extra",
+            )
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Motion):
@@ -432,7 +445,7 @@ def motion_from_dict(document: Any, source: str = "<motion>") -> Motion:
         source: Where the document came from, for errors.
 
     Returns:
-        The motion; unknown top-level keys go to ``extra``.
+        The motion; ``composition`` and ``x_*`` top-level keys go to ``extra``.
 
     Raises:
         MotionFormatError: On any deviation from the format, naming the field and what was expected.
@@ -490,10 +503,36 @@ def motion_from_dict(document: Any, source: str = "<motion>") -> Motion:
         raise MotionFormatError(f"got {_kind(frame)}, expected a string", source=source, field="frame")
     values["frame"] = frame
     values["extra"] = {key: value for key, value in document.items() if key not in _KNOWN_KEYS}
+    unknown = [key for key in values["extra"] if not _is_extension(key)]
+    if unknown:
+        raise MotionFormatError(
+            f"unknown top-level key {unknown[0][:64]!r}: expected the format's keys, "
+            f"{', '.join(sorted(EXTENSION_KEYS))} or a key of your own starting with {EXTENSION_PREFIX!r}",
+            source=source,
+        )
     try:
         return Motion(**values)
     except _FieldError as problem:
         raise MotionFormatError(problem.detail, source=source, field=problem.field) from None
+
+
+def _is_extension(key: str) -> bool:
+    return key in EXTENSION_KEYS or (key.startswith(EXTENSION_PREFIX) and len(key) > len(EXTENSION_PREFIX))
+
+
+class _DuplicateKey(Exception):  # noqa: N818 - a signal from the parser's hook, never raised to a caller
+    def __init__(self, key: str) -> None:
+        self.key = key
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object, refusing a key it has twice (the parser would keep the last silently)."""
+    document: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in document:
+            raise _DuplicateKey(key)
+        document[key] = value
+    return document
 
 
 def motion_to_dict(motion: Motion) -> dict[str, Any]:
@@ -587,7 +626,12 @@ def motion_from_json(text: str, source: str = "<motion>") -> Motion:
             source=source,
         )
     try:
-        document = json.loads(text, parse_constant=_reject_constant)
+        document = json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_unique_keys)
+    except _DuplicateKey as duplicate:
+        raise MotionFormatError(
+            f"the key {duplicate.key[:64]!r} appears twice in one object, expected each key once",
+            source=source,
+        ) from None
     except json.JSONDecodeError as error:
         raise MotionFormatError(
             f"not valid JSON: {error.msg} at line {error.lineno} column {error.colno}", source=source

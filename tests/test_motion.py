@@ -354,7 +354,7 @@ def _text_with(key: str, literal: str) -> str:
     ids=["arrays_5000", "objects_5000", "arrays_65_with_the_document"],
 )
 def test_nesting_beyond_64_is_refused_before_parsing(literal):
-    text = _text_with("deep", literal)
+    text = _text_with("x_deep", literal)
     with pytest.raises(
         MotionFormatError, match=r"^m\.json: line \d+: arrays or objects nested more than 64 deep"
     ):
@@ -362,10 +362,10 @@ def test_nesting_beyond_64_is_refused_before_parsing(literal):
 
 
 def test_nesting_of_64_and_brackets_in_strings_are_accepted():
-    motion = motion_from_json(_text_with("deep", "[" * 63 + "]" * 63))  # 64 with the document's object
-    assert isinstance(motion.extra["deep"], list)
-    motion = motion_from_json(_text_with("note", json.dumps("[{" * 1000 + '\\"' + "9" * 5000)))
-    assert motion.extra["note"].startswith("[{[{")
+    motion = motion_from_json(_text_with("x_deep", "[" * 63 + "]" * 63))  # 64 with the document's object
+    assert isinstance(motion.extra["x_deep"], list)
+    motion = motion_from_json(_text_with("x_note", json.dumps("[{" * 1000 + '\\"' + "9" * 5000)))
+    assert motion.extra["x_note"].startswith("[{[{")
 
 
 def test_the_json_parser_recursion_is_caught_too(monkeypatch):
@@ -500,3 +500,34 @@ def test_foot_order_maps_the_robots_feet_and_rejects_others():
     np.testing.assert_array_equal(motion.foot_order(robot), [3, 2, 1, 0])
     with pytest.raises(MotionMismatchError, match=r"feet .*LF_FOOT.* are not those of robot 'go2'"):
         _motion(3).foot_order(load_robot("go2"))
+
+
+@pytest.mark.parametrize(
+    ("key", "literal"),
+    [("x_note", '"mine"'), ("composition", '{"name": "dance"}')],
+)
+def test_extension_keys_are_kept(key, literal):
+    assert key in motion_from_json(_text_with(key, literal)).extra
+
+
+@pytest.mark.parametrize("key", ["contacts", "joint_position", "x_", "X_note", "frames"])
+def test_an_unknown_top_level_key_is_refused_naming_it(key):
+    expected = rf"m\.json: unknown top-level key '{key}': expected the format"
+    with pytest.raises(MotionFormatError, match=expected):
+        motion_from_json(_text_with(key, "1"), source="m.json")
+    with pytest.raises(MotionFormatError, match=rf"extra.*{key}.*are not extension keys"):
+        Motion(**{**_fields(_motion(4)), "extra": {key: 1}})
+
+
+@pytest.mark.parametrize(
+    ("edit", "key"),
+    [
+        (lambda text: text[:-2] + ',\n  "name": "again"\n}\n', "name"),  # top level
+        (lambda text: text.replace('"seed": 3', '"seed": 3, "seed": 4'), "seed"),  # inside provenance
+    ],
+    ids=["top_level", "nested"],
+)
+def test_a_key_given_twice_is_refused_naming_it(edit, key):
+    text = edit(motion_to_json(_motion(4)))
+    with pytest.raises(MotionFormatError, match=rf"m\.json: the key '{key}' appears twice in one object"):
+        motion_from_json(text, source="m.json")
