@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 
 from library.cli_args import endpoint
 from library.service_names import DEFAULT_LISTEN, DEFAULT_TIME_LIMIT_S, LIMIT_CEILING_S, MAX_TIME_LIMIT_S
@@ -130,21 +131,26 @@ def run_serve(args: argparse.Namespace) -> int:
             zenoh_config_path=args.zenoh_config,
         )
         service = PlanService(config, backend=default_planner_backend())
-        service.log = lambda message: print(f"cairn serve: {message}", file=sys.stderr, flush=True)
+        lock = threading.Lock()  # one line at a time, whichever thread writes it
+
+        def log(message: str) -> None:
+            with lock:
+                sys.stderr.write(f"cairn serve: {message}\n")
+                sys.stderr.flush()
+
+        service.log = log
         service.start()
         try:
-            print(
-                f"cairn serve: service {service.id} up, library {service.library.path}"
+            log(
+                f"service {service.id} up, library {service.library.path}"
                 + (f", listening on {', '.join(listen)}" if listen else "")
                 + (f", connected to {', '.join(config.connect)}" if config.connect else "")
                 + f", {config.planner_workers} planner worker(s) starting, storing "
-                + ("on" if config.allow_store else "off (--allow-store)"),
-                file=sys.stderr,
-                flush=True,
+                + ("on" if config.allow_store else "off (--allow-store)")
             )
             while signals.wait(0.1) is None:
                 pass
         finally:
             service.stop()
-            print("cairn serve: stopped", file=sys.stderr, flush=True)
+            log("stopped")
     return 0

@@ -62,6 +62,7 @@ from cairn.errors import CairnError, InputError
 from library.errors import AmbiguousMotionError, MotionNotFoundError, ReferenceFormatError, ServiceError
 from library.plan_workers import PlanCancelledError, PlanJob, WorkerPool
 from library.planning import PlanRequest, fetch_plan, plan_request, store_plan
+from library.service_log import ServiceLog
 from library.service_names import (
     DEFAULT_LISTEN,
     DEFAULT_TIME_LIMIT_S,
@@ -84,6 +85,7 @@ _PLAN_PARAMETERS = frozenset({"scenario", "seed", "planner", "time_limit", "time
 _MOTION_PARAMETERS = frozenset({"robot", "version"})
 _MAX_SCENARIO_BYTES = MAX_SCENARIO_BYTES
 _MAX_DIGITS = 12  # of a seed or version in a selector
+_IDLE_FLUSH_S = 1.0  # how often an idle library thread writes the count of bad requests held back [s]
 KILL_GRACE_S = 2.0
 """How long past its time limit a plan may run before its worker is killed [s]: the planner stops itself
 at its time limit (and says so); the kill is the backstop."""
@@ -330,6 +332,8 @@ class PlanService:
         self.dropped = 0
         """Plan requests dropped unplanned because their client's timeout had passed."""
         self.log: Callable[[str], None] = lambda message: None
+        """Writes one line of the service's log (``cairn serve`` sets it); called under one lock."""
+        self._log = ServiceLog(lambda line: self.log(line))
 
     # -- life cycle -------------------------------------------------------------------------------------
 
@@ -381,7 +385,7 @@ class PlanService:
         try:
             self.backend.warm_up()  # type: ignore[union-attr]
         except Exception as error:  # a plan request that needs the backend reports the failure itself
-            self.log(f"the planner backend's warm-up failed: {type(error).__name__}: {error}")
+            self._log.event(f"the planner backend's warm-up failed: {type(error).__name__}: {error}")
 
     def _announce_planner(self) -> None:
         """Declares ``cairn/service/<id>/planner`` once every planner worker is ready (a thread)."""
@@ -389,7 +393,7 @@ class PlanService:
         try:
             self._pool.wait_ready(self._stopping)  # type: ignore[union-attr]
         except PlanCancelledError as error:
-            self.log(f"{error}; plan requests wait for a worker within their deadlines")
+            self._log.event(f"{error}; plan requests wait for a worker within their deadlines")
             return
         with self._declare_lock:
             if self._stopping.is_set() or self._session is None:
@@ -398,7 +402,7 @@ class PlanService:
                 f"{KEY_SERVICE_PREFIX}/{self.id}/{PLANNER_READY}"
             )
             self._declared.append(token)
-        self.log(
+        self._log.event(
             f"{self.config.planner_workers} planner worker(s) ready after {time.monotonic() - began:.1f} s"
         )
 
@@ -438,6 +442,7 @@ class PlanService:
             self._session.close()
             self._session = None
         self.library.close()
+        self._log.close()
 
     def _put_stop(self, target: queue.Queue) -> None:
         while True:
@@ -474,7 +479,11 @@ class PlanService:
 
     def _library_worker(self) -> None:
         while True:
-            query = self._library_queue.get()
+            try:
+                query = self._library_queue.get(timeout=_IDLE_FLUSH_S)
+            except queue.Empty:
+                self._log.flush()  # the count of bad requests held back, once their interval is over
+                continue
             if query is None:
                 return
             if str(query.key_expr) == KEY_PLAN:
@@ -503,7 +512,7 @@ class PlanService:
             with contextlib.suppress(zenoh.ZError):  # the querier is gone (timed out): nothing to answer
                 if isinstance(answer, RequestError):
                     query.reply_err(json.dumps(answer.document()), encoding=JSON)
-                    self.log(f"error {answer.code}: {answer}")
+                    self._log.bad_request(answer.code, f"error {answer.code}: {answer}")
                 else:
                     query.reply(query.key_expr, answer, encoding=JSON)
         finally:
@@ -616,7 +625,7 @@ class PlanService:
             raise RequestError("bad_selector", str(error)) from error
         cached = self._cached(request)
         if cached is not None:
-            self.log(f"plan {scenario.name}: answered from {cached[1]}")
+            self._log.event(f"plan {scenario.name}: answered from {cached[1]}")
             return cached[0]
         # The plan's deadline: its time limit (plus the kill's grace), and never past the client's wait.
         deadline = received + limit + KILL_GRACE_S
@@ -654,7 +663,7 @@ class PlanService:
         try:
             cached = self._cached(task.request)  # a request before this one may have planned it
             if cached is not None:
-                self.log(f"plan {task.request.scenario.name}: answered from {cached[1]}")
+                self._log.event(f"plan {task.request.scenario.name}: answered from {cached[1]}")
                 self._finish(task.query, cached[0])
                 return
             settings = {**task.job.settings, "time_limit": limit}
@@ -664,7 +673,7 @@ class PlanService:
             if outcome.motion_json is None:
                 raise _outcome_error(outcome)
             answer = self._keep(task, outcome.motion_json, outcome.report)
-            self.log(f"plan {task.request.scenario.name}: planned in {outcome.planning_s:.2f} s")
+            self._log.event(f"plan {task.request.scenario.name}: planned in {outcome.planning_s:.2f} s")
         except Exception as error:
             self._finish(task.query, _as_request_error(error))
             return
@@ -682,7 +691,7 @@ class PlanService:
                     self._recent.popitem(last=False)
             return motion_json
         entry = store_plan(self.library, task.request, motion_json, report)
-        self.log(f"plan {task.request.scenario.name}: stored {entry.reference}")
+        self._log.event(f"plan {task.request.scenario.name}: stored {entry.reference}")
         return entry.motion_json
 
     def _request_scenario(self, query: zenoh.Query, parameters: dict[str, str]) -> Scenario:

@@ -628,3 +628,26 @@ def test_a_plan_sent_before_the_planner_is_ready_waits_for_it_and_is_answered(tm
     finally:
         code = stop_service(process)
     assert code == 0, read_log(library_path, port)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_a_flood_of_bad_requests_is_logged_as_a_count(tmp_path):
+    """Thirty bad selectors: the first ten are logged one by one, the rest as one count at the stop."""
+    from library.service_log import BURST
+
+    library_path = tmp_path / "library.sqlite3"
+    port = free_port()
+    with service_process(library_path, port, extra_args=()) as (_process, endpoint):
+        session = open_raw_session(endpoint)
+        try:
+            for k in range(3 * BURST):
+                replies = list(session.get(f"{MOTION}/flat?colour={k}", timeout=10.0))
+                _check_error_reply(replies, "bad_selector")
+        finally:
+            session.close()
+    lines = read_log(library_path, port).splitlines()
+    assert sum("error bad_selector" in line for line in lines) == BURST, lines
+    (summary,) = [line for line in lines if "more bad requests" in line]
+    assert summary.endswith(f"not shown: bad_selector {2 * BURST}"), summary
+    assert all(line.startswith("cairn serve: ") for line in lines if line.strip()), lines
