@@ -6,8 +6,10 @@ from __future__ import annotations
 import csv
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -187,3 +189,64 @@ def test_a_cell_scales_its_profile_to_the_scenarios_robot(reference_scenario, tm
     (expected,) = apply_profile(go2, profile, 0, motion.duration).disturbances
     (written,) = apply_profile(reference_scenario, profile, 0, motion.duration).disturbances
     assert push == expected and abs(push.force[1]) < 0.5 * abs(written.force[1])
+
+
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(entry.name))
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(180)
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_stops_a_running_batch_and_its_workers(short_scenario, tmp_path, signum):
+    """Mid-run, SIGINT or SIGTERM ends the batch within 2 s with exit 130, and no worker is left running."""
+    library = tmp_path / "library.sqlite3"
+    env = {**os.environ, "CAIRN_LIBRARY": str(library)}
+    command = [sys.executable, "-m", "cairn", "batch", str(short_scenario), *GRID, "--jobs", "2"]
+    process = subprocess.Popen(
+        [*command, "--out", str(tmp_path / "out")],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        for line in process.stdout:  # the grid has started once it says where it runs
+            if "local worker processes" in line:
+                break
+        deadline = time.monotonic() + 60.0
+        while len(workers := [p for p in _children(process.pid) if _is_worker(p)]) < 2:
+            assert time.monotonic() < deadline and process.poll() is None, "the workers did not start"
+            time.sleep(0.1)
+        time.sleep(1.0)  # the workers are importing or running their first cells
+        process.send_signal(signum)
+        began = time.monotonic()
+        code = process.wait(10.0)
+        stopped_s = time.monotonic() - began
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    output = process.stdout.read()
+    assert code == 130, output
+    assert stopped_s < 2.0, stopped_s
+    assert "interrupted" in output and "Traceback" not in output, output
+    time.sleep(0.2)
+    assert [p for p in workers if Path(f"/proc/{p}").exists()] == []
+
+
+def _is_worker(pid: int) -> bool:
+    try:
+        return "spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
+    except OSError:
+        return False

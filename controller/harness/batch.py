@@ -13,9 +13,11 @@ The same scenarios, profiles, controllers and seeds give the same runs and outco
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import multiprocessing
+import signal
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -150,19 +152,31 @@ class Executor(Protocol):
         """Runs ``fn`` on every cell, yielding the results as they finish (in any order)."""
         ...
 
-    def close(self) -> None:
-        """Releases the workers."""
+    def close(self, kill: bool = False) -> None:
+        """Releases the workers; ``kill``: stops the cells still running (the batch was interrupted)."""
         ...
 
 
+def _worker_ignores_sigint() -> None:
+    """A worker's initializer: Ctrl-C reaches the whole process group, and the batch stops its workers."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class LocalExecutor:
-    """Worker processes on this machine (spawned: each starts clean)."""
+    """Worker processes on this machine (spawned: each starts clean).
+
+    They ignore SIGINT: the batch takes it and kills them (:meth:`close` with ``kill``).
+    """
 
     def __init__(self, jobs: int) -> None:
         if jobs < 1:
             raise ControllerInputError(f"--jobs must be >= 1, got {jobs}")
         self.jobs = jobs
-        self._pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"))
+        self._pool = ProcessPoolExecutor(
+            max_workers=jobs,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_worker_ignores_sigint,
+        )
 
     def run(self, fn: Callable[[Cell], dict[str, Any]], cells: list[Cell]) -> Iterator[dict[str, Any]]:
         """Runs the cells in the worker processes."""
@@ -170,8 +184,13 @@ class LocalExecutor:
         for future in as_completed(futures):
             yield future.result()
 
-    def close(self) -> None:
-        """Shuts the pool down."""
+    def close(self, kill: bool = False) -> None:
+        """Shuts the pool down: after the running cells, or at once, killing the workers (``kill``)."""
+        if kill:
+            # ProcessPoolExecutor has no public way to stop a running task before Python 3.14.
+            for process in list(getattr(self._pool, "_processes", {}).values()):
+                with contextlib.suppress(OSError):
+                    process.kill()
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -187,6 +206,7 @@ class DaskExecutor:
             self._client = Client(address, timeout=timeout_s)
         except (OSError, TimeoutError) as error:
             raise ControllerInputError(f"cannot reach the Dask scheduler at {address}: {error}") from error
+        self._futures: list[Any] = []
 
     def run(self, fn: Callable[[Cell], dict[str, Any]], cells: list[Cell]) -> Iterator[dict[str, Any]]:
         """Submits the cells to the cluster (one task each, never cached: ``pure=False``)."""
@@ -195,11 +215,15 @@ class DaskExecutor:
         futures = [
             self._client.submit(fn, cell, pure=False, key=f"cairn-run-{i}") for i, cell in enumerate(cells)
         ]
+        self._futures = futures
         for future in dask_as_completed(futures):
             yield future.result()
 
-    def close(self) -> None:
-        """Disconnects from the scheduler (the cluster keeps running)."""
+    def close(self, kill: bool = False) -> None:
+        """Cancels this batch's tasks when ``kill``; disconnects from the scheduler (it keeps running)."""
+        if kill:
+            with contextlib.suppress(Exception):  # the scheduler may be gone: nothing left to cancel
+                self._client.cancel(list(self._futures))
         self._client.close()
 
 

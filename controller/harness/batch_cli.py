@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -158,12 +159,21 @@ def batch_command(args: argparse.Namespace) -> int:
     except OSError as error:
         raise ControllerInputError(f"cannot create the output folder {out}: {error.strerror}") from error
 
-    # Reach the workers first: a wrong --scheduler fails before anything is planned.
-    executor: Executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.jobs)
+    # SIGTERM stops the batch as Ctrl-C does: the workers killed, exit 130 (cairn.cli).
+    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
-        return _plan_and_run(args, console, suite, profiles, scenarios, names, seeds, executor)
+        # Reach the workers first: a wrong --scheduler fails before anything is planned.
+        executor: Executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.jobs)
+        try:
+            return _plan_and_run(args, console, suite, profiles, scenarios, names, seeds, executor)
+        except KeyboardInterrupt:
+            console.print(f"interrupted: the running cells stopped; finished cells' reports in {runs_dir}")
+            executor.close(kill=True)
+            raise
+        finally:
+            executor.close()
     finally:
-        executor.close()
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _plan_and_run(
