@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -159,21 +158,16 @@ def batch_command(args: argparse.Namespace) -> int:
     except OSError as error:
         raise ControllerInputError(f"cannot create the output folder {out}: {error.strerror}") from error
 
-    # SIGTERM stops the batch as Ctrl-C does: the workers killed, exit 130 (cairn.cli).
-    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
+    # Reach the workers first: a wrong --scheduler fails before anything is planned.
+    executor: Executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.jobs)
     try:
-        # Reach the workers first: a wrong --scheduler fails before anything is planned.
-        executor: Executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.jobs)
-        try:
-            return _plan_and_run(args, console, suite, profiles, scenarios, names, seeds, executor)
-        except KeyboardInterrupt:
-            console.print(f"interrupted: the running cells stopped; finished cells' reports in {runs_dir}")
-            executor.close(kill=True)
-            raise
-        finally:
-            executor.close()
+        return _plan_and_run(args, console, suite, profiles, scenarios, names, seeds, executor)
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (cairn.cli): the workers killed, exit 130
+        console.print(f"interrupted: the running cells stopped; finished cells' reports in {runs_dir}")
+        executor.close(kill=True)
+        raise
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        executor.close()
 
 
 def _plan_and_run(

@@ -1,0 +1,106 @@
+"""SIGINT and SIGTERM stop ``cairn run`` mid-run within 2 s, exit 130, its MPC child process stopped too."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from .conftest import scenario_text
+
+WALK = scenario_text(
+    name="walk_far", goal="[2.0, 0, 0.5, 0]", ground="ground_height = 0.0\nground_steppable = true"
+)
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(entry.name))
+    return out
+
+
+def _spawned(pid: int) -> list[int]:
+    """``pid``'s children that multiprocessing spawned (the MPC's solver process)."""
+    found = []
+    for child in _children(pid):
+        try:
+            if "spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes().decode(errors="replace"):
+                found.append(child)
+        except OSError:
+            continue
+    return found
+
+
+@pytest.fixture(scope="module")
+def walk(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("walk")
+    scenario = folder / "walk_far.toml"
+    scenario.write_text(WALK)
+    motion = folder / "walk_far.json"
+    done = subprocess.run(
+        [sys.executable, "-m", "cairn", "plan", str(scenario), "--no-store", "--out", str(motion)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    return scenario, motion
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(180)
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_stops_a_realtime_run_and_its_mpc_process(walk, tmp_path, signum):
+    scenario, motion = walk
+    report = tmp_path / "report.json"
+    command = [
+        sys.executable,
+        "-m",
+        "cairn",
+        "run",
+        str(scenario),
+        "--motion-file",
+        str(motion),
+        "--realtime",
+    ]
+    process = subprocess.Popen(
+        [*command, "--realtime", "--report", str(report)],
+        env={**os.environ, "CAIRN_LIBRARY": str(tmp_path / "library.sqlite3")},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60.0
+        while not (children := _spawned(process.pid)):
+            assert time.monotonic() < deadline and process.poll() is None, "the MPC process did not start"
+            time.sleep(0.1)
+        time.sleep(2.0)  # running
+        assert process.poll() is None, "the run ended before the signal"
+        process.send_signal(signum)
+        began = time.monotonic()
+        code = process.wait(10.0)
+        stopped_s = time.monotonic() - began
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    _, err = process.communicate()
+    assert code == 130, err
+    assert stopped_s < 2.0, stopped_s
+    assert "cairn run: interrupted" in err and "Traceback" not in err, err
+    assert not report.exists()  # an interrupted run is no result
+    time.sleep(0.2)
+    assert [p for p in children if Path(f"/proc/{p}").exists()] == []
