@@ -1,15 +1,4 @@
-"""The planner's subcommand: ``cairn plan``.
-
-A local plan is stored in the library unless ``--no-store``. The library is opened (and checked writable)
-before planning, so a bad library fails at once rather than after the plan; the plan is then written to
-``--out`` and ``--plot`` before it is stored, so a store that still fails loses nothing: the error says where
-the motion was written.
-
-``cairn plan`` always plans (it is asked to: a cached plan is the service's and the batch's answer), through
-the library's plan steps (``library.planning``): the request's settings and cache key, then, after the files,
-:func:`~library.planning.store_plan`, which stores the motion under that key with the planner's validation
-report, so the library does not validate the plan a second time.
-"""
+"""The planner's subcommand: ``cairn plan`` (its arguments; what it does: :mod:`planner.plan_command`)."""
 
 from __future__ import annotations
 

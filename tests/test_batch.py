@@ -19,6 +19,7 @@ from library.service import free_loopback_port
 from library.store import Library
 
 from .conftest import scenario_text
+from .process_helpers import alive, signal_and_wait, wait_for_spawned
 
 SHORT = scenario_text(
     name="short_flat", goal="[0.4, 0, 0.5, 0]", ground="ground_height = 0.0\nground_steppable = true"
@@ -191,20 +192,6 @@ def test_a_cell_scales_its_profile_to_the_scenarios_robot(reference_scenario, tm
     assert push == expected and abs(push.force[1]) < 0.5 * abs(written.force[1])
 
 
-def _children(pid: int) -> list[int]:
-    """The processes whose parent is ``pid`` (from /proc)."""
-    out = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                out.append(int(entry.name))
-    return out
-
-
 @pytest.mark.slow
 @pytest.mark.timeout(180)
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -224,15 +211,9 @@ def test_a_signal_stops_a_running_batch_and_its_workers(short_scenario, tmp_path
         for line in process.stdout:  # the grid has started once it says where it runs
             if "local worker processes" in line:
                 break
-        deadline = time.monotonic() + 60.0
-        while len(workers := [p for p in _children(process.pid) if _is_worker(p)]) < 2:
-            assert time.monotonic() < deadline and process.poll() is None, "the workers did not start"
-            time.sleep(0.1)
+        workers = wait_for_spawned(process, 2)
         time.sleep(1.0)  # the workers are importing or running their first cells
-        process.send_signal(signum)
-        began = time.monotonic()
-        code = process.wait(10.0)
-        stopped_s = time.monotonic() - began
+        code, stopped_s = signal_and_wait(process, signum)
     finally:
         if process.poll() is None:
             process.kill()
@@ -242,11 +223,4 @@ def test_a_signal_stops_a_running_batch_and_its_workers(short_scenario, tmp_path
     assert stopped_s < 2.0, stopped_s
     assert "interrupted" in output and "Traceback" not in output, output
     time.sleep(0.2)
-    assert [p for p in workers if Path(f"/proc/{p}").exists()] == []
-
-
-def _is_worker(pid: int) -> bool:
-    try:
-        return "spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
-    except OSError:
-        return False
+    assert alive(workers) == []

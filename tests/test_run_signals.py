@@ -7,40 +7,15 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from .conftest import scenario_text
+from .process_helpers import alive, signal_and_wait, wait_for_spawned
 
 WALK = scenario_text(
     name="walk_far", goal="[2.0, 0, 0.5, 0]", ground="ground_height = 0.0\nground_steppable = true"
 )
-
-
-def _children(pid: int) -> list[int]:
-    out = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                out.append(int(entry.name))
-    return out
-
-
-def _spawned(pid: int) -> list[int]:
-    """``pid``'s children that multiprocessing spawned (the MPC's solver process)."""
-    found = []
-    for child in _children(pid):
-        try:
-            if "spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes().decode(errors="replace"):
-                found.append(child)
-        except OSError:
-            continue
-    return found
 
 
 @pytest.fixture(scope="module")
@@ -83,16 +58,10 @@ def test_a_signal_stops_a_realtime_run_and_its_mpc_process(walk, tmp_path, signu
         text=True,
     )
     try:
-        deadline = time.monotonic() + 60.0
-        while not (children := _spawned(process.pid)):
-            assert time.monotonic() < deadline and process.poll() is None, "the MPC process did not start"
-            time.sleep(0.1)
+        children = wait_for_spawned(process, 1)
         time.sleep(2.0)  # running
         assert process.poll() is None, "the run ended before the signal"
-        process.send_signal(signum)
-        began = time.monotonic()
-        code = process.wait(10.0)
-        stopped_s = time.monotonic() - began
+        code, stopped_s = signal_and_wait(process, signum)
     finally:
         if process.poll() is None:
             process.kill()
@@ -103,4 +72,4 @@ def test_a_signal_stops_a_realtime_run_and_its_mpc_process(walk, tmp_path, signu
     assert "cairn run: interrupted" in err and "Traceback" not in err, err
     assert not report.exists()  # an interrupted run is no result
     time.sleep(0.2)
-    assert [p for p in children if Path(f"/proc/{p}").exists()] == []
+    assert alive(children) == []
