@@ -7,7 +7,13 @@ import sys
 import threading
 
 from library.cli_args import endpoint
-from library.service_names import DEFAULT_LISTEN, DEFAULT_TIME_LIMIT_S, LIMIT_CEILING_S, MAX_TIME_LIMIT_S
+from library.service_names import (
+    DEFAULT_LISTEN,
+    DEFAULT_TIME_LIMIT_S,
+    LIMIT_CEILING_S,
+    MAX_TIME_LIMIT_S,
+    MIN_PLAN_S,
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -100,8 +106,10 @@ def _seconds(text: str) -> float:
         value = float(text)
     except ValueError:
         value = float("nan")
-    if not 0 < value <= LIMIT_CEILING_S:
-        raise argparse.ArgumentTypeError(f"expected seconds in (0, {LIMIT_CEILING_S:g}], got {text!r}")
+    if not MIN_PLAN_S <= value <= LIMIT_CEILING_S:
+        raise argparse.ArgumentTypeError(
+            f"expected seconds in [{MIN_PLAN_S:g}, {LIMIT_CEILING_S:g}], got {text!r}"
+        )
     return value
 
 

@@ -72,6 +72,7 @@ from library.service_names import (
     KEY_SERVICE_PREFIX,
     LIMIT_CEILING_S,
     MAX_TIME_LIMIT_S,
+    MIN_PLAN_S,
     PLANNER_READY,
 )
 from library.store import Library, check_name, format_reference
@@ -91,8 +92,6 @@ KILL_GRACE_S = 2.0
 at its time limit (and says so); the kill is the backstop."""
 REPLY_MARGIN_S = 0.5
 """Time kept from the client's timeout for the reply to reach it [s]."""
-MIN_PLAN_S = 0.5
-"""A request whose client leaves less time than this for planning is dropped unplanned [s]."""
 RECENT_PLANS = 64
 """Plans kept in memory when the service does not store (``allow_store`` off)."""
 
@@ -158,10 +157,11 @@ class ServiceConfig:
             if (
                 not isinstance(value, (int, float))
                 or isinstance(value, bool)
-                or not 0 < value <= LIMIT_CEILING_S
+                or not MIN_PLAN_S <= value <= LIMIT_CEILING_S
             ):
                 raise InputError(
-                    f"{name} must be a number of seconds in (0, {LIMIT_CEILING_S:g}], got {value!r}"
+                    f"{name} must be a number of seconds in [{MIN_PLAN_S:g}, {LIMIT_CEILING_S:g}], "
+                    f"got {value!r}"
                 )
         if self.default_time_limit > self.max_time_limit:
             raise InputError(
@@ -276,14 +276,18 @@ def _robot(text: str) -> str:
     return text
 
 
-def _seconds(text: str, what: str, high: float) -> float:
-    """A positive, finite number of seconds of a selector, at most ``high``."""
+def _seconds(text: str, what: str, high: float, low: float = 0.0) -> float:
+    """A positive, finite number of seconds of a selector, at least ``low`` and at most ``high``."""
     try:
         value = float(text) if text.isascii() and len(text) <= 32 else math.nan
     except ValueError:
         value = math.nan
     if not math.isfinite(value) or value <= 0:
         raise RequestError("bad_selector", f"{what} must be a positive number of seconds, got {text[:40]!r}")
+    if value < low:
+        raise RequestError(
+            "bad_selector", f"{what} must be at least {low:g} s (the least a plan takes), got {text[:40]!r}"
+        )
     if value > high:
         raise RequestError(
             "bad_selector", f"{what} must be at most {high:g} s on this service, got {text[:40]!r}"
@@ -597,7 +601,7 @@ class PlanService:
             overrides["seed"] = _count(parameters["seed"], "seed")
         limit = self.config.default_time_limit
         if "time_limit" in parameters:
-            limit = _seconds(parameters["time_limit"], "time_limit", self.config.max_time_limit)
+            limit = _seconds(parameters["time_limit"], "time_limit", self.config.max_time_limit, MIN_PLAN_S)
         wait = None
         if "timeout" in parameters:
             wait = _seconds(parameters["timeout"], "timeout", LIMIT_CEILING_S)
@@ -655,10 +659,7 @@ class PlanService:
             limit = min(limit, task.client_deadline - now - REPLY_MARGIN_S)
         if limit < MIN_PLAN_S:
             self.dropped += 1
-            self._finish(
-                task.query,
-                RequestError("timeout", "the request waited past its client's timeout: it was not planned"),
-            )
+            self._finish(task.query, RequestError("timeout", self._too_late(task, now)))
             return
         try:
             cached = self._cached(task.request)  # a request before this one may have planned it
@@ -678,6 +679,16 @@ class PlanService:
             self._finish(task.query, _as_request_error(error))
             return
         self._finish(task.query, answer)
+
+    def _too_late(self, task: _PlanTask, now: float) -> str:
+        """Why a request left waiting has too little time to plan: which limit ended its wait."""
+        waited = f"the request waited {now - task.received:.1f} s for a planner"
+        if task.client_deadline is not None and task.client_deadline - now - REPLY_MARGIN_S < MIN_PLAN_S:
+            return (
+                f"{waited}, past its client's timeout less {REPLY_MARGIN_S:g} s for the reply and "
+                f"{MIN_PLAN_S:g} s for the plan: it was not planned"
+            )
+        return f"{waited}; its time limit leaves less than {MIN_PLAN_S:g} s to plan: it was not planned"
 
     def _keep(self, task: _PlanTask, motion_json: str, report: Any) -> str:
         """Stores the plan (``allow_store``) or remembers it in memory; returns the JSON to answer.

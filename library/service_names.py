@@ -11,6 +11,7 @@ __all__ = [
     "KEY_SERVICE_PREFIX",
     "LIMIT_CEILING_S",
     "MAX_TIME_LIMIT_S",
+    "MIN_PLAN_S",
     "PLANNER_READY",
 ]
 
@@ -29,3 +30,6 @@ MAX_TIME_LIMIT_S = 300.0
 """The largest ``time_limit`` a service accepts by default [s] (``ServiceConfig.max_time_limit``)."""
 LIMIT_CEILING_S = 3600.0
 """The largest ``max_time_limit`` and client ``timeout`` there are [s]."""
+MIN_PLAN_S = 0.5
+"""The least time a plan may have [s]: a smaller ``time_limit`` is refused, and a request whose client leaves
+less than this for planning is dropped unplanned."""

@@ -269,6 +269,8 @@ MALFORMED = [
     ("seed-text", f"{PLAN}?scenario=flat;seed=x", None, "bad_selector"),
     ("seed-fraction", f"{PLAN}?scenario=flat;seed=1.5", None, "bad_selector"),
     ("time-limit-zero", f"{PLAN}?scenario=flat;time_limit=0", None, "bad_selector"),
+    ("time-limit-tiny", f"{PLAN}?scenario=flat;time_limit=1e-300", None, "bad_selector"),
+    ("time-limit-under-a-plan", f"{PLAN}?scenario=flat;time_limit=0.4", None, "bad_selector"),
     ("time-limit-negative", f"{PLAN}?scenario=flat;time_limit=-1", None, "bad_selector"),
     ("time-limit-nan", f"{PLAN}?scenario=flat;time_limit=nan", None, "bad_selector"),
     ("time-limit-inf", f"{PLAN}?scenario=flat;time_limit=inf", None, "bad_selector"),

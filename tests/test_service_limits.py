@@ -123,7 +123,7 @@ def test_a_flood_of_abandoned_plan_requests_never_makes_a_cached_request_busy(tm
                 raw.close()
         log = read_log(library_path, _port(endpoint))
         assert log.count("planned in") <= 4, log  # seed 0, seed 7, and at most the two started at once
-        assert "waited past its client" in log
+        assert "for a planner, past its client's timeout" in log
 
 
 def test_two_workers_plan_two_requests_at_once(tmp_path):
