@@ -16,12 +16,14 @@ the MPC (report, video and the composition's plot: the composed trajectory again
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -77,37 +79,42 @@ def run_demo(args: argparse.Namespace) -> int:
     cairn = [sys.executable, "-m", "cairn"]
     robot = ["--robot", args.robot] if args.robot else []
     endpoint = f"tcp/127.0.0.1:{free_loopback_port()}"
+    stages = _Stages()
     if args.dance:
         console.rule("1. plan the primitives into the library (reused when already stored)")
-        added = subprocess.run([*cairn, "library", "add-primitives", *robot], env=env, check=False)
+        with stages.stage("plan the primitives"):
+            added = subprocess.run([*cairn, "library", "add-primitives", *robot], env=env, check=False)
         if added.returncode != 0:
             raise CairnError(f"planning the primitives failed (exit code {added.returncode})")
     else:
         console.rule("1. plan the reference scenario (reused when already stored)")
+    # The service's log goes to a file: a pipe nobody reads would block it once full.
+    service_log = (out / "service.log").open("w", encoding="utf-8")
     service = subprocess.Popen(
-        [*cairn, "serve", "--listen", endpoint, "--allow-store"], env=env, stderr=subprocess.PIPE, text=True
+        [*cairn, "serve", "--listen", endpoint, "--allow-store"], env=env, stderr=service_log, text=True
     )
     try:
         if args.dance:
-            return _dance(console, cairn, robot, endpoint, env, out, video=not args.no_video)
-        planned = subprocess.run(
-            [
-                *cairn,
-                "plan",
-                "stepping_stones",
-                *robot,
-                "--connect",
-                endpoint,
-                "--timeout",
-                "600",
-                "--out",
-                str(out / "stepping_stones.json"),
-                "--plot",
-                str(out / "plan.png"),
-            ],
-            env=env,
-            check=False,
-        )
+            return _dance(console, cairn, robot, endpoint, env, out, not args.no_video, stages)
+        with stages.stage("plan (the service started beside it)"):
+            planned = subprocess.run(
+                [
+                    *cairn,
+                    "plan",
+                    "stepping_stones",
+                    *robot,
+                    "--connect",
+                    endpoint,
+                    "--timeout",
+                    "600",
+                    "--out",
+                    str(out / "stepping_stones.json"),
+                    "--plot",
+                    str(out / "plan.png"),
+                ],
+                env=env,
+                check=False,
+            )
         if planned.returncode != 0:
             raise CairnError(f"planning failed (exit code {planned.returncode})")
         console.rule("2. the controller process fetches the motion over zenoh and runs it in MuJoCo")
@@ -116,29 +123,59 @@ def run_demo(args: argparse.Namespace) -> int:
         )
         if not args.no_video:
             command += ["--video", str(out / "run.mp4")]
-        return _run_and_report(console, command, env, out, step=3)
+        return _run_and_report(console, command, env, out, 3, stages)
     finally:
         service.send_signal(signal.SIGTERM)
         try:
             service.wait(timeout=30)
         except subprocess.TimeoutExpired:
             service.kill()
+        service_log.close()
 
 
-def _run_and_report(console: Console, command: list[str], env: dict[str, str], out: Path, step: int) -> int:
+class _Stages:
+    """How long each stage of the demo took [s], for the summary at its end."""
+
+    def __init__(self) -> None:
+        self.seconds: list[tuple[str, float]] = []
+
+    @contextlib.contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        began = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds.append((name, time.perf_counter() - began))
+
+    def summary(self, loop_s: float | None) -> str:
+        """One line: each stage's time, and the closed loop's own share of the run's.
+
+        The rest of the run is the process's start, fetching the motion, the plot and the video's encoding.
+        """
+        parts = [f"{name} {seconds:.1f} s" for name, seconds in self.seconds]
+        loop = "" if loop_s is None else f" (the closed loop {loop_s:.1f} s of it)"
+        return "stages: " + ", ".join(parts) + loop
+
+
+def _run_and_report(
+    console: Console, command: list[str], env: dict[str, str], out: Path, step: int, stages: _Stages
+) -> int:
     """Runs ``cairn run ...`` as a process, prints its report (step ``step`` of the demo); its exit code."""
-    began = time.perf_counter()
-    run = subprocess.run(command, env=env, check=False)
-    console.rule(f"{step}. report ({time.perf_counter() - began:.0f} s)")
+    with stages.stage("run (the motion fetched, simulated, plotted, filmed)"):
+        run = subprocess.run(command, env=env, check=False)
+    console.rule(f"{step}. report ({stages.seconds[-1][1]:.0f} s)")
     report_path = out / "report.json"
+    loop_s = None
     if report_path.is_file():
         report = json.loads(report_path.read_text())
+        loop_s = report.get("wall_time_s")
         junctions = report.pop("composition", {}).get("junctions", [])
         console.print_json(json.dumps(report))
         if junctions:  # cairn run printed their table; the report's "composition" holds them in full
             taken = ", ".join(f"{j['index']}: {j['strategy']}" for j in junctions)
             console.print(f"composition: {len(junctions)} junctions ({taken})")
     console.print(f"outputs in {out.resolve()}: {', '.join(sorted(p.name for p in out.iterdir()))}")
+    console.print(stages.summary(loop_s))
     return run.returncode
 
 
@@ -150,21 +187,23 @@ def _dance(
     env: dict[str, str],
     out: Path,
     video: bool,
+    stages: _Stages,
 ) -> int:
     """The dance: composed from the service's library, then run with the MPC as another process."""
     console.rule("2. compose the dance: each junction evaluated with one MPC iteration")
-    composed = subprocess.run(
-        [*cairn, "compose", "dance", *robot, "--connect", endpoint, "--plot", str(out / "composed.png")],
-        env=env,
-        check=False,
-    )
+    with stages.stage("compose"):
+        composed = subprocess.run(
+            [*cairn, "compose", "dance", *robot, "--connect", endpoint, "--plot", str(out / "composed.png")],
+            env=env,
+            check=False,
+        )
     if composed.returncode != 0:
         raise CairnError(f"composing the dance failed (exit code {composed.returncode})")
     console.rule("3. the controller process fetches the primitives over zenoh, composes and runs the dance")
     command = _run_command(cairn, "flat", [*robot, "--composition", "dance"], endpoint, out)
     if video:
         command += ["--video", str(out / "run.mp4")]
-    return _run_and_report(console, command, env, out, step=4)
+    return _run_and_report(console, command, env, out, 4, stages)
 
 
 def _run_command(cairn: list[str], scenario: str, source: list[str], endpoint: str, out: Path) -> list[str]:
