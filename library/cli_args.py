@@ -70,6 +70,27 @@ def positive_seconds(text: str) -> float:
     return value
 
 
+def motion_name(text: str) -> str:
+    """An argparse type: a motion entry name, ``[A-Za-z0-9_.-]+`` (:func:`library.references.check_name`)."""
+    from library.references import check_name
+
+    try:
+        return check_name(text)
+    except CairnError as error:
+        raise argparse.ArgumentTypeError(str(error)) from error
+
+
+def motion_reference(text: str) -> str:
+    """An argparse type: a motion reference, ``NAME`` or ``NAME@VERSION`` (checked, returned as given)."""
+    from library.references import parse_reference
+
+    try:
+        parse_reference(text)
+    except CairnError as error:
+        raise argparse.ArgumentTypeError(str(error)) from error
+    return text
+
+
 def command(module: str, function: str) -> Callable[[argparse.Namespace], int]:
     """A subcommand's ``func`` that imports ``module`` when the command runs, not when it registers.
 

@@ -39,9 +39,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from cairn.errors import InputError
-from library.cli_args import command
-from library.references import check_name, parse_reference
+from library.cli_args import command, motion_name, motion_reference
 from robots.cli import robot_id
 
 _COMMANDS = "library.library_commands"
@@ -87,7 +85,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     show = commands.add_parser(
         "show", help="show an entry's metadata and validation", description="Show one entry."
     )
-    show.add_argument("reference", type=_reference, metavar="NAME[@V]", help="the entry")
+    show.add_argument("reference", type=motion_reference, metavar="NAME[@V]", help="the entry")
     _robot_option(show)
     show.add_argument("--json", action="store_true", help="print the metadata as JSON")
     _library_option(show)
@@ -96,7 +94,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     export = commands.add_parser(
         "export", help="write a stored motion to a file", description="Write a cairn.motion/1 file."
     )
-    export.add_argument("reference", type=_reference, metavar="NAME[@V]", help="the entry")
+    export.add_argument("reference", type=motion_reference, metavar="NAME[@V]", help="the entry")
     _robot_option(export)
     export.add_argument(
         "-o", "--out", required=True, type=_json_output, metavar="FILE.json", help="the file to write"
@@ -117,7 +115,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="SCENARIO",
         help="the scenario to validate against: a file (.toml) or a packaged scenario's name",
     )
-    importing.add_argument("--name", type=_name, help="store under this name instead of the motion's own")
+    importing.add_argument(
+        "--name", type=motion_name, help="store under this name instead of the motion's own"
+    )
     importing.add_argument(
         "--unchecked",
         action="store_true",
@@ -133,7 +133,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Remove the latest version of NAME, version V of NAME@V, or every version of NAME with "
         "--all, of one robot. Versions are never reused.",
     )
-    remove.add_argument("reference", type=_reference, metavar="NAME[@V]", help="the entry or name")
+    remove.add_argument("reference", type=motion_reference, metavar="NAME[@V]", help="the entry or name")
     _robot_option(remove)
     remove.add_argument("--all", action="store_true", help="remove every version of NAME")
     _library_option(remove)
@@ -191,23 +191,6 @@ def _library_option(parser: argparse.ArgumentParser, default: object = argparse.
         help="the library file (default: $CAIRN_LIBRARY, else $XDG_DATA_HOME/cairn/library.sqlite3, "
         "XDG_DATA_HOME defaulting to ~/.local/share)",
     )
-
-
-def _name(text: str) -> str:
-    """An argparse type: a motion entry name, ``[A-Za-z0-9_.-]+``."""
-    try:
-        return check_name(text)
-    except InputError as error:
-        raise argparse.ArgumentTypeError(str(error)) from error
-
-
-def _reference(text: str) -> str:
-    """An argparse type: a motion reference ``NAME`` or ``NAME@VERSION``."""
-    try:
-        parse_reference(text)
-    except InputError as error:
-        raise argparse.ArgumentTypeError(str(error)) from error
-    return text
 
 
 def _json_output(text: str) -> Path:

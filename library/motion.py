@@ -316,12 +316,7 @@ class Motion:
         Raises:
             MotionMismatchError: When the motion's joint names are not the robot's (as sets).
         """
-        if sorted(self.joint_names) != sorted(robot.joint_names):
-            raise MotionMismatchError(
-                f"motion {self.name!r}: joint names {list(self.joint_names)} are not those of robot "
-                f"{robot.robot_id!r} ({list(robot.joint_names)})"
-            )
-        return np.array([self.joint_names.index(name) for name in robot.joint_names])
+        return self._columns("joint names", self.joint_names, robot.joint_names, robot)
 
     def foot_order(self, robot: RobotModel) -> np.ndarray:
         """The column of ``feet`` (and of ``foot_positions``, ``contact``) holding each of the robot's feet.
@@ -336,12 +331,18 @@ class Motion:
             MotionMismatchError: When the motion's feet are not the robot's (as sets): a motion planned for
                 another foot point of the robot, or for another robot.
         """
-        if sorted(self.feet) != sorted(robot.foot_names):
+        return self._columns("feet", self.feet, robot.foot_names, robot, "; plan it again for this model")
+
+    def _columns(
+        self, what: str, mine: tuple[str, ...], wanted: tuple[str, ...], robot: RobotModel, hint: str = ""
+    ) -> np.ndarray:
+        """The index in ``mine`` of each of ``wanted``; refused naming both when they differ as sets."""
+        if sorted(mine) != sorted(wanted):
             raise MotionMismatchError(
-                f"motion {self.name!r}: feet {list(self.feet)} are not those of robot {robot.robot_id!r} "
-                f"({list(robot.foot_names)}); plan it again for this model"
+                f"motion {self.name!r}: {what} {list(mine)} are not those of robot {robot.robot_id!r} "
+                f"({list(wanted)}){hint}"
             )
-        return np.array([self.feet.index(name) for name in robot.foot_names])
+        return np.array([mine.index(name) for name in wanted])
 
     def configurations(self, robot: RobotModel | None = None) -> np.ndarray:
         """Every sample's Pinocchio configuration, joints in the robot model's order.

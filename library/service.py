@@ -657,9 +657,13 @@ class PlanService:
         limit = float(task.job.settings.get("time_limit", self.config.default_time_limit))
         if task.client_deadline is not None:
             limit = min(limit, task.client_deadline - now - REPLY_MARGIN_S)
-        if limit < MIN_PLAN_S:
+        if limit < MIN_PLAN_S:  # only the client's wait can leave so little: time_limit >= MIN_PLAN_S
             self.dropped += 1
-            self._finish(task.query, RequestError("timeout", self._too_late(task, now)))
+            message = (
+                f"the request waited {now - task.received:.1f} s for a planner, past its client's timeout "
+                f"less {REPLY_MARGIN_S:g} s for the reply and {MIN_PLAN_S:g} s for the plan: not planned"
+            )
+            self._finish(task.query, RequestError("timeout", message))
             return
         try:
             cached = self._cached(task.request)  # a request before this one may have planned it
@@ -679,16 +683,6 @@ class PlanService:
             self._finish(task.query, _as_request_error(error))
             return
         self._finish(task.query, answer)
-
-    def _too_late(self, task: _PlanTask, now: float) -> str:
-        """Why a request left waiting has too little time to plan: which limit ended its wait."""
-        waited = f"the request waited {now - task.received:.1f} s for a planner"
-        if task.client_deadline is not None and task.client_deadline - now - REPLY_MARGIN_S < MIN_PLAN_S:
-            return (
-                f"{waited}, past its client's timeout less {REPLY_MARGIN_S:g} s for the reply and "
-                f"{MIN_PLAN_S:g} s for the plan: it was not planned"
-            )
-        return f"{waited}; its time limit leaves less than {MIN_PLAN_S:g} s to plan: it was not planned"
 
     def _keep(self, task: _PlanTask, motion_json: str, report: Any) -> str:
         """Stores the plan (``allow_store``) or remembers it in memory; returns the JSON to answer.

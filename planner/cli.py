@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from cairn.errors import InputError
-from library.cli_args import command, endpoint, output_file, positive_seconds
-from library.references import check_name
+from library.cli_args import command, endpoint, motion_name, output_file, positive_seconds
 from planner.planners import PLANNERS
 from robots.cli import ROBOT_HELP, robot_id
 
@@ -47,7 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=output_file(".json"), metavar="FILE.json", help="write the motion here")
     parser.add_argument("--plot", type=output_file(".png"), metavar="FILE.png", help="draw the plan here")
     parser.add_argument(
-        "--name", type=_motion_name, help="store the motion under this name (default: scenario's)"
+        "--name", type=motion_name, help="store the motion under this name (default: scenario's)"
     )
     parser.add_argument("--no-store", action="store_true", help="do not store the motion in the library")
     parser.add_argument(
@@ -68,10 +66,3 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="with --connect: wait this long [s]",
     )
     parser.set_defaults(func=command("planner.plan_command", "run_plan"))
-
-
-def _motion_name(text: str) -> str:
-    try:
-        return check_name(text)
-    except InputError as error:
-        raise argparse.ArgumentTypeError(str(error)) from error

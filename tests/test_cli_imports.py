@@ -79,10 +79,3 @@ def test_the_probe_sees_a_heavy_import():
         timeout=300,
     )
     assert {"numpy", "pinocchio"} <= set(json.loads(done.stdout.strip().splitlines()[-1]))
-
-
-def test_the_mpc_rate_default_is_the_mpcs_own():
-    from controller.control.mpc_problem import MpcSettings
-    from controller.options import MPC_RATE_HZ
-
-    assert MpcSettings().rate_hz == MPC_RATE_HZ

@@ -160,14 +160,15 @@ def batch_command(args: argparse.Namespace) -> int:
 
     # Reach the workers first: a wrong --scheduler fails before anything is planned.
     executor: Executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.jobs)
+    interrupted = False
     try:
         return _plan_and_run(args, console, suite, profiles, scenarios, names, seeds, executor)
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM (cairn.cli): the workers killed, exit 130
+        interrupted = True
         console.print(f"interrupted: the running cells stopped; finished cells' reports in {runs_dir}")
-        executor.close(kill=True)
         raise
     finally:
-        executor.close()
+        executor.close(kill=interrupted)
 
 
 def _plan_and_run(

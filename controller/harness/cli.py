@@ -15,11 +15,9 @@ import uuid
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from cairn.errors import InputError
 from controller.errors import ControllerInputError
 from controller.options import CONTROLLERS, MPC_RATE_HZ
-from library.cli_args import endpoint, output_file, positive_seconds
-from library.references import parse_reference
+from library.cli_args import endpoint, motion_reference, output_file, positive_seconds
 from robots.cli import ROBOT_HELP, robot_id
 
 if TYPE_CHECKING:  # the command line registers without the heavy modules; a command imports what it runs
@@ -46,7 +44,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--robot", type=robot_id, metavar="ID", help=ROBOT_HELP)
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument(
-        "--motion", type=_motion_reference, metavar="NAME[@V]", help="a motion of the service's library"
+        "--motion", type=motion_reference, metavar="NAME[@V]", help="a motion of the service's library"
     )
     source.add_argument(
         "--motion-file", type=Path, metavar="FILE.json", help="a motion file (cairn.motion/1)"
@@ -157,15 +155,6 @@ def _compose(args: argparse.Namespace, scenario):
         composed = compose_file(composition, scenario, motions, progress=lambda line: status.update(line))
     console.print(junction_table(composed))
     return composed
-
-
-def _motion_reference(text: str) -> str:
-    """An argparse type: a library motion reference, ``NAME`` or ``NAME@VERSION``."""
-    try:
-        parse_reference(text)
-    except InputError as error:
-        raise argparse.ArgumentTypeError(str(error)) from error
-    return text
 
 
 def _fetch(args: argparse.Namespace, robot: str) -> Motion:
