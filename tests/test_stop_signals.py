@@ -79,6 +79,58 @@ def test_a_signal_reaches_the_waiter_while_two_threads_solve_osqp(signum, spawn)
     assert out.strip() == f"took {signal.Signals(signum).name}, blocked after: []", (out, err)
 
 
+_OSQP_TAKES_IT = textwrap.dedent(
+    """
+    import signal, sys, threading, time
+    import numpy as np
+    from scipy import sparse
+    from controller.control.qp_solver import OsqpSettings, OsqpSolver, SparseQP, SolveStatus
+    from library.stop_signals import StopSignals
+
+    # A thread started before the block, as OpenBLAS's are at numpy's import: the kernel may hand it a
+    # process's SIGINT, and while another thread solves, OSQP's handler is the one it runs.
+    unblocked = threading.Thread(target=time.sleep, args=(60,), daemon=True)
+    unblocked.start()
+    statuses = []
+
+    def solve_until(stop):
+        n = 300
+        rng = np.random.default_rng(0)
+        m = sparse.random(n, n, density=0.05, random_state=rng)
+        cost = sparse.triu(m @ m.T + sparse.eye(n)).tocsc()
+        rows = sparse.vstack([sparse.eye(n), sparse.random(n, n, density=0.05, random_state=rng)]).tocsc()
+        qp = SparseQP(cost, np.ones(n), rows, -np.ones(2 * n), np.ones(2 * n))
+        solver = OsqpSolver(OsqpSettings(eps_abs=1e-15, eps_rel=0.0, max_iter=2000, check_termination=1))
+        while not stop.is_set():
+            statuses.append(solver.solve(qp).status)  # a solve takes a tenth of a second or more
+
+    stop = threading.Event()
+    with StopSignals() as signals:
+        solver = threading.Thread(target=solve_until, args=(stop,))
+        solver.start()
+        time.sleep(0.5)
+        signal.pthread_kill(unblocked.ident, signal.SIGINT)
+        deadline = time.monotonic() + 5.0
+        taken = None
+        while taken is None and time.monotonic() < deadline:
+            taken = signals.wait(0.05)
+        stop.set()
+        solver.join(30)
+    interrupted = SolveStatus.INTERRUPTED in statuses
+    print(f"took {taken.name if taken else None}, OSQP took it: {interrupted}", flush=True)
+    """
+)
+
+
+def test_a_sigint_osqp_takes_in_another_thread_reaches_the_waiter():
+    process = subprocess.run(
+        [sys.executable, "-c", _OSQP_TAKES_IT], capture_output=True, text=True, timeout=60
+    )
+    assert process.returncode == 0, process.stderr
+    last_line = process.stdout.strip().splitlines()[-1]  # OSQP prints "Solver interrupted" before it
+    assert last_line == "took SIGINT, OSQP took it: True", (process.stdout, process.stderr)
+
+
 def test_stop_signals_are_for_the_main_thread():
     errors: list[BaseException] = []
 

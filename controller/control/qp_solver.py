@@ -10,8 +10,12 @@ OSQP's errors (bad data, a failed setup) are raised again as :class:`~controller
 bad settings are :class:`~controller.errors.ControllerInputError`.
 
 OSQP installs its own SIGINT handler while it solves and answers a SIGINT by ending the solve as
-``interrupted``: the process's own handler never sees it. The adapter raises the signal again after such a
-solve, so Ctrl-C reaches the program (``cairn control``'s stop, Python's ``KeyboardInterrupt``).
+``interrupted``: the process's own handler never sees it. The adapter sends the signal again to the main
+thread after such a solve, so Ctrl-C reaches the program (``cairn control``'s stop, Python's
+``KeyboardInterrupt``). The main thread, not the solving one: a thread that blocks SIGINT (every thread
+under :class:`~library.stop_signals.StopSignals`) would keep a signal raised in it pending for good, and
+the kernel hands a process's SIGINT to any thread that does not block it (OpenBLAS's, started before the
+block), where OSQP's handler takes it for a solve in another thread.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from __future__ import annotations
 import enum
 import math
 import signal
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -359,9 +364,9 @@ def _solution(solver: object, seconds: float, setup: bool) -> QpSolution:
 
 
 def _passed_on(solution: QpSolution) -> QpSolution:
-    """``solution``, after raising SIGINT again when OSQP's own handler took it (status ``interrupted``)."""
+    """``solution``, after sending SIGINT to the main thread when OSQP took it (status ``interrupted``)."""
     if solution.status is SolveStatus.INTERRUPTED:
-        signal.raise_signal(signal.SIGINT)
+        signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
     return solution
 
 
