@@ -7,7 +7,10 @@ fields (this is the project's definition of them; every number is finite and wit
 element of a vector too, see :data:`FIELD_RANGES`):
 
 ``push`` (:class:`Push`) — an external force on the torso.
-    ``at`` [s], in [0, 10000]: when the push starts, after the start of execution.
+    ``at`` [s], in [0, 10000]: when the push starts, after the start of execution; or ``{ step = K, phase =
+    P }`` (:mod:`scenarios.step_time`): the moment a fraction ``P`` in [0, 1) of the way through the
+    ``K``-th step of the executed motion (``K`` from 0; a step from its lift-off to the next lift-off),
+    resolved when the motion is run.
     ``duration`` [s], in (0, 10000]: how long the force is applied.
     ``force`` [N], 3 numbers, each in [-10000, 10000]: the force, world frame, applied at the torso's
     origin (no torque).
@@ -83,6 +86,7 @@ import numpy as np
 
 from scenarios import _checks
 from scenarios.limits import INT64_MAX, MAX_BOXES, MAX_COORDINATE_M
+from scenarios.step_time import StepTime
 
 Vector3 = tuple[float, float, float]
 
@@ -241,6 +245,8 @@ class _Disturbance:
         result: dict[str, Any] = {"kind": self.kind}
         for f in fields(self):  # type: ignore[arg-type]
             value = getattr(self, f.name)
+            if isinstance(value, StepTime):
+                value = value.to_dict()
             result[f.name] = list(value) if isinstance(value, tuple) else value
         return result
 
@@ -250,20 +256,53 @@ class Push(_Disturbance):
     """A force on the torso, world frame.
 
     Attributes:
-        at: The start time after the start of execution [s], in [0, 10000].
+        at: The start time after the start of execution [s], in [0, 10000], or a :class:`StepTime` (resolved
+            against the executed motion, :meth:`resolved`).
         duration: How long the force acts [s], in (0, 10000].
         force: The force, world frame [N], each component in [-10000, 10000].
     """
 
     kind: ClassVar[str] = "push"
-    at: float
+    at: float | StepTime
     duration: float
     force: Vector3
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "at", _number(self.kind, "at", self.at))
+        at = self.at
+        at = StepTime.of(at) if isinstance(at, dict | StepTime) else _number(self.kind, "at", at)
+        object.__setattr__(self, "at", at)
         object.__setattr__(self, "duration", _number(self.kind, "duration", self.duration))
         object.__setattr__(self, "force", _vector(self.kind, "force", self.force))
+
+    def resolved(self, lift_offs_s: np.ndarray, duration_s: float) -> Push:
+        """This push with a step time resolved to seconds (itself when ``at`` is in seconds).
+
+        Args:
+            lift_offs_s: The executed motion's lift-off times [s] (``step_time.lift_off_times_s``).
+            duration_s: The executed motion's duration [s].
+
+        Raises:
+            ScenarioError: When the motion has no such step.
+        """
+        if not isinstance(self.at, StepTime):
+            return self
+        return Push(self.at.resolve(lift_offs_s, duration_s), self.duration, self.force)
+
+
+def time_scale_of(disturbances: tuple[Disturbance, ...]) -> float:
+    """How many times faster the motion is executed: the product of the ``time_scale`` factors (1: none)."""
+    return float(math.prod(d.factor for d in disturbances if isinstance(d, TimeScale)))
+
+
+def with_push_times(
+    disturbances: tuple[Disturbance, ...], lift_offs_s: np.ndarray, duration_s: float
+) -> tuple[Disturbance, ...]:
+    """The disturbances with every push's step time resolved to seconds (:meth:`Push.resolved`).
+
+    Raises:
+        ScenarioError: When a push names a step the motion does not have.
+    """
+    return tuple(d.resolved(lift_offs_s, duration_s) if isinstance(d, Push) else d for d in disturbances)
 
 
 @dataclass(frozen=True)

@@ -20,8 +20,12 @@ whose values may also be drawn, per run, from a seeded generator:
 
 * ``{ uniform = [lo, hi] }``: a number drawn uniformly in ``[lo, hi]``;
 * ``{ choice = [a, b, ...] }``: one of the values;
-* ``{ fraction = [lo, hi] }`` (``at`` only): a time drawn uniformly in ``[lo, hi]`` times the motion's
-  duration [s];
+* ``{ fraction = [lo, hi] }`` (``at`` only): a time drawn uniformly in ``[lo, hi]`` times the duration of
+  the motion as executed [s] (its planned duration divided by the scenario's and the profile's
+  ``time_scale`` factors);
+* ``at = { step = K, phase = P }`` (a push's, :mod:`scenarios.step_time`): a moment of the contact
+  schedule, resolved when the motion runs; ``K`` an integer or ``{ choice = [...] }``, ``P`` a number in
+  [0, 1), ``{ uniform = [lo, hi] }`` or ``{ choice = [...] }``;
 * ``{ horizontal = [lo, hi] }`` (a 3-vector field): a horizontal vector of random heading and a length drawn
   uniformly in ``[lo, hi]``;
 * ``box = "stone"`` (``box_offset`` only): a steppable box, drawn among those not under the scenario's start
@@ -76,17 +80,23 @@ from scenarios.disturbances import (
     INTEGER_RANGES,
     BoxOffset,
     Disturbance,
+    Push,
     SensorNoise,
     TerrainPatch,
+    TimeScale,
+    time_scale_of,
 )
 from scenarios.errors import FieldError, ScenarioError
 from scenarios.limits import MAX_CHOICES, MAX_DISTURBANCES, MAX_PROFILES, MAX_SCENARIO_BYTES, read_at_most
 from scenarios.model import NAME_PATTERN, Scenario
+from scenarios.step_time import STEP_TIME_KEYS, StepTime
 
 SUITE_FORMAT = "cairn.disturbances/1"
 PACKAGED_SUITE = "disturbances.toml"
 GAP_SUITE = "offline_online_gap.toml"
 """The offline-online gap suite (issue 14), packaged next to the default one (``packaged_suite_path``)."""
+SWEEP_SUITE = "push_sweep.toml"
+"""The push sweep (issue 26): one shove per profile at a moment of the gait, a direction and a strength."""
 _SPEC_KEYS = ("uniform", "choice", "fraction", "horizontal", "foothold")
 _HORIZONTAL_FIELDS = {"offset": 3, "force": 3, "com_offset": 3, "position": 2}  # what horizontal draws
 _FOOTHOLDS = ("any",)
@@ -269,7 +279,11 @@ _DRAW = "{ " + " | ".join([*(f"{k} = [...]" for k in _SPEC_KEYS[:-1]), 'foothold
 
 def _check_value(value: Any, name: str, at: str, kind: str) -> None:
     """Checks a template's value or draw; ``at`` is its key below the field's (``"[1].choice[0]"``)."""
-    if isinstance(value, dict):
+    if isinstance(value, dict) and sorted(value) == sorted(STEP_TIME_KEYS):
+        if name != "at" or kind != Push.kind:
+            raise refuse("a step time is only a push's `at`", "at = { step = K, phase = P }", at)
+        _check_step_time(value, at)
+    elif isinstance(value, dict):
         if len(value) != 1 or next(iter(value)) not in _SPEC_KEYS:
             raise refuse(f"bad draw {value!r}", _DRAW, at)
         spec, args = next(iter(value.items()))
@@ -310,6 +324,31 @@ def _check_value(value: Any, name: str, at: str, kind: str) -> None:
         raise refuse(f"got {value!r}", "a number, a vector or a draw", at)
     else:
         _check_in_range(value, name, at, kind)
+
+
+def _check_step_time(value: dict[str, Any], at: str) -> None:
+    """Checks ``{ step = K, phase = P }``: each a plain value or a draw (``choice``; ``uniform`` for P)."""
+    for key, allowed in (("step", ("choice",)), ("phase", ("choice", "uniform"))):
+        where = f"{at}.{key}"
+        item = value[key]
+        if isinstance(item, dict):
+            spec, args = next(iter(item.items())) if len(item) == 1 else (None, None)
+            if spec not in allowed or not isinstance(args, list) or not args or len(args) > MAX_CHOICES:
+                raise refuse(f"bad draw {item!r}", " or ".join(f"{a} = [...]" for a in allowed), where)
+            if spec == "uniform" and (
+                len(args) != 2 or not all(_is_number(a) for a in args) or args[0] > args[1]
+            ):
+                raise refuse(f"bad uniform range {args!r}", "uniform = [lo, hi] with lo <= hi", where)
+            items = [args[0]] if spec == "uniform" else args
+            if spec == "uniform" and args[1] >= 1.0:
+                raise refuse(f"bad uniform range {args!r}", "a phase range within [0, 1)", where)
+        else:
+            items = [item]
+        for element in items:
+            try:
+                StepTime(element, 0.0) if key == "step" else StepTime(0, element)
+            except FieldError as error:
+                raise refuse(error.detail, error.expected, where) from error
 
 
 def _check_in_range(value: float, name: str, at: str, kind: str) -> None:
@@ -354,10 +393,9 @@ def resolve_profile(
     """
     rng = np.random.default_rng([int(seed), zlib.crc32(profile.name.encode())])
     context = _DrawContext(scenario, duration_s, footholds)
-    out: list[Disturbance] = []
-    for index, template in enumerate(profile.disturbances):
-        kind = template["kind"]
-        cls = DISTURBANCE_KINDS[kind]
+    drawn: list[tuple[type, dict[str, Any]]] = []
+    for template in profile.disturbances:
+        cls = DISTURBANCE_KINDS[template["kind"]]
         values = {
             name: _draw(value, name, rng, context) for name, value in template.items() if name != "kind"
         }
@@ -365,11 +403,29 @@ def resolve_profile(
             values["seed"] = int(seed)
         if profile.reference_robot is not None and profile.reference_robot != scenario.robot:
             values = _scaled(cls, values, profile.reference_robot, scenario.robot)
+        drawn.append((cls, values))
+    # A fraction is of the motion as executed: its duration divided by every time_scale factor.
+    factor = time_scale_of(scenario.disturbances) * math.prod(
+        values["factor"] for cls, values in drawn if cls is TimeScale and "factor" in values
+    )
+    out: list[Disturbance] = []
+    for index, (cls, values) in enumerate(drawn):
+        values = {
+            name: value.fraction * duration_s / factor if isinstance(value, _Fraction) else value
+            for name, value in values.items()
+        }
         try:
             out.append(cls(**values))
         except FieldError as error:
             raise error.rekeyed(f"profile {profile.name}", f"disturbances[{index}]") from error
     return tuple(out)
+
+
+@dataclass(frozen=True)
+class _Fraction:
+    """A drawn ``fraction`` of the executed motion's duration, made a time once every factor is drawn."""
+
+    fraction: float
 
 
 _FORCES = {"push": ("force",), "payload": ("mass",)}
@@ -411,12 +467,14 @@ class _DrawContext:
 
 def _draw(value: Any, name: str, rng: np.random.Generator, context: _DrawContext) -> Any:
     scenario = context.scenario
+    if isinstance(value, dict) and sorted(value) == sorted(STEP_TIME_KEYS):  # resolved when the motion runs
+        return {key: _draw(value[key], key, rng, context) for key in STEP_TIME_KEYS}
     if isinstance(value, dict):
         spec, args = next(iter(value.items()))
         if spec == "uniform":
             return float(rng.uniform(args[0], args[1]))
         if spec == "fraction":
-            return float(rng.uniform(args[0], args[1]) * context.duration_s)
+            return _Fraction(float(rng.uniform(args[0], args[1])))
         if spec == "horizontal":
             heading = rng.uniform(-math.pi, math.pi)
             length = rng.uniform(args[0], args[1])

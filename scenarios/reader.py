@@ -60,6 +60,7 @@ from scenarios.limits import (
     read_at_most,
 )
 from scenarios.model import BasePose, Box, Disturbance, Goal, PlannerValue, Scenario, Terrain
+from scenarios.step_time import StepTime
 from scenarios.task import MAX_KEYFRAMES, PoseKeyframe, Task
 
 __all__ = [
@@ -183,7 +184,7 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(text, source=source)
 
 
-_NOT_SCENARIOS = frozenset({"disturbances", "offline_online_gap"})  # the disturbance suites
+_NOT_SCENARIOS = frozenset({"disturbances", "offline_online_gap", "push_sweep"})  # the disturbance suites
 
 
 def scenario_names_in(directory: Path, skip: frozenset[str] = frozenset()) -> list[str]:
@@ -215,7 +216,7 @@ def packaged_scenario_names() -> list[str]:
 
     Returns:
         The sorted file stems of this package's ``*.toml`` files, but for the disturbance suites
-        (``disturbances.toml`` and ``offline_online_gap.toml``, see :mod:`scenarios.profiles`).
+        (``disturbances.toml``, ``offline_online_gap.toml``, ``push_sweep.toml``: :mod:`scenarios.profiles`).
     """
     return scenario_names_in(PACKAGE_DIR, _NOT_SCENARIOS)
 
@@ -314,12 +315,17 @@ class _TerrainFile(FileModel):
 
 
 def _disturbance_file(cls: type) -> type[FileModel]:
-    """The schema of a disturbance table, from its class's fields: ``float``, ``int`` or a tuple of floats."""
+    """The schema of a disturbance table, from its class's fields (a push's ``at``: any, checked by Push)."""
     hints = typing.get_type_hints(cls)
     schema: dict[str, Any] = {"kind": (typing.Literal[cls.kind], ...)}  # type: ignore[attr-defined]
     for field in dataclasses.fields(cls):
         hint = hints[field.name]
-        kind = vector(len(typing.get_args(hint))) if typing.get_origin(hint) is tuple else hint
+        if hint == float | StepTime:
+            kind = Any  # seconds or a table, checked by the disturbance (StepTime.of)
+        elif typing.get_origin(hint) is tuple:
+            kind = vector(len(typing.get_args(hint)))
+        else:
+            kind = hint
         required = field.default is dataclasses.MISSING and field.default_factory is dataclasses.MISSING
         schema[field.name] = (kind, ... if required else None)
     return pydantic.create_model(f"_{cls.__name__}File", __base__=FileModel, **schema)
@@ -404,4 +410,5 @@ def _terrain(terrain: _TerrainFile, source: str) -> Terrain:
 
 def _disturbance(table: FileModel) -> Disturbance:
     values = {name: getattr(table, name) for name in table.model_fields_set if name != "kind"}
+
     return DISTURBANCE_KINDS[table.kind](**values)  # type: ignore[attr-defined]

@@ -91,6 +91,8 @@ def toml_value(value: bool | int | float | str | list | tuple) -> str:
         return '"' + "".join(_escape(ch) for ch in value) + '"'
     if isinstance(value, list | tuple):
         return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):  # an inline table (a push's step time)
+        return "{ " + ", ".join(f"{_key(k)} = {toml_value(v)}" for k, v in value.items()) + " }"
     raise TypeError(f"cannot write {type(value).__name__} as TOML")
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from controller.errors import ControllerError, ControllerInputError
 from controller.harness.failures import FailureKind
 from controller.harness.report import RunReport
+from controller.harness.sweep import sweep_chart, sweep_markdown, sweep_points
 from scenarios.profiles import Profile, ProfileSuite
 
 if TYPE_CHECKING:
@@ -310,7 +311,7 @@ def write_outputs(
     suite: ProfileSuite | None,
     settings: dict[str, Any],
 ) -> dict[str, Path]:
-    """Writes ``runs.csv``, ``summary.md`` and ``success.png``.
+    """Writes ``runs.csv``, ``summary.md``, ``success.png`` and, for a push sweep, ``sweep.png``.
 
     Args:
         out_dir: The output folder.
@@ -328,6 +329,8 @@ def write_outputs(
         writer.writerows(rows)
     paths["summary"].write_text(summary_markdown(rows, suite, settings))
     _chart(rows, paths["chart"])
+    if sweep_chart(rows, sweep_points(suite), out_dir / "sweep.png"):
+        paths["sweep"] = out_dir / "sweep.png"
     return paths
 
 
@@ -376,6 +379,7 @@ def summary_markdown(rows: list[dict[str, Any]], suite: ProfileSuite | None, set
             f"| {controller} | {len(mine)} | {np.median([r['wall_time_s'] for r in mine]):.1f} | "
             f"{np.median([r['real_time_factor'] or 0 for r in mine]):.2f} | {mpc} |"
         )
+    lines += sweep_markdown(rows, sweep_points(suite))
     if suite is not None:
         lines += ["", "## Profiles", ""]
         lines += [f"- `{p.name}`: {p.description}" for p in suite.profiles if p.name in profiles]

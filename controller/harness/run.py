@@ -29,6 +29,7 @@ in full only to describe a failure (:meth:`~controller.sim.simulator.Simulator.c
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -45,7 +46,7 @@ from controller.control.reference import MotionReference
 from controller.control.reference_clock import ClockSettings, ReferenceClock, torso_error
 from controller.control.touchdown import TouchdownHandler, TouchdownSettings
 from controller.control.tracking import Controller, TrackingController
-from controller.errors import ControllerError
+from controller.errors import ControllerError, ControllerInputError
 from controller.harness.failures import (
     OFF_TERRAIN_TICKS,
     Failure,
@@ -81,7 +82,10 @@ from controller.state import frozen_array
 from library.errors import MotionMismatchError
 from library.motion import Motion, time_scaled
 from robots.model import RobotModel, load_robot
+from scenarios.disturbances import time_scale_of, with_push_times
+from scenarios.errors import ScenarioError
 from scenarios.model import Goal, Scenario
+from scenarios.step_time import lift_off_times_s
 
 __all__ = [
     "CONTROLLERS",
@@ -342,6 +346,23 @@ class _Clock:
             self.max_lag_s = max(self.max_lag_s, -ahead)
 
 
+def _with_push_times(scenario: Scenario, executed: Motion) -> Scenario:
+    """The scenario with its pushes' step times resolved on the executed motion [s] (the report's times).
+
+    Raises:
+        ControllerInputError: When a push names a step the motion does not have.
+    """
+    try:
+        listed = with_push_times(
+            scenario.disturbances, lift_off_times_s(executed.t, executed.contact), executed.duration
+        )
+    except ScenarioError as error:
+        raise ControllerInputError(f"scenario {scenario.name!r}: {error}") from error
+    if listed == scenario.disturbances:
+        return scenario
+    return dataclasses.replace(scenario, disturbances=listed, text=None, content_sha256="")
+
+
 class _Loop:
     """One run's closed loop: :meth:`tick` until :meth:`run` sees the end or a failure."""
 
@@ -357,10 +378,11 @@ class _Loop:
         reference_clock: bool | ClockSettings = True,
         asynchronous_mpc: bool = False,
     ) -> None:
+        # The motion as executed (time_scale): the controller's and the checks'.
+        executed = time_scaled(motion, time_scale_of(scenario.disturbances))
+        scenario = _with_push_times(scenario, executed)
         self.scenario, self.motion, self.controller_name, self.robot = scenario, motion, controller, robot
         self.disturbances = disturbances = ResolvedDisturbances.resolve(scenario)
-        # The motion as executed (time_scale): the controller's and the checks'.
-        executed = time_scaled(motion, disturbances.time_scale)
         self.reference = MotionReference(executed, robot)
         # The controller's input: the executed motion, or its coarse resampling (resample).
         interval = disturbances.resample_interval_s

@@ -44,7 +44,7 @@ from scenarios.disturbances import (
     SensorNoise,
     StartOffset,
     TerrainPatch,
-    TimeScale,
+    time_scale_of,
 )
 from scenarios.errors import ScenarioError
 
@@ -126,6 +126,11 @@ class ResolvedDisturbances:
         for i, push in enumerate(pushes):
             if not isinstance(push, Push):
                 raise ControllerInputError(f"pushes[{i}]: expected a Push, got {type(push).__name__}")
+            if not isinstance(push.at, float):
+                raise ControllerInputError(
+                    f"pushes[{i}]: at {push.at}: a step time is resolved on the executed motion first "
+                    "(Push.resolved); the simulator takes seconds"
+                )
         object.__setattr__(self, "pushes", pushes)
         if self.payload is not None and not isinstance(self.payload, Payload):
             raise ControllerInputError(f"payload: expected a Payload or None, got {self.payload!r}")
@@ -323,7 +328,7 @@ def _resolve_gap(disturbances: tuple) -> dict[str, object]:
         ),
         "start_yaw_offset_rad": float(sum(d.yaw for d in offsets)),
         "resample_interval_s": resamples[-1].interval if resamples else None,
-        "time_scale": float(math.prod(d.factor for d in disturbances if isinstance(d, TimeScale))),
+        "time_scale": time_scale_of(disturbances),
         "patches": tuple(d for d in disturbances if isinstance(d, TerrainPatch)),
         "mass_scale": float(math.prod(d.mass_scale for d in errors)),
         "com_offset_m": tuple(float(sum(d.com_offset[k] for d in errors)) for k in range(3)),
