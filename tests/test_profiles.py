@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from scenarios.disturbances import BoxOffset, Push, SensorNoise
@@ -119,3 +121,57 @@ def test_an_unknown_profile_lists_the_known_ones():
 def test_a_scenario_without_stones_cannot_misplace_one(flat_scenario):
     with pytest.raises(ScenarioError, match="no steppable box"):
         resolve_profile(load_suite().get("stone_misplaced_2cm"), flat_scenario, 0, 10.0)
+
+
+PUSH = 'kind = "push"\nduration = 0.25\nforce = [0.0, 100.0, 0.0]\n'
+
+
+def test_a_step_time_is_drawn_and_left_for_the_run_to_resolve(flat_scenario):
+    profile = _suite(ONE + PUSH + "at = { step = { choice = [3, 4] }, phase = { uniform = [0.2, 0.4] } }\n")
+    draws = [resolve_profile(profile.profiles[0], flat_scenario, seed, 20.0)[0].at for seed in range(8)]
+    assert {d.step for d in draws} == {3, 4} and all(0.2 <= d.phase <= 0.4 for d in draws)
+    (fixed,) = resolve_profile(
+        _suite(ONE + PUSH + "at = { step = 5, phase = 0.5 }\n").profiles[0], flat_scenario, 0, 20
+    )
+    assert fixed.at.step == 5 and fixed.at.phase == 0.5
+
+
+@pytest.mark.parametrize(
+    ("at", "message"),
+    [
+        ("{ step = 1.5, phase = 0.5 }", "at.step: got float 1.5"),
+        ("{ step = 1, phase = 1.0 }", "at.phase: got 1.0"),
+        ("{ step = { uniform = [1, 3] }, phase = 0.5 }", "at.step: bad draw"),
+        ("{ step = 1, phase = { uniform = [0.5, 1.0] } }", "at.phase: bad uniform range"),
+        ("{ step = { choice = [2, -1] }, phase = 0.5 }", "at.step: got integer -1"),
+        ("{ step = 1 }", "at: bad draw"),
+    ],
+)
+def test_bad_step_times_in_a_suite_name_what_is_wrong(at, message):
+    with pytest.raises(ScenarioError, match=re.escape(message)):
+        _suite(ONE + PUSH + f"at = {at}\n")
+
+
+def test_a_step_time_is_only_a_pushs_at():
+    with pytest.raises(ScenarioError, match="only a push's `at`"):
+        _suite(ONE + 'kind = "payload"\nmass = { step = 1, phase = 0.5 }\n')
+
+
+@pytest.mark.parametrize("where", ["scenario", "profile"])
+def test_a_fraction_is_of_the_motion_as_executed(flat_scenario, where):
+    import dataclasses
+
+    from scenarios.disturbances import TimeScale
+
+    body = ONE + PUSH + "at = { fraction = [0.5, 0.5] }\n"
+    scenario = flat_scenario
+    if where == "profile":
+        body += '[[profiles.disturbances]]\nkind = "time_scale"\nfactor = 2.0\n'
+    else:
+        scenario = dataclasses.replace(flat_scenario, disturbances=(TimeScale(2.0),))
+    push = resolve_profile(_suite(body).profiles[0], scenario, 0, 20.0)[0]
+    assert push.at == 5.0  # half of 20 s run twice as fast
+    plain = resolve_profile(
+        _suite(ONE + PUSH + "at = { fraction = [0.5, 0.5] }\n").profiles[0], flat_scenario, 0, 20
+    )
+    assert plain[0].at == 10.0

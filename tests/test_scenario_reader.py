@@ -320,6 +320,24 @@ MALFORMED = [
     ),
     ("push_negative_at", edit(("at = 4.0", "at = -1.0")), "disturbances[0].at", ["in [0, 10000] s"]),
     (
+        "push_step_time_without_phase",
+        edit(("at = 4.0", "at = { step = 2 }")),
+        "disturbances[0].at",
+        ["seconds, or { step = K, phase = P }"],
+    ),
+    (
+        "push_step_time_phase_one",
+        edit(("at = 4.0", "at = { step = 2, phase = 1.0 }")),
+        "disturbances[0].at.phase",
+        ["a fraction in [0, 1)"],
+    ),
+    (
+        "push_step_time_fractional_step",
+        edit(("at = 4.0", "at = { step = 2.5, phase = 0.5 }")),
+        "disturbances[0].at.step",
+        ["an integer in [0, 100000]"],
+    ),
+    (
         "push_missing_force",
         edit(("force = [0.0, 60.0, 0.0]\n", "")),
         "disturbances[0].force",

@@ -20,6 +20,7 @@ from scenarios.model import (
     Terrain,
 )
 from scenarios.reader import packaged_scenario_names, parse_scenario, resolve_scenario
+from scenarios.step_time import StepTime
 from scenarios.writer import scenario_to_toml, toml_value
 
 
@@ -35,6 +36,7 @@ def test_every_disturbance_kind_round_trips() -> None:
         planner={"seed": 0, "time_limit": 10.0},
         disturbances=(
             Push(4.0, 0.2, (0.0, 60.0, 0.0)),
+            Push(StepTime(7, 0.25), 0.25, (-100.0, 0.0, 0.0)),
             BoxOffset(3, (0.02, -0.01, 0.0)),
             Friction(0.6),
             Payload(5.0, (0.1, 0.0, 0.05)),
@@ -46,6 +48,7 @@ def test_every_disturbance_kind_round_trips() -> None:
     assert again == scenario
     assert again.source == "b.toml"
     assert scenario_to_toml(again) == scenario_to_toml(scenario)
+    assert "at = { step = 7, phase = 0.25 }" in scenario_to_toml(scenario)
 
 
 @pytest.mark.parametrize("name", packaged_scenario_names())
@@ -73,5 +76,8 @@ def test_awkward_values_round_trip_exactly() -> None:
 def test_toml_value_rejects_non_finite() -> None:
     with pytest.raises(ValueError):
         toml_value(float("nan"))
+    with pytest.raises(ValueError):
+        toml_value({"at": float("inf")})  # type: ignore[arg-type]
     with pytest.raises(TypeError):
-        toml_value({"a": 1})  # type: ignore[arg-type]
+        toml_value({1, 2})  # type: ignore[arg-type]
+    assert toml_value({"step": 3, "phase": 0.5}) == "{ step = 3, phase = 0.5 }"  # type: ignore[arg-type]
