@@ -64,7 +64,8 @@ TODAY = {
             "osqp_ms": {"p50": 2.0, "p95": 3.3, "max": 7.0},
             "osqp_share": 0.6421,
             "osqp_iterations_p50": 50.0,
-            "failed_solves": 0,
+            "failed_solves": 3,
+            "rejected_solves": {"maximum iterations reached": 1, "primal infeasible": 2},
         },
     },
     "physics": {"timestep_s": 0.0005, "fall_height_m": 0.25, "settle_time_s": 1.0},
@@ -192,6 +193,17 @@ def _broken(path: tuple, value: object) -> dict:
         (("timing", "share_of_wall_time", "osqp"), KeyError, r"share_of_wall_time\.osqp: missing"),
         (("timing", "mpc", "failed_solves"), True, r"timing\.mpc\.failed_solves: expected an integer >= 0"),
         (("timing", "mpc", "asynchronous"), {"skipped_iterations": 1}, r"asynchronous\.handover_ms: missing"),
+        (("timing", "mpc", "rejected_solves"), [3], r"timing\.mpc\.rejected_solves: expected an object"),
+        (
+            ("timing", "mpc", "rejected_solves"),
+            {"primal infeasible": -1},
+            r"rejected_solves\.primal infeasible: expected an integer >= 0, got -1",
+        ),
+        (
+            ("timing", "mpc", "rejected_solves"),
+            {"primal infeasible": 2},
+            r"rejected_solves: the counts add up to 2, expected failed_solves \(3\)",
+        ),
         (("physics", "timestep_s"), KeyError, r"physics\.timestep_s: missing"),
         (("motions",), "stepping_stones", r"motions: expected a list of strings"),
         (
@@ -224,3 +236,10 @@ def test_the_types_check_their_values():
         Failure("slipped", "detail")  # type: ignore[arg-type]
     with pytest.raises(ControllerInputError, match="failure_time_s: expected a finite time"):
         Failure(FailureKind.FELL, "detail", float("inf"))
+
+
+def test_a_report_from_before_rejected_solves_reads_with_none_given():
+    data = copy.deepcopy(TODAY)
+    del data["timing"]["mpc"]["rejected_solves"]
+    mpc = RunReport.from_dict(data).timing.mpc
+    assert mpc.failed_solves == 3 and mpc.rejected_solves == ()

@@ -191,6 +191,8 @@ class MpcStats:
     osqp_iterations: list[int] = field(default_factory=list)
     failed: int = 0
     last_failure: str | None = None
+    rejected: dict[str, int] = field(default_factory=dict)
+    """The failed iterations by reason (OSQP's status, or the error of the asynchronous MPC's child)."""
     skipped: int = 0
     """Iterations not started because the previous one was still being solved (asynchronous only)."""
     handover_s: list[float] = field(default_factory=list)
@@ -501,6 +503,7 @@ class MpcController:
         if solution is None:
             stats.failed += 1
             stats.last_failure = iteration.status
+            stats.rejected[iteration.status] = stats.rejected.get(iteration.status, 0) + 1
             return
         self.solution = solution
         if self._keep_every is not None and solution.t0 >= self._next_keep - 1e-9:
@@ -536,6 +539,7 @@ class MpcController:
         except ControllerError as error:  # the run is over: counted, not raised
             self.stats.failed += 1
             self.stats.last_failure = str(error)
+            self.stats.rejected["error"] = self.stats.rejected.get("error", 0) + 1
         finally:
             worker.close()
 

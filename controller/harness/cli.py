@@ -307,7 +307,8 @@ def summary_table(report: RunReport) -> Table:
             f"{mpc.solve_ms.p50:.2f} / {mpc.solve_ms.p95:.2f} ms",
         )
         table.add_row("MPC share in OSQP", f"{100 * (mpc.osqp_share or 0):.0f} %")
-        table.add_row("MPC failed solves", str(mpc.failed_solves))
+        reasons = ", ".join(f"{reason} {count}" for reason, count in mpc.rejected_solves)
+        table.add_row("MPC failed solves", str(mpc.failed_solves) + (f" ({reasons})" if reasons else ""))
     pacing = report.timing.realtime
     if pacing is not None:
         kept = "kept up" if pacing.kept_up else "fell behind"

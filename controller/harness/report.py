@@ -292,6 +292,10 @@ class MpcTiming:
         osqp_share: OSQP's share of the iterations' time, ``None`` when none ran.
         osqp_iterations_p50: OSQP's median iteration count.
         failed_solves: Iterations whose QP failed.
+        rejected_solves: The failed iterations by reason, ``(reason, count)`` sorted by reason (OSQP's
+            status, e.g. ``"primal infeasible"``; ``"error"`` for the asynchronous MPC's child failing);
+            when any are given, the counts add up to ``failed_solves``. JSON: an object (an added field;
+            absent in older reports, read as none given).
         asynchronous: How the MPC solved beside the loop (``--realtime``); ``None`` (and no key in the
             JSON) when it solved in the loop.
     """
@@ -307,6 +311,7 @@ class MpcTiming:
     osqp_iterations_p50: float
     failed_solves: int
     asynchronous: AsyncMpcTiming | None = None
+    rejected_solves: tuple[tuple[str, int], ...] = ()
 
     def __post_init__(self) -> None:
         _check_number(self.rate_hz, "timing.mpc.rate_hz")
@@ -316,6 +321,15 @@ class MpcTiming:
         _check_number(self.osqp_share, "timing.mpc.osqp_share", optional=True)
         _check_number(self.osqp_iterations_p50, "timing.mpc.osqp_iterations_p50")
         _check_count(self.failed_solves, "timing.mpc.failed_solves")
+        rejected = tuple(sorted((str(reason), count) for reason, count in self.rejected_solves))
+        for reason, count in rejected:
+            _check_count(count, f"timing.mpc.rejected_solves.{reason}")
+        if rejected and sum(count for _, count in rejected) != self.failed_solves:
+            raise ControllerInputError(
+                f"run report: timing.mpc.rejected_solves: the counts add up to "
+                f"{sum(count for _, count in rejected)}, expected failed_solves ({self.failed_solves})"
+            )
+        object.__setattr__(self, "rejected_solves", rejected)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON ``timing.mpc``."""
@@ -330,6 +344,7 @@ class MpcTiming:
             "osqp_share": self.osqp_share,
             "osqp_iterations_p50": self.osqp_iterations_p50,
             "failed_solves": self.failed_solves,
+            "rejected_solves": dict(self.rejected_solves),
             **({} if self.asynchronous is None else {"asynchronous": self.asynchronous.to_dict()}),
         }
 
@@ -346,6 +361,7 @@ class MpcTiming:
             osqp_share=_number(data, "osqp_share", where, optional=True),
             osqp_iterations_p50=_number(data, "osqp_iterations_p50", where),  # type: ignore[arg-type]
             failed_solves=_integer(data, "failed_solves", where),
+            rejected_solves=_counts(data.get("rejected_solves", {}), f"{where}.rejected_solves"),
             asynchronous=(
                 AsyncMpcTiming.from_dict(data["asynchronous"], f"{where}.asynchronous")
                 if "asynchronous" in data
@@ -356,6 +372,12 @@ class MpcTiming:
 
 
 _MPC_STATS = ("solve_ms", "linearize_build_ms", "osqp_ms")
+
+
+def _counts(data: object, where: str) -> tuple[tuple[str, int], ...]:
+    """An object of counts by name (``{"primal infeasible": 2}``)."""
+    data = _mapping(data, where)
+    return tuple((reason, _integer(data, reason, where)) for reason in data)
 
 
 @dataclass(frozen=True)

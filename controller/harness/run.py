@@ -679,6 +679,7 @@ def _mpc_timing(mpc: MpcController) -> MpcTiming:
         osqp_share=round(float(np.sum(stats.osqp_s)) / total, 4) if total > 0 else None,
         osqp_iterations_p50=float(np.median(stats.osqp_iterations)) if stats.osqp_iterations else 0.0,
         failed_solves=stats.failed,
+        rejected_solves=tuple(stats.rejected.items()),
         asynchronous=(
             AsyncMpcTiming(stats.skipped, TimingStats.of_ms([1e3 * s for s in stats.handover_s]))
             if mpc.asynchronous
