@@ -56,7 +56,7 @@ from library.leg_clearance import GROUND, LegClearanceProfile, LegTerrainClearan
 from library.motion import Motion, motion_content_sha256
 from robots.description import LEG_NAMES
 from robots.model import RobotModel, load_robot
-from robots.rotations import quaternion_xyzw_to_rpy
+from robots.rotations import angle_distance, yaw_of
 from robots.shapes import LINK_GROUPS
 from scenarios.model import Scenario
 
@@ -847,18 +847,10 @@ def _leg_detail(profile: LegClearanceProfile, index: int) -> str:
     return f"{LEG_NAMES[leg]} {LINK_GROUPS[group]} {distances[leg, group]:.4g} m from {where}"
 
 
-def _yaw(quaternion_xyzw: np.ndarray) -> float:
-    return float(quaternion_xyzw_to_rpy(quaternion_xyzw)[2])
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def _check_start(motion: Motion, scenario: Scenario, settings: ValidatorSettings) -> CheckResult:
     start = scenario.start
     distance = float(np.linalg.norm(motion.base_position[0] - start.position))
-    yaw_error = abs(_wrap(_yaw(motion.base_orientation[0]) - start.yaw))
+    yaw_error = angle_distance(yaw_of(motion.base_orientation[0]), start.yaw)
     ok = distance <= settings.start_position_tolerance_m and yaw_error <= settings.start_yaw_tolerance_rad
     return _result(
         "start",
@@ -873,7 +865,7 @@ def _check_start(motion: Motion, scenario: Scenario, settings: ValidatorSettings
 def _check_goal(motion: Motion, scenario: Scenario) -> CheckResult:
     goal = scenario.goal
     distance = float(np.linalg.norm(motion.base_position[-1, :2] - goal.base.position[:2]))
-    yaw_error = abs(_wrap(_yaw(motion.base_orientation[-1]) - goal.base.yaw))
+    yaw_error = angle_distance(yaw_of(motion.base_orientation[-1]), goal.base.yaw)
     ok = distance <= goal.position_tolerance and yaw_error <= goal.yaw_tolerance
     failing = np.zeros(motion.n_samples, dtype=bool)
     failing[-1] = not ok

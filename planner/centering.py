@@ -25,7 +25,7 @@ import numpy as np
 from planner.budget import WallClock
 from planner.errors import PlanningError
 from planner.sampler import PoseValidity, lifted_path
-from planner.workspace import yaw_rotation
+from robots.rotations import planar_rotation
 
 _ITERATIONS = 6
 _CONVERGED = 1e-3  # [m, rad]: an iteration that moves no pose further than this ends the centring
@@ -37,7 +37,7 @@ def lateral_corrections(pose: np.ndarray, validity: PoseValidity) -> tuple[float
     """The sideways shift [m] and heading change [rad] that line a pose's feet up with the terrain."""
     workspace, regions = validity.workspace, validity.regions
     feet = workspace.nominal_feet_xy(pose)
-    rotation = yaw_rotation(pose[3])
+    rotation = planar_rotation(pose[3])
     metric = np.array(validity.dims.centering_metric)
     lateral = np.zeros(4)
     for leg in range(4):
@@ -88,7 +88,7 @@ def center_path(
             # both segments to its neighbours stay valid, so the path stays valid throughout.
             shift, turn = lateral_corrections(coarse[i], validity)
             proposal = coarse[i].copy()
-            proposal[:2] += _GAIN * shift * yaw_rotation(coarse[i, 3])[:, 1]
+            proposal[:2] += _GAIN * shift * planar_rotation(coarse[i, 3])[:, 1]
             proposal[3] += _GAIN * turn
             proposal[[0, 1, 3]] = (0.5 * proposal + 0.25 * (coarse[i - 1] + coarse[i + 1]))[[0, 1, 3]]
             if np.linalg.norm(proposal[:2] - original[i, :2]) > validity.dims.centering_max_shift:

@@ -48,13 +48,14 @@ from planner.footholds import uncovered
 from planner.plan_result import PlanResult, StageTimer, common_facts, finished, nlp_stats
 from planner.polygons import closest_point, convex_hull_ccw, polygon_margin
 from planner.refinement import build_refinement, solve_refinement
-from planner.sampler import PoseValidity, _rotation_z
+from planner.sampler import PoseValidity
 from planner.schedule import build_schedule
 from planner.settings import PlannerSettings
 from planner.stances import STANCE_TOLERANCE, StanceSequence, StanceSequencer
 from planner.trajectory import densify
 from robots.description import LEG_NAMES
 from robots.model import RobotModel, load_robot
+from robots.rotations import rotation_z
 from scenarios.model import Scenario
 
 __all__ = ["SNAP_HEIGHT", "plan_reposition", "snap_footholds"]
@@ -231,7 +232,7 @@ def plan_reposition(
         def endpoints() -> int:
             for label, pose in (("start", start), ("goal", goal)):
                 clearance = validity.distance.min_distance(
-                    pose[:3], _rotation_z(float(pose[3])), stop_below=settings.torso_clearance
+                    pose[:3], rotation_z(float(pose[3])), stop_below=settings.torso_clearance
                 )
                 if clearance < settings.torso_clearance:
                     raise PlanningError(

@@ -30,10 +30,11 @@ from library.collision import TorsoTerrainDistance
 from planner.budget import WallClock
 from planner.errors import PlanningError
 from planner.settings import PlannerSettings
-from planner.workspace import LegWorkspace, SteppableRegions, yaw_rotation
+from planner.workspace import LegWorkspace, SteppableRegions
 from robots.description import LEG_NAMES
 from robots.dimensions import robot_dimensions
 from robots.model import RobotModel
+from robots.rotations import planar_rotation, rotation_z
 from scenarios.model import Scenario
 
 _PLANNERS = {"rrtconnect": og.RRTConnect, "rrt": og.RRT, "rrtstar": og.RRTstar}
@@ -70,21 +71,6 @@ _REGULARIZE_PASSES = 1
 Z_SLOPE = 0.3
 """The steepest the torso's height changes along the pose path [m per m]."""
 _DUCK_EXTRA = 0.003  # [m] lowered beyond the clearance under an obstacle above
-
-
-def _rotation_z(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _rotation_y(pitch: float) -> np.ndarray:
-    c, s = math.cos(pitch), math.sin(pitch)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rotation_x(roll: float) -> np.ndarray:
-    c, s = math.cos(roll), math.sin(roll)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 class PoseValidity:
@@ -142,7 +128,7 @@ class PoseValidity:
         above = self._box_bottoms > z + self._torso_bottom_base  # boxes above the torso's bottom
         if not np.any(above):
             return math.inf
-        rotation = yaw_rotation(pose[3])
+        rotation = planar_rotation(pose[3])
         points = pose[:2] + self._top_points_base[:, :2] @ rotation.T  # (P, 2)
         inside = self.terrain.footprints_contain_grown(points, self.clearance) & above[None, :]  # (P, B)
         if not np.any(inside):
@@ -170,7 +156,7 @@ class PoseValidity:
         reach = self.workspace.legs_can_reach(pose, self.regions, self.height_slack, self._distances(pose))
         if not np.all(reach):
             return f"leg {LEG_NAMES[int(np.argmin(reach))]} reaches no steppable surface"
-        d = self.distance.min_distance(pose[:3], _rotation_z(pose[3]), stop_below=self.clearance)
+        d = self.distance.min_distance(pose[:3], rotation_z(pose[3]), stop_below=self.clearance)
         if d < self.clearance:
             return f"the torso is {d:.3f} m from the terrain (clearance {self.clearance} m)"
         return None

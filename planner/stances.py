@@ -100,13 +100,13 @@ from planner.polygons import (
     intersect,
     polygon_margin,
 )
-from planner.sampler import PosePath, PoseValidity, _rotation_x, _rotation_y, _rotation_z
+from planner.sampler import PosePath, PoseValidity
 from planner.settings import PlannerSettings
-from planner.workspace import yaw_rotation
 from robots.description import LEG_NAMES
 from robots.inverse_kinematics import LegIK
 from robots.joint_ranges import planning_joint_limits
 from robots.model import RobotModel
+from robots.rotations import planar_rotation, rotation_x, rotation_y, rotation_z
 
 CRAWL_ORDER: tuple[int, ...] = (2, 0, 3, 1)  # LH, LF, RH, RF in LEG_NAMES order
 ORDER_PENALTY = 3.0
@@ -331,7 +331,7 @@ class StanceSequencer:
 
     def com_xy(self, pose: np.ndarray) -> np.ndarray:
         """The expected horizontal centre of mass at a torso pose, standing posture [m], shape (2,)."""
-        return pose[:2] + yaw_rotation(pose[3]) @ self.com_offset_base_xy
+        return pose[:2] + planar_rotation(pose[3]) @ self.com_offset_base_xy
 
     def _ellipse_half_planes(self, semi_axes: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
         """Half-planes of an ellipse with these semi-axes, turned by ``yaw``, about the origin, cached."""
@@ -370,7 +370,7 @@ class StanceSequencer:
             (shape (0, 2)) when no position satisfies everything.
         """
         empty = np.zeros((0, 2))
-        rotation = yaw_rotation(yaw)
+        rotation = planar_rotation(yaw)
         com_offset = rotation @ self.com_offset_base_xy
         hull = convex_hull_ccw(footholds[list(support), 1:3])
         if len(hull) < 3:
@@ -451,9 +451,9 @@ class StanceSequencer:
         return shifted
 
     def _torso_clear(self, pose: np.ndarray, tilt: np.ndarray | None = None) -> bool:
-        rotation = _rotation_z(pose[3])
+        rotation = rotation_z(pose[3])
         if tilt is not None:
-            rotation = rotation @ _rotation_y(float(tilt[1])) @ _rotation_x(float(tilt[0]))
+            rotation = rotation @ rotation_y(float(tilt[1])) @ rotation_x(float(tilt[0]))
         clearance = self.validity.distance.min_distance(
             pose[:3], rotation, stop_below=self.settings.torso_clearance
         )
@@ -466,7 +466,7 @@ class StanceSequencer:
         """
         if not self.check_legs:
             return True
-        rotation = _rotation_z(pose[3]) @ _rotation_y(float(tilt[1])) @ _rotation_x(float(tilt[0]))
+        rotation = rotation_z(pose[3]) @ rotation_y(float(tilt[1])) @ rotation_x(float(tilt[0]))
         return not self._legs_too_close(pose[:3], rotation, footholds)
 
     def torso_tilt(self, rows: np.ndarray) -> np.ndarray:
@@ -917,7 +917,7 @@ class StanceSequencer:
         """
         goal = sequence.goal_pose
         targets = self.start_footholds(goal, where="goal")
-        for leg in self._legs_too_close(np.array(goal[:3]), _rotation_z(float(goal[3])), targets):
+        for leg in self._legs_too_close(np.array(goal[:3]), rotation_z(float(goal[3])), targets):
             targets[leg] = sequence.final_footholds[leg]
         last = sequence.steps[-1] if sequence.steps else None
         stepped = self.step_to_stance(
@@ -1042,7 +1042,7 @@ class _CrawlSearch:
     def _goal_candidates(self, leg: int) -> np.ndarray:
         """Indices of the leg's candidates inside its goal region (the ``GOAL_SLACK`` reach ellipse)."""
         centre = self.workspace.nominal_feet_xy(self.goal)[leg]
-        offset = (self.points[leg][:, :2] - centre) @ yaw_rotation(float(self.goal[3]))
+        offset = (self.points[leg][:, :2] - centre) @ planar_rotation(float(self.goal[3]))
         return np.flatnonzero(np.linalg.norm(offset / self.workspace.reach_xy, axis=1) <= GOAL_SLACK)
 
     def _leg_cost_to_go(self, leg: int) -> np.ndarray:
@@ -1178,7 +1178,7 @@ class _CrawlSearch:
         stance_arc = float(self.arc[stance_index])
         pose = self.poses[stance_index]
         yaw = float(pose[3])
-        rotation = yaw_rotation(yaw)
+        rotation = planar_rotation(yaw)
         # Maps a horizontal offset to the swing's reach ellipse's unit disc.
         to_unit = rotation / self.workspace.swing_reach_xy[None, :]
         standing = self.workspace.standing_feet_base_xy @ rotation.T  # (4, 2)

@@ -37,13 +37,8 @@ import numpy as np
 from planner.settings import PlannerSettings
 from robots.dimensions import robot_dimensions
 from robots.model import RobotModel
+from robots.rotations import planar_rotation
 from scenarios.terrain import Terrain
-
-
-def yaw_rotation(yaw: float) -> np.ndarray:
-    """The 2-D rotation by ``yaw`` [rad], shape (2, 2)."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s], [s, c]])
 
 
 @dataclass(frozen=True)
@@ -117,7 +112,7 @@ class SteppableRegions:
             ``(points_xy (R, 2) [m], heights (R,) [m], scaled_distances (R,))`` over the R regions,
             the ground (when steppable) last with the target itself as its point.
         """
-        rot = yaw_rotation(yaw)
+        rot = planar_rotation(yaw)
         local = (self.polygons_xy - target_xy) @ rot / scale_xy  # (B, 4, 2) in the scaled heading frame
         points_local, distances = _closest_polygon_points_to_origin(local)
         points = (points_local * scale_xy) @ rot.T + target_xy
@@ -211,7 +206,7 @@ class LegWorkspace:
 
     def nominal_feet_xy(self, pose: np.ndarray) -> np.ndarray:
         """Standing foot positions of a torso pose ``(x, y, z, yaw)``, world frame [m], shape (4, 2)."""
-        return pose[:2] + self.standing_feet_base_xy @ yaw_rotation(pose[3]).T
+        return pose[:2] + self.standing_feet_base_xy @ planar_rotation(pose[3]).T
 
     def scaled_offsets(self, pose: np.ndarray, footholds: np.ndarray) -> np.ndarray:
         """Each foothold's offset from its leg's standing position, in units of the reach ellipse.
@@ -223,7 +218,7 @@ class LegWorkspace:
         Returns:
             Shape (4,); at most 1 is inside the ellipse.
         """
-        offsets = (footholds[:, :2] - self.nominal_feet_xy(pose)) @ yaw_rotation(pose[3])
+        offsets = (footholds[:, :2] - self.nominal_feet_xy(pose)) @ planar_rotation(pose[3])
         return np.linalg.norm(offsets / self.reach_xy, axis=1)
 
     def hip_offsets(self, legs: np.ndarray, tilt: np.ndarray) -> np.ndarray:
@@ -289,7 +284,7 @@ class LegWorkspace:
         n = regions.polygons_xy.shape[0]
         heights = regions.heights
         if n:
-            rot = yaw_rotation(pose[3])
+            rot = planar_rotation(pose[3])
             local = (regions.polygons_xy[None] - targets[:, None, None, :]) @ rot / self.reach_xy
             _, distances = _closest_polygon_points_to_origin(local.reshape(4 * n, 4, 2))
             distances = distances.reshape(4, n)

@@ -14,21 +14,10 @@ import math
 
 import numpy as np
 
+from robots.rotations import wrap_angle
 from scenarios.disturbances import BoxOffset, Disturbance, Push
 from scenarios.generator import rounded, validated
 from scenarios.model import BasePose, Box, Goal, Scenario, Terrain
-
-
-def wrap_angle(angle: float) -> float:
-    """An angle wrapped to [-pi, pi).
-
-    Args:
-        angle: The angle [rad].
-
-    Returns:
-        The same direction in [-pi, pi) [rad].
-    """
-    return (float(angle) + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def rotate_scenario(

@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 from library.collision import TorsoTerrainDistance
-from planner.sampler import _rotation_x, _rotation_y, _rotation_z
+from robots.rotations import rotation_x, rotation_y, rotation_z
 from scenarios.families import mixed, overhead
 
 
@@ -43,9 +43,9 @@ def test_min_distance_is_the_exhaustive_minimum_where_the_terrain_is_near(robot,
     for _ in range(300):
         position = np.array([rng.uniform(-0.5, 3.0), rng.uniform(-0.4, 0.4), rng.uniform(0.25, 0.7)])
         rotation = (
-            _rotation_z(rng.uniform(-3, 3))
-            @ _rotation_y(rng.uniform(-0.35, 0.35))
-            @ _rotation_x(rng.uniform(-0.35, 0.35))
+            rotation_z(rng.uniform(-3, 3))
+            @ rotation_y(rng.uniform(-0.35, 0.35))
+            @ rotation_x(rng.uniform(-0.35, 0.35))
         )
         truth = _exhaustive(robot, scenario.terrain, position, rotation)
         found = distance.min_distance(position, rotation)

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from cairn import cli as dispatcher
+from robots.rotations import wrap_angle
 from scenarios.cli import register
 from scenarios.errors import ScenarioError
 from scenarios.families import (
@@ -25,7 +26,7 @@ from scenarios.families import (
 from scenarios.geometry import convex_polygons_overlap
 from scenarios.model import Box, Push, Scenario
 from scenarios.reader import parse_scenario
-from scenarios.rotation import rotate_scenario, wrap_angle
+from scenarios.rotation import rotate_scenario
 from scenarios.writer import scenario_to_toml
 
 ALL = {**FAMILIES, **INFEASIBLE}

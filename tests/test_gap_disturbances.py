@@ -17,12 +17,13 @@ import pinocchio as pin
 import pytest
 
 from controller.harness.failures import SteppableTops
-from controller.harness.run import SETTLE_TIME, START_OFFSET_CLEARANCE, _Loop, check_motion_fits, yaw_of
+from controller.harness.run import SETTLE_TIME, START_OFFSET_CLEARANCE, _Loop, check_motion_fits
 from controller.sim.disturbances import ResolvedDisturbances
 from controller.sim.simulator import Simulator
 from controller.sim.world import build_world, patch_geom_name
 from library.motion import Motion, time_scaled, touchdown_footholds
 from planner.pipeline import effective_settings, plan
+from robots.rotations import yaw_of
 from scenarios.disturbances import (
     ModelError,
     Resample,

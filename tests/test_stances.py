@@ -14,7 +14,7 @@ from planner.budget import WallClock
 from planner.centering import center_path
 from planner.errors import PlanningError
 from planner.polygons import convex_hull_ccw, polygon_margin
-from planner.sampler import PosePath, PoseValidity, _rotation_x, _rotation_y, _rotation_z, plan_pose_path
+from planner.sampler import PosePath, PoseValidity, plan_pose_path
 from planner.settings import PlannerSettings
 from planner.stances import (
     CRAWL_ORDER,
@@ -23,7 +23,7 @@ from planner.stances import (
     Step,
     _CrawlSearch,
 )
-from planner.workspace import yaw_rotation
+from robots.rotations import planar_rotation, rotation_x, rotation_y, rotation_z
 
 from .conftest import GAP_07, make_scenario
 
@@ -64,7 +64,7 @@ def _assert_step_is_feasible(sequencer: StanceSequencer, step: Step) -> None:
         (step.torso_pose, step.footholds_before),
         (step.landing_pose, step.footholds_after),
     ):
-        offsets = (footholds[:, :2] - workspace.nominal_feet_xy(pose)) @ yaw_rotation(pose[3])
+        offsets = (footholds[:, :2] - workspace.nominal_feet_xy(pose)) @ planar_rotation(pose[3])
         scaled = np.linalg.norm(offsets / workspace.reach_xy, axis=1)
         stretched = np.linalg.norm(offsets / workspace.swing_reach_xy, axis=1)
         assert np.all(scaled[others] <= 1 + 1e-9)  # the standing legs within the standing reach
@@ -268,9 +268,7 @@ def test_the_torso_pitches_to_pass_under_a_bar_the_level_torso_would_hit(robot):
     assert np.all(np.abs(pitches) <= settings.max_torso_tilt + 1e-12)
     for step in sequence.steps:
         rotation = (
-            _rotation_z(step.torso_pose[3])
-            @ _rotation_y(step.torso_tilt[1])
-            @ _rotation_x(step.torso_tilt[0])
+            rotation_z(step.torso_pose[3]) @ rotation_y(step.torso_tilt[1]) @ rotation_x(step.torso_tilt[0])
         )
         clearance = validity.distance.min_distance(step.torso_pose[:3], rotation)
         assert clearance >= settings.torso_clearance - 1e-9
@@ -375,9 +373,7 @@ def test_the_torso_crouches_under_a_bar_pitching_cannot_pass(robot):
     lowest = np.inf
     for step in sequence.steps:
         rotation = (
-            _rotation_z(step.torso_pose[3])
-            @ _rotation_y(step.torso_tilt[1])
-            @ _rotation_x(step.torso_tilt[0])
+            rotation_z(step.torso_pose[3]) @ rotation_y(step.torso_tilt[1]) @ rotation_x(step.torso_tilt[0])
         )
         assert (
             sequencer.validity.distance.min_distance(step.torso_pose[:3], rotation)
@@ -386,9 +382,9 @@ def test_the_torso_crouches_under_a_bar_pitching_cannot_pass(robot):
         heights = workspace.leg_heights(step.torso_pose, step.footholds_before, np.arange(4), step.torso_tilt)
         lowest = min(lowest, float(heights.min()))
         scale = sequencer.crouch_reach_scale(heights)
-        offsets = (step.footholds_before[:, :2] - workspace.nominal_feet_xy(step.torso_pose)) @ yaw_rotation(
-            step.torso_pose[3]
-        )
+        offsets = (
+            step.footholds_before[:, :2] - workspace.nominal_feet_xy(step.torso_pose)
+        ) @ planar_rotation(step.torso_pose[3])
         # a crouched leg keeps within its shrunk ellipse
         crouched = heights < workspace.height_min
         assert np.all(

@@ -17,18 +17,9 @@ import numpy as np
 
 from controller.errors import ControllerInputError
 from library.motion import Motion
+from robots.rotations import rotation_z, wrap_angle, yaw_of
 
 __all__ = ["PlanarTransform", "TorsoPose", "align_motion", "torso_pose"]
-
-
-def _wrap(angle: float) -> float:
-    """An angle in [-pi, pi) [rad]."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def _yaw_of(quaternion_xyzw: np.ndarray) -> float:
-    x, y, z, w = (float(v) for v in quaternion_xyzw)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 @dataclass(frozen=True)
@@ -57,12 +48,12 @@ class TorsoPose:
     def distance_to(self, other: TorsoPose) -> tuple[float, float]:
         """The horizontal distance [m] and the absolute heading difference [rad] to another pose."""
         dx = np.subtract(other.position[:2], self.position[:2])
-        return float(np.hypot(*dx)), abs(_wrap(other.yaw - self.yaw))
+        return float(np.hypot(*dx)), abs(wrap_angle(other.yaw - self.yaw))
 
 
 def torso_pose(motion: Motion, index: int) -> TorsoPose:
     """The torso pose of a motion's sample (negative indices count from the end)."""
-    return TorsoPose(tuple(motion.base_position[index]), _yaw_of(motion.base_orientation[index]))
+    return TorsoPose(tuple(motion.base_position[index]), yaw_of(motion.base_orientation[index]))
 
 
 @dataclass(frozen=True)
@@ -91,15 +82,15 @@ class PlanarTransform:
     @classmethod
     def between(cls, source: TorsoPose, target: TorsoPose) -> PlanarTransform:
         """The transform that maps ``source`` onto ``target`` (position and heading)."""
-        yaw = _wrap(target.yaw - source.yaw)
-        rotated = _rz(yaw) @ np.asarray(source.position)
+        yaw = wrap_angle(target.yaw - source.yaw)
+        rotated = rotation_z(yaw) @ np.asarray(source.position)
         shift = np.asarray(target.position) - rotated
         return cls(float(shift[0]), float(shift[1]), float(shift[2]), yaw)
 
     @property
     def rotation(self) -> np.ndarray:
         """``Rz(yaw)``, (3, 3)."""
-        return _rz(self.yaw)
+        return rotation_z(self.yaw)
 
     @property
     def translation(self) -> np.ndarray:
@@ -108,18 +99,20 @@ class PlanarTransform:
 
     def is_identity(self, tolerance: float = 1e-12) -> bool:
         """Whether the transform moves nothing (within ``tolerance`` [m, rad])."""
-        return max(abs(self.x), abs(self.y), abs(self.z), abs(_wrap(self.yaw))) <= tolerance
+        return max(abs(self.x), abs(self.y), abs(self.z), abs(wrap_angle(self.yaw))) <= tolerance
 
     def then(self, other: PlanarTransform) -> PlanarTransform:
         """This transform followed by ``other``: ``p -> other(self(p))``."""
         rotation = other.rotation
         shift = rotation @ self.translation + other.translation
-        return PlanarTransform(float(shift[0]), float(shift[1]), float(shift[2]), _wrap(self.yaw + other.yaw))
+        return PlanarTransform(
+            float(shift[0]), float(shift[1]), float(shift[2]), wrap_angle(self.yaw + other.yaw)
+        )
 
     def inverse(self) -> PlanarTransform:
         """The transform undoing this one."""
         shift = -(self.rotation.T @ self.translation)
-        return PlanarTransform(float(shift[0]), float(shift[1]), float(shift[2]), _wrap(-self.yaw))
+        return PlanarTransform(float(shift[0]), float(shift[1]), float(shift[2]), wrap_angle(-self.yaw))
 
     def points(self, points: np.ndarray) -> np.ndarray:
         """Points ``(..., 3)`` [m], transformed."""
@@ -132,7 +125,7 @@ class PlanarTransform:
 
     def pose(self, pose: TorsoPose) -> TorsoPose:
         """A torso pose, transformed."""
-        return TorsoPose(tuple(self.points(np.asarray(pose.position))), _wrap(pose.yaw + self.yaw))
+        return TorsoPose(tuple(self.points(np.asarray(pose.position))), wrap_angle(pose.yaw + self.yaw))
 
     def quaternions(self, quaternions_xyzw: np.ndarray) -> np.ndarray:
         """Orientations ``(..., 4)`` (x, y, z, w), rotated about the vertical: ``q_z(yaw) * q``."""
@@ -142,11 +135,6 @@ class PlanarTransform:
         x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
         out = np.stack([cz * x - sz * y, cz * y + sz * x, cz * z + sz * w, cz * w - sz * z], axis=-1)
         return out / np.linalg.norm(out, axis=-1, keepdims=True)
-
-
-def _rz(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def align_motion(motion: Motion, transform: PlanarTransform, name: str | None = None) -> Motion:

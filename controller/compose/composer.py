@@ -24,7 +24,6 @@ simulation.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -40,6 +39,7 @@ from controller.errors import ControllerInputError
 from library.motion import Motion
 from library.validator import validate_motion
 from robots.model import RobotModel
+from robots.rotations import yaw_of
 from scenarios.composition import DEFAULT_TRANSITION_TIME_S, Composition
 from scenarios.model import BasePose, Goal, Scenario
 from scenarios.task import Task
@@ -113,9 +113,7 @@ class Stance:
     @property
     def torso(self) -> TorsoPose:
         """The torso's position and heading."""
-        x, y, z, w = self.configuration[3:7]
-        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        return TorsoPose(tuple(self.configuration[:3]), yaw)
+        return TorsoPose(tuple(self.configuration[:3]), yaw_of(self.configuration[3:7]))
 
 
 @dataclass(frozen=True)

@@ -18,16 +18,12 @@ from matplotlib.patches import Polygon
 from controller.compose.composer import ComposedMotion, Junction
 from controller.control.mpc import MpcController, MpcSolution
 from controller.harness.run import RunRecord
+from robots.rotations import yaws_of
 from scenarios.model import Scenario
 
 __all__ = ["plot_composition"]
 
 _STRATEGY_COLORS = {"none": "tab:green", "hold": "tab:orange", "time": "tab:orange", "reposition": "tab:red"}
-
-
-def _yaw(quaternions: np.ndarray) -> np.ndarray:
-    x, y, z, w = quaternions.T
-    return np.unwrap(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
 def plot_composition(
@@ -109,7 +105,7 @@ def plot_composition(
             record.t, record.base_position[:, 2], "-", lw=1.0, color="purple", label="torso z, executed"
         )
     yaw = axes[1].twinx()
-    yaw.plot(motion.t, _yaw(motion.base_orientation), ":", color="tab:gray", lw=1.4)
+    yaw.plot(motion.t, np.unwrap(yaws_of(motion.base_orientation)), ":", color="tab:gray", lw=1.4)
     yaw.set_ylabel("yaw [rad] (gray)")
     for axis in axes:
         for junction in composed.junctions:

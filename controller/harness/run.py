@@ -37,7 +37,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from controller.control.inverse_dynamics import Gains, WholeBodyController
 from controller.control.mpc import MpcController
@@ -82,6 +81,7 @@ from controller.state import frozen_array
 from library.errors import MotionMismatchError
 from library.motion import Motion, time_scaled
 from robots.model import RobotModel, load_robot
+from robots.rotations import angle_distance, yaw_of
 from scenarios.disturbances import time_scale_of, with_push_times
 from scenarios.errors import ScenarioError
 from scenarios.model import Goal, Scenario
@@ -97,7 +97,6 @@ __all__ = [
     "RunResult",
     "check_motion_fits",
     "run_motion",
-    "yaw_of",
 ]
 
 PHYSICS_DT = 0.0005  # [s]: 2 kHz
@@ -175,16 +174,6 @@ class RunResult:
     controller: Any = None
 
 
-def yaw_of(quaternion_xyzw: np.ndarray) -> float:
-    """The heading [rad] of an orientation."""
-    rotation = pin.Quaternion(np.asarray(quaternion_xyzw, dtype=float)).normalized().toRotationMatrix()
-    return float(math.atan2(rotation[1, 0], rotation[0, 0]))
-
-
-def _angle_error(a: float, b: float) -> float:
-    return abs((a - b + math.pi) % (2 * math.pi) - math.pi)
-
-
 def check_motion_fits(motion: Motion, scenario: Scenario, robot: RobotModel) -> None:
     """Refuses a motion for another robot or model of it, or one not starting at the scenario's start.
 
@@ -202,7 +191,7 @@ def check_motion_fits(motion: Motion, scenario: Scenario, robot: RobotModel) -> 
     motion.foot_order(robot)  # and feet
     start = scenario.start
     offset = float(np.linalg.norm(motion.base_position[0] - start.position))
-    yaw_error = _angle_error(yaw_of(motion.base_orientation[0]), start.yaw)
+    yaw_error = angle_distance(yaw_of(motion.base_orientation[0]), start.yaw)
     if offset > START_POSITION_TOLERANCE or yaw_error > START_YAW_TOLERANCE:
         raise MotionMismatchError(
             f"the motion starts {offset:.3f} m and {yaw_error:.3f} rad from the scenario's start "
@@ -593,7 +582,7 @@ def loop_report(
     record = loop.recorder.freeze(loop.track)
     final = loop.sim.state()
     position_error = float(np.hypot(*(final.base_position[:2] - goal.base.position[:2])))
-    yaw_error = _angle_error(yaw_of(final.base_quaternion_xyzw), goal.base.yaw)
+    yaw_error = angle_distance(yaw_of(final.base_quaternion_xyzw), goal.base.yaw)
     if failure is None:
         failure = goal_failure(
             position_error, yaw_error, goal.position_tolerance, goal.yaw_tolerance, final.time

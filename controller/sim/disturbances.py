@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from controller.errors import ControllerInputError
+from robots.rotations import yaw_of
 from scenarios.disturbances import (
     BoxOffset,
     Friction,
@@ -203,7 +204,7 @@ class ResolvedDisturbances:
             return base_position, base_quaternion_xyzw
         position = np.array(base_position, dtype=float)
         x, y, z, w = np.asarray(base_quaternion_xyzw, dtype=float) / np.linalg.norm(base_quaternion_xyzw)
-        heading = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        heading = yaw_of(base_quaternion_xyzw)
         c, s = math.cos(heading), math.sin(heading)
         dx, dy = self.start_offset_m
         position[0] += c * dx - s * dy
