@@ -91,11 +91,16 @@ def _rate(rows: list[dict[str, Any]]) -> str:
     return f"{ok}/{len(rows)} ({100 * ok / len(rows):.0f} %)" if rows else "-"
 
 
+_GAP = 0.6
+"""The polar plot's empty wedge after the last swept step [steps], where the ring labels go."""
+
+
 def sweep_chart(rows: list[dict[str, Any]], points: dict[str, SweepPoint], path: Path) -> bool:
     """Writes the polar plot (one disc per strength and controller); ``False`` when no row is a sweep point.
 
-    Angle: the moment over the swept steps (a full turn from the first swept step's lift-off to the end
-    of the last); ring: the push's direction; green a run that reached the goal, red one that failed.
+    Angle: the moment over the swept steps (counter-clockwise from the first swept step's lift-off, a
+    step per sector, a gap after the last); ring: the push's heading; green a run that reached the
+    goal, red one that failed.
     """
     mine = [r for r in rows if r["profile"] in points]
     if not mine:
@@ -124,14 +129,16 @@ def sweep_chart(rows: list[dict[str, Any]], points: dict[str, SweepPoint], path:
             group = _group(mine, points, controller, impulse)
             for row in group:
                 point = points[row["profile"]]
-                angle = 2 * np.pi * (point.step - first + point.phase) / count
+                angle = 2 * np.pi * (point.step - first + point.phase) / (count + _GAP)
                 ring = 1 + headings.index(point.heading_deg)
                 axis.scatter(angle, ring, s=60, c="tab:green" if row["success"] else "tab:red", zorder=3)
             ok = sum(1 for r in group if r["success"])
             axis.set_title(f"{controller}, {impulse:g} N s: {ok}/{len(group)}", fontsize=10)
-            axis.set_xticks(2 * np.pi * np.arange(count) / count, [f"step {first + k}" for k in range(count)])
+            ticks = 2 * np.pi * np.arange(count) / (count + _GAP)
+            axis.set_xticks(ticks, [f"step {first + k}" for k in range(count)])
             axis.set_yticks(range(1, len(headings) + 1), [f"{h:+.0f}°" for h in headings], fontsize=7)
             axis.set_ylim(0, len(headings) + 0.5)
+            axis.set_rlabel_position(360.0 * (count + _GAP / 2) / (count + _GAP))  # in the gap
             axis.tick_params(axis="x", labelsize=7)
     fig.suptitle("push sweep: goal reached (green) or not (red); ring: push heading; angle: gait moment")
     fig.savefig(path, dpi=100)
