@@ -15,6 +15,8 @@ from controller.control.qp_solver import (
 )
 from controller.errors import ControllerError, ControllerInputError
 
+from .qp_helpers import slow_qp, unreachable_settings
+
 
 def _qp(shift: float = 0.0, lower: float = -1.0, upper: float = 1.0, dense: bool = False) -> SparseQP:
     """min 1/2 |x|^2 - (2 + shift) x_0  s.t.  lower <= x_0 + x_1 <= upper, -10 <= x <= 10.
@@ -290,13 +292,8 @@ def test_a_sigint_that_osqp_takes_during_a_solve_is_raised_again() -> None:
     import signal
     import threading
 
-    n = 400
-    rng = np.random.default_rng(1)
-    m = sparse.random(n, n, density=0.05, random_state=rng)
-    P = sparse.triu(m @ m.T + sparse.eye(n)).tocsc()
-    A = sparse.vstack([sparse.eye(n), sparse.random(n, n, density=0.05, random_state=rng)]).tocsc()
-    qp = SparseQP(P, np.ones(n), A, -np.ones(2 * n), np.ones(2 * n))
-    solver = OsqpSolver(OsqpSettings(eps_abs=1e-15, eps_rel=0.0, max_iter=10**7, check_termination=1))
+    qp = slow_qp(400, 1)
+    solver = OsqpSolver(unreachable_settings(10**7))
     taken: list[int] = []
     previous = signal.signal(signal.SIGINT, lambda signum, _frame: taken.append(signum))
     timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))

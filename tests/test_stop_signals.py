@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 import threading
 import time
 
@@ -82,9 +83,8 @@ def test_a_signal_reaches_the_waiter_while_two_threads_solve_osqp(signum, spawn)
 _OSQP_TAKES_IT = textwrap.dedent(
     """
     import signal, sys, threading, time
-    import numpy as np
-    from scipy import sparse
-    from controller.control.qp_solver import OsqpSettings, OsqpSolver, SparseQP, SolveStatus
+    from controller.control.qp_solver import OsqpSolver, SolveStatus
+    from tests.qp_helpers import slow_qp, unreachable_settings
     from library.stop_signals import StopSignals
 
     # A thread started before the block, as OpenBLAS's are at numpy's import: the kernel may hand it a
@@ -94,13 +94,8 @@ _OSQP_TAKES_IT = textwrap.dedent(
     statuses = []
 
     def solve_until(stop):
-        n = 300
-        rng = np.random.default_rng(0)
-        m = sparse.random(n, n, density=0.05, random_state=rng)
-        cost = sparse.triu(m @ m.T + sparse.eye(n)).tocsc()
-        rows = sparse.vstack([sparse.eye(n), sparse.random(n, n, density=0.05, random_state=rng)]).tocsc()
-        qp = SparseQP(cost, np.ones(n), rows, -np.ones(2 * n), np.ones(2 * n))
-        solver = OsqpSolver(OsqpSettings(eps_abs=1e-15, eps_rel=0.0, max_iter=2000, check_termination=1))
+        qp = slow_qp(300, 0)
+        solver = OsqpSolver(unreachable_settings(2000))
         while not stop.is_set():
             statuses.append(solver.solve(qp).status)  # a solve takes a tenth of a second or more
 
@@ -123,8 +118,9 @@ _OSQP_TAKES_IT = textwrap.dedent(
 
 
 def test_a_sigint_osqp_takes_in_another_thread_reaches_the_waiter():
+    root = Path(__file__).resolve().parents[1]  # the script imports tests.qp_helpers
     process = subprocess.run(
-        [sys.executable, "-c", _OSQP_TAKES_IT], capture_output=True, text=True, timeout=60
+        [sys.executable, "-c", _OSQP_TAKES_IT], capture_output=True, text=True, timeout=60, cwd=root
     )
     assert process.returncode == 0, process.stderr
     last_line = process.stdout.strip().splitlines()[-1]  # OSQP prints "Solver interrupted" before it
