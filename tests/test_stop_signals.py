@@ -9,9 +9,9 @@ import signal
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
