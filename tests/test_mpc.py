@@ -130,6 +130,7 @@ def test_an_infeasible_qp_keeps_the_previous_solution(robot, mpc):
     assert mpc.stats.failed == 1 and mpc.solution is good
     assert "infeasible" in mpc.stats.last_failure or "maximum" in mpc.stats.last_failure
     assert mpc.stats.rejected == {mpc.stats.last_failure: 1}  # counted by reason (the report's)
+    assert mpc.stats.rejected_at_s == [(0.52, mpc.stats.last_failure)]  # at the measured state's time
 
 
 def test_without_any_solution_targets_raise(robot, mpc):

@@ -455,3 +455,20 @@ def test_a_bad_motion_reference_exits_2(capsys, reference, what):
         main(["run", "flat", "--motion", reference])
     assert exit_info.value.code == 2
     assert what in capsys.readouterr().err
+
+
+def test_a_failure_names_the_mpc_solutions_rejected_in_the_second_before_it():
+    from controller.harness.failures import Failure, FailureKind
+    from controller.harness.run import _with_rejections
+
+    failure = Failure(FailureKind.BODY_CONTACT, "at t = 20.000 s the torso touched the box", 20.0)
+    rejected = [(18.5, "maximum iterations reached"), (19.2, "maximum iterations reached")]
+    rejected += [(19.4, "primal infeasible"), (19.6, "maximum iterations reached")]
+    named = _with_rejections(failure, rejected)
+    assert named.kind is failure.kind and named.time_s == 20.0
+    assert named.detail == (
+        "at t = 20.000 s the torso touched the box; the MPC rejected 3 solutions from t = 19.20 s, "
+        "in the 1 s before (maximum iterations reached 2, primal infeasible 1)"
+    )
+    assert _with_rejections(failure, [(18.0, "primal infeasible")]) == failure  # none in the second before
+    assert _with_rejections(Failure(FailureKind.FELL, "fell"), rejected).detail == "fell"  # no time

@@ -193,6 +193,8 @@ class MpcStats:
     last_failure: str | None = None
     rejected: dict[str, int] = field(default_factory=dict)
     """The failed iterations by reason (OSQP's status, or the error of the asynchronous MPC's child)."""
+    rejected_at_s: list[tuple[float, str]] = field(default_factory=list)
+    """Each failed iteration's measured time [s] (simulated) and reason, in order."""
     skipped: int = 0
     """Iterations not started because the previous one was still being solved (asynchronous only)."""
     handover_s: list[float] = field(default_factory=list)
@@ -349,6 +351,7 @@ class MpcController:
             spec = (reference.motion, reference.sample_interval_s, robot.robot_id, terrain, self.settings)
             self._worker = MpcWorker(_child_solver, spec)
         self._submitted_at = 0.0
+        self._submitted_time_s = 0.0  # the measured time [s] of the iteration the worker solves
         self.external_wrench: ExternalWrench | None = None
         """The estimated external wrench the model carries (:meth:`targets` sets it), ``None``: none."""
 
@@ -473,7 +476,7 @@ class MpcController:
         """
         began = time.perf_counter()
         iteration = self._solve_horizon(self.horizon(measured), began)
-        self._record(iteration)
+        self._record(iteration, measured.time)
         return iteration.solution
 
     def _solve_horizon(self, horizon: Horizon, began: float | None = None) -> WorkerIteration:
@@ -492,8 +495,11 @@ class MpcController:
             solution, status, built - began, solved - built, result.iterations, time.perf_counter() - began
         )
 
-    def _record(self, iteration: WorkerIteration) -> None:
-        """Counts an iteration and keeps its solution (the previous one when it did not solve)."""
+    def _record(self, iteration: WorkerIteration, time_s: float) -> None:
+        """Counts an iteration (of the state measured at ``time_s`` [s]) and keeps its solution.
+
+        An iteration that did not solve keeps the previous solution.
+        """
         stats = self.stats
         stats.linearize_build_s.append(iteration.linearize_build_s)
         stats.osqp_s.append(iteration.osqp_s)
@@ -504,6 +510,7 @@ class MpcController:
             stats.failed += 1
             stats.last_failure = iteration.status
             stats.rejected[iteration.status] = stats.rejected.get(iteration.status, 0) + 1
+            stats.rejected_at_s.append((float(time_s), iteration.status))
             return
         self.solution = solution
         if self._keep_every is not None and solution.t0 >= self._next_keep - 1e-9:
@@ -519,6 +526,7 @@ class MpcController:
             self.stats.skipped += 1
             return
         self._submitted_at = time.perf_counter()
+        self._submitted_time_s = measured.time
         self._worker.submit(self.horizon(measured))
 
     def _take(self, iteration: WorkerIteration | None) -> None:
@@ -526,7 +534,7 @@ class MpcController:
         if iteration is None:
             return
         self.stats.handover_s.append(time.perf_counter() - self._submitted_at)
-        self._record(iteration)
+        self._record(iteration, self._submitted_time_s)
 
     def close(self) -> None:
         """Stops the asynchronous MPC's worker, counting the iteration it was solving; idempotent."""
@@ -540,6 +548,7 @@ class MpcController:
             self.stats.failed += 1
             self.stats.last_failure = str(error)
             self.stats.rejected["error"] = self.stats.rejected.get("error", 0) + 1
+            self.stats.rejected_at_s.append((self._submitted_time_s, "error"))
         finally:
             worker.close()
 

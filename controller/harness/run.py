@@ -32,6 +32,7 @@ import bisect
 import dataclasses
 import math
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -554,6 +555,30 @@ def _report(
     )
 
 
+REJECTIONS_WINDOW_S = 1.0
+"""How long before a failure [s] the MPC's rejected solutions are named in the failure's detail."""
+
+
+def _with_rejections(failure: Failure, rejected_at_s: list[tuple[float, str]]) -> Failure:
+    """The failure, its detail naming the MPC's solutions rejected in the second before it, if any.
+
+    Their reasons say whether the MPC's QP had stopped being solvable (the robot had left what the plan
+    assumes, e.g. a stance foot off its stone) before the run failed.
+    """
+    if failure.time_s is None:
+        return failure
+    recent = [r for t, r in rejected_at_s if failure.time_s - REJECTIONS_WINDOW_S <= t <= failure.time_s]
+    if not recent:
+        return failure
+    reasons = ", ".join(f"{reason} {count}" for reason, count in sorted(Counter(recent).items()))
+    first = next(t for t, _ in rejected_at_s if t >= failure.time_s - REJECTIONS_WINDOW_S)
+    detail = (
+        f"{failure.detail}; the MPC rejected {len(recent)} solutions from t = {first:.2f} s, in the "
+        f"{REJECTIONS_WINDOW_S:g} s before ({reasons})"
+    )
+    return dataclasses.replace(failure, detail=detail)
+
+
 def loop_report(
     loop: _Loop,
     failure: Failure | None,
@@ -587,6 +612,8 @@ def loop_report(
         failure = goal_failure(
             position_error, yaw_error, goal.position_tolerance, goal.yaw_tolerance, final.time
         )
+    if failure is not None and isinstance(policy, MpcController):
+        failure = _with_rejections(failure, policy.stats.rejected_at_s)
     if len(record):
         base, ref_base = record.base_position, record.reference_base_position
         feet, ref_feet = record.foot_positions, record.reference_foot_positions
