@@ -1,6 +1,7 @@
 """MPC accuracy benchmark: OSQP at the MPC's settings (and variants) against a tight reference solver.
 
 Usage: python benchmarks/mpc_accuracy.py [--noisy 300] [--seed 0] [--settings 1e-3/1e-3/200,3e-4/0/400]
+(needs Clarabel, the reference solver: ``pip install -e ".[dev]"``).
 
 Two sets of the MPC's QPs on ANYmal C, both built by the real MPC (``MpcController.build``):
 
