@@ -15,6 +15,7 @@ import sys
 from importlib.metadata import entry_points
 
 from cairn.errors import CairnError
+from cairn.signals import STOP_SIGNALS
 
 EXIT_OK = 0
 EXIT_INVALID = 1
@@ -52,8 +53,15 @@ def main(argv: list[str] | None = None) -> int:
     Returns:
         The process exit code.
     """
+    # SIGINT and SIGTERM blocked before anything starts a thread (OpenBLAS starts its own at numpy's
+    # import): a long-lived command (``takes_stop_signals``) takes them in its main thread only
+    # (library.stop_signals), and a thread that did not block them could hand them to a solver's own
+    # handler, which loses them. Every other command has them back at once.
+    unblocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     parser = build_parser()
     args = parser.parse_args(argv)
+    if not getattr(args, "takes_stop_signals", False):
+        signal.pthread_sigmask(signal.SIG_SETMASK, unblocked)
     # SIGTERM ends a command as Ctrl-C does: its cleanup runs (children stopped, files closed), exit 130.
     # The long-lived commands (serve, control) take both signals themselves and exit 0.
     previous = signal.signal(signal.SIGTERM, signal.default_int_handler)

@@ -89,7 +89,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="a zenoh configuration file to start from (TLS, access control: see docs/service.md); "
         "--listen, --connect and --scouting apply over it",
     )
-    parser.set_defaults(func=run_serve)
+    parser.set_defaults(func=run_serve, takes_stop_signals=True)  # cairn.cli keeps them blocked
 
 
 def _count(low: int, high: int):

@@ -19,8 +19,7 @@ import threading
 from multiprocessing import resource_tracker
 from types import FrameType, TracebackType
 
-STOP_SIGNALS: frozenset[signal.Signals] = frozenset({signal.SIGINT, signal.SIGTERM})
-"""The signals that stop a long-lived command."""
+from cairn.signals import STOP_SIGNALS  # the signals StopSignals takes (library.stop_signals.STOP_SIGNALS)
 
 
 class StopSignals:

@@ -320,6 +320,26 @@ def test_sigterm_while_a_command_is_composed_answers_it_and_stops_cleanly(librar
     assert answers and answers[0][0] is None and answers[0][1]["error"] == "shutting_down", answers
 
 
+def _threads_not_blocking_stop_signals(pid: int) -> list[int]:
+    """The threads of process ``pid`` but its main one that do not block SIGINT and SIGTERM (Linux)."""
+    mask = (1 << (signal.SIGINT - 1)) | (1 << (signal.SIGTERM - 1))
+    open_threads = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        status = (task / "status").read_text()
+        blocked = int(next(line for line in status.splitlines() if line.startswith("SigBlk")).split()[1], 16)
+        if int(task.name) != pid and blocked & mask != mask:
+            open_threads.append(int(task.name))
+    return open_threads
+
+
+def test_no_thread_of_a_running_controller_but_its_main_one_can_take_a_stop_signal(library_path):
+    # OpenBLAS starts its threads at numpy's import: cairn.cli blocks the signals before, so a process's
+    # SIGINT can only reach the main thread's sigtimedwait, never a solver's handler in another thread.
+    with _running_controller(library_path, "test-masks") as running:
+        assert _threads_not_blocking_stop_signals(running.process.pid) == []
+        assert len(list(Path(f"/proc/{running.process.pid}/task").iterdir())) > 3  # zenoh's, BLAS's, ...
+
+
 @pytest.mark.parametrize("kind", ["mpc", "tracking"])
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_stops_a_controller_while_it_executes_and_composes(library_path, kind, signum):

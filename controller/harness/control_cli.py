@@ -96,7 +96,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="HZ",
         help="how often the MPC re-solves, in simulated time (default 50 Hz)",
     )
-    parser.set_defaults(func=run_control)
+    parser.set_defaults(func=run_control, takes_stop_signals=True)  # cairn.cli keeps them blocked
 
 
 def run_control(args: argparse.Namespace) -> int:
