@@ -56,12 +56,20 @@ def main(argv: list[str] | None = None) -> int:
     # SIGINT and SIGTERM blocked before anything starts a thread (OpenBLAS starts its own at numpy's
     # import): a long-lived command (``takes_stop_signals``) takes them in its main thread only
     # (library.stop_signals), and a thread that did not block them could hand them to a solver's own
-    # handler, which loses them. Every other command has them back at once.
+    # handler, which loses them. Every other command has them back at once; a caller in this process
+    # has its mask back on return, whatever happened.
     unblocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "takes_stop_signals", False):
+    try:
+        args = build_parser().parse_args(argv)
+        if not getattr(args, "takes_stop_signals", False):
+            signal.pthread_sigmask(signal.SIG_SETMASK, unblocked)
+        return _run(args)
+    finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, unblocked)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """Runs the parsed command: its exit code, errors and interrupts made exit codes."""
     # SIGTERM ends a command as Ctrl-C does: its cleanup runs (children stopped, files closed), exit 130.
     # The long-lived commands (serve, control) take both signals themselves and exit 0.
     previous = signal.signal(signal.SIGTERM, signal.default_int_handler)

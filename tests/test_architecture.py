@@ -12,16 +12,17 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("cairn", "robots", "scenarios", "library", "planner", "controller")
 
-# What each package may import, bottom up: the error root (cairn.errors) below everything, then the robots,
-# the scenarios, the library, and the planner and controller on top. The dispatcher (the rest of cairn)
-# finds the packages' commands through entry points and imports none of them.
+# What each package may import, bottom up: the error root and the stop signals (cairn.errors, cairn.signals)
+# below everything, then the robots, the scenarios, the library, and the planner and controller on top. The
+# dispatcher (the rest of cairn) finds the packages' commands through entry points and imports none of them.
+BASE = {"cairn.errors", "cairn.signals"}
 ALLOWED = {
     "cairn": {"cairn"},
-    "robots": {"cairn.errors", "robots"},
-    "scenarios": {"cairn.errors", "robots", "scenarios"},
-    "library": {"cairn.errors", "robots", "scenarios", "library"},
-    "planner": {"cairn.errors", "robots", "scenarios", "library", "planner"},
-    "controller": {"cairn.errors", "robots", "scenarios", "library", "controller"},
+    "robots": BASE | {"robots"},
+    "scenarios": BASE | {"robots", "scenarios"},
+    "library": BASE | {"robots", "scenarios", "library"},
+    "planner": BASE | {"robots", "scenarios", "library", "planner"},
+    "controller": BASE | {"robots", "scenarios", "library", "controller"},
 }
 
 # Inside the controller: the core never imports the simulation or the harness; the simulation never imports

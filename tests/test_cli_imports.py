@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import sys
@@ -79,3 +80,15 @@ def test_the_probe_sees_a_heavy_import():
         timeout=300,
     )
     assert {"numpy", "pinocchio"} <= set(json.loads(done.stdout.strip().splitlines()[-1]))
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["control", "--help"], ["serve", "--bogus"], ["robots"]])
+def test_the_command_line_gives_its_caller_the_signal_mask_back(argv):
+    import signal
+
+    from cairn.cli import main
+
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, set())
+    with contextlib.suppress(SystemExit):
+        main(argv)
+    assert signal.pthread_sigmask(signal.SIG_BLOCK, set()) == before
