@@ -5,8 +5,9 @@ its own SIGINT handler for every solve and restores the one it found afterwards,
 threads solving at once can leave OSQP's handler installed for good, and every later Ctrl-C only ends an OSQP
 solve. :class:`StopSignals` does not depend on the disposition: it blocks the two signals in the calling
 thread before the command starts its threads (they inherit the block), so a signal sent to the process stays
-pending until :meth:`StopSignals.wait` takes it with ``sigtimedwait``. A handler of its own stands behind the
-block, for a thread that was started unblocked.
+pending until :meth:`StopSignals.wait` takes it with ``sigtimedwait``. Threads started before (OpenBLAS's, at
+numpy's import) are covered by ``cairn.cli``, which blocks both signals before anything starts a thread
+for the commands that use this (``takes_stop_signals``). A handler of its own stands behind the block.
 
 multiprocessing's resource tracker unblocks both signals in the thread that starts it (on the first spawned
 process), so it is started before the block.
