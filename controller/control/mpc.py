@@ -19,6 +19,7 @@ solution.
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -189,16 +190,29 @@ class MpcStats:
     linearize_build_s: list[float] = field(default_factory=list)
     osqp_s: list[float] = field(default_factory=list)
     osqp_iterations: list[int] = field(default_factory=list)
-    failed: int = 0
-    last_failure: str | None = None
-    rejected: dict[str, int] = field(default_factory=dict)
-    """The failed iterations by reason (OSQP's status, or the error of the asynchronous MPC's child)."""
     rejected_at_s: list[tuple[float, str]] = field(default_factory=list)
-    """Each failed iteration's measured time [s] (simulated) and reason, in order."""
+    """Each failed iteration's measured time [s] (simulated) and reason (OSQP's status, or ``error`` for
+    the asynchronous MPC's child), in order."""
+    last_failure: str | None = None
     skipped: int = 0
     """Iterations not started because the previous one was still being solved (asynchronous only)."""
     handover_s: list[float] = field(default_factory=list)
     """Asynchronous only: per iteration, from taking its horizon to the solution taking over [s]."""
+
+    @property
+    def failed(self) -> int:
+        """How many iterations failed (their solution was not used)."""
+        return len(self.rejected_at_s)
+
+    @property
+    def rejected(self) -> dict[str, int]:
+        """The failed iterations by reason."""
+        return dict(Counter(reason for _, reason in self.rejected_at_s))
+
+    def reject(self, time_s: float, reason: str, detail: str | None = None) -> None:
+        """Counts a failed iteration of the state measured at ``time_s`` [s]."""
+        self.rejected_at_s.append((float(time_s), reason))
+        self.last_failure = detail or reason
 
 
 def osqp_settings(settings: MpcSettings) -> OsqpSettings:
@@ -507,10 +521,7 @@ class MpcController:
         stats.iteration_s.append(iteration.iteration_s)
         solution = iteration.solution
         if solution is None:
-            stats.failed += 1
-            stats.last_failure = iteration.status
-            stats.rejected[iteration.status] = stats.rejected.get(iteration.status, 0) + 1
-            stats.rejected_at_s.append((float(time_s), iteration.status))
+            stats.reject(time_s, iteration.status)
             return
         self.solution = solution
         if self._keep_every is not None and solution.t0 >= self._next_keep - 1e-9:
@@ -545,10 +556,7 @@ class MpcController:
             if worker.ready:
                 self._take(worker.wait())
         except ControllerError as error:  # the run is over: counted, not raised
-            self.stats.failed += 1
-            self.stats.last_failure = str(error)
-            self.stats.rejected["error"] = self.stats.rejected.get("error", 0) + 1
-            self.stats.rejected_at_s.append((self._submitted_time_s, "error"))
+            self.stats.reject(self._submitted_time_s, "error", str(error))
         finally:
             worker.close()
 

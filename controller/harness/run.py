@@ -567,13 +567,12 @@ def _with_rejections(failure: Failure, rejected_at_s: list[tuple[float, str]]) -
     """
     if failure.time_s is None:
         return failure
-    recent = [r for t, r in rejected_at_s if failure.time_s - REJECTIONS_WINDOW_S <= t <= failure.time_s]
+    recent = [(t, r) for t, r in rejected_at_s if failure.time_s - REJECTIONS_WINDOW_S <= t <= failure.time_s]
     if not recent:
         return failure
-    reasons = ", ".join(f"{reason} {count}" for reason, count in sorted(Counter(recent).items()))
-    first = next(t for t, _ in rejected_at_s if t >= failure.time_s - REJECTIONS_WINDOW_S)
+    reasons = ", ".join(f"{reason} {n}" for reason, n in sorted(Counter(r for _, r in recent).items()))
     detail = (
-        f"{failure.detail}; the MPC rejected {len(recent)} solutions from t = {first:.2f} s, in the "
+        f"{failure.detail}; the MPC rejected {len(recent)} solutions from t = {recent[0][0]:.2f} s, in the "
         f"{REJECTIONS_WINDOW_S:g} s before ({reasons})"
     )
     return dataclasses.replace(failure, detail=detail)
